@@ -1,0 +1,14 @@
+# Guides need no LibTorch; the learning agents do, behind a precompiled header.
+file(GLOB VALVERL_GUIDE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/guides/*.cpp)
+add_library(valverl_guides OBJECT ${VALVERL_GUIDE_SOURCES})
+target_link_libraries(valverl_guides PUBLIC valverl_envs)
+
+file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(VALVERL_AGENT_SOURCES)
+  add_library(valverl_agents OBJECT ${VALVERL_AGENT_SOURCES})
+  target_link_libraries(valverl_agents PUBLIC valverl_guides ${TORCH_LIBRARIES})
+  target_precompile_headers(valverl_agents PRIVATE <torch/torch.h>)
+else()
+  add_library(valverl_agents INTERFACE)
+  target_link_libraries(valverl_agents INTERFACE valverl_guides)
+endif()

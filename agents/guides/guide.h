@@ -1,0 +1,48 @@
+// A guide controller (section IV): a fixed controller that PI-RL perturbs.
+//
+// A guide is a pure function of the observation x = [alpha_ref, alpha_{t-1}, alpha_t,
+// u_{t-1}]. That is what PAG needs: the critic's Bellman target evaluates the guide at
+// stored next observations x' of any past transition, so a guide may not keep state
+// between calls. The PI's velocity form satisfies it (its memory u_{t-1} is in x).
+//
+// Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER line.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+#include "core/registry.h"
+#include "envs/env.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+
+class Guide {
+ public:
+  static constexpr const char* kKind = "guide";
+  virtual ~Guide() = default;
+  // The guide's control for observation x, clamped to the control range U.
+  virtual double control(const Observation& x) const = 0;
+  // Batched form for the critic target: `n` rows of 4 floats in, `n` controls out.
+  virtual void control_batch(const float* x, int n, float* out) const {
+    for (int i = 0; i < n; ++i) out[i] = static_cast<float>(control(Observation::from_floats(x + 4 * i)));
+  }
+  virtual std::string describe() const = 0;
+};
+
+// What a guide's factory receives: its YAML section and the valve it will drive.
+struct GuideContext {
+  YAML::Node config;        // the `guide:` mapping of the experiment (may be empty)
+  std::string file;         // for error messages
+  std::string key = "guide";
+  ValveParams valve;
+};
+
+using GuideRegistry = Registry<Guide, const GuideContext&>;
+
+// Creates the guide named by `ctx.config["type"]` (default "pi").
+std::unique_ptr<Guide> make_guide(const GuideContext& ctx);
+
+}  // namespace valverl

@@ -1,0 +1,54 @@
+// The paper's discrete PI in velocity form (eq. 1), a guide for PI-RL:
+//   u_t = clamp_U(u_{t-1} - r0 alpha_t - r1 alpha_{t-1} + (r0 + r1) alpha_ref_t).
+// Anti-windup comes with the form: u_{t-1} is the clamped control the loop applied, so the
+// integral cannot run away while the output saturates.
+#pragma once
+
+#include <string>
+
+#include "agents/guides/guide.h"
+#include "core/identification.h"
+
+namespace valverl {
+
+struct PiGuideConfig {
+  std::string type = "pi";
+  // preset: the paper's published gains for this valve; design: pole placement (see
+  // design_pi) on the valve's published ARX model; manual: r0 and r1 below.
+  std::string gains = "preset";
+  double r0 = 0.0;
+  double r1 = 0.0;
+  double zeta = 1.0;        // damping ratio for `design`
+  double rise_time_s = 0.8;  // 10-90 % rise time for `design`
+
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "guide type (registered name)");
+    v("gains", gains, "where the gains come from", OneOf{"preset", "design", "manual"});
+    v("r0", r0, "PI gain r0 (manual)", Range{-100.0, 100.0});
+    v("r1", r1, "PI gain r1 (manual)", Range{-100.0, 100.0});
+    v("zeta", zeta, "damping ratio (design)", Range{0.1, 5.0});
+    v("rise_time_s", rise_time_s, "rise time [s] (design)", Range{0.05, 20.0});
+  }
+};
+
+// The gains a config asks for on a valve.
+PiGains resolve_pi_gains(const PiGuideConfig& c, const ValveParams& valve);
+
+class PiGuide : public Guide {
+ public:
+  PiGuide(const PiGains& gains, const ControlRange& range) : g_(gains), range_(range) {}
+  double control(const Observation& x) const override {
+    return range_.clamp(x.previous_control - g_.r0 * x.angle - g_.r1 * x.previous_angle +
+                        (g_.r0 + g_.r1) * x.reference);
+  }
+  void control_batch(const float* x, int n, float* out) const override;
+  std::string describe() const override;
+  const PiGains& gains() const { return g_; }
+
+ private:
+  PiGains g_;
+  ControlRange range_;
+};
+
+}  // namespace valverl

@@ -1,0 +1,12 @@
+# The valve parameter files are embedded in the binary: `--valve valve1` works anywhere.
+file(GLOB VALVERL_VALVE_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/valves/*.yaml)
+set(EMBED_OUT ${CMAKE_BINARY_DIR}/generated/envs/embedded_valves.cpp)
+add_custom_command(OUTPUT ${EMBED_OUT}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${EMBED_OUT} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/valves
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_valves.cmake
+  DEPENDS ${VALVERL_VALVE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_valves.cmake
+  COMMENT "Embedding valve parameter files")
+
+file(GLOB VALVERL_ENVS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(valverl_envs OBJECT ${VALVERL_ENVS_SOURCES} ${EMBED_OUT})
+target_link_libraries(valverl_envs PUBLIC valverl_core)

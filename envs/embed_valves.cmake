@@ -1,0 +1,12 @@
+# Writes a C++ table {name -> YAML text} of the valve files.
+file(GLOB FILES ${DIR}/*.yaml)
+list(SORT FILES)
+set(body "#include \"envs/embedded_valves.h\"\nnamespace valverl {\nconst std::map<std::string, std::string>& embedded_valves() {\n  static const std::map<std::string, std::string> table = {\n")
+foreach(f ${FILES})
+  get_filename_component(name ${f} NAME_WE)
+  file(READ ${f} text)
+  string(APPEND body "    {\"${name}\", R\"valverl_yaml(${text})valverl_yaml\"},\n")
+endforeach()
+string(APPEND body "  };\n  return table;\n}\n}  // namespace valverl\n")
+file(WRITE ${OUT}.tmp "${body}")
+file(COPY_FILE ${OUT}.tmp ${OUT} ONLY_IF_DIFFERENT)

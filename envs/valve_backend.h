@@ -1,0 +1,45 @@
+// What a valve task talks to: the simulated plant or the real bench behind a serial link.
+//
+// One call is one control period (50 ms, section II-A): the PWM computed from the last
+// sample is held until the next sample, which apply() returns. The identification,
+// hysteresis and tracking code only sees this interface, so it runs unchanged on the bench.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "core/random.h"
+
+namespace valverl {
+
+struct ValveSample {
+  double angle = 0.0;  // normalised sensor reading [0, 1]
+  double plate_angle = std::numeric_limits<double>::quiet_NaN();  // true angle, simulator only
+  double applied_pwm = 0.0;  // duty the driver actually applied (after the firmware's clamp)
+  uint32_t faults = 0;       // fault flags (hardware); 0 on the simulator
+};
+
+// A backend failure the task cannot recover from (link lost, firmware fault): the backend
+// has already commanded PWM 0 when this is thrown.
+class BackendError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class ValveBackend {
+ public:
+  virtual ~ValveBackend() = default;
+  // A new episode. The simulator draws this episode's friction from `rng`; the bench checks
+  // its link. The plate stays where it is: the task settles it if it wants a known start.
+  virtual void begin_episode(Rng& rng) = 0;
+  // Holds `pwm` for one period and returns the sample at its end.
+  virtual ValveSample apply(double pwm, Rng& rng) = 0;
+  // Drives the valve to its rest state (PWM 0: the spring returns the plate).
+  virtual void rest() = 0;
+  virtual double period_s() const { return 0.05; }
+  virtual std::string describe() const = 0;
+};
+
+}  // namespace valverl

@@ -1,0 +1,121 @@
+// The paper's tracking task (section II-C) on any valve backend, simulated or real.
+//
+// The task owns everything that is not the valve: references, injected noise, clamping to
+// the control range U, the observation, the cost, the episode's time limit. The backend
+// only holds a PWM for one period and returns the next sample.
+//
+//   cost        c_t = |alpha_t - alpha_ref_t|, alpha_t the sensor reading without the
+//               injected output noise (the noise disturbs what the controller sees, not
+//               what the valve does)
+//   observation [alpha_ref_t, alpha~_{t-1}, alpha~_t, u_{t-1}], alpha~ = alpha + N(0, s_out)
+//   applied PWM clamp_U(clamp_U(u) + N(0, s_ctl)); a commanded u outside U is counted
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+#include "core/config.h"
+#include "core/random.h"
+#include "core/registry.h"
+#include "envs/env.h"
+#include "envs/valve_backend.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+
+struct NoiseConfig {
+  double output_std = 0.0;   // std of the noise added to the observed angle
+  double control_std = 0.0;  // std of the noise added to the applied PWM
+
+  template <class V>
+  void visit(V& v) {
+    v("output_std", output_std, "std of noise on the observed angle", Range{0.0, 1.0});
+    v("control_std", control_std, "std of noise on the applied PWM", Range{0.0, 1.0});
+  }
+};
+
+struct EnvConfig {
+  std::string type = "valve";  // registered env: "valve" (simulator), "hardware" (bench)
+  std::string valve = "valve1";  // embedded valve name or parameter-file path
+  // random: one reference per episode (training, section II-C); 5s / 2.5s: piecewise
+  // constant references changing every 5 s / 2.5 s (the tracking tests of section V-A).
+  std::string schedule = "random";
+  int episode_steps = 100;       // time limit; 100 steps = 5 s
+  double reference_min = 0.1;    // references are uniform in [reference_min, reference_max]
+  double reference_max = 0.9;
+  // How an episode starts: rest (PWM 0 for settle_steps), random (a random PWM in U for
+  // settle_steps: a random start angle), continue (where the last episode left the plate).
+  std::string initial = "random";
+  int settle_steps = 20;
+  NoiseConfig noise;
+  YAML::Node hardware;  // the bench's options (port, baud, ...), read by the hardware env
+
+  double hold_s() const { return schedule == "5s" ? 5.0 : schedule == "2.5s" ? 2.5 : 0.0; }
+
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "environment type (registered name)");
+    v("valve", valve, "valve name (valve1, valve2, valve3) or parameter file");
+    v("schedule", schedule, "reference schedule", OneOf{"random", "5s", "2.5s"});
+    v("episode_steps", episode_steps, "steps per episode (50 ms each)", Range{1, 1e7});
+    v("reference_min", reference_min, "lowest reference angle", Range{0.0, 1.0});
+    v("reference_max", reference_max, "highest reference angle", Range{0.0, 1.0});
+    v("initial", initial, "episode start", OneOf{"rest", "random", "continue"});
+    v("settle_steps", settle_steps, "steps to settle before an episode", Range{0, 10000});
+    v("noise", noise, "noise injected by the task");
+    v("hardware", hardware, "bench options (hardware env only)");
+  }
+  void validate(const YamlReader& r) const {
+    if (reference_max < reference_min)
+      r.fail("reference_max", "must be >= reference_min (" + std::to_string(reference_min) + ")");
+  }
+};
+
+class ValveEnv : public Env {
+ public:
+  ValveEnv(const EnvConfig& config, const ValveParams& valve, std::unique_ptr<ValveBackend> backend);
+
+  Observation reset(std::optional<uint64_t> seed = std::nullopt) override;
+  StepResult step(double control) override;
+  ControlRange control_range() const override { return range_; }
+  int max_episode_steps() const override { return config_.episode_steps; }
+  double period_s() const override { return backend_->period_s(); }
+  std::string name() const override { return backend_->describe(); }
+
+  const EnvConfig& config() const { return config_; }
+  const ValveParams& valve() const { return valve_; }
+  ValveBackend& backend() { return *backend_; }
+  double reference() const { return reference_; }
+  int64_t clamp_count() const { return clamp_count_; }
+
+ private:
+  double next_reference();
+  void settle(double pwm);
+
+  EnvConfig config_;
+  ValveParams valve_;
+  ControlRange range_;
+  std::unique_ptr<ValveBackend> backend_;
+  Rng reference_rng_;  // references and start PWMs: the same for every controller
+  Rng plant_rng_;      // the valve's own randomness
+  Rng noise_rng_;      // injected noise
+  int t_ = 0;
+  int steps_per_reference_ = 0;
+  double reference_ = 0.5;
+  double sensor_angle_ = 1.0;
+  double observed_angle_ = 1.0;
+  double previous_observed_angle_ = 1.0;
+  double previous_control_ = 0.0;
+  int64_t clamp_count_ = 0;
+  bool seeded_ = false;
+};
+
+// Environments by name: `make_env` builds the one `config.type` names.
+// `file` names the config file in error messages.
+using EnvRegistry = Registry<Env, const EnvConfig&, const std::string&>;
+std::unique_ptr<Env> make_env(const EnvConfig& config, const std::string& file);
+
+}  // namespace valverl

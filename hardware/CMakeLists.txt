@@ -1,0 +1,8 @@
+file(GLOB VALVERL_HARDWARE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(VALVERL_HARDWARE_SOURCES)
+  add_library(valverl_hardware OBJECT ${VALVERL_HARDWARE_SOURCES})
+  target_link_libraries(valverl_hardware PUBLIC valverl_envs)
+else()
+  add_library(valverl_hardware INTERFACE)
+  target_link_libraries(valverl_hardware INTERFACE valverl_envs)
+endif()

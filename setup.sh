@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Installs what valverl needs from Debian's packages (idempotent), then configures and
+# builds it. Usage: ./setup.sh [BUILD_DIR]   (default: build)
+set -euo pipefail
+cd "$(dirname "$0")"
+BUILD_DIR=${1:-build}
+
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config git
+  libtorch-dev libeigen3-dev libyaml-cpp-dev libcxxopts-dev libhdf5-dev
+  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libfmt-dev
+  # LibTorch calls whatever libblas.so.3 is selected; the reference BLAS is ~5x slower.
+  libopenblas0-pthread
+  # Plotting and the Python peer benchmark run on Debian's interpreter.
+  python3 python3-numpy python3-matplotlib python3-h5py python3-yaml python3-torch
+  # Firmware and firmware-in-the-loop.
+  gcc-avr avr-libc binutils-avr libsimavr-dev simavr libelf-dev
+  # Decoder fuzzing (libFuzzer, ASan, UBSan).
+  clang libclang-rt-dev
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo
+cmake --build "$BUILD_DIR" -j "$(nproc)"

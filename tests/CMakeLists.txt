@@ -1,0 +1,24 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One binary per area; learning-quality tests are their own binary under the label
+# "learning" so they can be run apart (ctest -L learning / -LE learning).
+function(valverl_test_area area)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  set(target tests_${area})
+  add_executable(${target} ${sources})
+  target_link_libraries(${target} PRIVATE valverl_all GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE VALVERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    VALVERL_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${area}" ${ARGN})
+endfunction()
+
+valverl_test_area(core)
+valverl_test_area(envs)
+valverl_test_area(agents)
+valverl_test_area(hardware)
+valverl_test_area(learning)
