@@ -66,6 +66,8 @@ struct has_validate<T, std::void_t<decltype(std::declval<const T&>().validate(
                            std::declval<const YamlReader&>()))>> : std::true_type {};
 
 std::string format_range(const Range& r);
+// The shortest text that reads back as the same double.
+std::string shortest_repr(double x);
 std::string format_one_of(const OneOf& o);
 
 // Reads a YAML mapping into a config struct. Construct it on a node, call
@@ -126,6 +128,8 @@ class YamlEmitter {
       YAML::Node seq(YAML::NodeType::Sequence);
       for (const auto& x : value) seq.push_back(x);
       node[key] = seq;
+    } else if constexpr (std::is_floating_point_v<T>) {
+      node[key] = shortest_repr(value);  // 0.1, not 0.10000000000000001
     } else {
       node[key] = value;
     }

@@ -1,0 +1,62 @@
+#include "experiments/src/cli_common.h"
+
+#include <iostream>
+
+namespace valverl {
+
+std::string command_line(int argc, char** argv) {
+  std::string s = "valverl";
+  for (int i = 0; i < argc; ++i) s += std::string(" ") + argv[i];
+  return s;
+}
+
+bool parse_or_help(cxxopts::Options& options, int argc, char** argv, cxxopts::ParseResult& out) {
+  options.add_options()("h,help", "Show this help");
+  out = options.parse(argc, argv);
+  if (out.count("help")) {
+    std::cout << options.help() << "\n";
+    return false;
+  }
+  if (!out.unmatched().empty())
+    throw ConfigError("unexpected argument '" + out.unmatched().front() + "' (see --help)");
+  return true;
+}
+
+void add_env_options(cxxopts::Options& options) {
+  options.add_options("Environment")
+    ("valve", "Valve: valve1, valve2, valve3 or a parameter file", cxxopts::value<std::string>()->default_value("valve1"))
+    ("env", "YAML file whose `env:` section describes the environment (e.g. the bench)", cxxopts::value<std::string>())
+    ("schedule", "Reference schedule: random (one per 5 s episode), 5s or 2.5s (changes every 5 s / 2.5 s)", cxxopts::value<std::string>())
+    ("steps", "Steps per episode (default 100 for random, 400 = 20 s for 5s and 2.5s)", cxxopts::value<int>())
+    ("output-noise", "Std of noise on the observed angle", cxxopts::value<double>())
+    ("control-noise", "Std of noise on the applied PWM", cxxopts::value<double>())
+    ("initial", "Episode start: rest, random or continue", cxxopts::value<std::string>())
+    ("set", "Override an env key, e.g. --set reference_min=0.2 (repeatable)", cxxopts::value<std::vector<std::string>>());
+}
+
+EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {
+  YAML::Node node(YAML::NodeType::Map);
+  *source = "command line";
+  if (r.count("env")) {
+    *source = r["env"].as<std::string>();
+    YAML::Node file = load_yaml_file(*source);
+    node = file["env"] ? file["env"] : file;
+  } else {
+    node["valve"] = r["valve"].as<std::string>();
+  }
+  if (r.count("schedule")) {
+    node["schedule"] = r["schedule"].as<std::string>();
+    if (!r.count("steps") && !node["episode_steps"] && r["schedule"].as<std::string>() != "random")
+      node["episode_steps"] = 400;
+  }
+  if (r.count("steps")) node["episode_steps"] = r["steps"].as<int>();
+  if (r.count("output-noise")) node["noise"]["output_std"] = r["output-noise"].as<double>();
+  if (r.count("control-noise")) node["noise"]["control_std"] = r["control-noise"].as<double>();
+  if (r.count("initial")) node["initial"] = r["initial"].as<std::string>();
+  if (r.count("set")) apply_overrides(node, r["set"].as<std::vector<std::string>>());
+  return read_config<EnvConfig>(node, *source, r.count("env") ? "env" : "");
+}
+
+void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }
+
+}  // namespace valverl

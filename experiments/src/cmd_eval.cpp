@@ -1,0 +1,78 @@
+// valverl eval: runs a controller on a valve and prints the paper's metric (section V).
+#include <cstdio>
+#include <iostream>
+
+#include "agents/guides/guide.h"
+#include "core/run_log.h"
+#include "experiments/src/cli_common.h"
+#include "experiments/src/command.h"
+#include "experiments/src/evaluation.h"
+
+namespace valverl {
+namespace {
+
+int run_eval(int argc, char** argv) {
+  cxxopts::Options options("valverl eval", "Evaluate a controller on a valve: MSE, L2 and mean cost");
+  add_env_options(options);
+  options.add_options()
+    ("controller", "Controller: a registered guide (pi, ...)", cxxopts::value<std::string>()->default_value("pi"))
+    ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
+    ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
+    ("seed", "Seed: same seed, same references and valve randomness for every controller", cxxopts::value<uint64_t>()->default_value("0"))
+    ("out", "HDF5 file for the per-step log", cxxopts::value<std::string>())
+    ("json", "Print one JSON object on stdout");
+  cxxopts::ParseResult r;
+  if (!parse_or_help(options, argc, argv, r)) return 0;
+  const int episodes = r["episodes"].as<int>();
+  if (episodes < 1) throw ConfigError("--episodes: value " + std::to_string(episodes) + " is out of range [1, inf)");
+  const uint64_t seed = r["seed"].as<uint64_t>();
+
+  std::string source;
+  const EnvConfig env_config = env_config_from_options(r, &source);
+  auto env = make_env(env_config, source);
+  const ValveParams valve = load_valve(env_config.valve);
+
+  YAML::Node guide_node(YAML::NodeType::Map);
+  guide_node["type"] = r["controller"].as<std::string>();
+  if (guide_node["type"].as<std::string>() == "pi") guide_node["gains"] = r["gains"].as<std::string>();
+  auto guide = make_guide({guide_node, "--controller", "controller", valve});
+  const PolicyFn policy = [&](const Observation& x) { return guide->control(x); };
+
+  YAML::Node resolved;
+  resolved["command"] = "eval";
+  resolved["env"] = to_yaml(env_config);
+  resolved["controller"] = guide_node;
+  resolved["controller_resolved"] = guide->describe();
+  resolved["episodes"] = episodes;
+  resolved["seed"] = seed;
+  std::unique_ptr<RunLog> log;
+  if (r.count("out")) {
+    log = std::make_unique<RunLog>(RunLog::create(
+        r["out"].as<std::string>(), {yaml_to_string(resolved), seed, command_line(argc, argv)}));
+  }
+  const EvalResult e = evaluate(*env, policy, episodes, seed, log.get());
+  if (log) {
+    log->append_row("eval", {{"episodes", double(e.episodes)}, {"mse", e.mse}, {"l2", e.l2},
+                             {"mean_cost", e.mean_cost}, {"clamp_count", double(e.clamp_count)}});
+    log->flush();
+  }
+  if (r.count("json")) {
+    print_json({{"valve", valve.name}, {"controller", guide->describe()},
+                {"schedule", env_config.schedule}, {"episodes", e.episodes}, {"steps", e.steps},
+                {"seed", seed}, {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost},
+                {"clamp_count", e.clamp_count},
+                {"output_noise", env_config.noise.output_std},
+                {"control_noise", env_config.noise.control_std}});
+  } else {
+    std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n", valve.name.c_str(),
+                guide->describe().c_str(), env_config.schedule.c_str(), e.episodes,
+                env_config.episode_steps, static_cast<unsigned long long>(seed));
+    std::printf("mse %.6f   l2 %.4f   mean_cost %.5f   clamped %lld\n", e.mse, e.l2, e.mean_cost,
+                static_cast<long long>(e.clamp_count));
+  }
+  return 0;
+}
+
+}  // namespace
+VALVERL_COMMAND(eval, "Evaluate a controller on a valve (MSE, L2, mean cost)", run_eval);
+}  // namespace valverl

@@ -1,0 +1,50 @@
+#include "experiments/src/evaluation.h"
+
+#include <cmath>
+#include <optional>
+
+namespace valverl {
+
+EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t seed, RunLog* log) {
+  EvalResult out;
+  double sum_sq = 0.0, sum_cost = 0.0, sum_l2 = 0.0;
+  for (int ep = 0; ep < episodes; ++ep) {
+    Observation x = env.reset(ep == 0 ? std::optional<uint64_t>(seed) : std::nullopt);
+    double ep_sq = 0.0, ep_cost = 0.0;
+    int steps = 0;
+    int64_t clamps = 0;
+    for (;;) {
+      const double reference = x.reference;
+      const StepResult r = env.step(policy(x));
+      const double err = r.info.sensor_angle - reference;
+      ep_sq += err * err;
+      ep_cost += r.cost;
+      ++steps;
+      clamps = r.info.clamp_count;
+      if (log) {
+        log->record_step(ep, {static_cast<double>(r.info.step), r.info.time_s, reference,
+                              r.info.sensor_angle, r.info.control, r.cost, r.info.plate_angle,
+                              r.info.applied_control, r.observation.angle});
+      }
+      if (r.terminated || r.truncated) break;
+      x = r.observation;
+    }
+    sum_sq += ep_sq;
+    sum_cost += ep_cost;
+    sum_l2 += std::sqrt(ep_sq);
+    out.steps += steps;
+    out.clamp_count += clamps;
+    if (log) {
+      log->end_episode({{"episode", double(ep)}, {"steps", double(steps)},
+                        {"cost_sum", ep_cost}, {"mse", ep_sq / steps},
+                        {"l2", std::sqrt(ep_sq)}, {"clamp_count", double(clamps)}});
+    }
+  }
+  out.episodes = episodes;
+  out.mse = out.steps ? sum_sq / out.steps : 0.0;
+  out.mean_cost = out.steps ? sum_cost / out.steps : 0.0;
+  out.l2 = episodes ? sum_l2 / episodes : 0.0;
+  return out;
+}
+
+}  // namespace valverl

@@ -1,0 +1,102 @@
+#include <gtest/gtest.h>
+
+#include "core/config.h"
+
+namespace valverl {
+namespace {
+
+struct Inner {
+  double gain = 1.5;
+  std::string mode = "fast";
+  template <class V>
+  void visit(V& v) {
+    v("gain", gain, "a gain", Range{0.0, 10.0});
+    v("mode", mode, "a mode", OneOf{"fast", "slow"});
+  }
+};
+
+struct Outer {
+  int count = 3;
+  bool flag = false;
+  std::vector<double> levels{0.1, 0.2};
+  Inner inner;
+  template <class V>
+  void visit(V& v) {
+    v("count", count, "a count", Range{1, 100});
+    v("flag", flag, "a flag");
+    v("levels", levels, "levels", Range{0.0, 1.0});
+    v("inner", inner, "nested");
+  }
+};
+
+std::string error_of(const std::string& yaml) {
+  try {
+    read_config<Outer>(parse_yaml(yaml, "exp.yaml"), "exp.yaml");
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, AbsentKeysKeepDefaults) {
+  const Outer o = read_config<Outer>(parse_yaml("inner: {gain: 2}", "x.yaml"), "x.yaml");
+  EXPECT_EQ(o.count, 3);
+  EXPECT_DOUBLE_EQ(o.inner.gain, 2.0);
+  EXPECT_EQ(o.inner.mode, "fast");
+  EXPECT_EQ(o.levels.size(), 2u);
+}
+
+TEST(Config, ErrorsNameFileKeyValueAndRange) {
+  EXPECT_EQ(error_of("inner: {gain: 12}"),
+            "exp.yaml: key 'inner.gain': value 12 is out of range [0, 10]");
+  EXPECT_EQ(error_of("count: 0"), "exp.yaml: key 'count': value 0 is out of range [1, 100]");
+  EXPECT_EQ(error_of("inner: {mode: medium}"),
+            "exp.yaml: key 'inner.mode': value 'medium' is not one of {fast, slow}");
+  EXPECT_EQ(error_of("count: 2.5"), "exp.yaml: key 'count': value '2.5' is not an integer");
+  EXPECT_EQ(error_of("inner: {gain: abc}"), "exp.yaml: key 'inner.gain': value 'abc' is not a number");
+  EXPECT_EQ(error_of("flag: maybe"), "exp.yaml: key 'flag': value 'maybe' is not a boolean (true/false)");
+  EXPECT_EQ(error_of("levels: [0.5, 2]"), "exp.yaml: key 'levels[1]': value 2 is out of range [0, 1]");
+  EXPECT_EQ(error_of("inner: 3"), "exp.yaml: key 'inner': expected a mapping");
+}
+
+TEST(Config, UnknownKeyIsAnErrorListingTheKnownOnes) {
+  const std::string e = error_of("inner: {gian: 2}");
+  EXPECT_NE(e.find("exp.yaml: key 'inner.gian': unknown key"), std::string::npos) << e;
+  EXPECT_NE(e.find("gain"), std::string::npos) << e;
+}
+
+TEST(Config, MalformedYamlNamesFileAndLine) {
+  const std::string e = error_of("count: 3\ninner: {gain: [1,\n");
+  EXPECT_NE(e.find("exp.yaml: malformed YAML at line"), std::string::npos) << e;
+}
+
+TEST(Config, MissingFileIsAConfigError) {
+  EXPECT_THROW(load_yaml_file("/nonexistent/exp.yaml"), ConfigError);
+}
+
+TEST(Config, OverridesAndRoundTrip) {
+  YAML::Node n = parse_yaml("count: 5", "x.yaml");
+  apply_overrides(n, {"inner.gain=0.25", "levels=[0.3]", "flag=true"});
+  const Outer o = read_config<Outer>(n, "x.yaml");
+  EXPECT_EQ(o.count, 5);
+  EXPECT_DOUBLE_EQ(o.inner.gain, 0.25);
+  EXPECT_TRUE(o.flag);
+  ASSERT_EQ(o.levels.size(), 1u);
+  // The emitted YAML reads back to the same values, with short numbers.
+  const std::string text = yaml_to_string(to_yaml(o));
+  EXPECT_NE(text.find("gain: 0.25"), std::string::npos) << text;
+  const Outer back = read_config<Outer>(parse_yaml(text, "emitted"), "emitted");
+  EXPECT_DOUBLE_EQ(back.inner.gain, 0.25);
+  EXPECT_DOUBLE_EQ(back.levels[0], 0.3);
+  EXPECT_THROW(apply_overrides(n, {"novalue"}), ConfigError);
+}
+
+TEST(Config, ShortestReprRoundTrips) {
+  for (double x : {0.1, 1.0 / 3.0, 1e-300, -2.28, 12345.678}) {
+    EXPECT_EQ(std::strtod(shortest_repr(x).c_str(), nullptr), x);
+  }
+  EXPECT_EQ(shortest_repr(0.1), "0.1");
+}
+
+}  // namespace
+}  // namespace valverl

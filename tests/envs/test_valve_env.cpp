@@ -1,0 +1,161 @@
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "envs/valve_env.h"
+
+namespace valverl {
+namespace {
+
+EnvConfig config(const std::string& schedule = "random", int steps = 100) {
+  EnvConfig c;
+  c.valve = "valve1";
+  c.schedule = schedule;
+  c.episode_steps = steps;
+  return c;
+}
+
+std::vector<double> rollout(Env& env, uint64_t seed, double (*policy)(const Observation&), int episodes) {
+  std::vector<double> trace;
+  for (int e = 0; e < episodes; ++e) {
+    Observation x = env.reset(e == 0 ? std::optional<uint64_t>(seed) : std::nullopt);
+    for (;;) {
+      const StepResult r = env.step(policy(x));
+      trace.insert(trace.end(), {r.observation.reference, r.observation.angle, r.cost});
+      if (r.truncated || r.terminated) break;
+      x = r.observation;
+    }
+  }
+  return trace;
+}
+
+double constant_policy(const Observation&) { return 0.2; }
+double bang_policy(const Observation& x) { return x.angle > x.reference ? 0.5 : 0.0; }
+
+TEST(ValveEnv, SameSeedSameNumbers) {
+  auto a = make_env(config(), "test"), b = make_env(config(), "test");
+  EXPECT_EQ(rollout(*a, 11, bang_policy, 3), rollout(*b, 11, bang_policy, 3));
+  EXPECT_NE(rollout(*a, 11, bang_policy, 1), rollout(*a, 12, bang_policy, 1));
+}
+
+TEST(ValveEnv, ReferencesDoNotDependOnTheController) {
+  EnvConfig c = config("2.5s", 400);
+  auto a = make_env(c, "test"), b = make_env(c, "test");
+  const auto ta = rollout(*a, 5, constant_policy, 2), tb = rollout(*b, 5, bang_policy, 2);
+  ASSERT_EQ(ta.size(), tb.size());
+  for (std::size_t i = 0; i < ta.size(); i += 3) ASSERT_EQ(ta[i], tb[i]) << "step " << i / 3;
+}
+
+TEST(ValveEnv, PiecewiseScheduleChangesEveryHold) {
+  auto env = make_env(config("5s", 400), "test");
+  env->reset(3);
+  std::set<double> refs;
+  int changes = 0;
+  double last = -1;
+  for (int t = 1; t <= 400; ++t) {
+    const StepResult r = env->step(0.2);
+    if (r.observation.reference != last && last >= 0) {
+      ++changes;
+      EXPECT_EQ(t % 100, 0) << "reference changed at step " << t;
+    }
+    last = r.observation.reference;
+    EXPECT_GE(last, 0.1);
+    EXPECT_LE(last, 0.9);
+    EXPECT_EQ(r.truncated, t == 400);
+    EXPECT_FALSE(r.terminated);
+  }
+  EXPECT_EQ(changes, 4);  // at steps 100, 200, 300 and (for the next observation) 400
+}
+
+TEST(ValveEnv, ControlsOutsideTheRangeAreClampedAndCounted) {
+  auto env = make_env(config(), "test");
+  env->reset(1);
+  StepResult r = env->step(1.5);
+  EXPECT_TRUE(r.info.clamped);
+  EXPECT_DOUBLE_EQ(r.info.control, 0.8);
+  EXPECT_DOUBLE_EQ(r.observation.previous_control, 0.8);
+  r = env->step(-0.1);
+  EXPECT_DOUBLE_EQ(r.info.control, 0.0);
+  r = env->step(0.3);
+  EXPECT_FALSE(r.info.clamped);
+  r = env->step(std::nan(""));
+  EXPECT_TRUE(r.info.clamped);
+  EXPECT_DOUBLE_EQ(r.info.control, 0.0);
+  EXPECT_EQ(r.info.clamp_count, 3);
+  env->reset();
+  EXPECT_EQ(env->step(0.3).info.clamp_count, 0);
+}
+
+TEST(ValveEnv, Valve3HasItsOwnRange) {
+  EnvConfig c = config();
+  c.valve = "valve3";
+  auto env = make_env(c, "test");
+  EXPECT_DOUBLE_EQ(env->control_range().max, 0.6);
+  env->reset(0);
+  EXPECT_DOUBLE_EQ(env->step(0.7).info.control, 0.6);
+}
+
+TEST(ValveEnv, InjectedNoiseDisturbsTheObservationNotTheCost) {
+  EnvConfig c = config();
+  c.noise.output_std = 0.1;
+  c.noise.control_std = 0.05;
+  auto env = make_env(c, "test");
+  env->reset(2);
+  double obs_dev = 0, ctl_dev = 0;
+  for (int t = 0; t < 99; ++t) {
+    const StepResult r = env->step(0.2);
+    obs_dev += std::abs(r.observation.angle - r.info.sensor_angle);
+    ctl_dev += std::abs(r.info.applied_control - r.info.control);
+    EXPECT_DOUBLE_EQ(r.cost, std::abs(r.info.sensor_angle - r.observation.reference));
+  }
+  EXPECT_NEAR(obs_dev / 99, 0.1 * std::sqrt(2 / M_PI), 0.02);  // E|N(0, s)| = s sqrt(2/pi)
+  EXPECT_NEAR(ctl_dev / 99, 0.05 * std::sqrt(2 / M_PI), 0.01);
+}
+
+TEST(ValveEnv, ObservationCarriesThePreviousAngle) {
+  auto env = make_env(config(), "test");
+  Observation x = env->reset(4);
+  for (int t = 0; t < 10; ++t) {
+    const StepResult r = env->step(0.3);
+    EXPECT_DOUBLE_EQ(r.observation.previous_angle, x.angle);
+    x = r.observation;
+  }
+}
+
+TEST(ValveEnv, UnknownValveOrEnvTypeIsAClearError) {
+  EnvConfig c = config();
+  c.valve = "valve9";
+  try {
+    make_env(c, "exp.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("valve9"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("valve1"), std::string::npos);
+  }
+  c = config();
+  c.type = "gym";
+  try {
+    make_env(c, "exp.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("exp.yaml: key 'env.type': unknown env 'gym' (registered: "),
+              std::string::npos) << e.what();
+  }
+}
+
+TEST(ValveParams, EmbeddedValvesLoadAndBadFilesAreClear) {
+  for (const char* v : {"valve1", "valve2", "valve3"}) EXPECT_EQ(load_valve(v).name, v);
+  EXPECT_THROW(parse_valve("name: x\ncontrol_max: 1.5\n", "bad.yaml"), ConfigError);
+  try {
+    parse_valve("name: x\nplant: {spring_preload: -1}\n", "bad.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.yaml: key 'plant.spring_preload': value -1 is out of range"),
+              std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_valve("name: x\ncontrol_min: 0.5\ncontrol_max: 0.4\n", "bad.yaml"), ConfigError);
+  EXPECT_THROW(parse_valve("name: x\nplant: {sprng: 1}\n", "bad.yaml"), ConfigError);
+}
+
+}  // namespace
+}  // namespace valverl
