@@ -1,5 +1,7 @@
 // valverl tune: PI gains from an ARX model (section III-A), by pole placement.
 #include <cstdio>
+#include <string>
+#include <vector>
 
 #include "core/identification.h"
 #include "envs/valve_params.h"
@@ -14,15 +16,24 @@ int run_tune(int argc, char** argv) {
                            "PI gains (r0, r1) of eq. 1 from an ARX model (a, b1, b2) for a damping "
                            "ratio and a rise time");
   options.add_options()
-    ("a", "ARX pole a", cxxopts::value<double>())
+    ("a,pole", "ARX pole a (--a A)", cxxopts::value<double>())
     ("b1", "ARX gain b1", cxxopts::value<double>())
     ("b2", "ARX gain b2", cxxopts::value<double>())
     ("valve", "Take (a, b1, b2) from this valve's published model instead", cxxopts::value<std::string>())
     ("zeta", "Damping ratio", cxxopts::value<double>()->default_value("1.0"))
     ("rise-time", "10-90 % rise time [s]", cxxopts::value<double>()->default_value("0.8"))
     ("json", "Print one JSON object on stdout");
+  // cxxopts takes no one-letter long options, but the paper's name for the pole is `a`:
+  // read `--a X` / `--a=X` as the short option `-a`.
+  std::vector<std::string> args(argv, argv + argc);
+  std::vector<char*> argv2;
+  for (auto& a : args) {
+    if (a == "--a") a = "-a";
+    else if (a.rfind("--a=", 0) == 0) a = "--pole=" + a.substr(4);
+    argv2.push_back(a.data());
+  }
   cxxopts::ParseResult r;
-  if (!parse_or_help(options, argc, argv, r)) return 0;
+  if (!parse_or_help(options, argc, argv2.data(), r)) return 0;
   ArxModel m;
   if (r.count("valve")) {
     const ValveParams v = load_valve(r["valve"].as<std::string>());

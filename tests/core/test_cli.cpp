@@ -1,0 +1,94 @@
+// The command line as a user meets it: exit codes and messages of the real binary.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+struct Output {
+  int code;
+  std::string text;  // stdout and stderr
+};
+
+Output run(const std::string& args) {
+  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  std::array<char, 4096> buf;
+  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, text};
+}
+
+TEST(Cli, VersionAndHelp) {
+  EXPECT_EQ(run("--version").code, 0);
+  const Output help = run("--help");
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.text.find("eval"), std::string::npos);
+  const Output eval_help = run("eval --help");
+  EXPECT_EQ(eval_help.code, 0);
+  EXPECT_NE(eval_help.text.find("--schedule"), std::string::npos);
+  EXPECT_NE(run("frobnicate").code, 0);
+}
+
+TEST(Cli, BadInputsExitNonZeroWithClearMessages) {
+  Output o = run("eval --valve valve9 --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("valve 'valve9'"), std::string::npos) << o.text;
+  o = run("eval --valve valve1 --schedule 3s --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("key 'schedule': value '3s' is not one of {random, 5s, 2.5s}"), std::string::npos) << o.text;
+  o = run("eval --valve valve1 --controller lqr --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("unknown guide 'lqr' (registered: "), std::string::npos) << o.text;
+  o = run("eval --valve valve1 --output-noise 2 --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("key 'noise.output_std': value 2 is out of range [0, 1]"), std::string::npos) << o.text;
+  o = run("eval --valve valve1 --episodes 0");
+  EXPECT_EQ(o.code, 2);
+  o = run("tune --a 1.2 --b1 -0.1 --b2 -0.1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("--a"), std::string::npos);
+
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto bad = (dir / "valverl_bad_valve.yaml").string();
+  std::ofstream(bad) << "name: bad\nplant:\n  viscous: -3\n";
+  o = run("eval --valve " + bad + " --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find(bad + ": key 'plant.viscous': value -3 is out of range [0, 10]"), std::string::npos) << o.text;
+  std::ofstream(bad) << "name: bad\nplant: [1, 2\n";
+  o = run("eval --valve " + bad + " --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("malformed YAML"), std::string::npos) << o.text;
+  const auto env = (dir / "valverl_bad_env.yaml").string();
+  std::ofstream(env) << "env:\n  valve: valve1\n  sheduel: 5s\n";
+  o = run("eval --env " + env + " --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find(env + ": key 'env.sheduel': unknown key"), std::string::npos) << o.text;
+}
+
+TEST(Cli, EvalJsonHasThePromisedKeysAndIsDeterministic) {
+  const Output a = run("eval --valve valve2 --schedule 2.5s --episodes 2 --seed 9 --json");
+  ASSERT_EQ(a.code, 0) << a.text;
+  const auto j = nlohmann::json::parse(a.text);
+  for (const char* k : {"mse", "l2", "mean_cost"}) EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_GT(j["mse"].get<double>(), 0.0);
+  EXPECT_EQ(run("eval --valve valve2 --schedule 2.5s --episodes 2 --seed 9 --json").text, a.text);
+}
+
+TEST(Cli, TuneJson) {
+  const Output o = run("tune --a 0.78 --b1 -0.18 --b2 -0.23 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto j = nlohmann::json::parse(o.text);
+  EXPECT_LT(j["r0"].get<double>(), 0.0);
+  EXPECT_NEAR(j["arx_rise_time_s"].get<double>(), 0.8, 0.051);
+}
+
+}  // namespace
