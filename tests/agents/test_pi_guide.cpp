@@ -1,0 +1,80 @@
+#include <gtest/gtest.h>
+
+#include "agents/guides/pi_guide.h"
+#include "envs/valve_env.h"
+
+namespace valverl {
+namespace {
+
+GuideContext context(const std::string& yaml, const std::string& valve = "valve1") {
+  return {parse_yaml(yaml, "exp.yaml"), "exp.yaml", "guide", load_valve(valve)};
+}
+
+TEST(PiGuide, IsTheVelocityFormOfEquation1) {
+  const PiGuide pi({-2.28, 1.83}, {0.0, 0.8});
+  const Observation x{0.5, 0.62, 0.6, 0.3};
+  EXPECT_NEAR(pi.control(x), 0.3 + 2.28 * 0.6 - 1.83 * 0.62 + (-2.28 + 1.83) * 0.5, 1e-12);
+}
+
+TEST(PiGuide, ClampsToTheControlRange) {
+  const PiGuide pi({-2.28, 1.83}, {0.0, 0.6});
+  EXPECT_DOUBLE_EQ(pi.control({0.0, 1.0, 1.0, 0.59}), 0.6);  // far above the reference: push
+  EXPECT_DOUBLE_EQ(pi.control({1.0, 0.0, 0.0, 0.01}), 0.0);
+}
+
+// Anti-windup: the velocity form integrates from the applied (clamped) u_{t-1}, so after a
+// long saturation the control leaves the bound on the first step the error changes sign.
+TEST(PiGuide, DoesNotWindUpInSaturation) {
+  EnvConfig c;
+  c.valve = "valve1";
+  c.episode_steps = 200;
+  auto env = make_env(c, "test");
+  const PiGuide pi({-2.28, 1.83}, env->control_range());
+  Observation x = env->reset(0);
+  // An unreachable reference below the stop keeps the PI saturated at the top of U.
+  int saturated = 0;
+  for (int t = 0; t < 60; ++t) {
+    const double u = pi.control({-0.2, x.previous_angle, x.angle, x.previous_control});
+    saturated += u == 0.8;
+    x = env->step(u).observation;
+  }
+  EXPECT_GT(saturated, 10);
+  // Now ask for the middle: the PI moves off the bound immediately.
+  const double u = pi.control({0.6, x.previous_angle, x.angle, x.previous_control});
+  EXPECT_LT(u, 0.8);
+}
+
+TEST(PiGuide, BatchEqualsScalar) {
+  const PiGuide pi({-1.31, 1.01}, {0.0, 0.8});
+  const float xs[12] = {0.5f, 0.4f, 0.45f, 0.2f, 0.1f, 0.9f, 0.8f, 0.7f, 0.9f, 0.1f, 0.2f, 0.0f};
+  float out[3];
+  pi.control_batch(xs, 3, out);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(out[i], pi.control(Observation::from_floats(xs + 4 * i)), 1e-6);
+}
+
+TEST(PiGuide, GainsFromPresetDesignOrManual) {
+  auto preset = make_guide(context("{type: pi}", "valve2"));
+  EXPECT_EQ(dynamic_cast<PiGuide&>(*preset).gains().r0, -1.31);
+  auto manual = make_guide(context("{type: pi, gains: manual, r0: -1, r1: 0.5}"));
+  EXPECT_EQ(dynamic_cast<PiGuide&>(*manual).gains().r1, 0.5);
+  auto designed = make_guide(context("{type: pi, gains: design, rise_time_s: 0.8}"));
+  const PiGains d = design_pi({0.78, -0.18, -0.23}, 1.0, 0.8).gains;
+  EXPECT_DOUBLE_EQ(dynamic_cast<PiGuide&>(*designed).gains().r0, d.r0);
+}
+
+TEST(GuideRegistry, UnknownNamesAndKeysAreClearErrors) {
+  try {
+    make_guide(context("{type: lqr}"));
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("exp.yaml: key 'guide.type': unknown guide 'lqr' (registered: "),
+              std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("pi"), std::string::npos);
+  }
+  EXPECT_THROW(make_guide(context("{type: pi, gains: tuned}")), ConfigError);
+  EXPECT_THROW(make_guide(context("{type: pi, r2: 1}")), ConfigError);
+}
+
+}  // namespace
+}  // namespace valverl
