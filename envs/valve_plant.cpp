@@ -5,54 +5,98 @@
 namespace valverl {
 
 ValvePlant::ValvePlant(const PlantParams& p)
-    : p_(p), current_decay_(std::exp(-p.resistance * p.internal_dt / p.inductance)) {}
+    : p_(p),
+      dt_over_j_(p.internal_dt / p.inertia),
+      viscous_factor_(1.0 / (1.0 + p.internal_dt * p.viscous / p.inertia)),
+      inv_travel_(1.0 / p.travel),
+      spring_linear_(p.spring_rise * (1.0 - p.spring_cubic)),
+      spring_cubic_(p.spring_rise * p.spring_cubic) {}
 
 void ValvePlant::begin_episode(PlantState& s, Rng& rng) const {
-  s.friction_scale = std::exp(p_.friction_trial_std * rng.normal());
+  s.friction_trial = p_.friction_trial_std * rng.normal();
+  // The walk starts from its stationary distribution: no episode begins "fresh".
+  s.friction_walk = p_.friction_walk_std * rng.normal();
+  s.friction_scale = std::exp(s.friction_trial + s.friction_walk);
+  s.winding_rise = p_.winding_temp_spread * rng.uniform();
 }
 
 double ValvePlant::spring_torque(double theta) const {
-  const double x = theta / p_.travel;
-  return p_.spring_preload + p_.spring_rise * ((1.0 - p_.spring_cubic) * x + p_.spring_cubic * x * x * x);
+  const double x = theta * inv_travel_;
+  return p_.spring_preload + x * (spring_linear_ + spring_cubic_ * x * x);
 }
 
-void ValvePlant::substep(PlantState& s, double pwm) const {
-  const double dt = p_.internal_dt;
+double ValvePlant::coulomb(const PlantState& s, double dir) const {
+  const double x = s.theta * inv_travel_;
+  return (dir > 0.0 ? p_.coulomb_opening : p_.coulomb_closing) * (1.0 + p_.coulomb_growth * x) *
+         s.friction_scale;
+}
+
+double ValvePlant::substep(PlantState& s, double pwm, const PeriodConstants& k) const {
   const double km = p_.torque_constant;
   // Exact current over dt with the speed frozen (electrical time constant ~1 ms).
-  const double i_ss = (pwm * p_.supply_voltage - km * s.omega) / p_.resistance;
-  s.current = i_ss + (s.current - i_ss) * current_decay_;
-  const double x = s.theta / p_.travel;
-  const double drive = km * s.current - spring_torque(s.theta);
+  const double i_ss = (pwm * p_.supply_voltage - km * s.omega) * k.inv_r;
+  s.current = i_ss + (s.current - i_ss) * k.decay;
+  const double x = s.theta * inv_travel_;
+  const double drive = km * s.current - (p_.spring_preload + x * (spring_linear_ + spring_cubic_ * x * x));
   const double growth = 1.0 + p_.coulomb_growth * x;
-  const bool opening = s.omega > 0.0 || (s.omega == 0.0 && drive > 0.0);
-  const double coulomb =
-      (opening ? p_.coulomb_opening : p_.coulomb_closing) * growth * s.friction_scale;
-  if (s.omega == 0.0 && std::abs(drive) <= p_.stiction_ratio * coulomb) return;  // stuck
-  const double dir = s.omega != 0.0 ? (s.omega > 0.0 ? 1.0 : -1.0) : (drive > 0.0 ? 1.0 : -1.0);
-  const double accel_dt = dt / p_.inertia * (drive - coulomb * dir);
-  double omega = (s.omega + accel_dt) / (1.0 + dt * p_.viscous / p_.inertia);
+  double dir;
+  if (s.omega == 0.0) {
+    // Karnopp: stuck until the net torque exceeds the static friction of its direction.
+    dir = drive > 0.0 ? 1.0 : -1.0;
+    const double f_static = p_.stiction_ratio * growth * (drive > 0.0 ? k.f_open : k.f_close);
+    if (std::abs(drive) <= f_static) return s.current * s.current;
+  } else {
+    dir = s.omega > 0.0 ? 1.0 : -1.0;
+  }
+  const double friction = growth * (dir > 0.0 ? k.f_open : k.f_close);
+  double omega = (s.omega + dt_over_j_ * (drive - friction * dir)) * viscous_factor_;
   if (omega * dir < 0.0) omega = 0.0;  // friction stops the plate, it cannot reverse it
   s.omega = omega;
-  s.theta += dt * omega;
+  s.theta += p_.internal_dt * omega;
   if (s.theta <= 0.0) {
     s.theta = 0.0;
-    s.omega = std::max(0.0, s.omega);
+    s.omega = 0.0;  // inelastic: the stop absorbs the plate's energy
   } else if (s.theta >= p_.travel) {
     s.theta = p_.travel;
-    s.omega = std::min(0.0, s.omega);
+    s.omega = 0.0;
   }
+  return s.current * s.current;
 }
 
 PlantState ValvePlant::step(const PlantState& s0, double pwm, double period_s, Rng& rng) const {
   PlantState s = s0;
-  const int n = static_cast<int>(std::lround(period_s / p_.internal_dt));
-  const int n_late = std::min(n, static_cast<int>(std::lround(p_.latency_s / p_.internal_dt)));
-  for (int k = 0; k < n_late; ++k) substep(s, s.pwm);
-  for (int k = n_late; k < n; ++k) substep(s, pwm);
+  const double dt = p_.internal_dt;
+  const double r = resistance(s);
+  const PeriodConstants k{std::exp(-r * dt / p_.inductance), 1.0 / r,
+                          p_.coulomb_opening * s.friction_scale,
+                          p_.coulomb_closing * s.friction_scale};
+  const int n = static_cast<int>(std::lround(period_s / dt));
+  // The previous command is still in flight for `latency`; the step holding the switch sees
+  // the time-weighted mix of both (the motor responds to the average voltage).
+  const double late = std::min(p_.latency_s / dt, static_cast<double>(n));
+  const int n_late = static_cast<int>(late);
+  const double frac = late - n_late;
+  double i2 = 0.0;
+  for (int j = 0; j < n_late; ++j) i2 += substep(s, s0.pwm, k);
+  if (n_late < n) {
+    i2 += substep(s, frac * s0.pwm + (1.0 - frac) * pwm, k);
+    for (int j = n_late + 1; j < n; ++j) i2 += substep(s, pwm, k);
+  }
   s.pwm = pwm;
-  // Friction drifts within an episode: a lognormal walk pulled back to the episode's level.
-  s.friction_scale *= std::exp(p_.friction_walk_std * std::sqrt(period_s) * rng.normal());
+  // Winding heat balance over the period, exact for the period's mean Joule power.
+  if (p_.temp_coefficient > 0.0 && p_.thermal_resistance > 0.0) {
+    const double power = r * i2 / std::max(n, 1);
+    const double relax = std::exp(-period_s / (p_.thermal_resistance * p_.thermal_capacity));
+    s.winding_rise = power * p_.thermal_resistance + (s.winding_rise - power * p_.thermal_resistance) * relax;
+  }
+  // Friction drifts within an episode: an Ornstein-Uhlenbeck walk in log friction, pulled
+  // back to the episode's level with time constant tau_walk (exact discretisation).
+  if (p_.friction_walk_std > 0.0) {
+    const double rho = std::exp(-period_s / p_.friction_walk_time_s);
+    s.friction_walk = rho * s.friction_walk +
+                      p_.friction_walk_std * std::sqrt(1.0 - rho * rho) * rng.normal();
+  }
+  s.friction_scale = std::exp(s.friction_trial + s.friction_walk);
   return s;
 }
 
