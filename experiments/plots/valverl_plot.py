@@ -73,15 +73,18 @@ def hysteresis(args):
         lv = {k: f["tables/levels"][k][:] for k in f["tables/levels"].keys()}
     fig, (ax_t, ax_l) = plt.subplots(1, 2, figsize=(11, 4))
     repeats = np.unique(s["episode"]).astype(int)
+    # Trials overlaid on their own time axis, so the trial-to-trial spread shows.
     for r in repeats:
         m = s["episode"] == r
-        ax_t.plot(s["time_s"][m], s["angle"][m], lw=0.9, label=f"trial {r + 1}")
+        t = s["time_s"][m] - s["time_s"][m][0]
+        ax_t.plot(t, s["angle"][m], lw=0.9, label=f"trial {r + 1}")
         ax_l.plot(s["control"][m], s["angle"][m], lw=0.6, alpha=0.7, color=f"C{r % 10}")
     ax_t2 = ax_t.twinx()
     m0 = s["episode"] == repeats[0]
-    ax_t2.step(s["time_s"][m0], s["control"][m0], where="post", color="k", lw=0.8, alpha=0.5)
+    ax_t2.step(s["time_s"][m0] - s["time_s"][m0][0], s["control"][m0], where="post", color="k",
+               lw=0.8, alpha=0.5)
     ax_t2.set_ylabel("PWM (black)")
-    ax_t.set_xlabel("time [s]")
+    ax_t.set_xlabel("time in trial [s]")
     ax_t.set_ylabel("normalised angle")
     ax_t.legend(fontsize=7)
     ax_t.grid(alpha=0.3)

@@ -59,4 +59,10 @@ EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* so
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }
 
+ValveBackend& valve_backend(Env& env) {
+  auto* valve_env = dynamic_cast<ValveEnv*>(&env);
+  if (!valve_env) throw ConfigError("env '" + env.name() + "' is not a valve: open-loop tests need one");
+  return valve_env->backend();
+}
+
 }  // namespace valverl

@@ -24,4 +24,8 @@ EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* so
 
 void print_json(const nlohmann::json& j);
 
+// The valve behind an env built by make_env (simulated or bench), for the open-loop
+// procedures. Throws ConfigError if the env is not a valve task.
+ValveBackend& valve_backend(Env& env);
+
 }  // namespace valverl

@@ -17,6 +17,8 @@ int run_eval(int argc, char** argv) {
   options.add_options()
     ("controller", "Controller: a registered guide (pi, ...)", cxxopts::value<std::string>()->default_value("pi"))
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
+    ("r0", "PI gain r0 (with --r1: manual gains)", cxxopts::value<double>())
+    ("r1", "PI gain r1", cxxopts::value<double>())
     ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
     ("seed", "Seed: same seed, same references and valve randomness for every controller", cxxopts::value<uint64_t>()->default_value("0"))
     ("out", "HDF5 file for the per-step log", cxxopts::value<std::string>())
@@ -34,7 +36,15 @@ int run_eval(int argc, char** argv) {
 
   YAML::Node guide_node(YAML::NodeType::Map);
   guide_node["type"] = r["controller"].as<std::string>();
-  if (guide_node["type"].as<std::string>() == "pi") guide_node["gains"] = r["gains"].as<std::string>();
+  if (guide_node["type"].as<std::string>() == "pi") {
+    guide_node["gains"] = r["gains"].as<std::string>();
+    if (r.count("r0") != r.count("r1")) throw ConfigError("--r0 and --r1 go together");
+    if (r.count("r0")) {
+      guide_node["gains"] = "manual";
+      guide_node["r0"] = r["r0"].as<double>();
+      guide_node["r1"] = r["r1"].as<double>();
+    }
+  }
   auto guide = make_guide({guide_node, "--controller", "controller", valve});
   const PolicyFn policy = [&](const Observation& x) { return guide->control(x); };
 

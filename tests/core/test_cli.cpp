@@ -83,6 +83,22 @@ TEST(Cli, EvalJsonHasThePromisedKeysAndIsDeterministic) {
   EXPECT_EQ(run("eval --valve valve2 --schedule 2.5s --episodes 2 --seed 9 --json").text, a.text);
 }
 
+TEST(Cli, IdentifyAndHysteresisJsonKeys) {
+  Output o = run("identify --valve valve3 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  auto j = nlohmann::json::parse(o.text);
+  for (const char* k : {"a", "b1", "b2", "rmse"}) EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_GT(j["a"].get<double>(), 0.5);
+  o = run("hysteresis --valve valve2 --repeats 2 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  j = nlohmann::json::parse(o.text);
+  for (const char* k : {"closing_pwm", "max_gap", "up", "down"}) EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["up"].size(), j["down"].size());
+  o = run("hysteresis --valve valve3 --pwm-max 0.7");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("outside the valve's control range"), std::string::npos) << o.text;
+}
+
 TEST(Cli, TuneJson) {
   const Output o = run("tune --a 0.78 --b1 -0.18 --b2 -0.23 --json");
   ASSERT_EQ(o.code, 0) << o.text;
