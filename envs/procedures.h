@@ -69,6 +69,15 @@ struct StaircaseResult {
   // Highest PWM on the down branch still at the stop (the plate lingers there on the way
   // down when it is at or above closing_pwm; NaN: the down branch never is at the stop).
   double release_pwm = std::numeric_limits<double>::quiet_NaN();
+  // The rest end of the loop: the highest up-branch level still at rest and the highest
+  // down-branch level back at rest (NaN when never at rest).
+  double rest_last_up_pwm = std::numeric_limits<double>::quiet_NaN();
+  double rest_first_down_pwm = std::numeric_limits<double>::quiet_NaN();
+  // How much longer (in PWM) the plate stays pinned on its way out of each end:
+  // stop_lag = closing_pwm - release_pwm, rest_lag = rest_last_up_pwm - rest_first_down_pwm.
+  // Unequal lags are an asymmetric loop (stiction and Coulomb friction differ at the ends).
+  double stop_lag = std::numeric_limits<double>::quiet_NaN();
+  double rest_lag = std::numeric_limits<double>::quiet_NaN();
   // Where the up branch crosses stop_threshold, linearly interpolated between levels: a
   // continuous stand-in for closing_pwm used by the calibration.
   double closing_crossing = std::numeric_limits<double>::quiet_NaN();

@@ -10,7 +10,8 @@ ValvePlant::ValvePlant(const PlantParams& p)
       viscous_factor_(1.0 / (1.0 + p.internal_dt * p.viscous / p.inertia)),
       inv_travel_(1.0 / p.travel),
       spring_linear_(p.spring_rise * (1.0 - p.spring_cubic)),
-      spring_cubic_(p.spring_rise * p.spring_cubic) {}
+      spring_cubic_(p.spring_rise * p.spring_cubic),
+      stiction_slope_(p.stiction_ratio_stop - p.stiction_ratio) {}
 
 void ValvePlant::begin_episode(PlantState& s, Rng& rng) const {
   s.friction_trial = p_.friction_trial_std * rng.normal();
@@ -37,13 +38,14 @@ double ValvePlant::substep(PlantState& s, double pwm, const PeriodConstants& k) 
   const double i_ss = (pwm * p_.supply_voltage - km * s.omega) * k.inv_r;
   s.current = i_ss + (s.current - i_ss) * k.decay;
   const double x = s.theta * inv_travel_;
-  const double drive = km * s.current - (p_.spring_preload + x * (spring_linear_ + spring_cubic_ * x * x));
+  const double x2 = x * x;
+  const double drive = km * s.current - (p_.spring_preload + x * (spring_linear_ + spring_cubic_ * x2));
   const double growth = 1.0 + p_.coulomb_growth * x;
   double dir;
   if (s.omega == 0.0) {
     // Karnopp: stuck until the net torque exceeds the static friction of its direction.
     dir = drive > 0.0 ? 1.0 : -1.0;
-    const double f_static = p_.stiction_ratio * growth * (drive > 0.0 ? k.f_open : k.f_close);
+    const double f_static = (p_.stiction_ratio + stiction_slope_ * x2) * growth * (drive > 0.0 ? k.f_open : k.f_close);
     if (std::abs(drive) <= f_static) return s.current * s.current;
   } else {
     dir = s.omega > 0.0 ? 1.0 : -1.0;

@@ -9,8 +9,10 @@
 //   spring     T_spring = T_pre + dT_s ((1 - c) x + c x^3),  x = theta / travel   (progressive,
 //              with preload: the limp-home spring of the literature)
 //   friction   Karnopp stick-slip: while w = 0 the plate stays put as long as
-//              |Km i - T_spring| <= s F(x, dir); sliding, T_friction = F(x, sign w) sign w, with
-//              F(x, dir) = F_dir (1 + g x) f,  F_open != F_close (asymmetric hysteresis, II-B)
+//              |Km i - T_spring| <= s(x) F(x, dir); sliding, T_friction = F(x, sign w) sign w,
+//              F(x, dir) = F_dir (1 + g x) f,  F_open != F_close (asymmetric hysteresis, II-B),
+//              s(x) = s_0 + (s_1 - s_0) x^2: breakaway grows towards the driven stop, where the
+//              spring loads the shaft bearings most (the PI's hunting at low angles, V-A)
 //   variation  f = exp(z_trial + z_walk): z_trial ~ N(0, sigma_trial) drawn per episode,
 //              z_walk an Ornstein-Uhlenbeck process (stationary std sigma_walk, time constant
 //              tau_walk) within the episode; the winding starts each episode dT0 ~ U(0, dT_max)
@@ -50,7 +52,8 @@ struct PlantParams {
   double coulomb_opening = 0.025;  // F_open, Coulomb friction driven away from rest [N m]
   double coulomb_closing = 0.050;  // F_close, Coulomb friction returning to rest [N m]
   double coulomb_growth = 0.99;    // g, relative growth of friction over the travel
-  double stiction_ratio = 1.3;     // s, static / Coulomb friction
+  double stiction_ratio = 1.3;     // s_0, static / Coulomb friction at rest
+  double stiction_ratio_stop = 1.3;  // s_1, static / Coulomb friction at the driven stop
   double latency_s = 0.0198;       // sample-to-motor delay [s]
   double internal_dt = 1e-3;       // integration step [s]
   double sensor_noise = 0.003;     // std of the sensor reading, normalised units
@@ -82,7 +85,9 @@ struct PlantParams {
       Range{0.0, 5.0});
     v("coulomb_growth", coulomb_growth, "relative growth of friction over the travel",
       Range{0.0, 10.0});
-    v("stiction_ratio", stiction_ratio, "static / Coulomb friction", Range{1.0, 5.0});
+    v("stiction_ratio", stiction_ratio, "static / Coulomb friction at rest", Range{1.0, 5.0});
+    v("stiction_ratio_stop", stiction_ratio_stop, "static / Coulomb friction at the driven stop",
+      Range{1.0, 5.0});
     v("latency_s", latency_s, "sample-to-motor delay [s]", Range{0.0, 0.049});
     v("internal_dt", internal_dt, "integration step [s] (must divide the 50 ms period)",
       Range{1e-5, 1e-3});
@@ -159,6 +164,7 @@ class ValvePlant {
   double inv_travel_ = 1.0;
   double spring_linear_ = 0.0;   // dT_s (1 - c)
   double spring_cubic_ = 0.0;    // dT_s c
+  double stiction_slope_ = 0.0;  // s_1 - s_0
 };
 
 }  // namespace valverl

@@ -73,7 +73,7 @@ StaircaseConfig calibration_staircase(const ValveParams& v) {
 
 // The ARX over `seeds` (seed_base, seed_base + 1, ...) and one staircase (seed staircase_seed).
 Evaluation evaluate(const ValveParams& v, const IdentificationConfig& id, uint64_t seed_base,
-                    int seeds, uint64_t staircase_seed, bool with_staircase = true) {
+                    int seeds, uint64_t staircase_seed, int staircase_repeats = 5) {
   Evaluation e;
   std::vector<double> as, b1s, b2s;
   for (int k = 0; k < seeds; ++k) {
@@ -96,10 +96,12 @@ Evaluation evaluate(const ValveParams& v, const IdentificationConfig& id, uint64
   auto sq = [](double x) { return x * x; };
   e.objective = sq((e.a - v.paper.a) / kTolA) + sq((e.b1 - v.paper.b1) / kTolB) +
                 sq((e.b2 - v.paper.b2) / kTolB);
-  if (with_staircase) {
+  if (staircase_repeats > 0) {
     SimulatedValve valve(v);
     Rng rng(staircase_seed);
-    e.staircase = run_staircase(valve, rng, calibration_staircase(v));
+    StaircaseConfig sc = calibration_staircase(v);
+    sc.repeats = staircase_repeats;
+    e.staircase = run_staircase(valve, rng, sc);
     const double cross = e.staircase.closing_crossing;
     e.objective += std::isnan(cross) ? 100.0
                                      : sq((cross - (v.paper.pwm_max - kClosingAim)) / kTolClosing);
@@ -127,6 +129,7 @@ const std::map<std::string, FreeParameter>& free_parameters() {
       {"coulomb_closing", {&PlantParams::coulomb_closing, 0.0, 0.3, 0.005}},
       {"coulomb_growth", {&PlantParams::coulomb_growth, 0.0, 3.0, 0.1}},
       {"stiction_ratio", {&PlantParams::stiction_ratio, 1.0, 4.0, 0.1}},
+      {"stiction_ratio_stop", {&PlantParams::stiction_ratio_stop, 1.0, 5.0, 0.2}},
       {"torque_constant", {&PlantParams::torque_constant, 0.05, 2.0, 0.03}},
   };
   return table;
@@ -330,6 +333,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["release_pwm"] = num(s.release_pwm);
   j["max_gap"] = s.max_gap;
   j["max_gap_pwm"] = s.max_gap_pwm;
+  j["stop_lag"] = num(s.stop_lag);
+  j["rest_lag"] = num(s.rest_lag);
   j["gap_low"] = s.gap_low;
   j["gap_high"] = s.gap_high;
   j["gap_asymmetry"] = s.gap_asymmetry;
@@ -349,7 +354,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
                           std::abs(s.closing_pwm - v.paper.pwm_max) <= kTolClosing + 1e-9;
   j["arx_ok"] = arx_ok;
   j["closing_ok"] = closing_ok;
-  j["hysteresis_ok"] = s.max_gap > 0.0 && s.gap_low > 0.0 && s.gap_high > 0.0;
+  j["hysteresis_ok"] = s.max_gap > 0.0 && s.gap_low > 0.0 && s.gap_high > 0.0 &&
+                       s.stop_lag != s.rest_lag;
   return j;
 }
 
@@ -361,10 +367,12 @@ void print_evaluation(const Evaluation& e, const ValveParams& v, const std::stri
                            e.models.size(), e.a, e.a_std, e.b1, e.b1_std, e.b2, e.b2_std, v.paper.a,
                            v.paper.b1, v.paper.b2);
   std::cout << fmt::format("  staircase: closing PWM {} (crossing {:.3f}, paper {:.2f}), release "
-                           "PWM {}, max gap {:.3f} at {:.2f}, gap low/high {:.3f}/{:.3f} "
-                           "(asymmetry {:.2f}), spread std mean {:.3f} max {:.3f}, max range {:.3f}\n",
+                           "PWM {}, lag at stop/rest {}/{}, max gap {:.3f} at {:.2f}, gap low/high "
+                           "{:.3f}/{:.3f} (asymmetry {:.2f}), spread std mean {:.3f} max {:.3f}, max "
+                           "range {:.3f}\n",
                            format_number(s.closing_pwm), s.closing_crossing, v.paper.pwm_max,
-                           format_number(s.release_pwm), s.max_gap, s.max_gap_pwm, s.gap_low,
+                           format_number(s.release_pwm), format_number(s.stop_lag),
+                           format_number(s.rest_lag), s.max_gap, s.max_gap_pwm, s.gap_low,
                            s.gap_high, s.gap_asymmetry, s.spread_mean_std, s.spread_max_std,
                            s.spread_max_range);
   std::cout << "  level:";
@@ -389,7 +397,7 @@ int run_calibrate(int argc, char** argv) {
       ("free", "comma-separated free parameters for --search",
        cxxopts::value<std::string>()->default_value("spring_rise,spring_cubic,viscous,latency_s"))
       ("calibration-seeds", "identification seeds used by the search",
-       cxxopts::value<int>()->default_value("8"))
+       cxxopts::value<int>()->default_value("20"))
       ("calibration-seed-base", "first search seed (disjoint from the evaluation seeds)",
        cxxopts::value<uint64_t>()->default_value("1001"))
       ("max-evals", "objective evaluations for the search", cxxopts::value<int>()->default_value("250"))
@@ -451,7 +459,8 @@ int run_calibrate(int argc, char** argv) {
       return v;
     };
     auto objective = [&](const std::vector<double>& x) {
-      return evaluate(with(x), id, cal_base, cal_seeds, cal_base + 500).objective;
+      // 20 staircase repeats: the closing PWM of 5 repeats is too noisy a target.
+      return evaluate(with(x), id, cal_base, cal_seeds, cal_base + 500, 20).objective;
     };
     const double j0 = objective(x0);
     int evals = 0;
