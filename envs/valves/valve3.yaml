@@ -1,14 +1,37 @@
-# Valve 3 of the paper. First-cut parameters; see valve1.yaml.
+# valve3: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (f21786a).
+# Reproduce: valverl calibrate --valve /tmp/firstcut/valve3.yaml --set stiction_ratio_stop=3.0 --set coulomb_opening=0.035 --set coulomb_closing=0.020 --search --out envs/valves/valve3.yaml --note 'starting point: the first-cut file from git show d496ae2:envs/valves/valve3.yaml > /tmp/firstcut/valve3.yaml'
+# starting point: the first-cut file from git show d496ae2:envs/valves/valve3.yaml > /tmp/firstcut/valve3.yaml
+# search over spring_rise,spring_cubic,viscous,latency_s on seeds 1001..1020: J 0.6255 -> 0.0001 in 75 evaluations
+# Evaluation (seeds 1..5, PRBS 0.16 +/- 0.05): a 0.825+/-0.019, b1 -0.107+/-0.014, b2 -0.219+/-0.034; closing PWM 0.45; max gap 0.191; spread std 0.020.
+# The model and the method: docs/valve-model.md.
 name: valve3
-control_min: 0.0
+control_min: 0
 control_max: 0.6
 paper: {pwm_max: 0.45, a: 0.83, b1: -0.11, b2: -0.23, r0: -2.33, r1: 1.96}
 plant:
-  spring_preload: 0.092
-  spring_rise: 1.11
-  spring_cubic: 0.51
-  viscous: 0.102
-  latency_s: 0.0265
-  coulomb_opening: 0.047
-  coulomb_closing: 0.027
-  coulomb_growth: 0.92
+  supply_voltage: 12  # motor shield supply [V]
+  inertia: 0.0021  # plate + rotor inertia at the plate shaft [kg m^2]
+  torque_constant: 0.383  # Km = Kb at the plate shaft [N m/A]
+  resistance: 1.5  # armature resistance at ambient temperature [ohm]
+  inductance: 0.0015  # armature inductance [H]
+  viscous: 0.100799  # viscous friction B [N m s/rad]
+  travel: 1.4  # angle between rest and driven stops [rad]
+  spring_preload: 0.092  # spring torque at rest [N m]
+  spring_rise: 1.03555  # spring torque added over the travel [N m]
+  spring_cubic: 0.666977  # progressive (cubic) share of the spring
+  coulomb_opening: 0.035  # Coulomb friction driven away from rest [N m]
+  coulomb_closing: 0.02  # Coulomb friction returning to rest [N m]
+  coulomb_growth: 0.92  # relative growth of friction over the travel
+  stiction_ratio: 1.3  # static / Coulomb friction at rest
+  stiction_ratio_stop: 3  # static / Coulomb friction at the driven stop
+  latency_s: 0.0268923  # sample-to-motor delay [s]
+  internal_dt: 0.001  # integration step [s] (must divide the 50 ms period)
+  sensor_noise: 0.003  # sensor noise std, normalised angle
+  sensor_levels: 1024  # sensor quantisation levels over [0, 1]
+  friction_trial_std: 0.2  # lognormal std of friction per episode
+  friction_walk_std: 0.1  # stationary lognormal std of the within-episode friction walk
+  friction_walk_time_s: 5  # correlation time of the friction walk [s]
+  temp_coefficient: 0.00393  # winding resistance temperature coefficient [1/K]
+  thermal_capacity: 60  # winding heat capacity [J/K]
+  thermal_resistance: 0.8  # winding to body thermal resistance [K/W]
+  winding_temp_spread: 50  # episode start winding temperature above ambient, uniform in [0, this] [K]

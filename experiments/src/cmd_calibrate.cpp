@@ -405,6 +405,8 @@ int run_calibrate(int argc, char** argv) {
       ("set", "override a plant parameter before evaluating: key=value (repeatable)",
        cxxopts::value<std::vector<std::string>>())
       ("out", "write the (calibrated) valve parameter file here", cxxopts::value<std::string>())
+      ("note", "a comment line for the written file's header (e.g. where --valve came from)",
+       cxxopts::value<std::vector<std::string>>())
       ("pi", "also run the paper's PI (published gains) on the 5 s schedule for N episodes",
        cxxopts::value<int>()->default_value("0"))
       ("json", "print one JSON object on stdout")
@@ -503,11 +505,16 @@ int run_calibrate(int argc, char** argv) {
   if (args.count("out")) {
     std::ostringstream cmd;
     cmd << "valverl";
-    for (int i = 0; i < argc; ++i) cmd << " " << argv[i];
+    for (int i = 0; i < argc; ++i) {
+      const std::string a = argv[i];
+      cmd << " " << (a.find(' ') == std::string::npos ? a : "'" + a + "'");
+    }
     std::ostringstream header;
     header << fmt::format("# {}: simulated valve of the paper (Daoudi et al.), calibrated by valverl {} ({}).\n",
                           valve.name, kVersion, kGitDescribe);
     header << "# Reproduce: " << cmd.str() << "\n";
+    if (args.count("note"))
+      for (const auto& n : args["note"].as<std::vector<std::string>>()) header << "# " << n << "\n";
     header << log.str();
     header << fmt::format(
         "# Evaluation (seeds {}..{}, PRBS {:.2f} +/- {:.2f}): a {:.3f}+/-{:.3f}, b1 {:.3f}+/-{:.3f}, "
