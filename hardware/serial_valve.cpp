@@ -1,0 +1,307 @@
+#include "hardware/serial_valve.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include "envs/valve_env.h"
+
+namespace valverl {
+
+namespace {
+
+using Ms = std::chrono::milliseconds;
+
+uint16_t to_permyriad(double u) {
+  if (!std::isfinite(u) || u <= 0.0) return 0;
+  if (u >= 1.0) return proto::kPwmScale;
+  return static_cast<uint16_t>(std::lround(u * proto::kPwmScale));
+}
+
+std::string flag_names(uint8_t flags) {
+  std::string s;
+  auto add = [&](uint8_t bit, const char* name) {
+    if (flags & bit) s += (s.empty() ? "" : ", ") + std::string(name);
+  };
+  add(proto::kFlagLinkTimeout, "link watchdog tripped (no command for 3 ticks, PWM forced to 0)");
+  add(proto::kFlagWatchdogReset, "firmware was reset by the AVR watchdog");
+  add(proto::kFlagClamped, "command clamped");
+  add(proto::kFlagRxError, "firmware rejected a frame");
+  add(proto::kFlagDefaults, "no settings in EEPROM");
+  add(proto::kFlagTxOverflow, "firmware transmit overflow");
+  return s;
+}
+
+}  // namespace
+
+// ---- SerialLink -------------------------------------------------------------------------
+
+SerialLink::SerialLink(const HardwareConfig& config) try : config_(config), port_(config.port, config.baud) {
+} catch (const SerialPortError& e) {
+  throw BackendError(std::string("bench: ") + e.what());
+}
+
+IoResult SerialLink::send(uint8_t type, const uint8_t* payload, uint8_t len, uint8_t* seq_out) {
+  uint8_t buf[proto::kMaxFrame];
+  const uint8_t seq = ++seq_;
+  if (seq_out) *seq_out = seq;
+  const uint8_t n = proto::encode(type, seq, payload, len, buf);
+  return port_.write(buf, n);
+}
+
+IoResult SerialLink::send_pwm(uint16_t pwm, uint8_t& seq) {
+  uint8_t p[2];
+  proto::put_u16(p, pwm);
+  return send(proto::kCmdPwm, p, 2, &seq);
+}
+IoResult SerialLink::send_range(const proto::RangePayload& r) {
+  uint8_t p[4];
+  proto::put_u16(p, r.pwm_min);
+  proto::put_u16(p + 2, r.pwm_max);
+  return send(proto::kCmdSetRange, p, 4);
+}
+IoResult SerialLink::send_calibration(const proto::CalibrationPayload& c) {
+  uint8_t p[4];
+  proto::put_u16(p, c.raw_rest);
+  proto::put_u16(p + 2, c.raw_stop);
+  return send(proto::kCmdSetCalibration, p, 4);
+}
+IoResult SerialLink::send_ping() { return send(proto::kCmdPing, nullptr, 0); }
+
+LinkStatus SerialLink::next_frame(proto::Frame& f, Clock::time_point deadline, IoResult* io) {
+  for (;;) {
+    if (decoder_.next(f)) return LinkStatus::kOk;
+    // Bytes go to the decoder one at a time with the frames drained in between: its buffer
+    // holds one frame, not a whole read.
+    while (rx_pos_ < rx_len_) {
+      decoder_.push(rx_[rx_pos_++]);
+      if (decoder_.next(f)) return LinkStatus::kOk;
+    }
+    const IoResult r = port_.read(rx_, sizeof(rx_), deadline);
+    if (io) *io = r;
+    if (r.status != LinkStatus::kOk) return r.status;
+    rx_pos_ = 0;
+    rx_len_ = r.bytes;
+  }
+}
+
+LinkStatus SerialLink::next_info(proto::InfoPayload& info, Clock::time_point deadline) {
+  proto::Frame f;
+  for (;;) {
+    const LinkStatus s = next_frame(f, deadline);
+    if (s != LinkStatus::kOk) return s;
+    if (f.type != proto::kInfo) continue;  // samples keep coming every tick
+    if (f.len >= 1 && f.payload[0] != proto::kVersion) {
+      info.version = f.payload[0];
+      return LinkStatus::kOk;  // the caller reports the mismatch
+    }
+    const proto::Error e = proto::parse_info(f, info);
+    if (e == proto::kOk) return LinkStatus::kOk;
+    decoder_.reject(e);
+  }
+}
+
+proto::InfoPayload SerialLink::handshake() {
+  const auto deadline = Clock::now() + Ms(config_.boot_timeout_ms);
+  proto::InfoPayload info;
+  for (;;) {
+    const IoResult w = send_ping();
+    if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
+      throw BackendError("bench " + config_.port + ": cannot write: " + w.describe());
+    // The Mega resets when the port opens and its bootloader runs ~1-2 s: ping repeatedly.
+    const auto retry = std::min(deadline, Clock::now() + Ms(250));
+    const LinkStatus s = next_info(info, retry);
+    if (s == LinkStatus::kOk) break;
+    if (s != LinkStatus::kTimeout)
+      throw BackendError("bench " + config_.port + ": link lost during handshake (" +
+                         link_status_name(s) + ")");
+    if (Clock::now() >= deadline)
+      throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
+                         std::to_string(config_.boot_timeout_ms) +
+                         " ms (wrong port or baud rate, firmware not flashed?)");
+  }
+  if (info.version != proto::kVersion)
+    throw BackendError("bench " + config_.port + ": firmware speaks protocol version " +
+                       std::to_string(info.version) + ", this host version " +
+                       std::to_string(proto::kVersion) + ": flash firmware/ of this build");
+  return info;
+}
+
+std::string SerialLink::error_summary() const {
+  std::string s;
+  for (uint8_t e = proto::kErrGarbage; e < proto::kErrorKinds; ++e) {
+    const uint32_t n = decoder_.errors(static_cast<proto::Error>(e));
+    if (n) s += (s.empty() ? "" : ", ") + std::string(proto::error_name(e)) + " " + std::to_string(n);
+  }
+  return s.empty() ? "no errors" : s;
+}
+
+// ---- SerialValve ------------------------------------------------------------------------
+
+SerialValve::SerialValve(const HardwareConfig& config, const ValveParams& valve)
+    : config_(config), valve_(valve) {
+  connect();
+}
+
+SerialValve::~SerialValve() {
+  if (link_) {
+    uint8_t seq;
+    link_->send_pwm(0, seq);  // best effort; the firmware's watchdog covers the rest
+  }
+}
+
+std::string SerialValve::describe() const { return "bench " + valve_.name + " on " + config_.port; }
+
+void SerialValve::connect() {
+  link_ = std::make_unique<SerialLink>(config_);
+  try {
+    info_ = link_->handshake();
+  } catch (...) {
+    link_.reset();
+    throw;
+  }
+  if (info_.flags & proto::kFlagWatchdogReset)
+    std::fprintf(stderr, "%s: warning: the firmware was reset by its watchdog since it was last asked\n",
+                 describe().c_str());
+  const uint16_t lo = to_permyriad(valve_.control_min), hi = to_permyriad(valve_.control_max);
+  auto fmt = [](uint16_t x) { return std::to_string(x / double(proto::kPwmScale)).substr(0, 6); };
+  if (info_.flags & proto::kFlagDefaults) {
+    link_.reset();
+    throw BackendError(describe() + ": the board has no settings in EEPROM (freshly flashed): "
+                       "run `valverl bench setup --valve " + valve_.name + " --port " + config_.port +
+                       "` to store the control range and calibrate the sensor");
+  }
+  if (info_.pwm_min != lo || info_.pwm_max != hi) {
+    link_.reset();
+    throw BackendError(describe() + ": the firmware's control range [" + fmt(info_.pwm_min) + ", " +
+                       fmt(info_.pwm_max) + "] differs from " + valve_.name + "'s [" + fmt(lo) + ", " +
+                       fmt(hi) + "]: wrong valve on this port, or run `valverl bench setup`");
+  }
+  period_s_ = info_.period_ms / 1000.0;
+  have_last_ = false;
+}
+
+[[noreturn]] void SerialValve::fail(const std::string& why) {
+  std::string status = "PWM 0 commanded";
+  if (link_) {
+    uint8_t seq;
+    const IoResult w = link_->send_pwm(0, seq);
+    if (w.status != LinkStatus::kOk) status = "PWM 0 could not be sent (" + w.describe() +
+                                              "): the firmware's watchdog stops the motor within 3 ticks";
+    link_.reset();  // the next episode reconnects
+  }
+  commanded_ = 0;
+  have_last_ = false;
+  throw BackendError(describe() + ": " + why + "; " + status);
+}
+
+proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
+  const auto deadline = SerialLink::Clock::now() + Ms(config_.sample_timeout_ms);
+  proto::Frame f;
+  for (;;) {
+    IoResult io;
+    const LinkStatus s = link_->next_frame(f, deadline, &io);
+    const uint32_t errors = link_->decoder().frame_errors() - errors_at_episode_start_;
+    stats_.episode_errors = errors;
+    if (errors > static_cast<uint32_t>(config_.max_link_errors))
+      fail(std::to_string(errors) + " corrupted or rejected frames this episode (" +
+           link_->error_summary() + "), more than max_link_errors = " +
+           std::to_string(config_.max_link_errors));
+    if (s == LinkStatus::kTimeout)
+      fail(std::string("no sample within ") + std::to_string(config_.sample_timeout_ms) +
+           " ms after the " + what + " (last firmware tick " +
+           (have_last_ ? std::to_string(last_.tick) : std::string("none")) +
+           "): firmware or link stalled");
+    if (s != LinkStatus::kOk) fail("serial link lost: " + io.describe());
+    if (f.type == proto::kInfo) continue;  // a late answer to a ping
+    proto::SamplePayload sample;
+    const proto::Error e = proto::parse_sample(f, sample);
+    if (e != proto::kOk) {
+      link_->decoder().reject(e);
+      continue;
+    }
+    if (have_last_ && sample.tick <= last_.tick)
+      fail("the firmware restarted (tick went from " + std::to_string(last_.tick) + " to " +
+           std::to_string(sample.tick) + ")");
+    if (sample.ack_seq != seq) {
+      // Taken before our command arrived: the host was late for this tick.
+      ++stats_.stale;
+      continue;
+    }
+    return sample;
+  }
+}
+
+void SerialValve::begin_episode(Rng&) {
+  if (!link_) connect();
+  if (stats_.episode_missed > 0)
+    std::fprintf(stderr, "%s: the last episode missed %llu samples (host late)\n", describe().c_str(),
+                 static_cast<unsigned long long>(stats_.episode_missed));
+  stats_.episode_missed = 0;
+  errors_at_episode_start_ = link_->decoder().frame_errors();
+  stats_.episode_errors = 0;
+  // Resume the link: between episodes the host may have been silent long enough for the
+  // firmware's watchdog to drop the PWM to 0; then the plate is at rest and so is the hold.
+  const bool recent = have_last_ && SerialLink::Clock::now() - last_time_ <
+                                        std::chrono::duration<double>(2 * period_s_);
+  const uint16_t hold = recent ? commanded_ : 0;
+  uint8_t seq;
+  const IoResult w = link_->send_pwm(hold, seq);
+  if (w.status != LinkStatus::kOk) fail("cannot write the first command: " + w.describe());
+  commanded_ = hold;
+  have_last_ = false;  // a long pause is not a missed sample
+  last_ = wait_sample(seq, "episode's first command");
+  have_last_ = true;
+  last_time_ = SerialLink::Clock::now();
+  if (last_.flags & proto::kFatalFlags) fail("firmware fault at episode start: " + flag_names(last_.flags));
+}
+
+ValveSample SerialValve::apply(double pwm, Rng&) {
+  if (!link_) fail("the link was closed by an earlier failure");
+  // The task already clamps to U; this clamp is the host's own guarantee.
+  const uint16_t u = to_permyriad(valve_.control_range().clamp(std::isfinite(pwm) ? pwm : 0.0));
+  uint8_t seq;
+  const IoResult w = link_->send_pwm(u, seq);
+  if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
+    fail("serial link lost while sending: " + w.describe());
+  if (w.status == LinkStatus::kTimeout) fail("the serial port did not accept the command");
+  commanded_ = u;
+  const proto::SamplePayload s = wait_sample(seq, "PWM command");
+  uint32_t host_flags = 0;
+  if (have_last_ && s.tick > last_.tick + 1) {
+    const uint64_t gap = s.tick - last_.tick - 1;
+    stats_.missed += gap;
+    stats_.episode_missed += gap;
+    host_flags |= kHostLateSample;
+  }
+  last_ = s;
+  have_last_ = true;
+  last_time_ = SerialLink::Clock::now();
+  ++stats_.samples;
+  if (s.flags & proto::kFatalFlags) fail("firmware fault: " + flag_names(s.flags));
+  if (stats_.episode_missed > static_cast<uint64_t>(config_.max_missed_samples))
+    fail(std::to_string(stats_.episode_missed) + " samples missed this episode (the host is slower "
+         "than the 50 ms period), more than max_missed_samples = " +
+         std::to_string(config_.max_missed_samples));
+  ValveSample out;
+  out.angle = s.angle / double(proto::kAngleScale);
+  out.applied_pwm = s.pwm / double(proto::kPwmScale);
+  out.faults = s.flags | host_flags;
+  return out;
+}
+
+void SerialValve::rest() {
+  commanded_ = 0;
+  if (!link_) return;
+  uint8_t seq;
+  const IoResult w = link_->send_pwm(0, seq);
+  if (w.status != LinkStatus::kOk) link_.reset();
+}
+
+// `env: {type: hardware, valve: valve1, hardware: {port: /dev/ttyACM0}}`
+VALVERL_REGISTER(EnvRegistry, "hardware", [](const EnvConfig& c, const std::string& file) -> std::unique_ptr<Env> {
+  const HardwareConfig h = read_config<HardwareConfig>(c.hardware, file, "env.hardware");
+  const ValveParams valve = load_valve(c.valve);
+  return std::make_unique<ValveEnv>(c, valve, std::make_unique<SerialValve>(h, valve));
+});
+
+}  // namespace valverl
