@@ -118,12 +118,15 @@ IoResult SerialPort::write(const uint8_t* data, size_t n, std::chrono::milliseco
 }
 
 IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadline) {
+  bool polled_readable = false;
   for (;;) {
     const ssize_t k = ::read(fd_, buf, capacity);
     if (k > 0) return {LinkStatus::kOk, static_cast<size_t>(k), 0};
-    if (k == 0) return {LinkStatus::kDisconnected, 0, 0};  // EOF: the other end is gone
-    if (errno == EINTR) continue;
-    if (errno != EAGAIN) return from_errno(errno);
+    if (k < 0 && errno == EINTR) continue;
+    if (k < 0 && errno != EAGAIN) return from_errno(errno);
+    // A raw tty with VMIN = 0 returns 0 when it has no data, so 0 is only end-of-file
+    // right after poll() said the device was readable.
+    if (k == 0 && polled_readable) return {LinkStatus::kDisconnected, 0, 0};
     pollfd p{fd_, POLLIN, 0};
     const int ms = remaining_ms(deadline);
     if (ms == 0) return {LinkStatus::kTimeout, 0, 0};
@@ -131,8 +134,9 @@ IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadl
     if (rc < 0 && errno != EINTR) return from_errno(errno);
     if (rc == 0) return {LinkStatus::kTimeout, 0, 0};
     // POLLHUP without POLLIN: nothing left to read, the other end closed.
-    if (rc > 0 && (p.revents & (POLLHUP | POLLERR)) && !(p.revents & POLLIN))
+    if (rc > 0 && (p.revents & (POLLHUP | POLLERR | POLLNVAL)) && !(p.revents & POLLIN))
       return {LinkStatus::kDisconnected, 0, EIO};
+    polled_readable = rc > 0;
   }
 }
 

@@ -152,7 +152,7 @@ SerialValve::~SerialValve() {
 std::string SerialValve::describe() const { return "bench " + valve_.name + " on " + config_.port; }
 
 void SerialValve::connect() {
-  link_ = std::make_unique<SerialLink>(config_);
+  if (!link_) link_ = std::make_unique<SerialLink>(config_);
   try {
     info_ = link_->handshake();
   } catch (...) {
@@ -178,17 +178,22 @@ void SerialValve::connect() {
   }
   period_s_ = info_.period_ms / 1000.0;
   have_last_ = false;
+  failed_ = false;
 }
 
-[[noreturn]] void SerialValve::fail(const std::string& why) {
+[[noreturn]] void SerialValve::fail(const std::string& why, bool disconnected) {
   std::string status = "PWM 0 commanded";
   if (link_) {
     uint8_t seq;
     const IoResult w = link_->send_pwm(0, seq);
     if (w.status != LinkStatus::kOk) status = "PWM 0 could not be sent (" + w.describe() +
                                               "): the firmware's watchdog stops the motor within 3 ticks";
-    link_.reset();  // the next episode reconnects
+    // A port that still works stays open: closing it could discard the PWM 0 just written
+    // (a pty flushes on hang-up) and reopening resets a Mega. The next episode handshakes
+    // again; a lost port is reopened.
+    if (disconnected || w.status == LinkStatus::kDisconnected) link_.reset();
   }
+  failed_ = true;
   commanded_ = 0;
   have_last_ = false;
   throw BackendError(describe() + ": " + why + "; " + status);
@@ -211,7 +216,7 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
            " ms after the " + what + " (last firmware tick " +
            (have_last_ ? std::to_string(last_.tick) : std::string("none")) +
            "): firmware or link stalled");
-    if (s != LinkStatus::kOk) fail("serial link lost: " + io.describe());
+    if (s != LinkStatus::kOk) fail("serial link lost: " + io.describe(), true);
     if (f.type == proto::kInfo) continue;  // a late answer to a ping
     proto::SamplePayload sample;
     const proto::Error e = proto::parse_sample(f, sample);
@@ -232,7 +237,7 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
 }
 
 void SerialValve::begin_episode(Rng&) {
-  if (!link_) connect();
+  if (!link_ || failed_) connect();
   if (stats_.episode_missed > 0)
     std::fprintf(stderr, "%s: the last episode missed %llu samples (host late)\n", describe().c_str(),
                  static_cast<unsigned long long>(stats_.episode_missed));
@@ -256,13 +261,13 @@ void SerialValve::begin_episode(Rng&) {
 }
 
 ValveSample SerialValve::apply(double pwm, Rng&) {
-  if (!link_) fail("the link was closed by an earlier failure");
+  if (!link_ || failed_) fail("the link failed earlier in this episode: start a new one");
   // The task already clamps to U; this clamp is the host's own guarantee.
   const uint16_t u = to_permyriad(valve_.control_range().clamp(std::isfinite(pwm) ? pwm : 0.0));
   uint8_t seq;
   const IoResult w = link_->send_pwm(u, seq);
   if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
-    fail("serial link lost while sending: " + w.describe());
+    fail("serial link lost while sending: " + w.describe(), true);
   if (w.status == LinkStatus::kTimeout) fail("the serial port did not accept the command");
   commanded_ = u;
   const proto::SamplePayload s = wait_sample(seq, "PWM command");

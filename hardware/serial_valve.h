@@ -9,8 +9,8 @@
 // Safety: the firmware clamps to the range in its EEPROM and drives PWM 0 after 3 ticks
 // without a command. The host clamps to the valve's range, refuses a board whose range
 // differs, and on any fault (timeout, disconnect, corrupted frames above a threshold,
-// firmware fault flags, a firmware restart) commands PWM 0, closes the link and throws
-// BackendError; the next begin_episode() reconnects.
+// firmware fault flags, a firmware restart) commands PWM 0 and throws BackendError; the
+// next begin_episode() handshakes again (reopening the port if it was lost).
 #pragma once
 
 #include <chrono>
@@ -117,14 +117,15 @@ class SerialValve : public ValveBackend {
   const proto::SamplePayload& last_sample() const { return last_; }
   const proto::InfoPayload& firmware_info() const { return info_; }
   double last_commanded_pwm() const { return commanded_ / double(proto::kPwmScale); }
-  bool connected() const { return link_ != nullptr; }
+  bool connected() const { return link_ != nullptr && !failed_; }
   SerialLink* link() { return link_.get(); }  // tests: inject garbage towards the firmware
 
  private:
   void connect();
   // Waits for the sample acknowledging command `seq`.
   proto::SamplePayload wait_sample(uint8_t seq, const char* what);
-  [[noreturn]] void fail(const std::string& why);
+  // Commands PWM 0 and throws BackendError; closes the port if it is lost.
+  [[noreturn]] void fail(const std::string& why, bool disconnected = false);
 
   HardwareConfig config_;
   ValveParams valve_;
@@ -132,6 +133,7 @@ class SerialValve : public ValveBackend {
   proto::InfoPayload info_;
   proto::SamplePayload last_;
   bool have_last_ = false;
+  bool failed_ = false;  // a fault ended the episode: the next one handshakes again
   SerialLink::Clock::time_point last_time_{};
   uint16_t commanded_ = 0;  // last PWM sent, 1/10000
   uint32_t errors_at_episode_start_ = 0;

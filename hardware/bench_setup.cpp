@@ -1,0 +1,91 @@
+#include "hardware/bench_setup.h"
+
+#include <cmath>
+#include <vector>
+
+namespace valverl {
+
+namespace {
+
+using Ms = std::chrono::milliseconds;
+
+[[noreturn]] void lost(SerialLink& link, const std::string& what) {
+  uint8_t seq;
+  link.send_pwm(0, seq);
+  throw BackendError("bench " + link.config().port + ": " + what + "; PWM 0 commanded");
+}
+
+proto::InfoPayload wait_info(SerialLink& link, const char* what) {
+  proto::InfoPayload info;
+  const auto s = link.next_info(info, SerialLink::Clock::now() + Ms(link.config().sample_timeout_ms + 200));
+  if (s != LinkStatus::kOk) lost(link, std::string("no answer to ") + what + " (" + link_status_name(s) + ")");
+  return info;
+}
+
+}  // namespace
+
+proto::SamplePayload hold_one_tick(SerialLink& link, uint16_t pwm) {
+  uint8_t seq;
+  const IoResult w = link.send_pwm(pwm, seq);
+  if (w.status != LinkStatus::kOk) lost(link, "cannot send: " + w.describe());
+  const auto deadline = SerialLink::Clock::now() + Ms(link.config().sample_timeout_ms);
+  proto::Frame f;
+  for (;;) {
+    IoResult io;
+    const LinkStatus s = link.next_frame(f, deadline, &io);
+    if (s == LinkStatus::kTimeout) lost(link, "no sample after a command");
+    if (s != LinkStatus::kOk) lost(link, "serial link lost: " + io.describe());
+    proto::SamplePayload sample;
+    if (proto::parse_sample(f, sample) == proto::kOk && sample.ack_seq == seq) return sample;
+  }
+}
+
+proto::InfoPayload write_range(SerialLink& link, const ValveParams& valve) {
+  proto::RangePayload r;
+  r.pwm_min = static_cast<uint16_t>(std::lround(valve.control_min * proto::kPwmScale));
+  r.pwm_max = static_cast<uint16_t>(std::lround(valve.control_max * proto::kPwmScale));
+  const IoResult w = link.send_range(r);
+  if (w.status != LinkStatus::kOk) lost(link, "cannot send the range: " + w.describe());
+  const proto::InfoPayload info = wait_info(link, "set-range");
+  if (info.pwm_min != r.pwm_min || info.pwm_max != r.pwm_max)
+    lost(link, "the firmware did not take the range");
+  return info;
+}
+
+proto::InfoPayload write_calibration(SerialLink& link, const proto::CalibrationPayload& c) {
+  if (!proto::valid_calibration(c))
+    throw BackendError("bench: calibration rest " + std::to_string(c.raw_rest) + ", stop " +
+                       std::to_string(c.raw_stop) +
+                       " is not a sensor travel (both <= 16368, at least 64 apart): check the wiring");
+  const IoResult w = link.send_calibration(c);
+  if (w.status != LinkStatus::kOk) lost(link, "cannot send the calibration: " + w.describe());
+  const proto::InfoPayload info = wait_info(link, "set-calibration");
+  if (info.raw_rest != c.raw_rest || info.raw_stop != c.raw_stop)
+    lost(link, "the firmware did not take the calibration");
+  return info;
+}
+
+CalibrationReport measure_calibration(SerialLink& link, const ValveParams& valve, double hold_s) {
+  const int ticks = std::max(4, static_cast<int>(std::lround(hold_s / 0.05)));
+  auto hold = [&](uint16_t pwm, double& std_out) {
+    std::vector<double> raw;
+    for (int k = 0; k < ticks; ++k) {
+      const proto::SamplePayload s = hold_one_tick(link, pwm);
+      if (k >= ticks / 2) raw.push_back(s.raw);
+    }
+    double mean = 0.0, var = 0.0;
+    for (double x : raw) mean += x;
+    mean /= raw.size();
+    for (double x : raw) var += (x - mean) * (x - mean);
+    std_out = std::sqrt(var / raw.size());
+    return static_cast<uint16_t>(std::lround(mean));
+  };
+  CalibrationReport r;
+  const uint16_t top = static_cast<uint16_t>(std::lround(valve.control_max * proto::kPwmScale));
+  r.calibration.raw_rest = hold(0, r.rest_std);
+  r.calibration.raw_stop = hold(top, r.stop_std);
+  hold_one_tick(link, 0);
+  return r;
+}
+
+}  // namespace valverl

@@ -1,0 +1,395 @@
+// Firmware in the loop: the real firmware ELF in simavr (valve_fil), UART0 on a real
+// pseudo-terminal, the host's SerialValve on the other end, the valve plant on the ADC.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <thread>
+
+#include "agents/guides/pi_guide.h"
+#include "envs/simulated_valve.h"
+#include "envs/valve_env.h"
+#include "hardware/bench_build.h"
+#include "hardware/bench_setup.h"
+#include "hardware/serial_valve.h"
+#include "tests/hardware/emulator.h"
+
+namespace valverl {
+namespace {
+
+using testing_bench::Emulator;
+using testing_bench::TraceEvent;
+
+#define REQUIRE_EMULATOR()                                                                \
+  if (!testing_bench::emulator_built())                                                   \
+  GTEST_SKIP() << "valve_fil not built (VALVERL_BUILD_SIMAVR off or libsimavr-dev missing)"
+
+// Simulated seconds per wall second. The host's wall-clock latency (pty thread, scheduling
+// on a shared CI machine: p90 ~2.6 ms measured) is multiplied by this in simulated time, so
+// a higher speed makes the host late for ticks that a real bench would make in time.
+constexpr double kSpeed = 5.0;
+
+std::string temp_path(const std::string& name) {
+  return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" + std::to_string(getpid());
+}
+
+HardwareConfig config_for(const Emulator& emu) {
+  HardwareConfig h;
+  h.port = emu.pty();
+  // At kSpeed = 5 one 50 ms period is 10 ms of wall time; 200 ms of wall time is still 20
+  // periods: generous for a loaded CI machine.
+  h.sample_timeout_ms = 200;
+  return h;
+}
+
+EnvConfig step_task(double reference, int steps) {
+  EnvConfig c;
+  c.type = "hardware";
+  c.valve = "valve1";
+  c.schedule = "random";  // one reference per episode: a step from rest
+  c.reference_min = c.reference_max = reference;
+  c.initial = "rest";
+  c.settle_steps = 20;
+  c.episode_steps = steps;
+  return c;
+}
+
+struct Tracking {
+  double mean_error = 0.0;    // mean |alpha - alpha_ref| over the episode
+  double final_error = 0.0;   // mean over the last quarter: steady state
+  std::vector<double> angles;
+};
+
+Tracking run_pi(Env& env, const ValveParams& valve, uint64_t seed) {
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(seed);
+  Tracking t;
+  const int n = env.max_episode_steps();
+  for (int k = 0; k < n; ++k) {
+    const StepResult r = env.step(pi.control(x));
+    t.mean_error += r.cost / n;
+    if (k >= n - n / 4) t.final_error += r.cost / (n / 4);
+    t.angles.push_back(r.info.sensor_angle);
+    x = r.observation;
+    if (r.truncated || r.terminated) break;
+  }
+  return t;
+}
+
+// Steps until the angle has covered 90 % of the way from rest (1) to `ref`.
+int rise_steps(const std::vector<double>& angles, double ref) {
+  for (size_t k = 0; k < angles.size(); ++k)
+    if (std::abs(angles[k] - ref) <= 0.1 * std::abs(1.0 - ref)) return static_cast<int>(k) + 1;
+  return static_cast<int>(angles.size()) + 1;
+}
+
+TEST(FirmwareElf, IsBuiltForTheAtmega2560) {
+  const std::string elf = VALVERL_FIRMWARE_ELF;
+  if (elf.empty()) GTEST_SKIP() << "firmware not built (VALVERL_BUILD_FIRMWARE off or no avr-gcc)";
+  std::ifstream in(elf, std::ios::binary);
+  ASSERT_TRUE(in) << elf;
+  unsigned char h[20] = {};
+  in.read(reinterpret_cast<char*>(h), sizeof(h));
+  EXPECT_EQ(std::string(reinterpret_cast<char*>(h + 1), 3), "ELF");
+  EXPECT_EQ(h[18] | (h[19] << 8), 83);  // e_machine EM_AVR
+  const std::string hex = elf.substr(0, elf.size() - 3) + "hex";
+  std::ifstream hin(hex);
+  std::string first;
+  ASSERT_TRUE(std::getline(hin, first)) << hex;
+  EXPECT_EQ(first[0], ':');  // Intel HEX, what avrdude flashes
+}
+
+TEST(HardwareConfig, IsValidatedWhereTheYamlEnters) {
+  const YAML::Node ok = YAML::Load("{port: /dev/ttyUSB3, baud: 57600, sample_timeout_ms: 120}");
+  const HardwareConfig h = read_config<HardwareConfig>(ok, "exp.yaml", "env.hardware");
+  EXPECT_EQ(h.port, "/dev/ttyUSB3");
+  EXPECT_EQ(h.baud, 57600);
+  EXPECT_EQ(h.sample_timeout_ms, 120);
+  try {
+    read_config<HardwareConfig>(YAML::Load("{baud: 12345}"), "exp.yaml", "env.hardware");
+    FAIL() << "a non-termios rate was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("exp.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("baud"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_config<HardwareConfig>(YAML::Load("{prot: /dev/x}"), "exp.yaml", "env.hardware"),
+               ConfigError);
+}
+
+TEST(SerialValve, MissingPortIsAClearError) {
+  HardwareConfig h;
+  h.port = "/nonexistent/ttyACM9";
+  try {
+    SerialValve v(h, load_valve("valve1"));
+    FAIL();
+  } catch (const BackendError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot open /nonexistent/ttyACM9"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(EnvRegistry::instance().contains("hardware"));
+}
+
+TEST(Fil, PiTracksAStepLikeOnTheSimulator) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("tracking");
+  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  const HardwareConfig h = config_for(emu);
+  for (double ref : {0.3, 0.6}) {
+    const EnvConfig task = step_task(ref, 100);  // 5 s
+    ValveEnv bench(task, valve, std::make_unique<SerialValve>(h, valve));
+    ValveEnv sim(task, valve, std::make_unique<SimulatedValve>(valve));
+    const Tracking on_bench = run_pi(bench, valve, 11);
+    const Tracking on_sim = run_pi(sim, valve, 11);
+    auto& sv = static_cast<SerialValve&>(bench.backend());
+    std::printf("[ measured ] step to %.1f: mean |error| bench %.4f, simulator %.4f; steady state "
+                "bench %.4f, simulator %.4f; missed samples %llu, stale %llu\n",
+                ref, on_bench.mean_error, on_sim.mean_error, on_bench.final_error, on_sim.final_error,
+                static_cast<unsigned long long>(sv.stats().missed),
+                static_cast<unsigned long long>(sv.stats().stale));
+    const int rise_bench = rise_steps(on_bench.angles, ref), rise_sim = rise_steps(on_sim.angles, ref);
+    std::printf("[ measured ] step to %.1f: 90 %% rise in %d steps on the bench, %d on the simulator\n",
+                ref, rise_bench, rise_sim);
+    // The PI reaches the reference on the emulated bench...
+    EXPECT_LT(on_bench.final_error, 0.02);
+    // ...and tracks as on the simulator alone. The loops differ in their sample-to-PWM
+    // delay (modelled 19.8 ms vs the emulated link's own) and in their noise draws.
+    EXPECT_NEAR(on_bench.mean_error, on_sim.mean_error, 0.01);
+    EXPECT_NEAR(rise_bench, rise_sim, 3);
+    // A loaded machine makes the host late for a few ticks (counted, not hidden); a broken
+    // acknowledgement would make every other sample stale.
+    EXPECT_LE(sv.stats().missed, 12u);
+  }
+  const std::string out = emu.stop();
+  std::printf("[ measured ] emulator speed %.2fx real time\n", Emulator::achieved_speed(out));
+  // The sample-to-PWM delay in simulated time: the firmware's tick starts at reset, so a
+  // PWM write's phase in the 50 ms period is the time since the sample it answers.
+  std::vector<double> phase;
+  for (const TraceEvent& e : Emulator::read_trace(trace))
+    if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
+  ASSERT_GT(phase.size(), 100u);
+  std::sort(phase.begin(), phase.end());
+  std::printf("[ measured ] tick-to-PWM delay (simulated ms): min %.1f, median %.1f, p90 %.1f, max %.1f "
+              "over %zu commands\n",
+              phase.front(), phase[phase.size() / 2], phase[phase.size() * 9 / 10], phase.back(),
+              phase.size());
+  std::remove(trace.c_str());
+}
+
+TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
+  REQUIRE_EMULATOR();
+  const std::string trace = temp_path("silence");
+  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  SerialLink link(config_for(emu));
+  link.handshake();
+  proto::SamplePayload s;
+  for (int k = 0; k < 20; ++k) s = hold_one_tick(link, 5000);
+  ASSERT_EQ(s.pwm, 5000);
+  const uint32_t last_acked = s.tick;
+  // Silence: read samples without sending anything.
+  proto::Frame f;
+  proto::SamplePayload zero;
+  bool dropped = false;
+  const auto deadline = SerialLink::Clock::now() + std::chrono::seconds(2);
+  while (!dropped && link.next_frame(f, deadline) == LinkStatus::kOk) {
+    if (proto::parse_sample(f, zero) != proto::kOk) continue;
+    if (zero.pwm == 0) dropped = true;
+    else EXPECT_FALSE(zero.flags & proto::kFlagLinkTimeout);
+  }
+  ASSERT_TRUE(dropped) << "the firmware kept driving the motor";
+  EXPECT_TRUE(zero.flags & proto::kFlagLinkTimeout);
+  EXPECT_LE(zero.tick - last_acked, proto::kWatchdogTicks);
+  std::printf("[ measured ] PWM 0 in the sample %u ticks after the last acknowledged command\n",
+              zero.tick - last_acked);
+  emu.stop();
+  // In simulated time: from the last byte received to the OCR3C write of 0.
+  const auto ev = Emulator::read_trace(trace);
+  double last_rx = -1.0, zero_at = -1.0;
+  for (const TraceEvent& e : ev) {
+    if (e.kind == "rx") last_rx = e.t;
+  }
+  for (const TraceEvent& e : ev) {
+    if (e.kind == "pwm" && e.t > last_rx && e.value == 0.0) {
+      zero_at = e.t;
+      break;
+    }
+  }
+  ASSERT_GT(last_rx, 0.0);
+  ASSERT_GT(zero_at, 0.0) << "no PWM 0 write after the link went silent";
+  const double dt = zero_at - last_rx;
+  std::printf("[ measured ] PWM 0 written %.1f ms of simulated time after the last received byte\n",
+              1e3 * dt);
+  EXPECT_GT(dt, 0.100);           // at least two ticks held (the watchdog is not trigger-happy)
+  EXPECT_LE(dt, 3 * 0.050 + 0.005);  // within three ticks (+ the tick's ADC sampling)
+  std::remove(trace.c_str());
+}
+
+TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  // Garbage on the firmware's transmit line at 3 s and 5 s of simulated time...
+  Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5:64"}});
+  HardwareConfig h = config_for(emu);
+  const EnvConfig task = step_task(0.5, 200);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
+  auto& sv = static_cast<SerialValve&>(env.backend());
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(3);
+  Rng garbage(9);
+  double final_error = 0.0;
+  for (int k = 0; k < 200; ++k) {
+    // ...and on the host's transmit line, in the middle of the episode.
+    if (k == 60 || k == 120) {
+      std::vector<uint8_t> junk(64);
+      for (size_t i = 0; i < junk.size(); ++i)
+        junk[i] = i % 5 == 0 ? proto::kStart : static_cast<uint8_t>(garbage.below(256));
+      ASSERT_EQ(sv.link()->write_raw(junk.data(), junk.size()).status, LinkStatus::kOk);
+    }
+    StepResult r;
+    try {
+      r = env.step(pi.control(x));
+    } catch (const BackendError& e) {
+      FAIL() << "step " << k << ": " << e.what();
+    }
+    if (k >= 150) final_error += r.cost / 50;
+    x = r.observation;
+  }
+  const uint32_t host_errors = sv.link()->decoder().frame_errors();
+  const uint32_t host_garbage = sv.link()->decoder().errors(proto::kErrGarbage);
+  const uint16_t firmware_errors = sv.last_sample().rx_errors;
+  std::printf("[ measured ] garbage bursts: host rejected %u frames (%s), firmware rejected %u "
+              "frames; %llu samples missed; steady-state error %.4f\n",
+              host_errors, sv.link()->error_summary().c_str(), firmware_errors,
+              static_cast<unsigned long long>(sv.stats().missed), final_error);
+  EXPECT_GT(host_garbage, 64u);  // both bursts reached the host's decoder...
+  EXPECT_GT(firmware_errors, 0); // ...and the host's bursts the firmware's
+  EXPECT_LT(final_error, 0.03);  // the loop kept tracking
+}
+
+TEST(Fil, KilledEmulatorEndsTheEpisodeWithAClearError) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  Emulator emu({"valve1", kSpeed, false, "", {}});
+  const EnvConfig task = step_task(0.5, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  auto& sv = static_cast<SerialValve&>(env.backend());
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(1);
+  for (int k = 0; k < 30; ++k) x = env.step(pi.control(x)).observation;
+  EXPECT_GT(sv.last_commanded_pwm(), 0.0);
+  emu.stop(/*kill=*/true);
+  std::string message;
+  try {
+    for (int k = 0; k < 5; ++k) x = env.step(pi.control(x)).observation;
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  std::printf("[ measured ] error: %s\n", message.c_str());
+  EXPECT_NE(message.find("serial link lost"), std::string::npos) << message;
+  EXPECT_NE(message.find("bench valve1 on " + config_for(emu).port), std::string::npos) << message;
+  EXPECT_NE(message.find("PWM 0"), std::string::npos) << message;
+  EXPECT_EQ(sv.last_commanded_pwm(), 0.0);
+  EXPECT_FALSE(sv.connected());
+  // The next episode tries to reconnect and says why it cannot.
+  EXPECT_THROW(env.reset(), BackendError);
+}
+
+TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("stall");
+  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  const EnvConfig task = step_task(0.4, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(1);
+  for (int k = 0; k < 30; ++k) x = env.step(pi.control(x)).observation;
+  emu.signal(SIGSTOP);  // the board hangs: no more samples
+  std::string message;
+  try {
+    env.step(pi.control(x));
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("no sample within 200 ms"), std::string::npos) << message;
+  EXPECT_NE(message.find("PWM 0 commanded"), std::string::npos) << message;
+  emu.signal(SIGCONT);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // 1 s of simulated time
+  emu.stop();
+  // The host's PWM 0 reached the firmware at once, well before its watchdog would have.
+  const auto ev = Emulator::read_trace(trace);
+  double last_drive = -1.0, zero_at = -1.0;
+  for (const TraceEvent& e : ev)
+    if (e.kind == "pwm" && e.value > 0.0) last_drive = e.t;
+  for (const TraceEvent& e : ev)
+    if (e.kind == "pwm" && e.t > last_drive && e.value == 0.0) {
+      zero_at = e.t;
+      break;
+    }
+  ASSERT_GT(zero_at, 0.0);
+  std::printf("[ measured ] stalled board: PWM 0 applied %.1f ms (simulated) after the last drive\n",
+              1e3 * (zero_at - last_drive));
+  EXPECT_LT(zero_at - last_drive, 0.060);  // the watchdog would take >= 100 ms
+  std::remove(trace.c_str());
+}
+
+TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  Emulator emu({"valve1", kSpeed, /*blank_eeprom=*/true, "", {}});
+  const HardwareConfig h = config_for(emu);
+  try {
+    SerialValve v(h, valve);
+    FAIL() << "a board without settings was accepted";
+  } catch (const BackendError& e) {
+    EXPECT_NE(std::string(e.what()).find("no settings in EEPROM"), std::string::npos) << e.what();
+  }
+  {
+    // What `valverl bench setup` does, through the same pty.
+    SerialLink link(h);
+    const proto::InfoPayload before = link.handshake();
+    EXPECT_TRUE(before.flags & proto::kFlagDefaults);
+    EXPECT_EQ(before.pwm_max, 0);
+    write_range(link, valve);
+    const CalibrationReport cal = measure_calibration(link, valve, 1.0);
+    std::printf("[ measured ] calibration: raw at rest %u (std %.1f), at the stop %u (std %.1f)\n",
+                cal.calibration.raw_rest, cal.rest_std, cal.calibration.raw_stop, cal.stop_std);
+    // The emulated sensor gives 4.5 V at rest and 0.5 V at the stop: 920 and 102 LSB x 16.
+    EXPECT_NEAR(cal.calibration.raw_rest, 14720, 48);
+    EXPECT_NEAR(cal.calibration.raw_stop, 1632, 48);
+    const proto::InfoPayload after = write_calibration(link, cal.calibration);
+    EXPECT_FALSE(after.flags & proto::kFlagDefaults);
+  }
+  SerialValve v(h, valve);
+  Rng rng(1);
+  v.begin_episode(rng);
+  ValveSample s;
+  for (int k = 0; k < 10; ++k) s = v.apply(0.0, rng);
+  EXPECT_NEAR(s.angle, 1.0, 0.02);
+  for (int k = 0; k < 30; ++k) s = v.apply(valve.control_max, rng);
+  EXPECT_NEAR(s.angle, 0.0, 0.02);
+  EXPECT_NEAR(s.applied_pwm, valve.control_max, 1e-3);
+}
+
+TEST(Fil, HardwareEnvFromYaml) {
+  REQUIRE_EMULATOR();
+  Emulator emu({"valve1", kSpeed, false, "", {}});
+  const YAML::Node node = YAML::Load("{type: hardware, valve: valve1, episode_steps: 20, settle_steps: 5, "
+                                     "hardware: {port: " + emu.pty() + "}}");
+  const EnvConfig c = read_config<EnvConfig>(node, "exp.yaml", "env");
+  std::unique_ptr<Env> env = make_env(c, "exp.yaml");
+  EXPECT_EQ(env->name(), "bench valve1 on " + emu.pty());
+  EXPECT_DOUBLE_EQ(env->period_s(), 0.05);
+  Observation x = env->reset(4);
+  StepResult r;
+  for (int k = 0; k < 20; ++k) r = env->step(0.3);
+  EXPECT_TRUE(r.truncated);
+  EXPECT_NEAR(r.info.applied_control, 0.3, 1e-3);
+  EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
+}
+
+}  // namespace
+}  // namespace valverl
