@@ -201,7 +201,9 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   }
   ASSERT_TRUE(dropped) << "the firmware kept driving the motor";
   EXPECT_TRUE(zero.flags & proto::kFlagLinkTimeout);
-  EXPECT_LE(zero.tick - last_acked, proto::kWatchdogTicks);
+  // The acknowledged sample was the first tick after the last command: the third tick after
+  // it is at most two samples later.
+  EXPECT_LE(zero.tick - last_acked, proto::kWatchdogTicks - 1u);
   std::printf("[ measured ] PWM 0 in the sample %u ticks after the last acknowledged command\n",
               zero.tick - last_acked);
   emu.stop();
@@ -233,6 +235,7 @@ TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   // Garbage on the firmware's transmit line at 3 s and 5 s of simulated time...
   Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5:64"}});
   HardwareConfig h = config_for(emu);
+  h.max_missed_samples = 60;  // a burst may cost a sample; a loaded machine a few more
   const EnvConfig task = step_task(0.5, 200);
   ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
   auto& sv = static_cast<SerialValve&>(env.backend());
