@@ -4,6 +4,8 @@
 
 #include "agents/guides/guide.h"
 #include "core/run_log.h"
+#include "envs/oracle.h"
+#include "envs/simulated_valve.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
 #include "experiments/src/evaluation.h"
@@ -15,8 +17,10 @@ int run_eval(int argc, char** argv) {
   cxxopts::Options options("valverl eval", "Evaluate a controller on a valve: MSE, L2 and mean cost");
   add_env_options(options);
   options.add_options()
-    ("controller", "Controller: a registered guide (pi, ...)", cxxopts::value<std::string>()->default_value("pi"))
+    ("controller", "Controller: a registered guide (pi, ...) or oracle (MPC on the simulator's true state)", cxxopts::value<std::string>()->default_value("pi"))
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
+    ("oracle-horizon", "Oracle: steps planned ahead", cxxopts::value<int>())
+    ("oracle-population", "Oracle: candidates per CEM iteration", cxxopts::value<int>())
     ("r0", "PI gain r0 (with --r1: manual gains)", cxxopts::value<double>())
     ("r1", "PI gain r1", cxxopts::value<double>())
     ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
@@ -34,9 +38,33 @@ int run_eval(int argc, char** argv) {
   auto env = make_env(env_config, source);
   const ValveParams valve = load_valve(env_config.valve);
 
+  const std::string controller = r["controller"].as<std::string>();
   YAML::Node guide_node(YAML::NodeType::Map);
-  guide_node["type"] = r["controller"].as<std::string>();
-  if (guide_node["type"].as<std::string>() == "pi") {
+  guide_node["type"] = controller;
+  PolicyFn policy;
+  std::string described;
+  std::unique_ptr<Guide> guide;
+  std::unique_ptr<MpcOracle> oracle;
+  if (controller == "oracle") {
+    // Privileged: the oracle reads the simulator's true state (envs/oracle.h).
+    auto* venv = dynamic_cast<ValveEnv*>(env.get());
+    auto* sim = venv ? dynamic_cast<SimulatedValve*>(&venv->backend()) : nullptr;
+    if (!sim) throw ConfigError("--controller oracle needs the simulated valve (it reads the plant's state)");
+    YAML::Node oc;
+    if (r.count("oracle-horizon")) oc["horizon"] = r["oracle-horizon"].as<int>();
+    if (r.count("oracle-population")) oc["population"] = r["oracle-population"].as<int>();
+    const auto cfg = read_config<OracleConfig>(oc, "command line", "oracle");
+    guide_node = to_yaml(cfg);
+    guide_node["type"] = "oracle";
+    oracle = std::make_unique<MpcOracle>(valve.plant, valve.control_min, valve.control_max,
+                                         env->period_s(), cfg);
+    // The warm start carries over episodes: harmless, every step reopens the sampling spread.
+    policy = [&, venv, sim](const Observation&) {
+      return oracle->control(sim->state(), venv->reference());
+    };
+    described = "oracle(cem, horizon " + std::to_string(cfg.horizon) + ")";
+  }
+  if (controller == "pi") {
     guide_node["gains"] = r["gains"].as<std::string>();
     if (r.count("r0") != r.count("r1")) throw ConfigError("--r0 and --r1 go together");
     if (r.count("r0")) {
@@ -45,14 +73,17 @@ int run_eval(int argc, char** argv) {
       guide_node["r1"] = r["r1"].as<double>();
     }
   }
-  auto guide = make_guide({guide_node, "--controller", "controller", valve});
-  const PolicyFn policy = [&](const Observation& x) { return guide->control(x); };
+  if (!oracle) {
+    guide = make_guide({guide_node, "--controller", "controller", valve});
+    policy = [&](const Observation& x) { return guide->control(x); };
+    described = guide->describe();
+  }
 
   YAML::Node resolved;
   resolved["command"] = "eval";
   resolved["env"] = to_yaml(env_config);
   resolved["controller"] = guide_node;
-  resolved["controller_resolved"] = guide->describe();
+  resolved["controller_resolved"] = described;
   resolved["episodes"] = episodes;
   resolved["seed"] = seed;
   std::unique_ptr<RunLog> log;
@@ -67,7 +98,7 @@ int run_eval(int argc, char** argv) {
     log->flush();
   }
   if (r.count("json")) {
-    print_json({{"valve", valve.name}, {"controller", guide->describe()},
+    print_json({{"valve", valve.name}, {"controller", described},
                 {"schedule", env_config.schedule}, {"episodes", e.episodes}, {"steps", e.steps},
                 {"seed", seed}, {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost},
                 {"clamp_count", e.clamp_count},
@@ -75,7 +106,7 @@ int run_eval(int argc, char** argv) {
                 {"control_noise", env_config.noise.control_std}});
   } else {
     std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n", valve.name.c_str(),
-                guide->describe().c_str(), env_config.schedule.c_str(), e.episodes,
+                described.c_str(), env_config.schedule.c_str(), e.episodes,
                 env_config.episode_steps, static_cast<unsigned long long>(seed));
     std::printf("mse %.6f   l2 %.4f   mean_cost %.5f   clamped %lld\n", e.mse, e.l2, e.mean_cost,
                 static_cast<long long>(e.clamp_count));
