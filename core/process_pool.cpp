@@ -1,0 +1,111 @@
+#include "core/process_pool.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <stdexcept>
+
+namespace valverl {
+
+namespace {
+volatile sig_atomic_t g_interrupted = 0;
+void on_signal(int) { g_interrupted = 1; }
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+std::string self_executable() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) throw std::runtime_error("cannot resolve /proc/self/exe");
+  buf[n] = 0;
+  return buf;
+}
+
+std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
+                                const PoolCallbacks& callbacks) {
+  if (workers < 1) workers = 1;
+  std::vector<JobResult> results(jobs.size());
+  std::map<pid_t, std::size_t> running;
+  std::map<pid_t, double> started_at;
+  struct sigaction sa {}, old_int {}, old_term {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  g_interrupted = 0;
+
+  std::size_t next = 0;
+  auto reap_one = [&]() {
+    int status = 0;
+    const pid_t pid = waitpid(-1, &status, 0);
+    if (pid < 0) {
+      if (errno == EINTR) return;
+      throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
+    }
+    auto it = running.find(pid);
+    if (it == running.end()) return;
+    JobResult& r = results[it->second];
+    r.id = jobs[it->second].id;
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    r.wall_s = now_s() - started_at[pid];
+    if (callbacks.finished) callbacks.finished(jobs[it->second], r);
+    running.erase(it);
+  };
+
+  bool forwarded = false;
+  while (next < jobs.size() || !running.empty()) {
+    if (g_interrupted && !forwarded) {
+      for (const auto& kv : running) kill(kv.first, SIGINT);
+      forwarded = true;
+    }
+    while (!g_interrupted && next < jobs.size() && static_cast<int>(running.size()) < workers) {
+      const Job& job = jobs[next];
+      std::vector<char*> argv;
+      for (const auto& a : job.argv) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      const pid_t pid = fork();
+      if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+      if (pid == 0) {
+        signal(SIGINT, SIG_DFL);
+        signal(SIGTERM, SIG_DFL);
+        setenv("OMP_NUM_THREADS", "1", 0);
+        setenv("OPENBLAS_NUM_THREADS", "1", 0);
+        if (!job.log_path.empty()) {
+          const int fd = open(job.log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+          if (fd >= 0) {
+            dup2(fd, 1);
+            dup2(fd, 2);
+            close(fd);
+          }
+        }
+        execv(argv[0], argv.data());
+        std::perror(("exec " + job.argv[0]).c_str());
+        _exit(127);
+      }
+      running[pid] = next;
+      started_at[pid] = now_s();
+      if (callbacks.started) callbacks.started(job);
+      ++next;
+    }
+    if (running.empty()) break;  // interrupted before everything started
+    reap_one();
+  }
+  for (std::size_t i = next; i < jobs.size(); ++i) {
+    results[i].id = jobs[i].id;
+    results[i].exit_code = 130;  // never started: interrupted
+  }
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
+  return results;
+}
+
+}  // namespace valverl

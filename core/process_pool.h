@@ -1,0 +1,38 @@
+// Runs commands in worker processes, N at a time: the parallelism of valverl is across
+// runs, each single-threaded (one intra-op thread is fastest on these tiny networks).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace valverl {
+
+struct Job {
+  std::string id;                 // for progress and errors
+  std::vector<std::string> argv;  // argv[0] is the program (a path)
+  std::string log_path;           // stdout and stderr go here ("" = inherit)
+};
+
+struct JobResult {
+  std::string id;
+  int exit_code = 0;  // 128 + signal if killed
+  double wall_s = 0.0;
+};
+
+struct PoolCallbacks {
+  std::function<void(const Job&)> started;
+  std::function<void(const Job&, const JobResult&)> finished;
+};
+
+// Runs `jobs` with at most `workers` at once and returns their results in job order.
+// A failing job does not stop the others. The workers get OMP_NUM_THREADS=1 and
+// OPENBLAS_NUM_THREADS=1 unless already set. SIGINT/SIGTERM to this process is forwarded to
+// the workers, which are waited for before returning.
+std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
+                                const PoolCallbacks& callbacks = {});
+
+// The path of the running executable (/proc/self/exe), for re-invoking valverl.
+std::string self_executable();
+
+}  // namespace valverl

@@ -1,0 +1,54 @@
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/process_pool.h"
+
+namespace valverl {
+namespace {
+
+Job shell(const std::string& id, const std::string& script, const std::string& log = "") {
+  return {id, {"/bin/sh", "-c", script}, log};
+}
+
+// Jobs a and c each wait for the other's marker: they pass only if two run at once.
+TEST(ProcessPool, RunsEveryJobAndIsolatesFailures) {
+  const auto dir = std::filesystem::temp_directory_path() / ("valverl_pool_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string d = dir.string();
+  auto meet = [&](const std::string& me, const std::string& other) {
+    return "touch " + d + "/" + me + "; for i in $(seq 100); do [ -f " + d + "/" + other +
+           " ] && exit 0; sleep 0.05; done; exit 1";
+  };
+  const auto results = run_jobs({shell("a", meet("A", "C")), shell("b", "exit 3"),
+                                 shell("d", "kill -9 $$"), shell("c", meet("C", "A"))},
+                                2);
+  ASSERT_EQ(results.size(), 4u);
+  EXPECT_EQ(results[0].exit_code, 0);
+  EXPECT_EQ(results[1].exit_code, 3);
+  EXPECT_EQ(results[2].exit_code, 128 + 9);
+  EXPECT_EQ(results[3].exit_code, 0);
+  EXPECT_EQ(results[1].id, "b");
+}
+
+TEST(ProcessPool, LogsOutputAndSetsOneThread) {
+  const auto log = (std::filesystem::temp_directory_path() / "valverl_pool.log").string();
+  std::filesystem::remove(log);
+  const auto r = run_jobs({shell("x", "echo threads=$OMP_NUM_THREADS; echo err >&2", log)}, 1);
+  EXPECT_EQ(r[0].exit_code, 0);
+  std::ifstream in(log);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("threads=1"), std::string::npos);
+  EXPECT_NE(text.find("err"), std::string::npos);
+}
+
+TEST(ProcessPool, MissingProgramIs127) {
+  const auto r = run_jobs({{"m", {"/nonexistent/valverl"}, ""}}, 1);
+  EXPECT_EQ(r[0].exit_code, 127);
+}
+
+}  // namespace
+}  // namespace valverl
