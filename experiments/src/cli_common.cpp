@@ -1,5 +1,7 @@
 #include "experiments/src/cli_common.h"
 
+#include <cstdio>
+#include <fstream>
 #include <iostream>
 
 namespace valverl {
@@ -58,6 +60,17 @@ EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* so
 }
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }
+
+void write_json_file(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    if (!out) throw std::runtime_error(path + ": cannot write");
+    out << j.dump(2) << "\n";
+    if (!out.flush()) throw std::runtime_error(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(path + ": rename failed");
+}
 
 ValveBackend& valve_backend(Env& env) {
   auto* valve_env = dynamic_cast<ValveEnv*>(&env);

@@ -23,6 +23,8 @@ void add_env_options(cxxopts::Options& options);
 EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source);
 
 void print_json(const nlohmann::json& j);
+// Writes `j` to `path` through a temporary file and a rename: never a half-written file.
+void write_json_file(const std::string& path, const nlohmann::json& j);
 
 // The valve behind an env built by make_env (simulated or bench), for the open-loop
 // procedures. Throws ConfigError if the env is not a valve task.

@@ -26,7 +26,8 @@ int run_eval(int argc, char** argv) {
     ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
     ("seed", "Seed: same seed, same references and valve randomness for every controller", cxxopts::value<uint64_t>()->default_value("0"))
     ("out", "HDF5 file for the per-step log", cxxopts::value<std::string>())
-    ("json", "Print one JSON object on stdout");
+    ("json", "Print one JSON object on stdout")
+    ("json-out", "Also write that JSON object to this file (atomically)", cxxopts::value<std::string>());
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
   const int episodes = r["episodes"].as<int>();
@@ -97,13 +98,15 @@ int run_eval(int argc, char** argv) {
                              {"mean_cost", e.mean_cost}, {"clamp_count", double(e.clamp_count)}});
     log->flush();
   }
-  if (r.count("json")) {
-    print_json({{"valve", valve.name}, {"controller", described},
-                {"schedule", env_config.schedule}, {"episodes", e.episodes}, {"steps", e.steps},
+  const nlohmann::json result = {{"valve", valve.name}, {"controller", described},
+                                  {"schedule", env_config.schedule}, {"episodes", e.episodes}, {"steps", e.steps},
                 {"seed", seed}, {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost},
                 {"clamp_count", e.clamp_count},
                 {"output_noise", env_config.noise.output_std},
-                {"control_noise", env_config.noise.control_std}});
+                {"control_noise", env_config.noise.control_std}};
+  if (r.count("json-out")) write_json_file(r["json-out"].as<std::string>(), result);
+  if (r.count("json")) {
+    print_json(result);
   } else {
     std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n", valve.name.c_str(),
                 described.c_str(), env_config.schedule.c_str(), e.episodes,

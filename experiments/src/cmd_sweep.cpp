@@ -1,0 +1,231 @@
+// valverl sweep: a grid of experiments x seeds, trained and evaluated in worker processes;
+// sharded over MPI ranks under mpirun, or one group per Slurm array task with --task.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <set>
+
+#include "core/process_pool.h"
+#include "experiments/src/cli_common.h"
+#include "experiments/src/command.h"
+#include "experiments/src/sweep.h"
+
+#ifdef VALVERL_HAVE_MPI
+#include <mpi.h>
+#endif
+
+namespace fs = std::filesystem;
+
+namespace valverl {
+namespace {
+
+struct Cluster {
+  int rank = 0, size = 1;
+  bool mpi = false;
+};
+
+// MPI only when launched by a process manager: a plain `valverl sweep` stays MPI-free.
+Cluster start_cluster(int* argc, char*** argv) {
+  Cluster c;
+#ifdef VALVERL_HAVE_MPI
+  if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") || std::getenv("PMIX_RANK")) {
+    MPI_Init(argc, argv);
+    MPI_Comm_rank(MPI_COMM_WORLD, &c.rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &c.size);
+    c.mpi = true;
+  }
+#endif
+  return c;
+}
+
+void stop_cluster(const Cluster& c) {
+#ifdef VALVERL_HAVE_MPI
+  if (c.mpi) {
+    MPI_Barrier(MPI_COMM_WORLD);
+    MPI_Finalize();
+  }
+#endif
+}
+
+std::string eta_text(double s) {
+  if (!(s >= 0) || !std::isfinite(s)) return "?";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
+  return buf;
+}
+
+bool has_checkpoint(const std::string& run_dir) {
+  if (!fs::is_directory(run_dir)) return false;
+  for (const auto& e : fs::directory_iterator(run_dir))
+    if (e.path().filename().string().rfind("checkpoint", 0) == 0) return true;
+  return false;
+}
+
+void write_slurm(const Manifest& m, const std::string& sweep_path, const std::string& file,
+                 const std::vector<std::string>& passthrough) {
+  std::ofstream out(file);
+  if (!out) throw ConfigError(file + ": cannot write");
+  out << "#!/bin/bash\n"
+      << "# Slurm job array for sweep '" << m.name << "': one array task per group (a training run\n"
+      << "# and its evaluations, or a controller's evaluations). Needs a filesystem shared by the nodes.\n"
+      << "#SBATCH --job-name=valverl-" << m.name << "\n"
+      << "#SBATCH --array=0-" << (m.groups.size() - 1) << "\n"
+      << "#SBATCH --cpus-per-task=1\n"
+      << "#SBATCH --output=" << m.dir << "/logs/slurm-%A_%a.out\n"
+      << "export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1\n"
+      << self_executable() << " sweep " << fs::absolute(sweep_path).string() << " --out " << m.dir;
+  for (const auto& a : passthrough) out << " " << a;
+  out << " --jobs 1 --task $SLURM_ARRAY_TASK_ID\n";
+}
+
+int run_sweep(int argc, char** argv) {
+  cxxopts::Options options("valverl sweep", "Run a sweep: experiments x grid x seeds, then their evaluations");
+  options.positional_help("SWEEP.yaml");
+  options.add_options()
+    ("sweep", "Sweep file", cxxopts::value<std::string>())
+    ("out", "Sweep directory (manifest, runs, evaluations, logs)", cxxopts::value<std::string>())
+    ("jobs", "Worker processes (each single-threaded)", cxxopts::value<int>()->default_value("1"))
+    ("episodes", "Training budget of every run (e.g. a smoke test)", cxxopts::value<int>())
+    ("set", "Override for every training run, key=value (repeatable)", cxxopts::value<std::vector<std::string>>())
+    ("dry-run", "Print the manifest and run nothing")
+    ("task", "Run only group K of the manifest (a Slurm array task)", cxxopts::value<int>())
+    ("emit-slurm", "Write a Slurm job-array script for this sweep and exit", cxxopts::value<std::string>());
+  options.parse_positional({"sweep"});
+  cxxopts::ParseResult r;
+  if (!parse_or_help(options, argc, argv, r)) return 0;
+  if (!r.count("sweep")) throw ConfigError("a sweep file is required (valverl sweep SWEEP.yaml --out DIR)");
+  if (!r.count("out")) throw ConfigError("--out DIR is required");
+  const std::string sweep_path = r["sweep"].as<std::string>();
+  const int workers = r["jobs"].as<int>();
+  if (workers < 1 || workers > 256) throw ConfigError("--jobs: value " + std::to_string(workers) + " is out of range [1, 256]");
+  SweepOverrides ov;
+  std::vector<std::string> passthrough;
+  if (r.count("set")) {
+    ov.set = r["set"].as<std::vector<std::string>>();
+    for (const auto& s : ov.set) passthrough.insert(passthrough.end(), {"--set", s});
+  }
+  if (r.count("episodes")) {
+    ov.episodes = r["episodes"].as<int>();
+    if (ov.episodes < 0) throw ConfigError("--episodes: must be >= 0");
+    passthrough.insert(passthrough.end(), {"--episodes", std::to_string(ov.episodes)});
+  }
+  const SweepConfig sweep = load_sweep(sweep_path);
+  const Manifest m = expand_sweep(sweep, sweep_path, r["out"].as<std::string>(), ov);
+
+  if (r.count("dry-run")) {
+    print_json(m.to_json());
+    return 0;
+  }
+  if (r.count("emit-slurm")) {
+    fs::create_directories(m.dir + "/logs");
+    write_slurm(m, sweep_path, r["emit-slurm"].as<std::string>(), passthrough);
+    std::cerr << "wrote " << r["emit-slurm"].as<std::string>() << ": " << m.groups.size() << " array tasks\n";
+    return 0;
+  }
+
+  Cluster cluster = start_cluster(&argc, &argv);
+  if (cluster.rank == 0) {
+    for (const char* d : {"", "/runs", "/evals", "/logs"}) fs::create_directories(m.dir + d);
+    write_json_file(m.dir + "/manifest.json", m.to_json());
+  }
+#ifdef VALVERL_HAVE_MPI
+  if (cluster.mpi) MPI_Barrier(MPI_COMM_WORLD);
+#endif
+
+  // My groups: all, one (--task), or every size-th (MPI rank).
+  std::set<std::string> mine;
+  if (r.count("task")) {
+    const int k = r["task"].as<int>();
+    if (k < 0 || k >= int(m.groups.size()))
+      throw ConfigError("--task: value " + std::to_string(k) + " is out of range [0, " + std::to_string(m.groups.size() - 1) + "]");
+    mine.insert(m.groups[k]);
+  } else {
+    for (std::size_t g = 0; g < m.groups.size(); ++g)
+      if (int(g % cluster.size) == cluster.rank) mine.insert(m.groups[g]);
+  }
+
+  const std::string exe = self_executable();
+  std::map<std::string, const SweepJob*> by_id;
+  for (const auto& j : m.jobs) by_id[j.id] = &j;
+  int total = 0, done = 0, failed = 0, skipped = 0, already = 0, running = 0;
+  double busy_s = 0.0;
+  int finished_runs = 0;
+  std::vector<std::string> failures;
+  for (const auto& j : m.jobs)
+    if (mine.count(j.group)) ++total;
+  const std::string who = cluster.size > 1 ? "[sweep rank " + std::to_string(cluster.rank) + "] " : "[sweep] ";
+  const auto t0 = std::chrono::steady_clock::now();
+  auto progress = [&]() {
+    const int left = total - done - failed - skipped - already - running;
+    const double per = finished_runs ? busy_s / finished_runs : NAN;
+    std::fprintf(stderr, "%s%d/%d done (%d earlier), %d running, %d failed, %d skipped, ETA %s\n",
+                 who.c_str(), done + already, total, already, running, failed, skipped,
+                 eta_text(per * (left + running * 0.5) / workers).c_str());
+  };
+
+  // Phase 1 trains, phase 2 evaluates what trained.
+  for (const char* phase : {"train", "eval"}) {
+    std::vector<Job> jobs;
+    std::vector<const SweepJob*> chosen;
+    for (const auto& j : m.jobs) {
+      if (j.kind != phase || !mine.count(j.group)) continue;
+      if (fs::exists(j.done)) {
+        ++already;
+        continue;
+      }
+      if (!j.after.empty() && !fs::exists(by_id.at(j.after)->done)) {
+        ++skipped;  // its training failed
+        continue;
+      }
+      Job job{j.id, {exe}, j.log};
+      job.argv.insert(job.argv.end(), j.args.begin(), j.args.end());
+      if (j.kind == "train" && has_checkpoint(j.args[5])) job.argv.push_back("--resume");
+      jobs.push_back(job);
+      chosen.push_back(&j);
+    }
+    PoolCallbacks cb;
+    cb.started = [&](const Job&) {
+      ++running;
+    };
+    cb.finished = [&](const Job& job, const JobResult& res) {
+      --running;
+      busy_s += res.wall_s;
+      ++finished_runs;
+      if (res.exit_code == 0) {
+        ++done;
+        if (by_id.at(job.id)->kind == "train") std::ofstream(by_id.at(job.id)->done) << "done\n";
+      } else {
+        ++failed;
+        failures.push_back(job.id + " (exit " + std::to_string(res.exit_code) + ", log " + job.log_path + ")");
+        std::fprintf(stderr, "%sFAILED %s: exit %d, see %s\n", who.c_str(), job.id.c_str(), res.exit_code,
+                     job.log_path.c_str());
+      }
+      progress();
+    };
+    run_jobs(jobs, workers, cb);
+  }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::fprintf(stderr, "%sfinished in %.1f s: %d done now, %d done earlier, %d failed, %d skipped\n", who.c_str(),
+               wall, done, already, failed, skipped);
+  for (const auto& f : failures) std::fprintf(stderr, "%s  failed: %s\n", who.c_str(), f.c_str());
+  int bad = failed + skipped;
+#ifdef VALVERL_HAVE_MPI
+  if (cluster.mpi) {
+    int all_bad = 0;
+    MPI_Allreduce(&bad, &all_bad, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
+    bad = all_bad;
+  }
+#endif
+  stop_cluster(cluster);
+  return bad ? 1 : 0;
+}
+
+}  // namespace
+VALVERL_COMMAND(sweep, "Run a sweep of experiments x seeds and their evaluations (pool, MPI, Slurm)", run_sweep);
+}  // namespace valverl

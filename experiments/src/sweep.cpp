@@ -1,0 +1,188 @@
+#include "experiments/src/sweep.h"
+
+#include <filesystem>
+#include <set>
+
+#include "core/config.h"
+
+namespace fs = std::filesystem;
+
+namespace valverl {
+
+namespace {
+
+std::string scalar_text(const YAML::Node& n) {
+  if (n.IsScalar()) return n.Scalar();
+  YAML::Emitter e;
+  e << YAML::Flow << n;
+  return e.c_str();
+}
+
+// The cartesian product of the grid, keys in file order.
+std::vector<std::vector<std::pair<std::string, std::string>>> grid_points(const SweepConfig& s,
+                                                                          const std::string& file) {
+  std::vector<std::vector<std::pair<std::string, std::string>>> points{{}};
+  if (!s.grid || s.grid.IsNull()) return points;
+  if (!s.grid.IsMap()) throw ConfigError(file + ": key 'grid': expected a mapping of key path -> list");
+  for (const auto& kv : s.grid) {
+    const std::string key = kv.first.as<std::string>();
+    if (!kv.second.IsSequence() || kv.second.size() == 0)
+      throw ConfigError(file + ": key 'grid." + key + "': expected a non-empty list of values");
+    std::vector<std::vector<std::pair<std::string, std::string>>> next;
+    for (const auto& p : points)
+      for (const auto& v : kv.second) {
+        auto q = p;
+        q.emplace_back(key, scalar_text(v));
+        next.push_back(q);
+      }
+    points = next;
+  }
+  return points;
+}
+
+std::string node_or(const YAML::Node& root, const std::string& a, const std::string& b,
+                    const std::string& fallback) {
+  const YAML::Node n = root[a];
+  if (n && n.IsMap() && n[b] && n[b].IsScalar()) return n[b].Scalar();
+  return fallback;
+}
+
+std::vector<std::string> eval_args(const SweepEvaluation& e) {
+  std::vector<std::string> a = {"--schedule", e.schedule, "--episodes", std::to_string(e.episodes),
+                                "--seed", std::to_string(e.seed), "--output-noise",
+                                shortest_repr(e.output_noise), "--control-noise",
+                                shortest_repr(e.control_noise)};
+  if (e.steps > 0) a.insert(a.end(), {"--steps", std::to_string(e.steps)});
+  return a;
+}
+
+nlohmann::json eval_tags(const SweepEvaluation& e) {
+  return {{"scenario", e.name}, {"schedule", e.schedule}, {"output_noise", e.output_noise},
+          {"control_noise", e.control_noise}, {"eval_seed", e.seed}};
+}
+
+}  // namespace
+
+SweepConfig load_sweep(const std::string& path) {
+  SweepConfig s = read_config<SweepConfig>(load_yaml_file(path), path);
+  if (s.experiments.empty() && s.controllers.types.empty())
+    throw ConfigError(path + ": key 'experiments': a sweep needs experiments or controllers");
+  if (s.seeds.empty()) throw ConfigError(path + ": key 'seeds': needs at least one seed");
+  return s;
+}
+
+Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const std::string& dir,
+                      const SweepOverrides& overrides) {
+  Manifest m;
+  m.name = s.name;
+  m.dir = fs::absolute(dir).string();
+  const fs::path base = fs::absolute(sweep_path).parent_path();
+  std::vector<SweepEvaluation> evaluations;
+  if (s.evaluations && !s.evaluations.IsNull()) {
+    if (!s.evaluations.IsSequence()) throw ConfigError(sweep_path + ": key 'evaluations': expected a list");
+    for (std::size_t i = 0; i < s.evaluations.size(); ++i)
+      evaluations.push_back(read_config<SweepEvaluation>(
+          s.evaluations[i], sweep_path, "evaluations[" + std::to_string(i) + "]"));
+  }
+  std::set<std::string> seen;
+  for (const auto& e : evaluations)
+    if (!seen.insert(e.name).second)
+      throw ConfigError(sweep_path + ": key 'evaluations': the name '" + e.name + "' is used twice");
+
+  const auto points = grid_points(s, sweep_path);
+  for (const auto& exp_rel : s.experiments) {
+    const fs::path exp = fs::weakly_canonical(base / exp_rel);
+    if (!fs::exists(exp))
+      throw ConfigError(sweep_path + ": key 'experiments': " + exp.string() + " does not exist");
+    for (const auto& point : points) {
+      for (int seed : s.seeds) {
+        std::vector<std::string> sets;
+        for (const auto& [k, v] : point) sets.push_back(k + "=" + v);
+        sets.insert(sets.end(), s.set.begin(), s.set.end());
+        sets.insert(sets.end(), overrides.set.begin(), overrides.set.end());
+        YAML::Node root = load_yaml_file(exp.string());
+        apply_overrides(root, sets);
+        const std::string valve = node_or(root, "env", "valve", "valve1");
+        const std::string agent = node_or(root, "agent", "type", "?");
+
+        std::string id = exp.stem().string();
+        nlohmann::json grid = nlohmann::json::object();
+        for (const auto& [k, v] : point) {
+          id += "__" + k + "=" + v;
+          grid[k] = v;
+        }
+        id += "__seed" + std::to_string(seed);
+        const std::string run_dir = m.dir + "/runs/" + id;
+        SweepJob train;
+        train.id = id;
+        train.kind = "train";
+        train.group = id;
+        train.args = {"train", exp.string(), "--seed", std::to_string(seed), "--out", run_dir};
+        if (overrides.episodes >= 0) train.args.insert(train.args.end(), {"--episodes", std::to_string(overrides.episodes)});
+        for (const auto& kv : sets) train.args.insert(train.args.end(), {"--set", kv});
+        train.done = run_dir + "/DONE";
+        train.log = m.dir + "/logs/" + id + ".log";
+        train.tags = {{"experiment", exp.stem().string()}, {"agent", agent}, {"valve", valve},
+                      {"seed", seed}, {"grid", grid}};
+        m.groups.push_back(id);
+        m.jobs.push_back(train);
+        for (const auto& e : evaluations) {
+          SweepJob ev;
+          ev.id = id + "__" + e.name;
+          ev.kind = "eval";
+          ev.group = id;
+          ev.after = id;
+          ev.args = {"eval", "--policy", run_dir, "--valve", valve};
+          const auto more = eval_args(e);
+          ev.args.insert(ev.args.end(), more.begin(), more.end());
+          ev.args.insert(ev.args.end(), {"--out", m.dir + "/evals/" + ev.id + ".h5", "--json-out",
+                                         m.dir + "/evals/" + ev.id + ".json"});
+          ev.done = m.dir + "/evals/" + ev.id + ".json";
+          ev.log = m.dir + "/logs/" + ev.id + ".log";
+          ev.tags = train.tags;
+          ev.tags.update(eval_tags(e));
+          m.jobs.push_back(ev);
+        }
+      }
+    }
+  }
+  for (const auto& type : s.controllers.types) {
+    for (const auto& valve : s.controllers.valves) {
+      const std::string group = type + "_" + valve;
+      m.groups.push_back(group);
+      for (const auto& e : evaluations) {
+        SweepJob ev;
+        ev.id = group + "__" + e.name;
+        ev.kind = "eval";
+        ev.group = group;
+        ev.args = {"eval", "--controller", type, "--valve", valve};
+        const auto more = eval_args(e);
+        ev.args.insert(ev.args.end(), more.begin(), more.end());
+        ev.args.insert(ev.args.end(), {"--out", m.dir + "/evals/" + ev.id + ".h5", "--json-out",
+                                       m.dir + "/evals/" + ev.id + ".json"});
+        ev.done = m.dir + "/evals/" + ev.id + ".json";
+        ev.log = m.dir + "/logs/" + ev.id + ".log";
+        ev.tags = {{"experiment", group}, {"agent", type}, {"valve", valve}, {"seed", nullptr},
+                   {"grid", nlohmann::json::object()}};
+        ev.tags.update(eval_tags(e));
+        m.jobs.push_back(ev);
+      }
+    }
+  }
+  std::set<std::string> ids;
+  for (const auto& j : m.jobs)
+    if (!ids.insert(j.id).second) throw ConfigError(sweep_path + ": two runs have the id '" + j.id + "'");
+  return m;
+}
+
+nlohmann::json Manifest::to_json() const {
+  nlohmann::json j = {{"name", name}, {"dir", dir}, {"groups", groups}};
+  j["jobs"] = nlohmann::json::array();
+  for (const auto& job : jobs)
+    j["jobs"].push_back({{"id", job.id}, {"kind", job.kind}, {"group", job.group},
+                         {"args", job.args}, {"done", job.done}, {"after", job.after},
+                         {"log", job.log}, {"tags", job.tags}});
+  return j;
+}
+
+}  // namespace valverl

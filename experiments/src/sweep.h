@@ -1,0 +1,110 @@
+// Sweeps: a grid of experiments x seeds, trained and then evaluated, as a manifest of jobs
+// that worker processes (or MPI ranks, or Slurm array tasks) run. Schema of a sweep file:
+//
+//   name: robustness
+//   experiments: [../td3_valve1.yaml, ../pirl_valve1.yaml]  # relative to this file
+//   grid: {agent.tau: [0.005, 0.01]}     # key path -> values, crossed with the experiments
+//   seeds: [0, 1, 2, 3, 4]
+//   set: [eval.every=50]                  # overrides applied to every training run
+//   evaluations:                          # every trained policy is evaluated on each
+//     - {name: track5s, schedule: 5s, episodes: 10, seed: 1000}
+//     - {name: out_noise_0.2, schedule: 5s, output_noise: 0.2}
+//   controllers: {types: [pi, oracle], valves: [valve1, valve2, valve3]}  # evaluated too
+//
+// A run's id is <experiment>[__<key>=<value>]*__seed<N>; an evaluation's is
+// <run id>__<evaluation name>; a controller's <type>_<valve>__<evaluation name>.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "core/config.h"
+
+namespace valverl {
+
+struct SweepEvaluation {
+  std::string name = "track5s";
+  std::string schedule = "5s";
+  int episodes = 10;
+  int steps = 0;  // 0: the schedule's default (100 for random, 400 for 5s and 2.5s)
+  double output_noise = 0.0;
+  double control_noise = 0.0;
+  uint64_t seed = 1000;  // the same references for every agent and seed
+
+  template <class V>
+  void visit(V& v) {
+    v("name", name, "scenario name");
+    v("schedule", schedule, "reference schedule", OneOf{"random", "5s", "2.5s"});
+    v("episodes", episodes, "evaluation episodes", Range{1, 1e6});
+    v("steps", steps, "steps per episode (0: schedule default)", Range{0, 1e7});
+    v("output_noise", output_noise, "std of noise on the observed angle", Range{0.0, 1.0});
+    v("control_noise", control_noise, "std of noise on the applied PWM", Range{0.0, 1.0});
+    v("seed", seed, "evaluation seed", Range{0, 1e18});
+  }
+};
+
+struct SweepControllers {
+  std::vector<std::string> types;   // non-learning controllers (pi, oracle, ...)
+  std::vector<std::string> valves;  // evaluated on these valves
+
+  template <class V>
+  void visit(V& v) {
+    v("types", types, "controllers evaluated without training (eval --controller)");
+    v("valves", valves, "valves they are evaluated on");
+  }
+};
+
+struct SweepConfig {
+  std::string name = "sweep";
+  std::vector<std::string> experiments;
+  YAML::Node grid;
+  std::vector<int> seeds{0};
+  std::vector<std::string> set;
+  YAML::Node evaluations;
+  SweepControllers controllers;
+
+  template <class V>
+  void visit(V& v) {
+    v("name", name, "sweep name");
+    v("experiments", experiments, "experiment files, relative to the sweep file");
+    v("grid", grid, "key path -> list of values, crossed with the experiments");
+    v("seeds", seeds, "training seeds", Range{0, 2147483647});
+    v("set", set, "overrides applied to every training run (key=value)");
+    v("evaluations", evaluations, "evaluation scenarios of every trained policy and controller");
+    v("controllers", controllers, "non-learning controllers to evaluate");
+  }
+};
+
+struct SweepJob {
+  std::string id;
+  std::string kind;   // "train" or "eval"
+  std::string group;  // the unit of sharding: a training run and its evaluations
+  std::vector<std::string> args;  // valverl arguments
+  std::string done;   // the file whose existence means the job is done
+  std::string after;  // id of the job that must be done first ("" = none)
+  std::string log;
+  nlohmann::json tags;  // agent, valve, seed, scenario, noise, grid values: for statistics
+};
+
+struct Manifest {
+  std::string name;
+  std::string dir;
+  std::vector<SweepJob> jobs;
+  std::vector<std::string> groups;  // in order; Slurm task k and MPI sharding use this order
+  nlohmann::json to_json() const;
+};
+
+struct SweepOverrides {
+  std::vector<std::string> set;  // --set for every training run
+  int episodes = -1;             // --episodes for every training run
+};
+
+SweepConfig load_sweep(const std::string& path);
+// Expands the sweep into its jobs, with paths under `dir`.
+Manifest expand_sweep(const SweepConfig& sweep, const std::string& sweep_path,
+                      const std::string& dir, const SweepOverrides& overrides);
+
+}  // namespace valverl
