@@ -117,8 +117,10 @@ StaircaseResult run_staircase(ValveBackend& valve, Rng& rng, const StaircaseConf
 
   for (int l = 0; l < n_levels && out.up[l] >= 1.0 - c.stop_threshold; ++l) out.rest_last_up_pwm = out.levels[l];
   for (int l = 0; l < n_levels && out.down[l] >= 1.0 - c.stop_threshold; ++l) out.rest_first_down_pwm = out.levels[l];
-  out.stop_lag = out.closing_pwm - out.release_pwm;
-  out.rest_lag = out.rest_last_up_pwm - out.rest_first_down_pwm;
+  // In whole levels, so that equal lags compare equal.
+  auto levels_apart = [&](double a, double b) { return std::round((a - b) / c.pwm_step) * c.pwm_step; };
+  out.stop_lag = levels_apart(out.closing_pwm, out.release_pwm);
+  out.rest_lag = levels_apart(out.rest_last_up_pwm, out.rest_first_down_pwm);
 
   // Gap profile over the free span (both branches off the stops), halves by PWM.
   std::vector<int> free;

@@ -235,7 +235,8 @@ struct PiBand {
 // The published PI gains on ValveEnv with the 5 s schedule (references held 100 steps).
 // A hold's steady part is its last 3 s; it "oscillates" when the angle's peak-to-peak there
 // exceeds kOscillationP2p (10x the sensor noise) and the error changes sign at least twice.
-std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed) {
+std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed,
+                             std::ostream* trace = nullptr) {
   constexpr double kOscillationP2p = 0.03;
   constexpr int kHold = 100, kSteadyFrom = 40;
   std::vector<PiBand> bands = {{"low (ref < 0.35)", 0.0, 0.35}, {"mid", 0.35, 0.65},
@@ -254,7 +255,11 @@ std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed) 
       const double ref = x.reference;
       std::vector<double> err;
       for (int k = 0; k < kHold; ++k) {
-        const StepResult r = env.step(pi.control(x));
+        const double u = pi.control(x);
+        const StepResult r = env.step(u);
+        if (trace)
+          *trace << ep << "," << r.info.time_s << "," << ref << "," << r.info.sensor_angle << "," << u
+                 << "\n";
         if (k >= kSteadyFrom) err.push_back(r.info.sensor_angle - ref);
         x = r.observation;
       }
@@ -344,6 +349,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["levels"] = s.levels;
   j["up"] = s.up;
   j["down"] = s.down;
+  j["up_by_repeat"] = s.up_by_repeat;
+  j["down_by_repeat"] = s.down_by_repeat;
   j["up_std"] = s.up_std;
   j["down_std"] = s.down_std;
   j["objective"] = e.objective;
@@ -409,6 +416,8 @@ int run_calibrate(int argc, char** argv) {
        cxxopts::value<std::vector<std::string>>())
       ("pi", "also run the paper's PI (published gains) on the 5 s schedule for N episodes",
        cxxopts::value<int>()->default_value("0"))
+      ("pi-trace", "write the PI runs as CSV (episode,time_s,reference,angle,control)",
+       cxxopts::value<std::string>())
       ("json", "print one JSON object on stdout")
       ("h,help", "print this help");
   const auto args = opts.parse(argc, argv);
@@ -487,7 +496,13 @@ int run_calibrate(int argc, char** argv) {
   for (auto it = report.begin(); it != report.end(); ++it) ej[it.key()] = it.value();
   ej["amplitude"] = id.amplitude;
   if (const int episodes = args["pi"].as<int>(); episodes > 0) {
-    for (const PiBand& b : pi_check(valve, episodes, seed_base)) {
+    std::ofstream trace;
+    if (args.count("pi-trace")) {
+      trace.open(args["pi-trace"].as<std::string>());
+      if (!trace) throw ConfigError("--pi-trace: cannot write " + args["pi-trace"].as<std::string>());
+      trace << "episode,time_s,reference,angle,control\n";
+    }
+    for (const PiBand& b : pi_check(valve, episodes, seed_base, trace.is_open() ? &trace : nullptr)) {
       ej["pi"][b.name] = {{"holds", b.holds}, {"oscillating", b.oscillating}, {"rmse", b.rmse}, {"p2p", b.p2p}};
       if (!json)
         std::cout << fmt::format("PI {:<20} holds {:3d}  oscillating {:3d}  steady rmse {:.4f}  "
