@@ -108,6 +108,13 @@ struct PlantParams {
       "episode start winding temperature above ambient, uniform in [0, this] [K]",
       Range{0.0, 100.0});
   }
+  // The internal step must divide the bench's 50 ms period (section II-A), or every period
+  // would be rounded to a whole number of steps.
+  void validate(const YamlReader& r) const {
+    const double n = 0.05 / internal_dt;
+    if (std::abs(n - std::round(n)) > 1e-6)
+      r.fail("internal_dt", "value " + std::to_string(internal_dt) + " does not divide the 50 ms period");
+  }
 };
 
 struct PlantState {

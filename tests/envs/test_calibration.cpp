@@ -3,11 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
+#include "envs/valve_env.h"
 #include "envs/valve_params.h"
 
 namespace valverl {
@@ -156,6 +158,34 @@ TEST(Procedures, IdentificationRecoversAKnownArxBackend) {
   EXPECT_NEAR(m.a, ArxBackend::kA, kTol);
   EXPECT_NEAR(m.b1, ArxBackend::kB1, kTol);
   EXPECT_NEAR(m.b2, ArxBackend::kB2, kTol);
+}
+
+}  // namespace
+}  // namespace valverl
+
+namespace valverl {
+namespace {
+
+// The whole task on the simulator: same seed, same episode, bit for bit.
+TEST(SimulatedEnv, SameSeedSameEpisode) {
+  const ValveParams v = load_valve("valve2");
+  auto run = [&](uint64_t seed) {
+    EnvConfig c;
+    c.valve = "valve2";
+    c.noise.output_std = 0.01;
+    c.noise.control_std = 0.01;
+    ValveEnv env(c, v, std::make_unique<SimulatedValve>(v));
+    std::vector<double> out;
+    Observation x = env.reset(seed);
+    for (int t = 0; t < 100; ++t) {
+      const StepResult r = env.step(0.1 + 0.5 * ((t / 10) % 2));
+      out.push_back(r.observation.angle);
+      out.push_back(r.info.plate_angle);
+    }
+    return out;
+  };
+  EXPECT_EQ(run(3), run(3));
+  EXPECT_NE(run(3), run(4));
 }
 
 }  // namespace

@@ -218,3 +218,38 @@ INSTANTIATE_TEST_SUITE_P(Valves, PlantTest, ::testing::Values("valve1", "valve2"
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+
+// The sensor reports multiples of 1 / (levels - 1) in [0, 1], noisy around the true angle.
+TEST(PlantSensor, QuantisedNoisyAndClipped) {
+  PlantParams p = load_valve("valve1").plant;
+  const ValvePlant plant(p);
+  Rng rng(8);
+  PlantState s = plant.rest_state();
+  s.theta = 0.4 * p.travel;
+  const double levels = p.sensor_levels - 1;
+  double sum = 0.0, sq = 0.0;
+  constexpr int kSamples = 20000;
+  for (int k = 0; k < kSamples; ++k) {
+    const double a = plant.sensor_reading(s, rng);
+    ASSERT_NEAR(a * levels, std::round(a * levels), 1e-9);
+    sum += a;
+    sq += a * a;
+  }
+  const double mean = sum / kSamples, sd = std::sqrt(sq / kSamples - mean * mean);
+  EXPECT_NEAR(mean, 0.6, 1e-3);
+  EXPECT_NEAR(sd, std::sqrt(p.sensor_noise * p.sensor_noise + 1.0 / (12.0 * levels * levels)), 5e-4);
+  s.theta = 0.0;  // at rest the noisy reading is clipped at 1
+  for (int k = 0; k < 100; ++k) ASSERT_LE(plant.sensor_reading(s, rng), 1.0);
+}
+
+TEST(PlantParamsConfig, InternalStepMustDivideThePeriod) {
+  EXPECT_THROW(read_config<PlantParams>(YAML::Load("internal_dt: 0.0003"), "test.yaml"), ConfigError);
+  EXPECT_NO_THROW(read_config<PlantParams>(YAML::Load("internal_dt: 0.00025"), "test.yaml"));
+  EXPECT_THROW(read_config<PlantParams>(YAML::Load("stiction_ratio_stop: 9"), "test.yaml"), ConfigError);
+}
+
+}  // namespace
+}  // namespace valverl
