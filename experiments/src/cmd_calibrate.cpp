@@ -329,7 +329,7 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["b1_std"] = e.b1_std;
   j["b2_std"] = e.b2_std;
   nlohmann::json per_seed = nlohmann::json::array();
-  for (const auto& m : e.models) per_seed.push_back({{"a", m.a}, {"b1", m.b1}, {"b2", m.b2}, {"rmse", m.rmse}});
+  for (const auto& m : e.models) per_seed.push_back({{"a", m.a}, {"b1", m.b1}, {"b2", m.b2}, {"rmse", m.rmse}, {"mean_angle", m.mean_angle}});
   j["per_seed"] = per_seed;
   const StaircaseResult& s = e.staircase;
   auto num = [](double x) { return std::isnan(x) ? nlohmann::json(nullptr) : nlohmann::json(x); };
