@@ -138,7 +138,9 @@ class ValvePlant {
   // Draws this episode's friction level and winding start temperature. The plate, current
   // and command stay where they are.
   void begin_episode(PlantState& s, Rng& rng) const;
-  // One sample period of `period_s` with `pwm` commanded at its start.
+  // One sample period of `period_s` with `pwm` commanded at its start. Draws from `rng` only
+  // for the friction walk: with friction_walk_std = 0 the step is a pure function of its
+  // inputs (model-based rollouts, e.g. envs/oracle, rely on that).
   PlantState step(const PlantState& s, double pwm, double period_s, Rng& rng) const;
   double normalised_angle(const PlantState& s) const { return 1.0 - s.theta / p_.travel; }
   // The sensor's reading: noise, then quantisation, within [0, 1].

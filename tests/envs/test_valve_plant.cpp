@@ -253,3 +253,21 @@ TEST(PlantParamsConfig, InternalStepMustDivideThePeriod) {
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+
+// With the friction walk off, step() draws nothing: rollouts on a copy of the plant are exact.
+TEST(PlantRandomness, StepDrawsOnlyForTheFrictionWalk) {
+  PlantParams p = load_valve("valve1").plant;
+  p.friction_walk_std = 0.0;
+  const ValvePlant plant(p);
+  Rng rng(9);
+  const Rng before = rng;
+  PlantState s = plant.rest_state();
+  for (int t = 0; t < 50; ++t) s = plant.step(s, 0.3, kPeriod, rng);
+  EXPECT_EQ(rng.state().s, before.state().s);
+}
+
+}  // namespace
+}  // namespace valverl
