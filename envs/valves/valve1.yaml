@@ -1,4 +1,4 @@
-# valve1: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (f21786a).
+# valve1: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (2014df8).
 # Reproduce: valverl calibrate --valve /tmp/firstcut/valve1.yaml --set stiction_ratio_stop=4.5 --search --out envs/valves/valve1.yaml --note 'starting point: the first-cut file from git show d496ae2:envs/valves/valve1.yaml > /tmp/firstcut/valve1.yaml'
 # starting point: the first-cut file from git show d496ae2:envs/valves/valve1.yaml > /tmp/firstcut/valve1.yaml
 # search over spring_rise,spring_cubic,viscous,latency_s on seeds 1001..1020: J 1.9620 -> 0.0000 in 100 evaluations

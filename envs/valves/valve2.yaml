@@ -1,4 +1,4 @@
-# valve2: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (f21786a).
+# valve2: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (2014df8).
 # Reproduce: valverl calibrate --valve /tmp/firstcut/valve2.yaml --set stiction_ratio_stop=4.0 --search --out envs/valves/valve2.yaml --note 'starting point: the first-cut file from git show d496ae2:envs/valves/valve2.yaml > /tmp/firstcut/valve2.yaml'
 # starting point: the first-cut file from git show d496ae2:envs/valves/valve2.yaml > /tmp/firstcut/valve2.yaml
 # search over spring_rise,spring_cubic,viscous,latency_s on seeds 1001..1020: J 1.0388 -> 0.0001 in 80 evaluations

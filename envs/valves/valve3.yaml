@@ -1,4 +1,4 @@
-# valve3: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (f21786a).
+# valve3: simulated valve of the paper (Daoudi et al.), calibrated by valverl 0.1.0 (2014df8).
 # Reproduce: valverl calibrate --valve /tmp/firstcut/valve3.yaml --set stiction_ratio_stop=3.0 --set coulomb_opening=0.035 --set coulomb_closing=0.020 --search --out envs/valves/valve3.yaml --note 'starting point: the first-cut file from git show d496ae2:envs/valves/valve3.yaml > /tmp/firstcut/valve3.yaml'
 # starting point: the first-cut file from git show d496ae2:envs/valves/valve3.yaml > /tmp/firstcut/valve3.yaml
 # search over spring_rise,spring_cubic,viscous,latency_s on seeds 1001..1020: J 0.6255 -> 0.0001 in 75 evaluations
