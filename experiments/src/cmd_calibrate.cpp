@@ -48,6 +48,10 @@ constexpr double kTolClosing = 0.05;  // PWM_MAX within +/-0.05
 // The crossing sits between the last open level and PWM_MAX, so that PWM_MAX closes and the
 // level below it does not.
 constexpr double kClosingAim = 0.025;
+// What tests/envs/test_calibration.cpp asks of a staircase.
+constexpr double kMinGap = 0.03;
+constexpr double kMinGapAsymmetry = 0.15;
+constexpr double kMinSpread = 0.01;
 // The staircase goes this far above PWM_MAX, to see where the plate closes.
 constexpr double kStaircaseHeadroom = 0.10;
 
@@ -65,9 +69,13 @@ double sample_std(const std::vector<double>& v) {
   return v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;
 }
 
+// Top of the evaluation staircase; NaN: PWM_MAX + kStaircaseHeadroom.
+double g_staircase_top = std::numeric_limits<double>::quiet_NaN();
+
 StaircaseConfig calibration_staircase(const ValveParams& v) {
   StaircaseConfig c;
-  c.pwm_max = std::min(1.0, v.paper.pwm_max + kStaircaseHeadroom);
+  c.pwm_max = std::isnan(g_staircase_top) ? std::min(1.0, v.paper.pwm_max + kStaircaseHeadroom)
+                                          : g_staircase_top;
   return c;
 }
 
@@ -409,6 +417,8 @@ int run_calibrate(int argc, char** argv) {
        cxxopts::value<uint64_t>()->default_value("1001"))
       ("max-evals", "objective evaluations for the search", cxxopts::value<int>()->default_value("250"))
       ("amplitude", "PRBS amplitude", cxxopts::value<double>()->default_value("0.05"))
+      ("staircase-max", "top PWM of the evaluation staircase (default: PWM_MAX + 0.10; the "
+       "paper's own test stops at PWM_MAX)", cxxopts::value<double>())
       ("set", "override a plant parameter before evaluating: key=value (repeatable)",
        cxxopts::value<std::vector<std::string>>())
       ("out", "write the (calibrated) valve parameter file here", cxxopts::value<std::string>())
@@ -418,6 +428,9 @@ int run_calibrate(int argc, char** argv) {
        cxxopts::value<int>()->default_value("0"))
       ("pi-trace", "write the PI runs as CSV (episode,time_s,reference,angle,control)",
        cxxopts::value<std::string>())
+      ("groups", "robustness: also evaluate N disjoint seed groups (ARX over --seeds seeds and one "
+       "staircase each, seeds from 5000) and count how many meet each target",
+       cxxopts::value<int>()->default_value("0"))
       ("json", "print one JSON object on stdout")
       ("h,help", "print this help");
   const auto args = opts.parse(argc, argv);
@@ -437,6 +450,10 @@ int run_calibrate(int argc, char** argv) {
   }
   IdentificationConfig id;
   id.amplitude = args["amplitude"].as<double>();
+  if (args.count("staircase-max")) {
+    if (args.count("search")) throw ConfigError("--staircase-max: not with --search (the search needs headroom above PWM_MAX)");
+    g_staircase_top = args["staircase-max"].as<double>();
+  }
   const int seeds = args["seeds"].as<int>();
   const uint64_t seed_base = args["seed-base"].as<uint64_t>();
   const bool json = args.count("json") > 0;
@@ -509,6 +526,34 @@ int run_calibrate(int argc, char** argv) {
                                  "mean peak-to-peak {:.4f}\n",
                                  b.name, b.holds, b.oscillating, b.rmse, b.p2p);
     }
+  }
+  if (const int groups = args["groups"].as<int>(); groups > 0) {
+    constexpr uint64_t kGroupSeedBase = 5000;
+    int arx_ok = 0, closing_ok = 0, hysteresis_ok = 0, spread_ok = 0;
+    double worst_a = 0, worst_b1 = 0, worst_b2 = 0;
+    for (int g = 0; g < groups; ++g) {
+      const uint64_t base = kGroupSeedBase + static_cast<uint64_t>(g) * seeds;
+      const Evaluation ge = evaluate(valve, id, base, seeds, kGroupSeedBase + 100000 + g);
+      const nlohmann::json gj = to_json(ge, valve);
+      arx_ok += gj["arx_ok"].get<bool>();
+      closing_ok += gj["closing_ok"].get<bool>();
+      const StaircaseResult& st = ge.staircase;
+      hysteresis_ok += st.max_gap > kMinGap && st.gap_low > 0 && st.gap_high > 0 &&
+                       (st.stop_lag > st.rest_lag || std::abs(st.gap_asymmetry) > kMinGapAsymmetry);
+      spread_ok += st.spread_mean_std > kMinSpread;
+      worst_a = std::max(worst_a, std::abs(ge.a - valve.paper.a));
+      worst_b1 = std::max(worst_b1, std::abs(ge.b1 - valve.paper.b1));
+      worst_b2 = std::max(worst_b2, std::abs(ge.b2 - valve.paper.b2));
+    }
+    ej["groups"] = {{"groups", groups}, {"arx_ok", arx_ok}, {"closing_ok", closing_ok},
+                    {"hysteresis_ok", hysteresis_ok}, {"spread_ok", spread_ok},
+                    {"worst_abs_error", {{"a", worst_a}, {"b1", worst_b1}, {"b2", worst_b2}}}};
+    if (!json)
+      std::cout << fmt::format("robustness over {} disjoint seed groups: ARX within tolerance {}, "
+                               "closing PWM {}, asymmetric hysteresis (gap > {}) {}, spread > {} {}; "
+                               "worst |error| a {:.3f} b1 {:.3f} b2 {:.3f}\n",
+                               groups, arx_ok, closing_ok, kMinGap, hysteresis_ok, kMinSpread,
+                               spread_ok, worst_a, worst_b1, worst_b2);
   }
   if (json) {
     std::cout << ej.dump() << "\n";
