@@ -1,4 +1,6 @@
-// The simulated valve behind the backend interface: a ValvePlant and its state.
+// The simulated valve behind the backend interface: a ValvePlant and its state. A new
+// episode draws the friction level and the winding's start temperature (valve_plant.h); the
+// plate, current and command in flight carry over, as on the bench.
 #pragma once
 
 #include "envs/valve_backend.h"
