@@ -108,6 +108,13 @@ struct PlantParams {
       "episode start winding temperature above ambient, uniform in [0, this] [K]",
       Range{0.0, 100.0});
   }
+  // The internal step must divide the bench's 50 ms period (section II-A), or every period
+  // would be rounded to a whole number of steps.
+  void validate(const YamlReader& r) const {
+    const double n = 0.05 / internal_dt;
+    if (std::abs(n - std::round(n)) > 1e-6)
+      r.fail("internal_dt", "value " + std::to_string(internal_dt) + " does not divide the 50 ms period");
+  }
 };
 
 struct PlantState {
@@ -131,7 +138,9 @@ class ValvePlant {
   // Draws this episode's friction level and winding start temperature. The plate, current
   // and command stay where they are.
   void begin_episode(PlantState& s, Rng& rng) const;
-  // One sample period of `period_s` with `pwm` commanded at its start.
+  // One sample period of `period_s` with `pwm` commanded at its start. Draws from `rng` only
+  // for the friction walk: with friction_walk_std = 0 the step is a pure function of its
+  // inputs (model-based rollouts, e.g. envs/oracle, rely on that).
   PlantState step(const PlantState& s, double pwm, double period_s, Rng& rng) const;
   double normalised_angle(const PlantState& s) const { return 1.0 - s.theta / p_.travel; }
   // The sensor's reading: noise, then quantisation, within [0, 1].
