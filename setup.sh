@@ -15,6 +15,8 @@ PACKAGES=(
   python3 python3-numpy python3-matplotlib python3-h5py python3-yaml python3-torch
   # Firmware and firmware-in-the-loop.
   gcc-avr avr-libc binutils-avr libsimavr-dev simavr libelf-dev
+  # Sweeps across MPI ranks.
+  libopenmpi-dev openmpi-bin
   # Decoder fuzzing (libFuzzer, ASan, UBSan).
   clang libclang-rt-dev
 )

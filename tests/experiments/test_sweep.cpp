@@ -1,0 +1,156 @@
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include "experiments/src/sweep.h"
+
+namespace fs = std::filesystem;
+
+namespace valverl {
+namespace {
+
+fs::path scratch(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("valverl_sweep_" + std::to_string(getpid())) / name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string write(const fs::path& p, const std::string& text) {
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+int run(const std::string& args, std::string* out = nullptr) {
+  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  std::array<char, 4096> buf;
+  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
+  const int status = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(Sweep, ExpandsExperimentsGridAndSeedsWithStableIds) {
+  const fs::path d = scratch("expand");
+  write(d / "td3_valve1.yaml", "env: {valve: valve1}\nagent: {type: td3}\n");
+  write(d / "pirl_valve3.yaml", "env: {valve: valve3}\nagent: {type: pirl}\n");
+  const std::string sweep = write(d / "s.yaml",
+      "name: t\nexperiments: [td3_valve1.yaml, pirl_valve3.yaml]\n"
+      "grid: {agent.tau: [0.005, 0.01], env.noise.output_std: [0, 0.1]}\n"
+      "seeds: [0, 1, 2]\n"
+      "evaluations: [{name: a, schedule: 5s}, {name: b, schedule: 2.5s, control_noise: 0.2}]\n"
+      "controllers: {types: [pi], valves: [valve1, valve2]}\n");
+  const Manifest m = expand_sweep(load_sweep(sweep), sweep, (d / "out").string(), {{"episodes=3"}, 3});
+  // 2 experiments x 4 grid points x 3 seeds training runs, each with 2 evaluations, plus
+  // 2 controller groups x 2 evaluations.
+  EXPECT_EQ(m.groups.size(), 2u * 4 * 3 + 2);
+  EXPECT_EQ(m.jobs.size(), 24u * 3 + 4);
+  EXPECT_EQ(m.jobs[0].id, "td3_valve1__agent.tau=0.005__env.noise.output_std=0__seed0");
+  EXPECT_EQ(m.jobs[0].tags["valve"], "valve1");
+  EXPECT_EQ(m.jobs[0].tags["agent"], "td3");
+  EXPECT_EQ(m.jobs[1].id, m.jobs[0].id + "__a");
+  EXPECT_EQ(m.jobs[1].after, m.jobs[0].id);
+  // The training run gets the grid's and the sweep's overrides.
+  const auto& a = m.jobs[0].args;
+  EXPECT_NE(std::find(a.begin(), a.end(), "agent.tau=0.005"), a.end());
+  EXPECT_NE(std::find(a.begin(), a.end(), "episodes=3"), a.end());
+  // Same sweep, same ids: a rerun finds its own runs.
+  const Manifest again = expand_sweep(load_sweep(sweep), sweep, (d / "out").string(), {{"episodes=3"}, 3});
+  ASSERT_EQ(again.jobs.size(), m.jobs.size());
+  for (std::size_t i = 0; i < m.jobs.size(); ++i) EXPECT_EQ(again.jobs[i].id, m.jobs[i].id);
+  EXPECT_EQ(m.jobs.back().id, "pi_valve2__b");
+}
+
+TEST(Sweep, BadSweepsAreClearErrors) {
+  const fs::path d = scratch("bad");
+  const std::string s1 = write(d / "s1.yaml", "experiments: [missing.yaml]\n");
+  EXPECT_THROW(expand_sweep(load_sweep(s1), s1, d.string(), {}), ConfigError);
+  const std::string s2 = write(d / "s2.yaml", "controllers: {types: [pi], valves: [valve1]}\nseeds: [-1]\n");
+  EXPECT_THROW(load_sweep(s2), ConfigError);
+  const std::string s3 = write(d / "s3.yaml",
+      "controllers: {types: [pi], valves: [valve1]}\nevaluations: [{name: x}, {name: x}]\n");
+  EXPECT_THROW(expand_sweep(load_sweep(s3), s3, d.string(), {}), ConfigError);
+  const std::string s4 = write(d / "s4.yaml", "controllers: {types: [pi], valves: [valve1]}\ngrdi: {}\n");
+  EXPECT_THROW(load_sweep(s4), ConfigError);
+}
+
+std::string controller_sweep(const fs::path& d) {
+  return write(d / "s.yaml",
+               "name: ctl\nevaluations: [{name: e, schedule: random, episodes: 2}]\n"
+               "controllers: {types: [pi], valves: [valve1, valve2, valve3]}\n");
+}
+
+// Each eval prints one summary line to its log: a job that ran twice would show two.
+int runs_logged(const fs::path& log) {
+  std::ifstream in(log);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) n += line.rfind("mse ", 0) == 0;
+  return n;
+}
+
+TEST(Sweep, ResumeSkipsWhatIsDoneAndFailuresAreIsolated) {
+  const fs::path d = scratch("resume");
+  const std::string sweep = controller_sweep(d);
+  std::string out;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 2", &out), 0) << out;
+  for (const char* v : {"valve1", "valve2", "valve3"})
+    EXPECT_EQ(runs_logged(d / "o" / "logs" / ("pi_" + std::string(v) + "__e.log")), 1);
+  // Lose one result (as if killed before it finished): only that one runs again.
+  fs::remove(d / "o" / "evals" / "pi_valve2__e.json");
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 2", &out), 0) << out;
+  EXPECT_NE(out.find("1 done now, 2 done earlier"), std::string::npos) << out;
+  EXPECT_EQ(runs_logged(d / "o" / "logs" / "pi_valve1__e.log"), 1);
+  EXPECT_EQ(runs_logged(d / "o" / "logs" / "pi_valve2__e.log"), 2);
+
+  // A failing run is reported, the others still run, the exit code says so.
+  const std::string bad = write(d / "bad.yaml",
+      "name: bad\nevaluations: [{name: e, schedule: random, episodes: 1}]\n"
+      "controllers: {types: [pi, nosuchcontroller], valves: [valve1]}\n");
+  EXPECT_EQ(run("sweep " + bad + " --out " + (d / "b").string() + " --jobs 2", &out), 1);
+  EXPECT_NE(out.find("FAILED nosuchcontroller_valve1__e"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(d / "b" / "evals" / "pi_valve1__e.json"));
+}
+
+TEST(Sweep, MpiRanksRunEveryJobExactlyOnce) {
+  if (std::system("command -v mpirun > /dev/null 2>&1") != 0) GTEST_SKIP() << "no mpirun";
+  const fs::path d = scratch("mpi");
+  const std::string sweep = controller_sweep(d);
+  const std::string cmd = "mpirun --allow-run-as-root --oversubscribe -n 2 " + std::string(VALVERL_BINARY_DIR) +
+                          "/experiments/valverl sweep " + sweep + " --out " + (d / "o").string() + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  std::array<char, 4096> buf;
+  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
+  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << text;
+  EXPECT_NE(text.find("[sweep rank 0]"), std::string::npos) << text;
+  EXPECT_NE(text.find("[sweep rank 1]"), std::string::npos) << text;
+  for (const char* v : {"valve1", "valve2", "valve3"}) {
+    EXPECT_TRUE(fs::exists(d / "o" / "evals" / ("pi_" + std::string(v) + "__e.json")));
+    EXPECT_EQ(runs_logged(d / "o" / "logs" / ("pi_" + std::string(v) + "__e.log")), 1) << v;
+  }
+}
+
+TEST(Sweep, SlurmScriptHasOneTaskPerGroup) {
+  const fs::path d = scratch("slurm");
+  const std::string sweep = controller_sweep(d);
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --emit-slurm " + (d / "job.sh").string()), 0);
+  std::ifstream in(d / "job.sh");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("#SBATCH --array=0-2"), std::string::npos) << text;
+  EXPECT_NE(text.find("--task $SLURM_ARRAY_TASK_ID"), std::string::npos) << text;
+  // And a task runs its group alone.
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --task 1"), 0);
+  EXPECT_TRUE(fs::exists(d / "o" / "evals" / "pi_valve2__e.json"));
+  EXPECT_FALSE(fs::exists(d / "o" / "evals" / "pi_valve1__e.json"));
+}
+
+}  // namespace
+}  // namespace valverl
