@@ -12,3 +12,9 @@ else()
   add_library(valverl_agents INTERFACE)
   target_link_libraries(valverl_agents INTERFACE valverl_guides)
 endif()
+
+# The training kernels call sgemm_ of the system's libblas.so.3 (OpenBLAS after setup.sh).
+find_library(VALVERL_BLAS_LIBRARY NAMES blas REQUIRED)
+if(VALVERL_AGENT_SOURCES)
+  target_link_libraries(valverl_agents PUBLIC ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
+endif()

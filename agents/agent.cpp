@@ -1,0 +1,82 @@
+// The agent registry: td3, pirl, and the plain guide run as an agent.
+#include <fmt/format.h>
+
+#include <fstream>
+
+#include "agents/agent.h"
+#include "agents/td3.h"
+
+namespace valverl {
+
+std::unique_ptr<Agent> make_agent(const AgentContext& ctx) {
+  const auto& reg = AgentRegistry::instance();
+  std::string known;
+  for (const auto& n : reg.names()) known += (known.empty() ? "" : ", ") + n;
+  if (!ctx.config || !ctx.config.IsMap() || !ctx.config["type"])
+    throw ConfigError(ctx.file + ": key '" + ctx.key + ".type' is missing (registered: " + known + ")");
+  if (!ctx.config["type"].IsScalar())
+    throw ConfigError(ctx.file + ": key '" + ctx.key + ".type': expected a name (registered: " + known + ")");
+  return reg.create(ctx.config["type"].Scalar(), ctx.file + ": key '" + ctx.key + ".type'", ctx);
+}
+
+namespace {
+
+struct GuideAgentConfig {
+  std::string type = "guide";
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "agent type (registered name)");
+  }
+};
+
+// The guide controller behind the agent interface: the baseline of every comparison
+// (the paper's PI), trained for zero steps.
+class GuideAgent : public Agent {
+ public:
+  explicit GuideAgent(std::unique_ptr<Guide> guide) : guide_(std::move(guide)) {}
+  double act(const Observation& x, bool) override { return guide_->control(x); }
+  void observe(const Transition&) override {}
+  UpdateStats update() override {
+    UpdateStats s;
+    s.critic_loss = s.actor_loss = s.q_mean = std::numeric_limits<double>::quiet_NaN();
+    return s;
+  }
+  // Nothing to save but a marker that names the guide, so a run directory is complete.
+  void save_checkpoint(const std::string& path) const override { write_marker(path); }
+  void load_checkpoint(const std::string&) override {}
+  void save_policy(const std::string& path) const override { write_marker(path); }
+  void load_policy(const std::string&) override {}
+  std::string describe() const override { return "guide(" + guide_->describe() + ")"; }
+  bool learns() const override { return false; }
+
+ private:
+  void write_marker(const std::string& path) const {
+    std::ofstream o(path, std::ios::trunc);
+    o << describe() << "\n";
+    if (!o) throw std::runtime_error("cannot write " + path);
+  }
+  std::unique_ptr<Guide> guide_;
+};
+
+std::unique_ptr<Guide> guide_for(const AgentContext& ctx) {
+  return make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.valve});
+}
+
+}  // namespace
+
+VALVERL_REGISTER(AgentRegistry, "td3", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+  const auto c = read_config<Td3Config>(ctx.config, ctx.file, ctx.key);
+  return std::make_unique<Td3Agent>(c, ctx.valve.control_range(), ctx.seed);
+});
+
+VALVERL_REGISTER(AgentRegistry, "pirl", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+  const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
+  return std::make_unique<PiRlAgent>(c, guide_for(ctx), ctx.valve.control_range(), ctx.seed);
+});
+
+VALVERL_REGISTER(AgentRegistry, "guide", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+  read_config<GuideAgentConfig>(ctx.config, ctx.file, ctx.key);
+  return std::make_unique<GuideAgent>(guide_for(ctx));
+});
+
+}  // namespace valverl

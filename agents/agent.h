@@ -1,0 +1,94 @@
+// The agent interface the trainer drives (after Acme's actor/learner and SB3's base class):
+//
+//   Observation x = env.reset(seed);
+//   for (;;) {
+//     double u = agent.act(x, /*explore=*/true);
+//     StepResult r = env.step(u);
+//     agent.observe({x, r.info.control, r.cost, r.observation, r.terminated, r.truncated});
+//     agent.update();                       // gradient steps, if the agent learns
+//     if (r.terminated || r.truncated) break;
+//     x = r.observation;
+//   }
+//
+// Sign convention (section II-C): the task returns a cost c_t = |alpha_t - alpha_ref_t| that
+// is minimised. Learning agents estimate the discounted cost-to-go Q(x, u) and their actors
+// minimise it; nothing in valverl negates the cost into a reward.
+//
+// No LibTorch in this header: the trainer, the CLI and the tests see agents only through it.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+#include "core/registry.h"
+#include "envs/env.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+
+// One environment transition, as the replay buffer stores it.
+struct Transition {
+  Observation x;
+  double u = 0.0;  // the control the env applied (clamped to U, before injected noise)
+  double cost = 0.0;
+  Observation next_x;
+  bool terminated = false;  // a true terminal: the target does not bootstrap
+  bool truncated = false;   // a time limit: the target bootstraps through it
+};
+
+// What update() measured, for the learning curves (NaN where not computed).
+struct UpdateStats {
+  int64_t gradient_steps = 0;  // in this call
+  double critic_loss = 0.0;    // mean over the call's gradient steps
+  double actor_loss = 0.0;     // mean over the call's actor steps (NaN if none)
+  double q_mean = 0.0;         // mean Q(x, u) on the sampled batches
+};
+
+// Training diverged (NaN or exploding loss): the trainer stops with this message.
+class DivergenceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class Agent {
+ public:
+  static constexpr const char* kKind = "agent";
+  virtual ~Agent() = default;
+
+  // The control for x; `explore` adds the agent's exploration (training only).
+  virtual double act(const Observation& x, bool explore) = 0;
+  virtual void observe(const Transition& t) = 0;
+  // Whatever learning is due after the last observe(): zero or more gradient steps.
+  virtual UpdateStats update() = 0;
+  // Everything needed to continue training bit-for-bit (networks, optimisers, replay
+  // buffer, counters, random states), to one file.
+  virtual void save_checkpoint(const std::string& path) const = 0;
+  virtual void load_checkpoint(const std::string& path) = 0;
+  // Only what acting needs (the trained policy), to one file; `load_policy` reads it.
+  virtual void save_policy(const std::string& path) const = 0;
+  virtual void load_policy(const std::string& path) = 0;
+  virtual std::string describe() const = 0;
+  virtual bool learns() const { return true; }
+};
+
+// What an agent's factory receives.
+struct AgentContext {
+  YAML::Node config;        // the `agent:` mapping
+  YAML::Node guide;         // the `guide:` mapping (guide and pirl agents)
+  std::string file;         // for error messages
+  std::string key = "agent";
+  ValveParams valve;        // the valve it drives: control range U, guide gains
+  uint64_t seed = 0;        // network initialisation and the agent's random streams
+};
+
+using AgentRegistry = Registry<Agent, const AgentContext&>;
+
+// Creates the agent named by `ctx.config["type"]` (ConfigError if absent or unknown).
+std::unique_ptr<Agent> make_agent(const AgentContext& ctx);
+
+}  // namespace valverl

@@ -1,0 +1,97 @@
+#include "agents/replay_buffer.h"
+
+#include <cstring>
+#include <istream>
+#include <ostream>
+#include <stdexcept>
+
+namespace valverl {
+
+ReplayBuffer::ReplayBuffer(int64_t capacity)
+    : capacity_(capacity),
+      x_(kObs * capacity),
+      u_(capacity),
+      cost_(capacity),
+      next_x_(kObs * capacity),
+      terminated_(capacity),
+      truncated_(capacity) {
+  if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
+}
+
+void ReplayBuffer::add(const Transition& t) {
+  const int64_t i = next_;
+  const auto x = t.x.as_floats(), nx = t.next_x.as_floats();
+  std::memcpy(&x_[kObs * i], x.data(), sizeof(float) * kObs);
+  std::memcpy(&next_x_[kObs * i], nx.data(), sizeof(float) * kObs);
+  u_[i] = static_cast<float>(t.u);
+  cost_[i] = static_cast<float>(t.cost);
+  terminated_[i] = t.terminated;
+  truncated_[i] = t.truncated;
+  next_ = (next_ + 1) % capacity_;
+  if (size_ < capacity_) ++size_;
+}
+
+void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
+  for (int k = 0; k < b.n; ++k) {
+    const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
+    std::memcpy(b.x + kObs * k, &x_[kObs * i], sizeof(float) * kObs);
+    std::memcpy(b.next_x + kObs * k, &next_x_[kObs * i], sizeof(float) * kObs);
+    b.u[k] = u_[i];
+    b.cost[k] = cost_[i];
+    b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;
+  }
+}
+
+Transition ReplayBuffer::at(int64_t k) const {
+  const int64_t i = size_ < capacity_ ? k : (next_ + k) % capacity_;
+  Transition t;
+  t.x = Observation::from_floats(&x_[kObs * i]);
+  t.next_x = Observation::from_floats(&next_x_[kObs * i]);
+  t.u = u_[i];
+  t.cost = cost_[i];
+  t.terminated = terminated_[i];
+  t.truncated = truncated_[i];
+  return t;
+}
+
+namespace {
+template <class T>
+void write_vec(std::ostream& out, const std::vector<T>& v, int64_t n) {
+  out.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(sizeof(T) * n));
+}
+template <class T>
+void read_vec(std::istream& in, std::vector<T>& v, int64_t n) {
+  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(sizeof(T) * n));
+}
+}  // namespace
+
+// Only the filled part is written: a 1M-transition buffer after 10k steps stays small.
+void ReplayBuffer::save(std::ostream& out) const {
+  const int64_t header[3] = {capacity_, size_, next_};
+  out.write(reinterpret_cast<const char*>(header), sizeof(header));
+  write_vec(out, x_, kObs * size_);
+  write_vec(out, u_, size_);
+  write_vec(out, cost_, size_);
+  write_vec(out, next_x_, kObs * size_);
+  write_vec(out, terminated_, size_);
+  write_vec(out, truncated_, size_);
+}
+
+void ReplayBuffer::load(std::istream& in) {
+  int64_t header[3] = {0, 0, 0};
+  in.read(reinterpret_cast<char*>(header), sizeof(header));
+  if (!in || header[0] != capacity_ || header[1] < 0 || header[1] > capacity_)
+    throw std::runtime_error("replay buffer checkpoint does not match (capacity " +
+                             std::to_string(header[0]) + " vs " + std::to_string(capacity_) + ")");
+  size_ = header[1];
+  next_ = header[2];
+  read_vec(in, x_, kObs * size_);
+  read_vec(in, u_, size_);
+  read_vec(in, cost_, size_);
+  read_vec(in, next_x_, kObs * size_);
+  read_vec(in, terminated_, size_);
+  read_vec(in, truncated_, size_);
+  if (!in) throw std::runtime_error("replay buffer checkpoint is truncated");
+}
+
+}  // namespace valverl

@@ -1,0 +1,65 @@
+// A ring buffer of transitions in preallocated structure-of-arrays storage.
+//
+// sample() gathers a batch into caller-owned contiguous arrays (row-major float32, the
+// layout the networks consume), so a gradient step allocates nothing. `terminated` is kept
+// apart from `truncated`: only a true terminal stops bootstrapping (the paper's 100-step
+// episodes are time limits, section II-C).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <vector>
+
+#include "agents/agent.h"
+#include "core/random.h"
+
+namespace valverl {
+
+// A sampled batch: views into storage owned by the caller (see ReplayBuffer::Batch).
+struct BatchView {
+  int n = 0;
+  float* x = nullptr;          // n x 4
+  float* u = nullptr;          // n
+  float* cost = nullptr;       // n
+  float* next_x = nullptr;     // n x 4
+  float* not_terminal = nullptr;  // n: 0 for a true terminal, 1 otherwise (incl. truncated)
+};
+
+class ReplayBuffer {
+ public:
+  static constexpr int kObs = Observation::kSize;
+
+  explicit ReplayBuffer(int64_t capacity);
+
+  void add(const Transition& t);
+  int64_t size() const { return size_; }
+  int64_t capacity() const { return capacity_; }
+
+  // Owns the arrays of one batch; allocate once, sample into it every step.
+  struct Batch {
+    explicit Batch(int n) : x(4 * n), u(n), cost(n), next_x(4 * n), not_terminal(n), n_(n) {}
+    BatchView view() { return {n_, x.data(), u.data(), cost.data(), next_x.data(), not_terminal.data()}; }
+    std::vector<float> x, u, cost, next_x, not_terminal;
+
+   private:
+    int n_;
+  };
+
+  // Uniform sampling with replacement (as TD3 and SB3 do). Requires size() > 0.
+  void sample(Rng& rng, const BatchView& out) const;
+
+  // Transition i in insertion order of the live window (tests).
+  Transition at(int64_t i) const;
+
+  void save(std::ostream& out) const;
+  void load(std::istream& in);  // capacity must match
+
+ private:
+  int64_t capacity_;
+  int64_t size_ = 0;
+  int64_t next_ = 0;
+  std::vector<float> x_, u_, cost_, next_x_;
+  std::vector<uint8_t> terminated_, truncated_;
+};
+
+}  // namespace valverl

@@ -1,0 +1,513 @@
+#include "agents/td3.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+
+// Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh).
+extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n,
+                       const int* k, const float* alpha, const float* a, const int* lda,
+                       const float* b, const int* ldb, const float* beta, float* c,
+                       const int* ldc);
+
+namespace valverl {
+
+namespace {
+
+// Row-major C (m x n) = op(A) op(B) + beta C, through column-major sgemm on the transposes.
+// trans_a: A is stored (k x m) row-major instead of (m x k).
+void gemm_rm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, const float* b,
+             float beta, float* c) {
+  // Row-major C = A B  <=>  column-major C^T = B^T A^T.
+  const char ta = trans_b ? 'T' : 'N', tb = trans_a ? 'T' : 'N';
+  const int lda = trans_b ? k : n, ldb = trans_a ? m : k, ldc = n;
+  const float one = 1.0f;
+  sgemm_(&ta, &tb, &n, &m, &k, &one, b, &lda, a, &ldb, &beta, c, &ldc);
+}
+
+constexpr uint64_t kCheckpointMagic = 0x31334454564c4156ULL;  // "VALVTD31"
+
+template <class T>
+void put(std::ostream& o, const T& v) {
+  o.write(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <class T>
+void get(std::istream& i, T& v) {
+  i.read(reinterpret_cast<char*>(&v), sizeof(T));
+}
+void put_floats(std::ostream& o, const float* p, int64_t n) {
+  put(o, n);
+  o.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(sizeof(float) * n));
+}
+void get_floats(std::istream& i, float* p, int64_t n, const char* what) {
+  int64_t stored = -1;
+  get(i, stored);
+  if (stored != n)
+    throw std::runtime_error(fmt::format("checkpoint: {} has {} values, this agent {} (different "
+                                         "network sizes?)", what, stored, n));
+  i.read(reinterpret_cast<char*>(p), static_cast<std::streamsize>(sizeof(float) * n));
+}
+
+}  // namespace
+
+// ---- networks ----------------------------------------------------------------------------
+
+MlpImpl::MlpImpl(int in, const std::vector<int>& hidden, int out, bool tanh_output_)
+    : tanh_output(tanh_output_) {
+  int width = in;
+  std::vector<int> sizes = hidden;
+  sizes.push_back(out);
+  for (std::size_t l = 0; l < sizes.size(); ++l) {
+    layers.push_back(register_module("fc" + std::to_string(l), torch::nn::Linear(width, sizes[l])));
+    width = sizes[l];
+  }
+}
+
+torch::Tensor MlpImpl::forward(torch::Tensor x) {
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    x = layers[l]->forward(x);
+    if (l + 1 < layers.size()) x = torch::relu(x);
+  }
+  return tanh_output ? torch::tanh(x) : x;
+}
+
+ActorImpl::ActorImpl(const std::vector<int>& hidden)
+    : net(register_module("net", Mlp(Observation::kSize, hidden, 1, true))) {}
+
+TwinCriticImpl::TwinCriticImpl(const std::vector<int>& hidden)
+    : q1(register_module("q1", Mlp(Observation::kSize + 1, hidden, 1, false))),
+      q2(register_module("q2", Mlp(Observation::kSize + 1, hidden, 1, false))) {}
+
+std::pair<torch::Tensor, torch::Tensor> TwinCriticImpl::forward(torch::Tensor x, torch::Tensor u) {
+  const auto xu = torch::cat({x, u}, 1);
+  return {q1->forward(xu), q2->forward(xu)};
+}
+
+FlatParams::FlatParams(torch::nn::Module& module) {
+  int64_t total = 0;
+  for (const auto& p : module.parameters()) total += p.numel();
+  flat_ = torch::zeros({total}, torch::kFloat32);
+  rebind(module);
+}
+
+void FlatParams::rebind(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  int64_t offset = 0;
+  for (auto& p : module.parameters()) {
+    const int64_t n = p.numel();
+    auto view = flat_.narrow(0, offset, n).view(p.sizes());
+    view.copy_(p);
+    p.set_data(view);
+    offset += n;
+  }
+}
+
+MlpKernel::MlpKernel(int in, const std::vector<int>& hidden, int out, bool tanh_output)
+    : tanh_output_(tanh_output) {
+  sizes_.push_back(in);
+  sizes_.insert(sizes_.end(), hidden.begin(), hidden.end());
+  sizes_.push_back(out);
+  for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) {
+    weight_offset_.push_back(num_params_);
+    num_params_ += int64_t{sizes_[l]} * sizes_[l + 1];
+    bias_offset_.push_back(num_params_);
+    num_params_ += sizes_[l + 1];
+  }
+}
+
+MlpKernel::Work MlpKernel::make_work(int n) const {
+  Work w;
+  w.n = n;
+  for (int s : sizes_) {
+    w.act.emplace_back(static_cast<std::size_t>(n) * s, 0.0f);
+    w.grad.emplace_back(static_cast<std::size_t>(n) * s, 0.0f);
+  }
+  return w;
+}
+
+void MlpKernel::forward(const float* params, Work& w) const {
+  const int n = w.n;
+  const int layers = static_cast<int>(sizes_.size()) - 1;
+  for (int l = 0; l < layers; ++l) {
+    const int in = sizes_[l], out = sizes_[l + 1];
+    const float* b = params + bias_offset_[l];
+    float* y = w.act[l + 1].data();
+    for (int i = 0; i < n; ++i) std::memcpy(y + i * out, b, sizeof(float) * out);
+    // y (n x out) += x (n x in) W^T, W stored (out x in).
+    gemm_rm(false, true, n, out, in, w.act[l].data(), params + weight_offset_[l], 1.0f, y);
+    const int total = n * out;
+    if (l + 1 < layers) {
+      for (int i = 0; i < total; ++i) y[i] = y[i] > 0.0f ? y[i] : 0.0f;
+    } else if (tanh_output_) {
+      for (int i = 0; i < total; ++i) y[i] = std::tanh(y[i]);
+    }
+  }
+}
+
+void MlpKernel::backward(const float* params, Work& w, float* param_grad) const {
+  const int n = w.n;
+  const int layers = static_cast<int>(sizes_.size()) - 1;
+  for (int l = layers - 1; l >= 0; --l) {
+    const int in = sizes_[l], out = sizes_[l + 1];
+    float* dz = w.grad[l + 1].data();  // becomes d loss / d pre-activation, in place
+    const float* y = w.act[l + 1].data();
+    const int total = n * out;
+    if (l + 1 < layers) {
+      for (int i = 0; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+    } else if (tanh_output_) {
+      for (int i = 0; i < total; ++i) dz[i] *= 1.0f - y[i] * y[i];
+    }
+    if (param_grad) {
+      // dW (out x in) = dz^T (out x n) x (n x in); db = column sums of dz.
+      gemm_rm(true, false, out, in, n, dz, w.act[l].data(), 0.0f, param_grad + weight_offset_[l]);
+      float* db = param_grad + bias_offset_[l];
+      std::fill(db, db + out, 0.0f);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
+    }
+    // dx (n x in) = dz (n x out) W (out x in).
+    gemm_rm(false, false, n, in, out, dz, params + weight_offset_[l], 0.0f, w.grad[l].data());
+  }
+}
+
+FlatAdam::FlatAdam(int64_t n, double lr, double beta1, double beta2, double eps)
+    : m(n, 0.0f), v(n, 0.0f), lr_(lr), beta1_(beta1), beta2_(beta2), eps_(eps) {}
+
+// torch::optim::Adam (1.13, no weight decay, no amsgrad):
+//   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2
+//   p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)
+void FlatAdam::step(float* p, const float* g) {
+  ++t;
+  const float b1 = static_cast<float>(beta1_), b2 = static_cast<float>(beta2_);
+  const float step_size = static_cast<float>(lr_ / (1.0 - std::pow(beta1_, static_cast<double>(t))));
+  const float inv_bc2 = static_cast<float>(1.0 / std::sqrt(1.0 - std::pow(beta2_, static_cast<double>(t))));
+  const float eps = static_cast<float>(eps_);
+  const int64_t n = static_cast<int64_t>(m.size());
+  float* mm = m.data();
+  float* vv = v.data();
+  for (int64_t i = 0; i < n; ++i) {
+    mm[i] = b1 * mm[i] + (1.0f - b1) * g[i];
+    vv[i] = b2 * vv[i] + (1.0f - b2) * g[i] * g[i];
+    p[i] -= step_size * mm[i] / (std::sqrt(vv[i]) * inv_bc2 + eps);
+  }
+}
+
+// ---- TD3 ---------------------------------------------------------------------------------
+
+Td3Agent::Td3Agent(const Td3Config& c, const ControlRange& range, uint64_t seed)
+    : range_(range),
+      config_(c),
+      rng_(Rng(seed).split(0x7d3)),
+      actor_kernel_(Observation::kSize, c.hidden, 1, true),
+      critic_kernel_(Observation::kSize + 1, c.hidden, 1, false),
+      actor_adam_(actor_kernel_.num_params(), c.actor_lr),
+      critic_adam_(2 * critic_kernel_.num_params(), c.critic_lr),
+      buffer_(c.buffer_size),
+      batch_(c.batch_size) {
+  // LibTorch's default initialisation (Kaiming-uniform weights), from the run's seed.
+  torch::manual_seed(seed);
+  actor_ = Actor(c.hidden);
+  critic_ = TwinCritic(c.hidden);
+  actor_target_ = Actor(c.hidden);
+  critic_target_ = TwinCritic(c.hidden);
+  actor_flat_ = std::make_unique<FlatParams>(*actor_);
+  critic_flat_ = std::make_unique<FlatParams>(*critic_);
+  actor_target_flat_ = std::make_unique<FlatParams>(*actor_target_);
+  critic_target_flat_ = std::make_unique<FlatParams>(*critic_target_);
+  critic_half_ = critic_kernel_.num_params();
+  if (actor_flat_->size() != actor_kernel_.num_params() || critic_flat_->size() != 2 * critic_half_)
+    throw std::logic_error("Td3Agent: module layout differs from the kernel's");
+  if (c.zero_init_output) {
+    // The output layer's weight and bias are the last parameters of the actor.
+    const int64_t last = int64_t{c.hidden.back()} + 1;
+    std::fill(actor_flat_->data() + actor_flat_->size() - last, actor_flat_->data() + actor_flat_->size(), 0.0f);
+  }
+  std::memcpy(actor_target_flat_->data(), actor_flat_->data(), sizeof(float) * actor_flat_->size());
+  std::memcpy(critic_target_flat_->data(), critic_flat_->data(), sizeof(float) * critic_flat_->size());
+  for (torch::nn::Module* m : std::initializer_list<torch::nn::Module*>{actor_.get(), critic_.get(), actor_target_.get(), critic_target_.get()})
+    for (auto& p : m->parameters()) p.set_requires_grad(false);  // trained by the kernels
+
+  const int n = c.batch_size;
+  aw_ = actor_kernel_.make_work(n);
+  aw1_ = actor_kernel_.make_work(n);
+  cw1_ = critic_kernel_.make_work(n);
+  cw2_ = critic_kernel_.make_work(n);
+  tw1_ = critic_kernel_.make_work(n);
+  tw2_ = critic_kernel_.make_work(n);
+  act_w_ = actor_kernel_.make_work(1);
+  y_.resize(n);
+  u_next_.resize(n);
+  u_pi_.resize(n);
+  du_da_.resize(n);
+  critic_grad_.resize(critic_flat_->size());
+  actor_grad_.resize(actor_flat_->size());
+}
+
+void Td3Agent::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
+  const float lo = static_cast<float>(range_.min), half = static_cast<float>(0.5 * range_.width());
+  for (int i = 0; i < n; ++i) {
+    u[i] = lo + (a[i] + 1.0f) * half;
+    if (du_da) du_da[i] = half;
+  }
+}
+
+double Td3Agent::act(const Observation& x, bool explore) {
+  float a;
+  if (explore && env_steps_ < config_.learning_starts) {
+    a = static_cast<float>(rng_.uniform(-1.0, 1.0));  // uniform over the searched range
+  } else {
+    const auto xf = x.as_floats();
+    std::memcpy(act_w_.act[0].data(), xf.data(), sizeof(xf));
+    actor_kernel_.forward(actor_flat_->data(), act_w_);
+    a = act_w_.act.back()[0];
+    if (explore) a = std::clamp(a + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f, 1.0f);
+  }
+  return to_control(x, a);
+}
+
+double Td3Agent::to_control(const Observation&, double a) const {
+  return range_.min + (a + 1.0) * 0.5 * range_.width();
+}
+
+void Td3Agent::observe(const Transition& t) {
+  buffer_.add(t);
+  ++env_steps_;
+}
+
+void Td3Agent::critic_forward(const float* params, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
+  // Both critics read the same [x, u] rows.
+  std::memcpy(w2.act[0].data(), w1.act[0].data(), sizeof(float) * w1.act[0].size());
+  critic_kernel_.forward(params, w1);
+  critic_kernel_.forward(params + critic_half_, w2);
+}
+
+namespace {
+void fill_critic_input(const float* x, const float* u, int n, float* xu) {
+  for (int i = 0; i < n; ++i) {
+    std::memcpy(xu + 5 * i, x + 4 * i, sizeof(float) * 4);
+    xu[5 * i + 4] = u[i];
+  }
+}
+}  // namespace
+
+void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
+  const int n = b.n;
+  // Target policy at x': the target actor, smoothed with clipped noise (TD3's third trick),
+  // mapped through the hook, so PI-RL's target is guide(x') + xi_target(x').
+  std::memcpy(aw1_.act[0].data(), b.next_x, sizeof(float) * 4 * n);
+  actor_kernel_.forward(actor_target_flat_->data(), aw1_);
+  float* a = aw1_.act.back().data();
+  if (smoothing) {
+    const double clip = config_.target_noise_clip;
+    for (int i = 0; i < n; ++i) {
+      const double eps = std::clamp(config_.target_noise * rng_.normal(), -clip, clip);
+      a[i] = std::clamp(a[i] + static_cast<float>(eps), -1.0f, 1.0f);
+    }
+  }
+  to_control(b.next_x, a, n, u_next_.data(), nullptr);
+  fill_critic_input(b.next_x, u_next_.data(), n, tw1_.act[0].data());
+  critic_forward(critic_target_flat_->data(), tw1_, tw2_);
+  const float gamma = static_cast<float>(config_.gamma);
+  const float* q1 = tw1_.act.back().data();
+  const float* q2 = tw2_.act.back().data();
+  for (int i = 0; i < n; ++i) y[i] = b.cost[i] + gamma * b.not_terminal[i] * std::max(q1[i], q2[i]);
+}
+
+double Td3Agent::train_step(const BatchView& b, std::vector<float>* targets) {
+  const int n = b.n;
+  if (n != config_.batch_size) throw std::invalid_argument("train_step: batch size differs from config");
+  compute_targets(b, true, y_.data());
+  if (targets) targets->assign(y_.begin(), y_.end());
+
+  // Critic step: minimise sum_k mean (Q_k(x, u) - y)^2.
+  fill_critic_input(b.x, b.u, n, cw1_.act[0].data());
+  critic_forward(critic_flat_->data(), cw1_, cw2_);
+  const float* q1 = cw1_.act.back().data();
+  const float* q2 = cw2_.act.back().data();
+  double loss = 0.0, q_sum = 0.0;
+  float* g1 = cw1_.grad.back().data();
+  float* g2 = cw2_.grad.back().data();
+  for (int i = 0; i < n; ++i) {
+    const float e1 = q1[i] - y_[i], e2 = q2[i] - y_[i];
+    loss += double{e1} * e1 + double{e2} * e2;
+    q_sum += q1[i];
+    g1[i] = 2.0f * e1 / n;
+    g2[i] = 2.0f * e2 / n;
+  }
+  loss /= n;
+  last_q_mean_ = q_sum / n;
+  critic_kernel_.backward(critic_flat_->data(), cw1_, critic_grad_.data());
+  critic_kernel_.backward(critic_flat_->data() + critic_half_, cw2_, critic_grad_.data() + critic_half_);
+  critic_adam_.step(critic_flat_->data(), critic_grad_.data());
+  ++gradient_steps_;
+
+  // Delayed actor and target updates (TD3's second trick).
+  if (gradient_steps_ % config_.policy_delay == 0) {
+    actor_step(b);
+    polyak();
+  }
+  return loss;
+}
+
+void Td3Agent::actor_step(const BatchView& b) {
+  const int n = b.n;
+  std::memcpy(aw_.act[0].data(), b.x, sizeof(float) * 4 * n);
+  actor_kernel_.forward(actor_flat_->data(), aw_);
+  const float* a = aw_.act.back().data();
+  to_control(b.x, a, n, u_pi_.data(), du_da_.data());
+  // Actor loss: mean Q1(x, u(x, a(x))), minimised (cost-to-go).
+  fill_critic_input(b.x, u_pi_.data(), n, cw1_.act[0].data());
+  critic_kernel_.forward(critic_flat_->data(), cw1_);
+  const float* q = cw1_.act.back().data();
+  double loss = 0.0;
+  float* gq = cw1_.grad.back().data();
+  for (int i = 0; i < n; ++i) {
+    loss += q[i];
+    gq[i] = 1.0f / n;
+  }
+  last_actor_loss_ = loss / n;
+  critic_kernel_.backward(critic_flat_->data(), cw1_, nullptr);  // d Q1 / d [x, u] only
+  const float* dxu = cw1_.grad[0].data();
+  float* ga = aw_.grad.back().data();
+  for (int i = 0; i < n; ++i) ga[i] = dxu[5 * i + 4] * du_da_[i];
+  actor_kernel_.backward(actor_flat_->data(), aw_, actor_grad_.data());
+  actor_adam_.step(actor_flat_->data(), actor_grad_.data());
+}
+
+void Td3Agent::polyak() {
+  const float tau = static_cast<float>(config_.tau), keep = 1.0f - tau;
+  auto mix = [&](FlatParams& target, FlatParams& online) {
+    float* t = target.data();
+    const float* o = online.data();
+    const int64_t n = target.size();
+    for (int64_t i = 0; i < n; ++i) t[i] = keep * t[i] + tau * o[i];
+  };
+  mix(*actor_target_flat_, *actor_flat_);
+  mix(*critic_target_flat_, *critic_flat_);
+}
+
+UpdateStats Td3Agent::update() {
+  UpdateStats s;
+  if (env_steps_ < config_.learning_starts || buffer_.size() == 0) {
+    s.critic_loss = s.actor_loss = s.q_mean = std::numeric_limits<double>::quiet_NaN();
+    return s;
+  }
+  double loss_sum = 0.0, q_sum = 0.0, actor_sum = 0.0;
+  int64_t actor_steps = 0;
+  const BatchView b = batch_.view();
+  for (int k = 0; k < config_.updates_per_step; ++k) {
+    buffer_.sample(rng_, b);
+    const double loss = train_step(b);
+    if (!std::isfinite(loss) || loss > config_.max_loss)
+      throw DivergenceError(fmt::format(
+          "critic loss {} at gradient step {} (env step {}) exceeds max_loss {}: training diverged "
+          "(lower the learning rates or check the costs)", loss, gradient_steps_, env_steps_, config_.max_loss));
+    loss_sum += loss;
+    q_sum += last_q_mean_;
+    if (gradient_steps_ % config_.policy_delay == 0) {
+      actor_sum += last_actor_loss_;
+      ++actor_steps;
+    }
+    ++s.gradient_steps;
+  }
+  s.critic_loss = s.gradient_steps ? loss_sum / s.gradient_steps : std::numeric_limits<double>::quiet_NaN();
+  s.q_mean = s.gradient_steps ? q_sum / s.gradient_steps : std::numeric_limits<double>::quiet_NaN();
+  s.actor_loss = actor_steps ? actor_sum / actor_steps : std::numeric_limits<double>::quiet_NaN();
+  return s;
+}
+
+void Td3Agent::save_checkpoint(const std::string& path) const {
+  std::ofstream o(path, std::ios::binary | std::ios::trunc);
+  if (!o) throw std::runtime_error("cannot write checkpoint " + path);
+  put(o, kCheckpointMagic);
+  put_floats(o, actor_flat_->data(), actor_flat_->size());
+  put_floats(o, critic_flat_->data(), critic_flat_->size());
+  put_floats(o, actor_target_flat_->data(), actor_target_flat_->size());
+  put_floats(o, critic_target_flat_->data(), critic_target_flat_->size());
+  for (const FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+    put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
+    put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
+    put(o, adam->t);
+  }
+  put(o, rng_.state());
+  put(o, env_steps_);
+  put(o, gradient_steps_);
+  put(o, last_actor_loss_);
+  put(o, last_q_mean_);
+  buffer_.save(o);
+  if (!o) throw std::runtime_error("error writing checkpoint " + path);
+}
+
+void Td3Agent::load_checkpoint(const std::string& path) {
+  std::ifstream i(path, std::ios::binary);
+  if (!i) throw std::runtime_error("cannot read checkpoint " + path);
+  uint64_t magic = 0;
+  get(i, magic);
+  if (magic != kCheckpointMagic) throw std::runtime_error(path + " is not a TD3/PI-RL checkpoint");
+  get_floats(i, actor_flat_->data(), actor_flat_->size(), "actor");
+  get_floats(i, critic_flat_->data(), critic_flat_->size(), "critic");
+  get_floats(i, actor_target_flat_->data(), actor_target_flat_->size(), "target actor");
+  get_floats(i, critic_target_flat_->data(), critic_target_flat_->size(), "target critic");
+  for (FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+    get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), "Adam m");
+    get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), "Adam v");
+    get(i, adam->t);
+  }
+  Rng::State st;
+  get(i, st);
+  rng_.set_state(st);
+  get(i, env_steps_);
+  get(i, gradient_steps_);
+  get(i, last_actor_loss_);
+  get(i, last_q_mean_);
+  buffer_.load(i);
+  if (!i) throw std::runtime_error("checkpoint " + path + " is truncated");
+}
+
+void Td3Agent::save_policy(const std::string& path) const {
+  torch::save(actor_, path);
+}
+
+void Td3Agent::load_policy(const std::string& path) {
+  torch::load(actor_, path);
+  actor_flat_->rebind(*actor_);
+  for (auto& p : actor_->parameters()) p.set_requires_grad(false);
+}
+
+std::string Td3Agent::describe() const {
+  std::string h;
+  for (int w : config_.hidden) h += (h.empty() ? "" : "x") + std::to_string(w);
+  return fmt::format("td3(hidden={}, U=[{}, {}])", h, range_.min, range_.max);
+}
+
+// ---- PI-RL -------------------------------------------------------------------------------
+
+PiRlAgent::PiRlAgent(const PiRlConfig& c, std::unique_ptr<Guide> guide, const ControlRange& range,
+                     uint64_t seed)
+    : Td3Agent(c.td3, range, seed), guide_(std::move(guide)), eta_(c.eta) {
+  g_.resize(std::max(1, c.td3.batch_size));
+}
+
+void PiRlAgent::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
+  if (static_cast<int>(g_.size()) < n) g_.resize(n);
+  guide_->control_batch(x, n, g_.data());
+  const float h = static_cast<float>(search_half_width());
+  const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
+  for (int i = 0; i < n; ++i) {
+    u[i] = std::clamp(g_[i] + h * a[i], lo, hi);
+    if (du_da) du_da[i] = h;
+  }
+}
+
+double PiRlAgent::to_control(const Observation& x, double a) const {
+  return range_.clamp(guide_->control(x) + search_half_width() * a);
+}
+
+std::string PiRlAgent::describe() const {
+  return fmt::format("pirl(eta={}, guide={}, {})", eta_, guide_->describe(), Td3Agent::describe());
+}
+
+}  // namespace valverl
