@@ -47,6 +47,7 @@ class GuideAgent : public Agent {
   void save_policy(const std::string& path) const override { write_marker(path); }
   void load_policy(const std::string&) override {}
   std::string describe() const override { return "guide(" + guide_->describe() + ")"; }
+  YAML::Node resolved_config() const override { return to_yaml(GuideAgentConfig{}); }
   bool learns() const override { return false; }
 
  private:

@@ -73,6 +73,8 @@ class Agent {
   virtual void save_policy(const std::string& path) const = 0;
   virtual void load_policy(const std::string& path) = 0;
   virtual std::string describe() const = 0;
+  // The agent's config with every default filled in (recorded with the run).
+  virtual YAML::Node resolved_config() const = 0;
   virtual bool learns() const { return true; }
 };
 
@@ -87,6 +89,13 @@ struct AgentContext {
 };
 
 using AgentRegistry = Registry<Agent, const AgentContext&>;
+
+// One intra-op thread for LibTorch and for OpenBLAS: on these tiny matrices more threads
+// are slower; parallelism goes across runs (issue 3).
+void use_single_thread();
+// Which BLAS the training kernels run on: the library that provides sgemm_ (and OpenBLAS's
+// own configuration string when it is OpenBLAS).
+std::string blas_in_use();
 
 // Creates the agent named by `ctx.config["type"]` (ConfigError if absent or unknown).
 std::unique_ptr<Agent> make_agent(const AgentContext& ctx);

@@ -1,5 +1,6 @@
 #include "agents/td3.h"
 
+#include <dlfcn.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -52,6 +53,25 @@ void get_floats(std::istream& i, float* p, int64_t n, const char* what) {
 }
 
 }  // namespace
+
+void use_single_thread() {
+  torch::set_num_threads(1);
+  using SetThreads = void (*)(int);
+  if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(1);
+}
+
+std::string blas_in_use() {
+  Dl_info info{};
+  std::string lib = "unknown";
+  if (dladdr(reinterpret_cast<void*>(&sgemm_), &info) && info.dli_fname) {
+    lib = info.dli_fname;
+    char resolved[4096];
+    if (realpath(info.dli_fname, resolved)) lib = resolved;
+  }
+  using GetConfig = char* (*)();
+  if (auto f = reinterpret_cast<GetConfig>(dlsym(RTLD_DEFAULT, "openblas_get_config"))) lib += std::string(" (") + f() + ")";
+  return lib;
+}
 
 // ---- networks ----------------------------------------------------------------------------
 
@@ -487,7 +507,7 @@ std::string Td3Agent::describe() const {
 
 PiRlAgent::PiRlAgent(const PiRlConfig& c, std::unique_ptr<Guide> guide, const ControlRange& range,
                      uint64_t seed)
-    : Td3Agent(c.td3, range, seed), guide_(std::move(guide)), eta_(c.eta) {
+    : Td3Agent(c.td3, range, seed), pirl_config_(c), guide_(std::move(guide)), eta_(c.eta) {
   g_.resize(std::max(1, c.td3.batch_size));
 }
 

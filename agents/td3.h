@@ -190,6 +190,7 @@ class Td3Agent : public Agent {
   void save_policy(const std::string& path) const override;
   void load_policy(const std::string& path) override;
   std::string describe() const override;
+  YAML::Node resolved_config() const override { return to_yaml(config_); }
 
   // The hook: the control for squashed actor outputs a (n rows), and du/da (may be null).
   virtual void to_control(const float* x, const float* a, int n, float* u, float* du_da) const;
@@ -259,9 +260,11 @@ class PiRlAgent : public Td3Agent {
   double to_control(const Observation& x, double a) const override;
   double search_half_width() const override { return eta_ * 0.5 * range_.width(); }
   std::string describe() const override;
+  YAML::Node resolved_config() const override { return to_yaml(pirl_config_); }
   const Guide& guide() const { return *guide_; }
 
  private:
+  PiRlConfig pirl_config_;
   std::unique_ptr<Guide> guide_;
   double eta_;
   mutable std::vector<float> g_;

@@ -1,0 +1,280 @@
+#include "agents/trainer.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "agents/guides/guide.h"
+#include "core/run_log.h"
+
+namespace valverl {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kStateFile = "trainer_state.yaml";
+
+AgentContext agent_context(const ExperimentConfig& c, const std::string& file, const ValveParams& valve) {
+  AgentContext ctx;
+  ctx.config = c.agent;
+  ctx.guide = c.guide;
+  ctx.file = file;
+  ctx.valve = valve;
+  ctx.seed = c.seed;
+  return ctx;
+}
+
+void write_text_atomic(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::trunc);
+    o << text;
+    if (!o) throw std::runtime_error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+std::string read_text(const fs::path& path) {
+  std::ifstream i(path);
+  if (!i) throw ConfigError(path.string() + ": cannot read");
+  return std::string(std::istreambuf_iterator<char>(i), {});
+}
+
+struct TrainerState {
+  int episode = 0;  // completed training episodes
+  int64_t env_steps = 0;
+  double wall_s = 0.0;
+  int64_t train_rows = 0, eval_rows = 0;
+  std::string agent_file;
+};
+
+void save_state(const fs::path& dir, const TrainerState& s) {
+  YAML::Node n;
+  n["episode"] = s.episode;
+  n["env_steps"] = s.env_steps;
+  n["wall_s"] = s.wall_s;
+  n["train_rows"] = s.train_rows;
+  n["eval_rows"] = s.eval_rows;
+  n["agent_file"] = s.agent_file;
+  write_text_atomic(dir / kStateFile, yaml_to_string(n) + "\n");  // the commit point
+}
+
+TrainerState load_state(const fs::path& dir) {
+  const YAML::Node n = load_yaml_file((dir / kStateFile).string());
+  TrainerState s;
+  s.episode = n["episode"].as<int>();
+  s.env_steps = n["env_steps"].as<int64_t>();
+  s.wall_s = n["wall_s"].as<double>();
+  s.train_rows = n["train_rows"].as<int64_t>();
+  s.eval_rows = n["eval_rows"].as<int64_t>();
+  s.agent_file = n["agent_file"].as<std::string>();
+  return s;
+}
+
+// A new checkpoint file, then the state file that names it (renamed into place: a crash at
+// any point leaves the previous checkpoint intact), then the old file goes.
+void checkpoint(Agent& agent, const fs::path& dir, TrainerState& s) {
+  const std::string name = fmt::format("checkpoint-{:06d}.bin", s.episode);
+  const fs::path tmp = dir / (name + ".tmp");
+  agent.save_checkpoint(tmp.string());
+  fs::rename(tmp, dir / name);
+  const std::string previous = s.agent_file;
+  s.agent_file = name;
+  save_state(dir, s);
+  if (!previous.empty() && previous != name) fs::remove(dir / previous);
+}
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  const int t = static_cast<int>(s);
+  return t >= 3600 ? fmt::format("{}h{:02d}m", t / 3600, t / 60 % 60) : fmt::format("{}m{:02d}s", t / 60, t % 60);
+}
+
+}  // namespace
+
+uint64_t training_episode_seed(uint64_t run_seed, int episode) {
+  return Rng(run_seed).split(0x1000 + static_cast<uint64_t>(episode)).next_u64();
+}
+
+ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file) {
+  auto c = read_config<ExperimentConfig>(root, file);
+  // Build agent (and guide) once so that their sections are checked here, at the edge.
+  resolved_experiment(c, file);
+  return c;
+}
+
+YAML::Node resolved_experiment(const ExperimentConfig& c, const std::string& file) {
+  const ValveParams valve = load_valve(c.env.valve);
+  const auto agent = make_agent(agent_context(c, file, valve));
+  YAML::Node n = to_yaml(c);
+  n["agent"] = agent->resolved_config();
+  if (!c.guide || c.guide.IsNull()) n.remove("guide");
+  return n;
+}
+
+TrainResult train(const ExperimentConfig& c, const std::string& file, const TrainOptions& opt) {
+  using Clock = std::chrono::steady_clock;
+  const fs::path dir = opt.out_dir;
+  fs::create_directories(dir);
+  const ValveParams valve = load_valve(c.env.valve);
+  auto agent = make_agent(agent_context(c, file, valve));
+  auto env = make_env(c.env, file);
+  EnvConfig eval_env_config = c.env;
+  eval_env_config.schedule = c.eval.schedule;
+
+  const YAML::Node resolved = resolved_experiment(c, file);
+  const std::string resolved_text = yaml_to_string(resolved) + "\n";
+  const fs::path log_path = dir / "run.h5";
+
+  TrainerState state;
+  std::unique_ptr<RunLog> log;
+  if (opt.resume && fs::exists(dir / kStateFile)) {
+    state = load_state(dir);
+    agent->load_checkpoint((dir / state.agent_file).string());
+    log = std::make_unique<RunLog>(RunLog::open_append(log_path.string()));
+    // Rows logged after the checkpoint are dropped: they are about to be recomputed.
+    log->truncate("train", state.train_rows);
+    log->truncate("eval", state.eval_rows);
+  } else {
+    if (opt.resume) std::fprintf(stderr, "train: no checkpoint in %s, starting afresh\n", dir.c_str());
+    log = std::make_unique<RunLog>(RunLog::create(log_path.string(), {resolved_text, c.seed, opt.command}));
+    write_text_atomic(dir / "config.yaml", resolved_text);
+  }
+  log->set_attribute("agent", agent->describe());
+  log->set_attribute("valve", valve.name);
+  log->set_attribute("name", c.name);
+
+  const bool bar = opt.progress == 1 || (opt.progress == -1 && isatty(STDERR_FILENO));
+  const PolicyFn greedy = [&](const Observation& x) { return agent->act(x, false); };
+  TrainResult result;
+  double last_eval_mse = std::numeric_limits<double>::quiet_NaN();
+
+  auto run_eval = [&](int episode) {
+    // A fresh env each time: reset(seed) fixes the references and the valve's randomness,
+    // but a reused backend would carry its plate state over from the last evaluation.
+    auto eval_env = make_env(eval_env_config, file);
+    const EvalResult e = evaluate(*eval_env, greedy, c.eval.episodes, c.eval.seed);
+    log->append_row("eval", {{"episode", double(episode)}, {"env_steps", double(state.env_steps)},
+                             {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost}});
+    ++state.eval_rows;
+    last_eval_mse = e.mse;
+    result.final_eval = e;
+  };
+
+  if (state.episode == 0 && state.eval_rows == 0) run_eval(0);  // the untrained policy
+  const auto t0 = Clock::now();
+  const double wall_before = state.wall_s;
+  const int64_t steps_before = state.env_steps;
+  double recent_cost = std::numeric_limits<double>::quiet_NaN();
+  int done_this_call = 0;
+
+  try {
+    while (state.episode < c.episodes) {
+      if (opt.stop_after >= 0 && done_this_call >= opt.stop_after) {
+        result.message = fmt::format("stopped after {} episodes (as asked)", done_this_call);
+        break;
+      }
+      // ---- one training episode -------------------------------------------------------
+      Observation x = env->reset(training_episode_seed(c.seed, state.episode));
+      double cost_sum = 0.0, critic_sum = 0.0, actor_sum = 0.0, q_sum = 0.0;
+      int64_t critic_n = 0, actor_n = 0, steps = 0;
+      for (;;) {
+        const double u = agent->act(x, true);
+        const StepResult r = env->step(u);
+        agent->observe({x, r.info.control, r.cost, r.observation, r.terminated, r.truncated});
+        const UpdateStats s = agent->update();
+        if (s.gradient_steps > 0) {
+          critic_sum += s.critic_loss;
+          q_sum += s.q_mean;
+          ++critic_n;
+          if (std::isfinite(s.actor_loss)) {
+            actor_sum += s.actor_loss;
+            ++actor_n;
+          }
+        }
+        cost_sum += r.cost;
+        ++steps;
+        if (r.terminated || r.truncated) break;
+        x = r.observation;
+      }
+      // ---- bookkeeping --------------------------------------------------------------------
+      ++state.episode;
+      ++done_this_call;
+      state.env_steps += steps;
+      state.wall_s = wall_before + std::chrono::duration<double>(Clock::now() - t0).count();
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      log->append_row("train", {{"episode", double(state.episode)},
+                                {"env_steps", double(state.env_steps)},
+                                {"cost", cost_sum},
+                                {"mean_cost", cost_sum / steps},
+                                {"wall_s", state.wall_s},
+                                {"critic_loss", critic_n ? critic_sum / critic_n : nan},
+                                {"actor_loss", actor_n ? actor_sum / actor_n : nan},
+                                {"q_mean", critic_n ? q_sum / critic_n : nan}});
+      ++state.train_rows;
+      recent_cost = std::isfinite(recent_cost) ? 0.9 * recent_cost + 0.1 * cost_sum : cost_sum;
+      if (state.episode % c.eval.every == 0 || state.episode == c.episodes) run_eval(state.episode);
+      log->flush();
+      if (c.checkpoint_every > 0 && state.episode % c.checkpoint_every == 0 && state.episode < c.episodes)
+        checkpoint(*agent, dir, state);
+      if (bar) {
+        const double dt = state.wall_s - wall_before;
+        const double rate = dt > 0 ? (state.env_steps - steps_before) / dt : 0.0;
+        const double eta = done_this_call ? dt / done_this_call * (c.episodes - state.episode) : NAN;
+        std::fprintf(stderr, "\r%s: episode %d/%d  %.0f steps/s  cost %.3f  eval mse %.5f  ETA %s   ",
+                     c.name.c_str(), state.episode, c.episodes, rate, recent_cost, last_eval_mse,
+                     format_duration(eta).c_str());
+        std::fflush(stderr);
+      }
+    }
+  } catch (const DivergenceError& e) {
+    result.diverged = true;
+    result.message = fmt::format("diverged in training episode {} ({}); the log up to the last "
+                                 "completed episode is kept in {}", state.episode + 1, e.what(),
+                                 log_path.string());
+    log->set_attribute("diverged", result.message);
+    log->flush();
+  }
+  if (bar) std::fprintf(stderr, "\n");
+
+  if (!result.diverged && state.episode >= c.episodes) {
+    agent->save_policy((dir / "policy.pt").string());
+    checkpoint(*agent, dir, state);
+    log->set_attribute("final_eval_mse", fmt::format("{}", result.final_eval.mse));
+  } else if (!result.diverged) {
+    checkpoint(*agent, dir, state);  // interrupted on purpose: resumable
+  }
+  log->flush();
+  result.episodes = state.episode;
+  result.env_steps = state.env_steps;
+  result.wall_s = state.wall_s;
+  return result;
+}
+
+std::shared_ptr<Agent> load_agent(const std::string& run_dir) {
+  const fs::path dir = run_dir;
+  const fs::path cfg = dir / "config.yaml";
+  if (!fs::exists(cfg)) throw ConfigError(run_dir + ": not a run directory (no config.yaml)");
+  const YAML::Node root = load_yaml_file(cfg.string());
+  const auto c = read_config<ExperimentConfig>(root, cfg.string());
+  const ValveParams valve = load_valve(c.env.valve);
+  std::shared_ptr<Agent> agent = make_agent(agent_context(c, cfg.string(), valve));
+  const fs::path policy = dir / "policy.pt";
+  if (!fs::exists(policy))
+    throw ConfigError(run_dir + ": no policy.pt (the run has not finished; `valverl train --resume` it)");
+  agent->load_policy(policy.string());
+  return agent;
+}
+
+PolicyFn load_policy(const std::string& run_dir) {
+  std::shared_ptr<Agent> agent = load_agent(run_dir);
+  return [agent](const Observation& x) { return agent->act(x, false); };
+}
+
+}  // namespace valverl

@@ -1,0 +1,181 @@
+// valverl train CONFIG.yaml: trains the agent an experiment file describes (agents/trainer.h).
+// With --seeds, runs one worker process per seed (fork/exec of this binary, each single
+// threaded), at most --jobs at a time, one run directory per seed.
+#include <fmt/format.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+
+#include "agents/agent.h"
+#include "agents/guides/guide.h"
+#include "agents/trainer.h"
+#include "core/run_log.h"
+#include "experiments/src/cli_common.h"
+#include "experiments/src/command.h"
+#include "experiments/src/evaluation.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<uint64_t> parse_seeds(const std::string& s) {
+  std::vector<uint64_t> out;
+  std::stringstream ss(s);
+  std::string part;
+  try {
+    while (std::getline(ss, part, ',')) {
+      const auto dash = part.find('-');
+      if (dash == std::string::npos) {
+        out.push_back(std::stoull(part));
+      } else {
+        const uint64_t lo = std::stoull(part.substr(0, dash)), hi = std::stoull(part.substr(dash + 1));
+        if (hi < lo || hi - lo > 10000) throw std::invalid_argument("range");
+        for (uint64_t k = lo; k <= hi; ++k) out.push_back(k);
+      }
+    }
+  } catch (const std::exception&) {
+    throw ConfigError("--seeds: value '" + s + "' is not a list of seeds (e.g. 0-4 or 0,2,7)");
+  }
+  if (out.empty()) throw ConfigError("--seeds: no seeds in '" + s + "'");
+  return out;
+}
+
+// The guide's MSE on the evaluation references, for comparison with the trained agent.
+double guide_eval_mse(const ExperimentConfig& c, const std::string& file) {
+  EnvConfig e = c.env;
+  e.schedule = c.eval.schedule;
+  auto env = make_env(e, file);
+  auto guide = make_guide({c.guide, file, "guide", load_valve(c.env.valve)});
+  return evaluate(*env, [&](const Observation& x) { return guide->control(x); }, c.eval.episodes, c.eval.seed).mse;
+}
+
+int run_seeds(int argc, char** argv, const cxxopts::ParseResult& r) {
+  const auto seeds = parse_seeds(r["seeds"].as<std::string>());
+  const int jobs = std::max(1, r["jobs"].as<int>());
+  if (!r.count("out")) throw ConfigError("--seeds needs --out DIR (one run directory per seed under it)");
+  const fs::path out = r["out"].as<std::string>();
+  fs::create_directories(out);
+  // The worker's arguments: ours minus --seeds/--jobs/--out, plus --seed S --out DIR/seed_S.
+  std::vector<std::string> base;
+  for (int i = 0; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto takes_value = [&](const char* name) { return a == name; };
+    if (takes_value("--seeds") || takes_value("--jobs") || takes_value("--out") || takes_value("--seed")) {
+      ++i;
+      continue;
+    }
+    if (a.rfind("--seeds=", 0) == 0 || a.rfind("--jobs=", 0) == 0 || a.rfind("--out=", 0) == 0 ||
+        a.rfind("--seed=", 0) == 0)
+      continue;
+    base.push_back(a);
+  }
+  std::map<pid_t, uint64_t> running;
+  std::map<uint64_t, int> status;
+  std::size_t next = 0;
+  while (next < seeds.size() || !running.empty()) {
+    while (next < seeds.size() && static_cast<int>(running.size()) < jobs) {
+      const uint64_t s = seeds[next++];
+      std::vector<std::string> args = {"valverl", "train"};
+      args.insert(args.end(), base.begin() + 1, base.end());
+      args.insert(args.end(), {"--seed", std::to_string(s), "--out", (out / fmt::format("seed_{}", s)).string(), "--quiet"});
+      std::vector<char*> cargs;
+      for (auto& a : args) cargs.push_back(a.data());
+      cargs.push_back(nullptr);
+      const pid_t pid = fork();
+      if (pid < 0) throw std::runtime_error("fork failed");
+      if (pid == 0) {
+        execv("/proc/self/exe", cargs.data());
+        std::perror("execv /proc/self/exe");
+        _exit(127);
+      }
+      running[pid] = s;
+      std::fprintf(stderr, "train: seed %llu started (pid %d)\n", static_cast<unsigned long long>(s), pid);
+    }
+    int st = 0;
+    const pid_t pid = waitpid(-1, &st, 0);
+    if (pid < 0) break;
+    const uint64_t s = running[pid];
+    running.erase(pid);
+    status[s] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    std::fprintf(stderr, "train: seed %llu finished (exit %d)\n", static_cast<unsigned long long>(s), status[s]);
+  }
+  int worst = 0;
+  std::printf("%-6s %-6s %s\n", "seed", "exit", "final eval mse");
+  for (const auto& [s, code] : status) {
+    const fs::path h5 = out / fmt::format("seed_{}", s) / "run.h5";
+    std::string mse = "-";
+    try {
+      const auto col = read_column(h5.string(), "tables/eval/mse");
+      if (!col.empty()) mse = fmt::format("{:.6f}", col.back());
+    } catch (const std::exception&) {
+    }
+    std::printf("%-6llu %-6d %s\n", static_cast<unsigned long long>(s), code, mse.c_str());
+    worst = std::max(worst, code);
+  }
+  return worst;
+}
+
+int run_train(int argc, char** argv) {
+  cxxopts::Options options("valverl train", "Train an agent described by an experiment YAML file");
+  options.positional_help("CONFIG.yaml");
+  options.add_options()
+    ("config", "Experiment file (experiments/<agent>_<valve>.yaml)", cxxopts::value<std::string>())
+    ("seed", "Seed of the run (overrides the file's)", cxxopts::value<uint64_t>())
+    ("episodes", "Training budget in episodes (overrides the file's)", cxxopts::value<int>())
+    ("out", "Run directory (with --seeds: the parent of one directory per seed)", cxxopts::value<std::string>())
+    ("set", "Override a key, e.g. --set agent.actor_lr=3e-4 (repeatable)", cxxopts::value<std::vector<std::string>>())
+    ("resume", "Continue the run in --out from its last checkpoint")
+    ("seeds", "Train several seeds, e.g. 0-4 or 0,3,5, in worker processes", cxxopts::value<std::string>())
+    ("jobs", "Worker processes at a time with --seeds", cxxopts::value<int>()->default_value("2"))
+    ("quiet", "No progress bar");
+  options.parse_positional({"config"});
+  cxxopts::ParseResult r;
+  if (!parse_or_help(options, argc, argv, r)) return 0;
+  use_single_thread();
+  if (r.count("seeds")) return run_seeds(argc, argv, r);
+
+  YAML::Node root;
+  std::string file;
+  if (r.count("resume") && r.count("out") && fs::exists(fs::path(r["out"].as<std::string>()) / "config.yaml")) {
+    // A resumed run continues with the config it started with.
+    file = (fs::path(r["out"].as<std::string>()) / "config.yaml").string();
+    root = load_yaml_file(file);
+  } else {
+    if (!r.count("config")) throw ConfigError("missing CONFIG.yaml (see valverl train --help)");
+    file = r["config"].as<std::string>();
+    root = load_yaml_file(file);
+  }
+  if (r.count("set")) apply_overrides(root, r["set"].as<std::vector<std::string>>());
+  if (r.count("seed")) root["seed"] = r["seed"].as<uint64_t>();
+  if (r.count("episodes")) root["episodes"] = r["episodes"].as<int>();
+  const ExperimentConfig c = load_experiment(root, file);
+
+  TrainOptions opt;
+  opt.out_dir = r.count("out") ? r["out"].as<std::string>()
+                               : fmt::format("runs/{}__seed{}", c.name, c.seed);
+  opt.resume = r.count("resume") > 0;
+  opt.command = command_line(argc, argv);
+  opt.progress = r.count("quiet") ? 0 : -1;
+  const TrainResult t = train(c, file, opt);
+  if (t.diverged) {
+    std::fprintf(stderr, "valverl train: %s\n", t.message.c_str());
+    return 4;
+  }
+  const double pi = guide_eval_mse(c, file);
+  std::printf("%s: %d episodes, %lld env steps, %.1f s -> %s\n", c.name.c_str(), t.episodes,
+              static_cast<long long>(t.env_steps), t.wall_s, opt.out_dir.c_str());
+  std::printf("eval (%d episodes, schedule %s, seed %llu): mse %.6f   guide mse %.6f\n",
+              c.eval.episodes, c.eval.schedule.c_str(), static_cast<unsigned long long>(c.eval.seed),
+              t.final_eval.mse, pi);
+  if (!t.message.empty()) std::printf("%s\n", t.message.c_str());
+  return 0;
+}
+
+}  // namespace
+VALVERL_COMMAND(train, "Train an agent from an experiment file (one seed or several)", run_train);
+}  // namespace valverl
