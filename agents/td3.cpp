@@ -1,6 +1,9 @@
 #include "agents/td3.h"
 
 #include <dlfcn.h>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -28,6 +31,35 @@ void gemm_rm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, co
   const float one = 1.0f;
   sgemm_(&ta, &tb, &n, &m, &k, &one, b, &lda, a, &ldb, &beta, c, &ldc);
 }
+
+// Element-wise passes over the activations, four floats at a time (SSE2 is baseline on
+// x86-64; GCC leaves these loops scalar and branchy, a third of the step's time).
+#if defined(__SSE2__)
+void bias_relu(float* y, const float* b, int n, int out) {
+  const __m128 zero = _mm_setzero_ps();
+  for (int i = 0; i < n; ++i, y += out) {
+    int j = 0;
+    for (; j + 4 <= out; j += 4)
+      _mm_storeu_ps(y + j, _mm_max_ps(_mm_add_ps(_mm_loadu_ps(y + j), _mm_loadu_ps(b + j)), zero));
+    for (; j < out; ++j) y[j] = std::max(y[j] + b[j], 0.0f);
+  }
+}
+void relu_mask(float* dz, const float* y, int total) {
+  const __m128 zero = _mm_setzero_ps();
+  int i = 0;
+  for (; i + 4 <= total; i += 4)
+    _mm_storeu_ps(dz + i, _mm_and_ps(_mm_loadu_ps(dz + i), _mm_cmpgt_ps(_mm_loadu_ps(y + i), zero)));
+  for (; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+}
+#else
+void bias_relu(float* y, const float* b, int n, int out) {
+  for (int i = 0; i < n; ++i, y += out)
+    for (int j = 0; j < out; ++j) y[j] = std::max(y[j] + b[j], 0.0f);
+}
+void relu_mask(float* dz, const float* y, int total) {
+  for (int i = 0; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+}
+#endif
 
 constexpr uint64_t kCheckpointMagic = 0x31334454564c4156ULL;  // "VALVTD31"
 
@@ -155,14 +187,14 @@ void MlpKernel::forward(const float* params, Work& w) const {
     const int in = sizes_[l], out = sizes_[l + 1];
     const float* b = params + bias_offset_[l];
     float* y = w.act[l + 1].data();
-    for (int i = 0; i < n; ++i) std::memcpy(y + i * out, b, sizeof(float) * out);
-    // y (n x out) += x (n x in) W^T, W stored (out x in).
-    gemm_rm(false, true, n, out, in, w.act[l].data(), params + weight_offset_[l], 1.0f, y);
-    const int total = n * out;
+    // y (n x out) = x (n x in) W^T, W stored (out x in); then bias and activation in one
+    // branch-free pass (ReLU as max: a branch mispredicts on half the units).
+    gemm_rm(false, true, n, out, in, w.act[l].data(), params + weight_offset_[l], 0.0f, y);
     if (l + 1 < layers) {
-      for (int i = 0; i < total; ++i) y[i] = y[i] > 0.0f ? y[i] : 0.0f;
-    } else if (tanh_output_) {
-      for (int i = 0; i < total; ++i) y[i] = std::tanh(y[i]);
+      bias_relu(y, b, n, out);
+    } else {
+      for (int i = 0; i < n; ++i, y += out)
+        for (int j = 0; j < out; ++j) y[j] = tanh_output_ ? std::tanh(y[j] + b[j]) : y[j] + b[j];
     }
   }
 }
@@ -176,7 +208,7 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
     const float* y = w.act[l + 1].data();
     const int total = n * out;
     if (l + 1 < layers) {
-      for (int i = 0; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+      relu_mask(dz, y, total);
     } else if (tanh_output_) {
       for (int i = 0; i < total; ++i) dz[i] *= 1.0f - y[i] * y[i];
     }
@@ -188,8 +220,9 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
     }
-    // dx (n x in) = dz (n x out) W (out x in).
-    gemm_rm(false, false, n, in, out, dz, params + weight_offset_[l], 0.0f, w.grad[l].data());
+    // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for.
+    if (l > 0 || w.input_grad)
+      gemm_rm(false, false, n, in, out, dz, params + weight_offset_[l], 0.0f, w.grad[l].data());
   }
 }
 
@@ -389,7 +422,9 @@ void Td3Agent::actor_step(const BatchView& b) {
     gq[i] = 1.0f / n;
   }
   last_actor_loss_ = loss / n;
+  cw1_.input_grad = true;
   critic_kernel_.backward(critic_flat_->data(), cw1_, nullptr);  // d Q1 / d [x, u] only
+  cw1_.input_grad = false;
   const float* dxu = cw1_.grad[0].data();
   float* ga = aw_.grad.back().data();
   for (int i = 0; i < n; ++i) ga[i] = dxu[5 * i + 4] * du_da_[i];

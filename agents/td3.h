@@ -147,12 +147,13 @@ class MlpKernel {
     int n = 0;
     std::vector<std::vector<float>> act;   // act[0] = input, act[l+1] = layer l's output
     std::vector<std::vector<float>> grad;  // d loss / d act[l]
+    bool input_grad = false;               // compute grad[0] in backward()
   };
   Work make_work(int n) const;
   // Writes the output to w.act.back(); reads the input from w.act[0].
   void forward(const float* params, Work& w) const;
   // d loss / d output in w.grad.back(); adds nothing, *overwrites* param_grad (if not null);
-  // leaves d loss / d input in w.grad[0].
+  // leaves d loss / d input in w.grad[0] if w.input_grad.
   void backward(const float* params, Work& w, float* param_grad) const;
   int64_t num_params() const { return num_params_; }
   int in() const { return sizes_.front(); }

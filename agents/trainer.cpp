@@ -104,6 +104,9 @@ uint64_t training_episode_seed(uint64_t run_seed, int episode) {
 
 ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file) {
   auto c = read_config<ExperimentConfig>(root, file);
+  if (c.env.initial == "continue")
+    throw ConfigError(file + ": key 'env.initial': value 'continue' is not supported for training "
+                      "(each episode starts from its own seed, so that resuming is exact); use random or rest");
   // Build agent (and guide) once so that their sections are checked here, at the edge.
   resolved_experiment(c, file);
   return c;
@@ -124,7 +127,6 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   fs::create_directories(dir);
   const ValveParams valve = load_valve(c.env.valve);
   auto agent = make_agent(agent_context(c, file, valve));
-  auto env = make_env(c.env, file);
   EnvConfig eval_env_config = c.env;
   eval_env_config.schedule = c.eval.schedule;
 
@@ -181,6 +183,9 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
         break;
       }
       // ---- one training episode -------------------------------------------------------
+      // A fresh env per episode, seeded by the episode's index: the episode does not depend
+      // on the plate state the last one left, so a resumed run repeats an uninterrupted one.
+      auto env = make_env(c.env, file);
       Observation x = env->reset(training_episode_seed(c.seed, state.episode));
       double cost_sum = 0.0, critic_sum = 0.0, actor_sum = 0.0, q_sum = 0.0;
       int64_t critic_n = 0, actor_n = 0, steps = 0;
