@@ -1,0 +1,330 @@
+// TD3 and PI-RL internals: the hand-written kernels against LibTorch's autograd, flat Adam
+// against torch::optim::Adam, PI-RL's start and bound, the Bellman target on known weights,
+// terminal vs truncated, checkpoint and policy round trips.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "agents/guides/pi_guide.h"
+#include "agents/td3.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<float> random_floats(Rng& rng, int n, double lo, double hi) {
+  std::vector<float> v(n);
+  for (auto& x : v) x = static_cast<float>(rng.uniform(lo, hi));
+  return v;
+}
+
+// The kernel's output, weight gradients and input gradient equal autograd's on the module.
+void check_kernel_against_autograd(bool tanh_output) {
+  torch::manual_seed(3);
+  const int in = 5, n = 7;
+  const std::vector<int> hidden = {6, 4};
+  Mlp net(in, hidden, 1, tanh_output);
+  FlatParams flat(*net);
+  MlpKernel kernel(in, hidden, 1, tanh_output);
+  ASSERT_EQ(kernel.num_params(), flat.size());
+
+  Rng rng(1);
+  auto x = random_floats(rng, n * in, -1.0, 1.0);
+  auto upstream = random_floats(rng, n, -1.0, 1.0);
+  auto w = kernel.make_work(n);
+  w.input_grad = true;
+  std::copy(x.begin(), x.end(), w.act[0].begin());
+  kernel.forward(flat.data(), w);
+  std::copy(upstream.begin(), upstream.end(), w.grad.back().begin());
+  std::vector<float> grad(flat.size());
+  kernel.backward(flat.data(), w, grad.data());
+
+  auto xt = torch::from_blob(x.data(), {n, in}).clone().requires_grad_(true);
+  auto y = net->forward(xt);
+  auto loss = (y.squeeze(1) * torch::from_blob(upstream.data(), {n})).sum();
+  loss.backward();
+  for (int i = 0; i < n; ++i) EXPECT_NEAR(w.act.back()[i], y[i][0].item<float>(), 1e-5);
+  int64_t off = 0;
+  for (const auto& p : net->parameters()) {
+    auto g = p.grad().flatten();
+    for (int64_t k = 0; k < g.numel(); ++k) EXPECT_NEAR(grad[off + k], g[k].item<float>(), 1e-5) << "param " << off + k;
+    off += g.numel();
+  }
+  auto gx = xt.grad().flatten();
+  for (int k = 0; k < n * in; ++k) EXPECT_NEAR(w.grad[0][k], gx[k].item<float>(), 1e-5);
+}
+
+TEST(MlpKernel, MatchesAutogradLinearOutput) { check_kernel_against_autograd(false); }
+TEST(MlpKernel, MatchesAutogradTanhOutput) { check_kernel_against_autograd(true); }
+
+TEST(FlatAdam, MatchesTorchAdam) {
+  torch::manual_seed(0);
+  auto p = torch::randn({50});
+  auto ref = p.clone().requires_grad_(true);
+  torch::optim::Adam opt({ref}, torch::optim::AdamOptions(1e-2));
+  std::vector<float> mine(p.data_ptr<float>(), p.data_ptr<float>() + 50);
+  FlatAdam adam(50, 1e-2);
+  for (int step = 0; step < 20; ++step) {
+    auto g = torch::randn({50});
+    opt.zero_grad();
+    ref.mutable_grad() = g.clone();
+    opt.step();
+    adam.step(mine.data(), g.data_ptr<float>());
+  }
+  for (int k = 0; k < 50; ++k) EXPECT_NEAR(mine[k], ref[k].item<float>(), 1e-5);  // float rounding order
+}
+
+Td3Config small_config() {
+  Td3Config c;
+  c.hidden = {16, 16};
+  c.batch_size = 8;
+  c.buffer_size = 1000;
+  c.learning_starts = 0;
+  return c;
+}
+
+std::unique_ptr<PiRlAgent> make_pirl(const ValveParams& valve, PiRlConfig c) {
+  auto guide = std::make_unique<PiGuide>(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
+  return std::make_unique<PiRlAgent>(c, std::move(guide), valve.control_range(), 1);
+}
+
+Observation random_obs(Rng& rng) {
+  return {rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(0, 0.8)};
+}
+
+TEST(PiRl, ZeroPerturbationIsTheGuideExactly) {
+  const ValveParams valve = load_valve("valve1");
+  PiRlConfig c;
+  c.td3 = small_config();
+  c.td3.zero_init_output = true;
+  auto agent = make_pirl(valve, c);
+  Rng rng(5);
+  for (int k = 0; k < 200; ++k) {
+    const Observation x = random_obs(rng);
+    EXPECT_EQ(agent->act(x, false), agent->guide().control(x));
+  }
+}
+
+TEST(PiRl, PerturbationNeverLeavesItsBound) {
+  for (const char* name : {"valve1", "valve3"}) {
+    const ValveParams valve = load_valve(name);
+    PiRlConfig c;
+    c.td3 = small_config();
+    c.td3.zero_init_output = false;
+    c.td3.actor_lr = 0.5;  // drive the actor into saturation
+    auto agent = make_pirl(valve, c);
+    const double bound = c.eta * valve.control_range().width() / 2;  // 0.2 (valve 1), 0.15 (valve 3)
+    Rng rng(9);
+    for (int k = 0; k < 300; ++k) {
+      const Observation x = random_obs(rng);
+      agent->observe({x, rng.uniform(0, 0.6), rng.uniform(0, 50), random_obs(rng), false, false});
+      agent->update();
+      const Observation q = random_obs(rng);
+      for (bool explore : {false, true}) {
+        const double u = agent->act(q, explore);
+        EXPECT_LE(std::abs(u - agent->guide().control(q)), bound + 1e-6) << name;
+        EXPECT_TRUE(valve.control_range().contains(u));
+      }
+    }
+  }
+}
+
+// Known weights: the target actor outputs a = 0.5 everywhere; both target critics compute
+// Q(x, u) = k u (one ReLU unit passing u through).
+void set_known_target_weights(Td3Agent& agent, float k1, float k2) {
+  auto& at = agent.actor_target_params();
+  std::fill(at.data(), at.data() + at.size(), 0.0f);
+  at.data()[at.size() - 1] = std::atanh(0.5f);  // output bias
+  auto& ct = agent.critic_target_params();
+  std::fill(ct.data(), ct.data() + ct.size(), 0.0f);
+  // Layout per critic (hidden {2}): W1 (2 x 5), b1 (2), W2 (1 x 2), b2 (1) = 15 values.
+  for (int q = 0; q < 2; ++q) {
+    float* p = ct.data() + 15 * q;
+    p[4] = 1.0f;                  // W1[0][4]: unit 0 = relu(u)
+    p[10 + 2] = q == 0 ? k1 : k2;  // W2[0][0]
+  }
+}
+
+Td3Config known_config() {
+  Td3Config c;
+  c.hidden = {2};
+  c.batch_size = 4;
+  c.buffer_size = 16;
+  c.learning_starts = 0;
+  c.target_noise = 0.0;  // no smoothing: the target is exact
+  c.gamma = 0.9;
+  return c;
+}
+
+struct KnownBatch {
+  ReplayBuffer::Batch b{4};
+  KnownBatch() {
+    for (int i = 0; i < 4; ++i) {
+      // Next states where the PI is not saturated: guide(x') = u_{t-1} = 0.2 ... 0.5.
+      const Observation x{0.5, 0.5, 0.5, 0.7 - 0.05 * i}, x2{0.5, 0.5, 0.5, 0.2 + 0.1 * i};
+      const auto xf = x.as_floats(), x2f = x2.as_floats();
+      std::copy(xf.begin(), xf.end(), b.x.begin() + 4 * i);
+      std::copy(x2f.begin(), x2f.end(), b.next_x.begin() + 4 * i);
+      b.u[i] = 0.3f;
+      b.cost[i] = 0.1f * (i + 1);
+      b.not_terminal[i] = i == 3 ? 0.0f : 1.0f;  // the last one is a true terminal
+    }
+  }
+};
+
+TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
+  const ValveParams valve = load_valve("valve1");
+  PiRlConfig c;
+  c.td3 = known_config();
+  auto agent = make_pirl(valve, c);
+  set_known_target_weights(*agent, 1.0f, 1.0f);
+  KnownBatch kb;
+  const BatchView b = kb.b.view();
+  std::vector<float> y(4), g(4);
+  agent->compute_targets(b, false, y.data());
+  agent->guide().control_batch(b.next_x, 4, g.data());
+  const double h = 0.5 * 0.8 / 2;  // eta |U| / 2
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(g[i], 0.2 + 0.1 * i, 1e-6);
+    const double u_next = std::clamp(g[i] + h * 0.5, 0.0, 0.8);  // guide(x') + xi_target(x')
+    EXPECT_NEAR(y[i], b.cost[i] + 0.9 * b.not_terminal[i] * u_next, 1e-6) << i;
+  }
+  // Not the perturbation alone, not the guide at x.
+  std::vector<float> g_now(4);
+  agent->guide().control_batch(b.x, 4, g_now.data());
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * h * 0.5)), 1e-3);
+    EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * (g_now[i] + h * 0.5))), 1e-3);
+  }
+}
+
+TEST(Td3, TargetTakesThePessimisticTwinAndStopsAtTerminals) {
+  const ValveParams valve = load_valve("valve1");
+  Td3Agent agent(known_config(), valve.control_range(), 1);
+  set_known_target_weights(agent, 1.0f, 2.0f);  // Q2 = 2 Q1 > Q1: the max is Q2
+  KnownBatch kb;
+  const BatchView b = kb.b.view();
+  std::vector<float> y(4);
+  agent.compute_targets(b, false, y.data());
+  const double u_next = 0.0 + (0.5 + 1.0) * 0.8 / 2;  // a = 0.5 mapped onto U
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(y[i], b.cost[i] + 0.9 * 2.0 * u_next, 1e-6);
+  EXPECT_NEAR(y[3], b.cost[3], 1e-7);  // terminated: no bootstrap
+}
+
+TEST(ReplayBuffer, TruncatedBootstrapsTerminatedDoesNot) {
+  ReplayBuffer buf(4);
+  Transition t;
+  t.truncated = true;
+  buf.add(t);
+  t.truncated = false;
+  t.terminated = true;
+  buf.add(t);
+  ReplayBuffer::Batch batch(64);
+  Rng rng(0);
+  buf.sample(rng, batch.view());
+  int ones = 0, zeros = 0;
+  for (float v : batch.not_terminal) (v == 1.0f ? ones : zeros) += 1;
+  EXPECT_GT(ones, 0);
+  EXPECT_GT(zeros, 0);
+  EXPECT_TRUE(buf.at(0).truncated);
+  EXPECT_TRUE(buf.at(1).terminated);
+  EXPECT_FALSE(buf.at(1).truncated);
+}
+
+TEST(ReplayBuffer, WrapsAroundAndRoundTrips) {
+  ReplayBuffer buf(3);
+  for (int i = 0; i < 5; ++i) {
+    Transition t;
+    t.cost = i;
+    buf.add(t);
+  }
+  EXPECT_EQ(buf.size(), 3);
+  EXPECT_EQ(buf.at(0).cost, 2);
+  EXPECT_EQ(buf.at(2).cost, 4);
+  std::stringstream ss;
+  buf.save(ss);
+  ReplayBuffer back(3);
+  back.load(ss);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(back.at(i).cost, buf.at(i).cost);
+  ReplayBuffer wrong(4);
+  std::stringstream ss2;
+  buf.save(ss2);
+  EXPECT_THROW(wrong.load(ss2), std::runtime_error);
+}
+
+void feed(Agent& a, Rng& rng, int steps, std::vector<double>* out) {
+  for (int k = 0; k < steps; ++k) {
+    const Observation x = random_obs(rng);
+    const double u = a.act(x, true);
+    a.observe({x, u, std::abs(x.angle - x.reference), random_obs(rng), false, k % 10 == 9});
+    const UpdateStats s = a.update();
+    if (out) {
+      out->push_back(u);
+      out->push_back(s.critic_loss);
+    }
+  }
+}
+
+TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
+  const ValveParams valve = load_valve("valve2");
+  const fs::path path = fs::temp_directory_path() / "valverl_td3_ckpt.bin";
+  Td3Config c = small_config();
+  c.learning_starts = 20;
+  Td3Agent a(c, valve.control_range(), 4);
+  Rng rng(11);
+  feed(a, rng, 60, nullptr);
+  a.save_checkpoint(path.string());
+  Td3Agent b(c, valve.control_range(), 99);  // different init: everything must come from the file
+  b.load_checkpoint(path.string());
+  Rng rng_b = rng;
+  std::vector<double> ya, yb;
+  feed(a, rng, 40, &ya);
+  feed(b, rng_b, 40, &yb);
+  EXPECT_EQ(ya, yb);
+  Td3Config other = c;
+  other.hidden = {8};
+  Td3Agent wrong(other, valve.control_range(), 1);
+  EXPECT_THROW(wrong.load_checkpoint(path.string()), std::runtime_error);
+  fs::remove(path);
+}
+
+TEST(Td3, PolicyRoundTrip) {
+  const ValveParams valve = load_valve("valve1");
+  const fs::path path = fs::temp_directory_path() / "valverl_td3_policy.pt";
+  Td3Agent a(small_config(), valve.control_range(), 4);
+  Rng rng(3);
+  feed(a, rng, 50, nullptr);
+  a.save_policy(path.string());
+  Td3Agent b(small_config(), valve.control_range(), 8);
+  b.load_policy(path.string());
+  for (int k = 0; k < 20; ++k) {
+    const Observation x = random_obs(rng);
+    EXPECT_EQ(a.act(x, false), b.act(x, false));
+  }
+  fs::remove(path);
+}
+
+TEST(Td3, ExplorationStaysInURandomBeforeLearningStarts) {
+  const ValveParams valve = load_valve("valve3");  // U = [0, 0.6]
+  Td3Config c = small_config();
+  c.learning_starts = 100;
+  Td3Agent a(c, valve.control_range(), 1);
+  Rng rng(0);
+  double lo = 1, hi = 0;
+  for (int k = 0; k < 100; ++k) {
+    const double u = a.act(random_obs(rng), true);
+    lo = std::min(lo, u);
+    hi = std::max(hi, u);
+    EXPECT_TRUE(valve.control_range().contains(u));
+  }
+  EXPECT_LT(lo, 0.05);
+  EXPECT_GT(hi, 0.55);
+  EXPECT_TRUE(std::isnan(a.update().critic_loss));  // still warming up: no gradient step
+}
+
+}  // namespace
+}  // namespace valverl

@@ -1,0 +1,166 @@
+// The trainer end to end on the simulated valve: tiny-budget runs of every agent, same seed
+// -> same curve, resume == uninterrupted, divergence handling, bad configs, load_policy.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "agents/trainer.h"
+#include "core/run_log.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string tiny_yaml(const std::string& agent, int episodes = 4) {
+  std::string a;
+  if (agent == "guide") {
+    a = "agent: {type: guide}\nguide: {type: pi}\n";
+  } else {
+    a = "agent: {type: " + agent + ", hidden: [16, 16], batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
+    if (agent == "pirl") a += "guide: {type: pi, gains: preset}\n";
+  }
+  return "name: tiny_" + agent + "\nseed: 3\nepisodes: " + std::to_string(episodes) +
+         "\ncheckpoint_every: 2\nenv: {valve: valve1, episode_steps: 50}\n" + a +
+         "eval: {every: 2, episodes: 2, seed: 7}\n";
+}
+
+ExperimentConfig tiny(const std::string& agent, int episodes = 4) {
+  return load_experiment(parse_yaml(tiny_yaml(agent, episodes), "tiny.yaml"), "tiny.yaml");
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("valverl_test_" + name);
+  fs::remove_all(d);
+  return d;
+}
+
+TrainResult run(const ExperimentConfig& c, const fs::path& dir, bool resume = false, int stop_after = -1) {
+  TrainOptions o;
+  o.out_dir = dir.string();
+  o.resume = resume;
+  o.progress = 0;
+  o.stop_after = stop_after;
+  return train(c, "tiny.yaml", o);
+}
+
+std::vector<double> column(const fs::path& dir, const std::string& ds) {
+  return read_column((dir / "run.h5").string(), ds);
+}
+
+TEST(Trainer, TinyRunOfEveryAgent) {
+  for (const char* agent : {"td3", "pirl", "guide"}) {
+    const fs::path dir = fresh_dir(std::string("every_") + agent);
+    const TrainResult r = run(tiny(agent), dir);
+    EXPECT_FALSE(r.diverged) << agent << ": " << r.message;
+    EXPECT_EQ(r.episodes, 4);
+    EXPECT_EQ(r.env_steps, 200);
+    EXPECT_EQ(column(dir, "tables/train/cost").size(), 4u) << agent;
+    EXPECT_EQ(column(dir, "tables/eval/mse").size(), 3u) << agent;  // episodes 0, 2, 4
+    EXPECT_TRUE(fs::exists(dir / "policy.pt"));
+    EXPECT_TRUE(fs::exists(dir / "config.yaml"));
+    // The trained policy loads and scores what the trainer's last evaluation logged.
+    const PolicyFn policy = load_policy(dir.string());
+    const ExperimentConfig c = tiny(agent);
+    auto env = make_env(c.env, "tiny.yaml");
+    const EvalResult e = evaluate(*env, policy, c.eval.episodes, c.eval.seed);
+    EXPECT_DOUBLE_EQ(e.mse, column(dir, "tables/eval/mse").back()) << agent;
+  }
+}
+
+TEST(Trainer, LearningAgentsLogLossesAfterLearningStarts) {
+  const fs::path dir = fresh_dir("losses");
+  run(tiny("td3"), dir);
+  const auto loss = column(dir, "tables/train/critic_loss");
+  EXPECT_TRUE(std::isnan(loss[0]));  // 50 steps < learning_starts
+  EXPECT_TRUE(std::isfinite(loss[3]));
+  EXPECT_TRUE(std::isfinite(column(dir, "tables/train/q_mean")[3]));
+}
+
+TEST(Trainer, SameSeedSameLearningCurve) {
+  const fs::path a = fresh_dir("seed_a"), b = fresh_dir("seed_b"), c = fresh_dir("seed_c");
+  run(tiny("pirl"), a);
+  run(tiny("pirl"), b);
+  ExperimentConfig other = tiny("pirl");
+  other.seed = 4;
+  run(other, c);
+  for (const char* col : {"tables/train/cost", "tables/train/critic_loss", "tables/eval/mse"}) {
+    const auto x = column(a, col), y = column(b, col);
+    ASSERT_EQ(x.size(), y.size());
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (!(std::isnan(x[i]) && std::isnan(y[i]))) EXPECT_EQ(x[i], y[i]) << col << " row " << i;
+  }
+  EXPECT_NE(column(a, "tables/train/cost"), column(c, "tables/train/cost"));
+}
+
+TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
+  const fs::path full = fresh_dir("resume_full"), part = fresh_dir("resume_part");
+  const ExperimentConfig c = tiny("td3", 6);
+  run(c, full);
+  const TrainResult first = run(c, part, false, 3);  // interrupted after 3 episodes
+  EXPECT_EQ(first.episodes, 3);
+  EXPECT_FALSE(fs::exists(part / "policy.pt"));
+  const TrainResult rest = run(c, part, true);
+  EXPECT_EQ(rest.episodes, 6);
+  for (const char* col : {"tables/train/episode", "tables/train/cost", "tables/train/critic_loss",
+                          "tables/train/actor_loss", "tables/train/q_mean", "tables/eval/mse"}) {
+    const auto x = column(full, col), y = column(part, col);
+    ASSERT_EQ(x.size(), y.size()) << col;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (!(std::isnan(x[i]) && std::isnan(y[i]))) EXPECT_EQ(x[i], y[i]) << col << " row " << i;
+  }
+}
+
+TEST(Trainer, DivergenceStopsWithAClearMessageAndKeepsTheLog) {
+  const fs::path dir = fresh_dir("diverge");
+  auto root = parse_yaml(tiny_yaml("td3", 6), "tiny.yaml");
+  root["agent"]["max_loss"] = 1e-12;  // any real loss "explodes"
+  const TrainResult r = run(load_experiment(root, "tiny.yaml"), dir);
+  EXPECT_TRUE(r.diverged);
+  EXPECT_NE(r.message.find("diverged"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("max_loss"), std::string::npos) << r.message;
+  // Learning starts at step 100, the last step of episode 2: only episode 1 completed.
+  EXPECT_EQ(column(dir, "tables/train/cost").size(), 1u);
+  EXPECT_FALSE(fs::exists(dir / "policy.pt"));
+}
+
+void expect_config_error(const std::string& yaml, const std::string& needle) {
+  try {
+    load_experiment(parse_yaml(yaml, "bad.yaml"), "bad.yaml");
+    FAIL() << "no error for:\n" << yaml;
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(Trainer, BadConfigsGiveClearErrors) {
+  const std::string env = "env: {valve: valve1}\n";
+  expect_config_error(env + "agent: {type: sac}\n", "unknown agent 'sac' (registered: guide, pirl, td3)");
+  expect_config_error(env + "agent: {type: pirl}\nguide: {type: lqr}\n", "unknown guide 'lqr'");
+  expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "agent.gamma");
+  expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "not a number");
+  expect_config_error(env + "agent: {type: td3, gama: 0.9}\n", "gama");
+  expect_config_error(env + "agent: {type: td3, batch_size: 0}\n", "out of range");
+  expect_config_error(env + "agent: {type: td3, gamma: 1.0}\n", "must be < 1");
+  expect_config_error(env + "agent: {gamma: 0.9}\n", "agent.type' is missing");
+  expect_config_error(env, "agent");
+  expect_config_error(env + "agent: {type: pirl, eta: 2}\n", "agent.eta");
+  expect_config_error("env: {valve: valve1, initial: continue}\nagent: {type: td3}\n", "continue");
+  expect_config_error(env + "agent: {type: td3}\nepisodes: many\n", "episodes");
+}
+
+TEST(Trainer, ShippedConfigsLoad) {
+  for (const char* agent : {"td3", "pirl", "pi"})
+    for (int v = 1; v <= 3; ++v) {
+      const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/" + agent + "_valve" + std::to_string(v) + ".yaml";
+      const ExperimentConfig c = load_experiment(load_yaml_file(file), file);
+      EXPECT_EQ(c.env.valve, "valve" + std::to_string(v));
+      if (std::string(agent) != "pi") {
+        EXPECT_EQ(c.episodes, 2500) << file;
+        EXPECT_EQ(c.agent["gamma"].as<double>(), 0.99) << file;
+      }
+    }
+}
+
+}  // namespace
+}  // namespace valverl
