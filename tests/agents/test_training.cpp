@@ -164,3 +164,24 @@ TEST(Trainer, ShippedConfigsLoad) {
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+
+TEST(Guides, ScheduledPiIsRegisteredAndDrivesPiRl) {
+  const fs::path dir = fresh_dir("scheduled");
+  auto root = parse_yaml(tiny_yaml("pirl", 2), "tiny.yaml");
+  root["guide"] = parse_yaml("{type: scheduled_pi, angles: [0.0, 1.0], scales: [1.0, 1.0]}", "tiny.yaml");
+  const TrainResult r = run(load_experiment(root, "tiny.yaml"), dir);
+  EXPECT_EQ(r.episodes, 2);
+  // With unit scales it is the PI: PI-RL at zero perturbation scores the PI's MSE.
+  auto root_pi = parse_yaml(tiny_yaml("pirl", 2), "tiny.yaml");
+  const fs::path dir_pi = fresh_dir("scheduled_pi_ref");
+  run(load_experiment(root_pi, "tiny.yaml"), dir_pi);
+  EXPECT_EQ(column(dir, "tables/eval/mse")[0], column(dir_pi, "tables/eval/mse")[0]);
+  root["guide"]["scales"] = parse_yaml("[1.0]", "tiny.yaml");
+  expect_config_error(yaml_to_string(root), "one value per angle breakpoint");
+}
+
+}  // namespace
+}  // namespace valverl

@@ -1,0 +1,113 @@
+// Learning quality (ctest label "learning"): TD3 and PI-RL, through the real trainer, solve a
+// small deterministic linear tracking task within a fixed budget.
+//
+//   y_{t+1} = 0.7 y_t + 0.3 u_t / 0.8,   u in U = [0, 0.8],   cost |y_{t+1} - ref|
+//
+// One random reference per 50-step episode, a random start. A constant control scores a
+// mean cost of ~0.2; tracking it well needs a state-dependent policy.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "agents/trainer.h"
+#include "core/run_log.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+class LinearTrackingEnv : public Env {
+ public:
+  explicit LinearTrackingEnv(const EnvConfig& c) : c_(c) {}
+  Observation reset(std::optional<uint64_t> seed) override {
+    if (seed) rng_.reseed(*seed);
+    ref_ = rng_.uniform(c_.reference_min, c_.reference_max);
+    y_ = y_prev_ = rng_.uniform(0.0, 1.0);
+    u_prev_ = 0.0;
+    t_ = 0;
+    return {ref_, y_prev_, y_, u_prev_};
+  }
+  StepResult step(double u) override {
+    u = control_range().clamp(u);
+    y_prev_ = y_;
+    y_ = 0.7 * y_ + 0.3 * u / 0.8;
+    u_prev_ = u;
+    ++t_;
+    StepResult r;
+    r.cost = std::abs(y_ - ref_);
+    r.observation = {ref_, y_prev_, y_, u_prev_};
+    r.truncated = t_ >= c_.episode_steps;
+    r.info.control = u;
+    r.info.sensor_angle = y_;
+    r.info.step = t_;
+    return r;
+  }
+  ControlRange control_range() const override { return {0.0, 0.8}; }
+  int max_episode_steps() const override { return c_.episode_steps; }
+  double period_s() const override { return 0.05; }
+  std::string name() const override { return "linear"; }
+
+ private:
+  EnvConfig c_;
+  Rng rng_;
+  double ref_ = 0.5, y_ = 0.5, y_prev_ = 0.5, u_prev_ = 0.0;
+  int t_ = 0;
+};
+
+VALVERL_REGISTER(EnvRegistry, "linear_tracking", [](const EnvConfig& c, const std::string&) -> std::unique_ptr<Env> {
+  return std::make_unique<LinearTrackingEnv>(c);
+});
+
+double constant_policy_mse(const ExperimentConfig& c, double u) {
+  auto env = make_env(c.env, "learn.yaml");
+  return evaluate(*env, [u](const Observation&) { return u; }, c.eval.episodes, c.eval.seed).mse;
+}
+
+ExperimentConfig task(const std::string& agent_yaml) {
+  const std::string yaml =
+      "name: linear\nseed: 1\nepisodes: 120\ncheckpoint_every: 0\n"
+      "env: {type: linear_tracking, valve: valve1, episode_steps: 50, reference_min: 0.2, reference_max: 0.8}\n" +
+      agent_yaml + "eval: {every: 20, episodes: 20, seed: 5}\n";
+  return load_experiment(parse_yaml(yaml, "learn.yaml"), "learn.yaml");
+}
+
+TEST(Learning, Td3SolvesLinearTrackingWithinBudget) {
+  const ExperimentConfig c = task("agent: {type: td3, learning_starts: 500}\n");
+  const fs::path dir = fs::temp_directory_path() / "valverl_learn_td3";
+  fs::remove_all(dir);
+  TrainOptions o;
+  o.out_dir = dir.string();
+  o.progress = 0;
+  const TrainResult r = train(c, "learn.yaml", o);
+  ASSERT_FALSE(r.diverged) << r.message;
+  const double constant = constant_policy_mse(c, 0.4);
+  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
+  std::printf("TD3 eval mse per evaluation:");
+  for (double m : mse) std::printf(" %.5f", m);
+  std::printf("\nconstant u=0.4 mse %.5f\n", constant);
+  EXPECT_LT(r.final_eval.mse, 0.1 * constant);
+  EXPECT_LT(r.final_eval.mse, 0.004);
+  EXPECT_LT(mse.back(), 0.2 * mse.front());  // it learned, from its untrained start
+}
+
+TEST(Learning, PiRlImprovesOnAWeakGuide) {
+  // A deliberately sluggish PI (manual gains: integral action 0.05 per step) on the same task: PI-RL must beat it.
+  const std::string guide = "guide: {type: pi, gains: manual, r0: 0.3, r1: -0.25}\n";
+  const ExperimentConfig c = task("agent: {type: pirl, learning_starts: 500}\n" + guide);
+  const fs::path dir = fs::temp_directory_path() / "valverl_learn_pirl";
+  fs::remove_all(dir);
+  TrainOptions o;
+  o.out_dir = dir.string();
+  o.progress = 0;
+  const TrainResult r = train(c, "learn.yaml", o);
+  ASSERT_FALSE(r.diverged) << r.message;
+  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
+  std::printf("PI-RL eval mse per evaluation (first = the guide):");
+  for (double m : mse) std::printf(" %.5f", m);
+  std::printf("\n");
+  EXPECT_LT(mse.back(), 0.7 * mse.front());
+}
+
+}  // namespace
+}  // namespace valverl
