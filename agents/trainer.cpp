@@ -150,6 +150,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   }
   log->set_attribute("agent", agent->describe());
   log->set_attribute("valve", valve.name);
+  log->set_attribute("agent_type", c.agent["type"].as<std::string>());
   log->set_attribute("name", c.name);
 
   const bool bar = opt.progress == 1 || (opt.progress == -1 && isatty(STDERR_FILENO));
