@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "agents/guides/guide.h"
+#include "agents/trainer.h"
 #include "core/run_log.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
@@ -16,6 +17,7 @@ int run_eval(int argc, char** argv) {
   add_env_options(options);
   options.add_options()
     ("controller", "Controller: a registered guide (pi, ...)", cxxopts::value<std::string>()->default_value("pi"))
+    ("policy", "Evaluate the trained agent of this run directory (valverl train --out) instead", cxxopts::value<std::string>())
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
     ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
     ("seed", "Seed: same seed, same references and valve randomness for every controller", cxxopts::value<uint64_t>()->default_value("0"))
@@ -36,13 +38,22 @@ int run_eval(int argc, char** argv) {
   guide_node["type"] = r["controller"].as<std::string>();
   if (guide_node["type"].as<std::string>() == "pi") guide_node["gains"] = r["gains"].as<std::string>();
   auto guide = make_guide({guide_node, "--controller", "controller", valve});
-  const PolicyFn policy = [&](const Observation& x) { return guide->control(x); };
+  PolicyFn policy = [&](const Observation& x) { return guide->control(x); };
+  std::string controller = guide->describe();
+  if (r.count("policy")) {
+    use_single_thread();
+    const auto agent = load_agent(r["policy"].as<std::string>());
+    policy = [agent](const Observation& x) { return agent->act(x, false); };
+    controller = agent->describe();
+    guide_node = YAML::Node(YAML::NodeType::Map);
+    guide_node["policy"] = r["policy"].as<std::string>();
+  }
 
   YAML::Node resolved;
   resolved["command"] = "eval";
   resolved["env"] = to_yaml(env_config);
   resolved["controller"] = guide_node;
-  resolved["controller_resolved"] = guide->describe();
+  resolved["controller_resolved"] = controller;
   resolved["episodes"] = episodes;
   resolved["seed"] = seed;
   std::unique_ptr<RunLog> log;
@@ -57,7 +68,7 @@ int run_eval(int argc, char** argv) {
     log->flush();
   }
   if (r.count("json")) {
-    print_json({{"valve", valve.name}, {"controller", guide->describe()},
+    print_json({{"valve", valve.name}, {"controller", controller},
                 {"schedule", env_config.schedule}, {"episodes", e.episodes}, {"steps", e.steps},
                 {"seed", seed}, {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost},
                 {"clamp_count", e.clamp_count},
@@ -65,7 +76,7 @@ int run_eval(int argc, char** argv) {
                 {"control_noise", env_config.noise.control_std}});
   } else {
     std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n", valve.name.c_str(),
-                guide->describe().c_str(), env_config.schedule.c_str(), e.episodes,
+                controller.c_str(), env_config.schedule.c_str(), e.episodes,
                 env_config.episode_steps, static_cast<unsigned long long>(seed));
     std::printf("mse %.6f   l2 %.4f   mean_cost %.5f   clamped %lld\n", e.mse, e.l2, e.mean_cost,
                 static_cast<long long>(e.clamp_count));

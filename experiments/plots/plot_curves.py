@@ -1,0 +1,128 @@
+#!/usr/bin/env python3
+"""Learning curves of a directory of valverl runs (paper Fig. 5).
+
+Finds every run.h5 under DIR, groups the runs by agent (and valve), and plots the
+per-episode training cost (the cumulative cost of each 100-step episode, smoothed over a
+window) as the mean over seeds with a 95 % bootstrap confidence band; a second panel shows
+the evaluation MSE on the fixed evaluation references, with the guide's (PI's) MSE as a
+dashed line. By default the curves are averaged over the valves, as in the paper's figure;
+--per-valve draws one column per valve.
+
+  /usr/bin/python3 experiments/plots/plot_curves.py runs/paper -o learning_curves.png
+"""
+import argparse
+import glob
+import os
+import sys
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+COLORS = {"pirl": "tab:blue", "td3": "tab:orange", "guide": "tab:gray"}
+LABELS = {"pirl": "PI-RL", "td3": "TD3", "guide": "PI"}
+
+
+def read_run(path):
+    with h5py.File(path, "r") as f:
+        cfg = f["config"][()]
+        cfg = cfg.decode() if isinstance(cfg, bytes) else cfg
+        agent = valve = None
+        # The resolved config is YAML written by valverl; the two keys we need are simple.
+        section = None
+        for line in cfg.splitlines():
+            if not line.startswith(" ") and line.endswith(":"):
+                section = line[:-1]
+            s = line.strip()
+            if section == "agent" and s.startswith("type:") and agent is None:
+                agent = s.split(":", 1)[1].strip()
+            if section == "env" and s.startswith("valve:") and valve is None:
+                valve = s.split(":", 1)[1].strip()
+        t = f["tables/train"]
+        e = f["tables/eval"]
+        return {
+            "agent": agent, "valve": valve,
+            "episode": t["episode"][:], "cost": t["cost"][:],
+            "eval_episode": e["episode"][:], "eval_mse": e["mse"][:],
+        }
+
+
+def smooth(y, w):
+    if w <= 1:
+        return y
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    out = np.empty_like(y)
+    for i in range(len(y)):
+        lo = max(0, i + 1 - w)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def mean_ci(rows, rng, resamples=1000):
+    """Mean over axis 0 and a percentile bootstrap 95 % CI of that mean."""
+    rows = np.asarray(rows)
+    m = rows.mean(axis=0)
+    if rows.shape[0] < 2:
+        return m, m, m
+    idx = rng.integers(0, rows.shape[0], size=(resamples, rows.shape[0]))
+    boots = rows[idx].mean(axis=1)
+    return m, np.percentile(boots, 2.5, axis=0), np.percentile(boots, 97.5, axis=0)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dir")
+    p.add_argument("-o", "--out", default="learning_curves.png")
+    p.add_argument("--smooth", type=int, default=20, help="moving-average window [episodes]")
+    p.add_argument("--per-valve", action="store_true", help="one column per valve")
+    args = p.parse_args()
+    paths = sorted(glob.glob(os.path.join(args.dir, "**", "run.h5"), recursive=True))
+    runs = [read_run(path) for path in paths]
+    if not runs:
+        sys.exit(f"plot_curves: no run.h5 under {args.dir}")
+    valves = sorted({r["valve"] for r in runs})
+    columns = valves if args.per_valve else ["all"]
+    rng = np.random.default_rng(0)
+    fig, axes = plt.subplots(2, len(columns), figsize=(6 * len(columns), 7), squeeze=False, sharex="col")
+    for col, v in enumerate(columns):
+        sel = [r for r in runs if args.per_valve is False or r["valve"] == v]
+        ax_c, ax_e = axes[0][col], axes[1][col]
+        for agent in ["td3", "pirl"]:
+            group = [r for r in sel if r["agent"] == agent]
+            if not group:
+                continue
+            n = min(len(r["cost"]) for r in group)
+            rows = [smooth(r["cost"][:n], args.smooth) for r in group]
+            m, lo, hi = mean_ci(rows, rng)
+            x = group[0]["episode"][:n]
+            ax_c.plot(x, m, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} runs)")
+            ax_c.fill_between(x, lo, hi, color=COLORS[agent], alpha=0.25)
+            k = min(len(r["eval_mse"]) for r in group)
+            m, lo, hi = mean_ci([r["eval_mse"][:k] for r in group], rng)
+            xe = group[0]["eval_episode"][:k]
+            ax_e.plot(xe, m, color=COLORS[agent], label=LABELS[agent])
+            ax_e.fill_between(xe, lo, hi, color=COLORS[agent], alpha=0.25)
+        guides = [r for r in sel if r["agent"] == "guide"]
+        if guides:
+            ax_e.axhline(np.mean([g["eval_mse"][-1] for g in guides]), color=COLORS["guide"],
+                         ls="--", label="PI")
+        ax_c.set_title("valves " + ", ".join(valves) + " (mean over runs)" if v == "all" else v)
+        ax_c.set_ylabel(f"training cost per episode\n(moving mean over {args.smooth})")
+        ax_e.set_ylabel("evaluation MSE")
+        ax_e.set_yscale("log")
+        ax_e.set_xlabel("episode")
+        ax_c.legend()
+        ax_e.legend()
+        ax_c.grid(alpha=0.3)
+        ax_e.grid(alpha=0.3)
+    fig.suptitle("Learning curves, mean and 95 % bootstrap CI over seeds (cf. paper Fig. 5)")
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
