@@ -2,6 +2,7 @@
 // With --seeds, runs one worker process per seed (fork/exec of this binary, each single
 // threaded), at most --jobs at a time, one run directory per seed.
 #include <fmt/format.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -173,6 +174,9 @@ int run_train(int argc, char** argv) {
               c.eval.episodes, c.eval.schedule.c_str(), static_cast<unsigned long long>(c.eval.seed),
               t.final_eval.mse, pi);
   if (!t.message.empty()) std::printf("%s\n", t.message.c_str());
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  std::printf("peak RSS %.1f MB\n", u.ru_maxrss / 1024.0);
   return 0;
 }
 
