@@ -51,7 +51,36 @@ void relu_mask(float* dz, const float* y, int total) {
     _mm_storeu_ps(dz + i, _mm_and_ps(_mm_loadu_ps(dz + i), _mm_cmpgt_ps(_mm_loadu_ps(y + i), zero)));
   for (; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
 }
+// Dot product and axpy for the single-output layers (Q and the actor's output), where an
+// sgemm call costs 3-8 us of packing for 16k multiply-adds (measured, OpenBLAS 0.3.21).
+float dot(const float* a, const float* b, int n) {
+  __m128 s0 = _mm_setzero_ps(), s1 = _mm_setzero_ps();
+  int k = 0;
+  for (; k + 8 <= n; k += 8) {
+    s0 = _mm_add_ps(s0, _mm_mul_ps(_mm_loadu_ps(a + k), _mm_loadu_ps(b + k)));
+    s1 = _mm_add_ps(s1, _mm_mul_ps(_mm_loadu_ps(a + k + 4), _mm_loadu_ps(b + k + 4)));
+  }
+  float t[4];
+  _mm_storeu_ps(t, _mm_add_ps(s0, s1));
+  float r = (t[0] + t[1]) + (t[2] + t[3]);
+  for (; k < n; ++k) r += a[k] * b[k];
+  return r;
+}
+void axpy(float alpha, const float* x, float* y, int n) {
+  const __m128 a = _mm_set1_ps(alpha);
+  int k = 0;
+  for (; k + 4 <= n; k += 4) _mm_storeu_ps(y + k, _mm_add_ps(_mm_loadu_ps(y + k), _mm_mul_ps(a, _mm_loadu_ps(x + k))));
+  for (; k < n; ++k) y[k] += alpha * x[k];
+}
 #else
+float dot(const float* a, const float* b, int n) {
+  float r = 0.0f;
+  for (int k = 0; k < n; ++k) r += a[k] * b[k];
+  return r;
+}
+void axpy(float alpha, const float* x, float* y, int n) {
+  for (int k = 0; k < n; ++k) y[k] += alpha * x[k];
+}
 void bias_relu(float* y, const float* b, int n, int out) {
   for (int i = 0; i < n; ++i, y += out)
     for (int j = 0; j < out; ++j) y[j] = std::max(y[j] + b[j], 0.0f);
@@ -189,7 +218,13 @@ void MlpKernel::forward(const float* params, Work& w) const {
     float* y = w.act[l + 1].data();
     // y (n x out) = x (n x in) W^T, W stored (out x in); then bias and activation in one
     // branch-free pass (ReLU as max: a branch mispredicts on half the units).
-    gemm_rm(false, true, n, out, in, w.act[l].data(), params + weight_offset_[l], 0.0f, y);
+    const float* x = w.act[l].data();
+    const float* wt = params + weight_offset_[l];
+    if (out == 1) {
+      for (int i = 0; i < n; ++i) y[i] = dot(x + i * in, wt, in);
+    } else {
+      gemm_rm(false, true, n, out, in, x, wt, 0.0f, y);
+    }
     if (l + 1 < layers) {
       bias_relu(y, b, n, out);
     } else {
@@ -212,6 +247,25 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
     } else if (tanh_output_) {
       for (int i = 0; i < total; ++i) dz[i] *= 1.0f - y[i] * y[i];
     }
+    const float* wt = params + weight_offset_[l];
+    if (out == 1) {
+      if (param_grad) {
+        float* dw = param_grad + weight_offset_[l];
+        std::fill(dw, dw + in, 0.0f);
+        float db = 0.0f;
+        for (int i = 0; i < n; ++i) {
+          axpy(dz[i], w.act[l].data() + i * in, dw, in);
+          db += dz[i];
+        }
+        param_grad[bias_offset_[l]] = db;
+      }
+      if (l > 0 || w.input_grad) {
+        float* dx = w.grad[l].data();
+        for (int i = 0; i < n; ++i)
+          for (int k = 0; k < in; ++k) dx[i * in + k] = dz[i] * wt[k];
+      }
+      continue;
+    }
     if (param_grad) {
       // dW (out x in) = dz^T (out x n) x (n x in); db = column sums of dz.
       gemm_rm(true, false, out, in, n, dz, w.act[l].data(), 0.0f, param_grad + weight_offset_[l]);
@@ -222,7 +276,7 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
     }
     // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for.
     if (l > 0 || w.input_grad)
-      gemm_rm(false, false, n, in, out, dz, params + weight_offset_[l], 0.0f, w.grad[l].data());
+      gemm_rm(false, false, n, in, out, dz, wt, 0.0f, w.grad[l].data());
   }
 }
 
