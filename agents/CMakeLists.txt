@@ -18,5 +18,5 @@ find_library(VALVERL_BLAS_LIBRARY NAMES blas REQUIRED)
 if(VALVERL_AGENT_SOURCES)
   target_link_libraries(valverl_agents PUBLIC ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
 endif()
-# The kernels' element-wise loops (bias + ReLU, masks, Adam, Polyak) need the vectoriser.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/td3.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno")
+# The kernels' element-wise loops (Polyak, copies) need the vectoriser.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/td3.cpp PROPERTIES COMPILE_OPTIONS "-O3")

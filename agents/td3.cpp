@@ -295,7 +295,24 @@ void FlatAdam::step(float* p, const float* g) {
   const int64_t n = static_cast<int64_t>(m.size());
   float* mm = m.data();
   float* vv = v.data();
-  for (int64_t i = 0; i < n; ++i) {
+  int64_t i = 0;
+#if defined(__SSE2__)
+  // Four at a time (sqrtps): the scalar loop calls sqrtf, which GCC will not vectorise
+  // without -fno-math-errno, and that flag would invalidate the precompiled header.
+  const __m128 vb1 = _mm_set1_ps(b1), vb2 = _mm_set1_ps(b2), c1 = _mm_set1_ps(1.0f - b1),
+               c2 = _mm_set1_ps(1.0f - b2), vs = _mm_set1_ps(step_size), vbc = _mm_set1_ps(inv_bc2),
+               ve = _mm_set1_ps(eps);
+  for (; i + 4 <= n; i += 4) {
+    const __m128 gi = _mm_loadu_ps(g + i);
+    const __m128 mi = _mm_add_ps(_mm_mul_ps(vb1, _mm_loadu_ps(mm + i)), _mm_mul_ps(c1, gi));
+    const __m128 vi = _mm_add_ps(_mm_mul_ps(vb2, _mm_loadu_ps(vv + i)), _mm_mul_ps(c2, _mm_mul_ps(gi, gi)));
+    _mm_storeu_ps(mm + i, mi);
+    _mm_storeu_ps(vv + i, vi);
+    const __m128 denom = _mm_add_ps(_mm_mul_ps(_mm_sqrt_ps(vi), vbc), ve);
+    _mm_storeu_ps(p + i, _mm_sub_ps(_mm_loadu_ps(p + i), _mm_div_ps(_mm_mul_ps(vs, mi), denom)));
+  }
+#endif
+  for (; i < n; ++i) {
     mm[i] = b1 * mm[i] + (1.0f - b1) * g[i];
     vv[i] = b2 * vv[i] + (1.0f - b2) * g[i] * g[i];
     p[i] -= step_size * mm[i] / (std::sqrt(vv[i]) * inv_bc2 + eps);
