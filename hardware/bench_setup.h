@@ -1,4 +1,4 @@
-// Setting up a board for a valve (`valverl bench setup`): store the valve's control range
+// Setting up a board for a valve (`valverl board setup`): store the valve's control range
 // in the firmware's EEPROM, then calibrate the angle sensor by holding the plate at its two
 // stops: PWM 0 (the spring holds it at rest, normalised angle 1) and the top of the control
 // range (the motor holds it at the driven stop, angle 0; the paper's staircase test closes

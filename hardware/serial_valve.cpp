@@ -167,14 +167,14 @@ void SerialValve::connect() {
   if (info_.flags & proto::kFlagDefaults) {
     link_.reset();
     throw BackendError(describe() + ": the board has no settings in EEPROM (freshly flashed): "
-                       "run `valverl bench setup --valve " + valve_.name + " --port " + config_.port +
+                       "run `valverl board setup --valve " + valve_.name + " --port " + config_.port +
                        "` to store the control range and calibrate the sensor");
   }
   if (info_.pwm_min != lo || info_.pwm_max != hi) {
     link_.reset();
     throw BackendError(describe() + ": the firmware's control range [" + fmt(info_.pwm_min) + ", " +
                        fmt(info_.pwm_max) + "] differs from " + valve_.name + "'s [" + fmt(lo) + ", " +
-                       fmt(hi) + "]: wrong valve on this port, or run `valverl bench setup`");
+                       fmt(hi) + "]: wrong valve on this port, or run `valverl board setup`");
   }
   period_s_ = info_.period_ms / 1000.0;
   have_last_ = false;

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "agents/guides/guide.h"
+#include "agents/trainer.h"
 #include "core/run_log.h"
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
@@ -18,6 +19,7 @@ int run_eval(int argc, char** argv) {
   add_env_options(options);
   options.add_options()
     ("controller", "Controller: a registered guide (pi, ...) or oracle (MPC on the simulator's true state)", cxxopts::value<std::string>()->default_value("pi"))
+    ("policy", "Evaluate the trained agent of this run directory (valverl train --out) instead", cxxopts::value<std::string>())
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
     ("oracle-horizon", "Oracle: steps planned ahead", cxxopts::value<int>())
     ("oracle-population", "Oracle: candidates per CEM iteration", cxxopts::value<int>())
@@ -74,7 +76,14 @@ int run_eval(int argc, char** argv) {
       guide_node["r1"] = r["r1"].as<double>();
     }
   }
-  if (!oracle) {
+  if (r.count("policy")) {
+    use_single_thread();
+    const std::shared_ptr<Agent> agent = load_agent(r["policy"].as<std::string>());
+    policy = [agent](const Observation& x) { return agent->act(x, false); };
+    described = agent->describe();
+    guide_node = YAML::Node(YAML::NodeType::Map);
+    guide_node["policy"] = r["policy"].as<std::string>();
+  } else if (!oracle) {
     guide = make_guide({guide_node, "--controller", "controller", valve});
     policy = [&](const Observation& x) { return guide->control(x); };
     described = guide->describe();

@@ -351,7 +351,7 @@ TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
     EXPECT_NE(std::string(e.what()).find("no settings in EEPROM"), std::string::npos) << e.what();
   }
   {
-    // What `valverl bench setup` does, through the same pty.
+    // What `valverl board setup` does, through the same pty.
     SerialLink link(h);
     const proto::InfoPayload before = link.handshake();
     EXPECT_TRUE(before.flags & proto::kFlagDefaults);
