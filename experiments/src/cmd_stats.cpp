@@ -1,0 +1,59 @@
+// valverl stats: the statistics of a sweep directory (experiments/src/study_stats.h).
+#include <cstdio>
+
+#include "experiments/src/cli_common.h"
+#include "experiments/src/command.h"
+#include "experiments/src/study_stats.h"
+
+namespace valverl {
+namespace {
+
+std::string num(const nlohmann::json& j, const char* fmt = "%.5f") {
+  if (!j.is_number()) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, fmt, j.get<double>());
+  return buf;
+}
+
+int run_stats(int argc, char** argv) {
+  cxxopts::Options options("valverl stats", "Statistics of a sweep directory: final MSE with CIs, IQM, "
+                                            "probabilities of improvement, sample efficiency");
+  options.positional_help("DIR");
+  options.add_options()
+    ("dir", "Sweep directory", cxxopts::value<std::string>())
+    ("resamples", "Bootstrap resamples", cxxopts::value<int>()->default_value("2000"))
+    ("no-oracle", "Skip the oracle on the training runs' evaluation set (faster)")
+    ("json", "Print one JSON object on stdout");
+  options.parse_positional({"dir"});
+  cxxopts::ParseResult r;
+  if (!parse_or_help(options, argc, argv, r)) return 0;
+  if (!r.count("dir")) throw ConfigError("a sweep directory is required");
+  StatsOptions o;
+  o.resamples = r["resamples"].as<int>();
+  o.reference_controllers = !r.count("no-oracle");
+  const nlohmann::json s = sweep_statistics(r["dir"].as<std::string>(), o);
+  if (r.count("json")) {
+    print_json(s);
+    return 0;
+  }
+  std::printf("%-8s %-8s %-14s %3s %10s %23s %10s\n", "agent", "valve", "scenario", "n", "MSE mean", "95% CI", "IQM");
+  for (const auto& f : s["final"])
+    std::printf("%-8s %-8s %-14s %3d %10s [%10s, %10s] %10s\n", f["agent"].get<std::string>().c_str(),
+                f["valve"].get<std::string>().c_str(), f["scenario"].get<std::string>().c_str(), f["n"].get<int>(),
+                num(f["mean"]).c_str(), num(f["ci_lo"]).c_str(), num(f["ci_hi"]).c_str(), num(f["iqm"]).c_str());
+  for (const auto& p : s["probabilities"])
+    std::printf("%-14s P(PI-RL<TD3) %s  P(PI-RL<PI) %s  P(TD3<PI) %s\n", p["scenario"].get<std::string>().c_str(),
+                num(p["pirl_beats_td3"], "%.2f").c_str(), num(p["pirl_beats_pi"], "%.2f").c_str(),
+                num(p["td3_beats_pi"], "%.2f").c_str());
+  for (const auto& e : s["sample_efficiency"])
+    std::printf("%-6s %-8s episodes to the PI's MSE (median) %s, never %d; to within 10%% of the oracle %s, never %d\n",
+                e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
+                num(e["episodes_to_pi_median"], "%.0f").c_str(), e["runs_never_reaching_pi"].get<int>(),
+                num(e["episodes_to_oracle_10pct_median"], "%.0f").c_str(),
+                e["runs_never_within_10pct_of_oracle"].get<int>());
+  return 0;
+}
+
+}  // namespace
+VALVERL_COMMAND(stats, "Statistics of a sweep: CIs, IQM, probabilities of improvement, sample efficiency", run_stats);
+}  // namespace valverl

@@ -1,0 +1,199 @@
+#include "experiments/src/study_stats.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include "agents/guides/pi_guide.h"
+#include "agents/trainer.h"
+#include "core/config.h"
+#include "core/run_log.h"
+#include "core/statistics.h"
+#include "envs/oracle.h"
+#include "envs/simulated_valve.h"
+#include "envs/valve_env.h"
+#include "experiments/src/evaluation.h"
+
+namespace fs = std::filesystem;
+
+namespace valverl {
+
+namespace {
+
+nlohmann::json read_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open");
+  return nlohmann::json::parse(in);
+}
+
+nlohmann::json summary(const std::vector<double>& x, const StatsOptions& o, uint64_t seed) {
+  const Interval ci = bootstrap_ci(x, o.confidence, o.resamples, seed);
+  return {{"n", x.size()}, {"mean", mean(x)}, {"std", standard_deviation(x)},
+          {"ci_lo", ci.lo}, {"ci_hi", ci.hi}, {"iqm", interquartile_mean(x)}, {"values", x}};
+}
+
+// MSE of the PI (published gains) and of the oracle on a training run's evaluation set.
+struct Reference {
+  double pi = NAN, oracle = NAN;
+};
+
+Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& file, bool oracle) {
+  EnvConfig env = c.env;
+  env.schedule = c.eval.schedule;
+  Reference out;
+  const ValveParams valve = load_valve(env.valve);
+  {
+    auto e = make_env(env, file);
+    const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+    out.pi = evaluate(*e, [&](const Observation& x) { return pi.control(x); }, c.eval.episodes, c.eval.seed).mse;
+  }
+  if (oracle) {
+    ValveEnv e(env, valve, std::make_unique<SimulatedValve>(valve));
+    auto& sim = dynamic_cast<SimulatedValve&>(e.backend());
+    MpcOracle mpc(valve.plant, valve.control_min, valve.control_max, e.period_s());
+    out.oracle = evaluate(e, [&](const Observation&) { return mpc.control(sim.state(), e.reference()); },
+                          c.eval.episodes, c.eval.seed).mse;
+  }
+  return out;
+}
+
+// First training episode whose evaluation MSE is <= target (-1: never).
+double first_reaching(const std::vector<double>& episode, const std::vector<double>& mse, double target) {
+  for (std::size_t i = 0; i < mse.size(); ++i)
+    if (mse[i] <= target) return episode[i];
+  return -1;
+}
+
+}  // namespace
+
+nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
+  const nlohmann::json manifest = read_json(dir + "/manifest.json");
+  // (agent, valve, scenario) -> values over seeds
+  std::map<std::tuple<std::string, std::string, std::string>, std::vector<double>> finals;
+  std::set<std::string> agents, valves, scenarios;
+  int missing = 0;
+  for (const auto& job : manifest["jobs"]) {
+    if (job["kind"] != "eval") continue;
+    const std::string done = job["done"];
+    if (!fs::exists(done)) {
+      ++missing;
+      continue;
+    }
+    const auto& t = job["tags"];
+    const auto r = read_json(done);
+    const std::string agent = t["agent"], valve = t["valve"], scenario = t["scenario"];
+    finals[{agent, valve, scenario}].push_back(r["mse"].get<double>());
+    agents.insert(agent);
+    valves.insert(valve);
+    scenarios.insert(scenario);
+  }
+  nlohmann::json out;
+  out["sweep"] = manifest["name"];
+  out["missing_evaluations"] = missing;
+  out["final"] = nlohmann::json::array();
+  uint64_t seed = 0;
+  for (const auto& [key, values] : finals) {
+    auto s = summary(values, o, ++seed);
+    s["agent"] = std::get<0>(key);
+    s["valve"] = std::get<1>(key);
+    s["scenario"] = std::get<2>(key);
+    out["final"].push_back(s);
+  }
+
+  // Across valves: per-valve means' mean and std (the paper's Fig. 3 bars), and a CI that
+  // resamples seeds within each valve (stratified bootstrap).
+  out["across_valves"] = nlohmann::json::array();
+  out["probabilities"] = nlohmann::json::array();
+  for (const auto& scenario : scenarios) {
+    for (const auto& agent : agents) {
+      std::vector<std::vector<double>> strata;
+      std::vector<double> valve_means, pooled;
+      for (const auto& valve : valves) {
+        auto it = finals.find({agent, valve, scenario});
+        if (it == finals.end()) continue;
+        strata.push_back(it->second);
+        valve_means.push_back(mean(it->second));
+        pooled.insert(pooled.end(), it->second.begin(), it->second.end());
+      }
+      if (strata.empty()) continue;
+      const Interval ci = stratified_bootstrap_ci(strata, o.confidence, o.resamples, ++seed);
+      out["across_valves"].push_back({{"agent", agent}, {"scenario", scenario}, {"valves", strata.size()},
+                                      {"mean", mean(valve_means)}, {"std", standard_deviation(valve_means)},
+                                      {"ci_lo", ci.lo}, {"ci_hi", ci.hi}, {"iqm", interquartile_mean(pooled)}});
+    }
+    // P(X beats Y) on a valve, averaged over the valves where both were run.
+    auto prob = [&](const std::string& x, const std::string& y) -> nlohmann::json {
+      std::vector<double> per_valve;
+      for (const auto& valve : valves) {
+        auto a = finals.find({x, valve, scenario}), b = finals.find({y, valve, scenario});
+        if (a != finals.end() && b != finals.end()) per_valve.push_back(probability_less(a->second, b->second));
+      }
+      if (per_valve.empty()) return nullptr;
+      return mean(per_valve);
+    };
+    nlohmann::json p = {{"scenario", scenario}};
+    p["pirl_beats_td3"] = prob("pirl", "td3");
+    p["pirl_beats_pi"] = prob("pirl", "pi");
+    p["td3_beats_pi"] = prob("td3", "pi");
+    p["oracle_beats_pi"] = prob("oracle", "pi");
+    // How far from the oracle: mean MSE / oracle MSE, per valve, averaged.
+    for (const auto& agent : agents) {
+      if (agent == "oracle") continue;
+      std::vector<double> ratio;
+      for (const auto& valve : valves) {
+        auto a = finals.find({agent, valve, scenario}), b = finals.find({"oracle", valve, scenario});
+        if (a != finals.end() && b != finals.end()) ratio.push_back(mean(a->second) / mean(b->second));
+      }
+      if (!ratio.empty()) p["mse_over_oracle"][agent] = mean(ratio);
+    }
+    out["probabilities"].push_back(p);
+  }
+
+  // Sample efficiency from the training runs' learning curves.
+  out["sample_efficiency"] = nlohmann::json::array();
+  std::map<std::string, Reference> references;  // by valve and eval set
+  std::map<std::pair<std::string, std::string>, std::vector<nlohmann::json>> by_agent_valve;
+  for (const auto& job : manifest["jobs"]) {
+    if (job["kind"] != "train") continue;
+    const std::string run_dir = job["args"][5];
+    const std::string h5 = run_dir + "/run.h5";
+    if (!fs::exists(run_dir + "/DONE") || !fs::exists(h5)) continue;
+    const std::string cfg_file = run_dir + "/config.yaml";
+    const ExperimentConfig c = load_experiment(load_yaml_file(cfg_file), cfg_file);
+    const std::string key = c.env.valve + "|" + c.eval.schedule + "|" + std::to_string(c.eval.episodes) + "|" +
+                            std::to_string(c.eval.seed) + "|" + std::to_string(c.env.episode_steps);
+    if (!references.count(key)) references[key] = reference_on_eval_set(c, cfg_file, o.reference_controllers);
+    const Reference ref = references[key];
+    const auto episode = read_column(h5, "tables/eval/episode");
+    const auto mse = read_column(h5, "tables/eval/mse");
+    by_agent_valve[{job["tags"]["agent"], c.env.valve}].push_back(
+        {{"seed", job["tags"]["seed"]}, {"pi_mse", ref.pi}, {"oracle_mse", ref.oracle},
+         {"final_eval_mse", mse.empty() ? NAN : mse.back()},
+         {"episodes_to_pi", first_reaching(episode, mse, ref.pi)},
+         {"episodes_to_oracle_10pct", std::isfinite(ref.oracle) ? first_reaching(episode, mse, 1.1 * ref.oracle) : -1.0},
+         {"budget", c.episodes}});
+  }
+  for (const auto& [key, runs] : by_agent_valve) {
+    std::vector<double> to_pi, to_oracle, final_mse;
+    int pi_missed = 0, oracle_missed = 0;
+    for (const auto& r : runs) {
+      const double a = r["episodes_to_pi"], b = r["episodes_to_oracle_10pct"];
+      if (a >= 0) to_pi.push_back(a); else ++pi_missed;
+      if (b >= 0) to_oracle.push_back(b); else ++oracle_missed;
+      final_mse.push_back(r["final_eval_mse"]);
+    }
+    out["sample_efficiency"].push_back(
+        {{"agent", key.first}, {"valve", key.second}, {"runs", runs},
+         {"pi_mse", runs.front()["pi_mse"]}, {"oracle_mse", runs.front()["oracle_mse"]},
+         {"episodes_to_pi_median", to_pi.empty() ? nlohmann::json() : nlohmann::json(quantile(to_pi, 0.5))},
+         {"runs_never_reaching_pi", pi_missed},
+         {"episodes_to_oracle_10pct_median", to_oracle.empty() ? nlohmann::json() : nlohmann::json(quantile(to_oracle, 0.5))},
+         {"runs_never_within_10pct_of_oracle", oracle_missed},
+         {"final_eval_mse", summary(final_mse, o, ++seed)}});
+  }
+  return out;
+}
+
+}  // namespace valverl

@@ -1,0 +1,22 @@
+// Statistics of a sweep directory (the paper's section V, measured): final evaluation MSE
+// per agent x valve x scenario with bootstrap CIs and IQM over seeds, across-valve
+// aggregates with stratified bootstrap, probabilities of improvement, distance to the
+// oracle, and sample efficiency (episodes to reach the PI's MSE and to come within 10 %
+// of the oracle on the training runs' own evaluation references).
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace valverl {
+
+struct StatsOptions {
+  int resamples = 2000;
+  double confidence = 0.95;
+  bool reference_controllers = true;  // evaluate PI and oracle on the trainer's eval set
+};
+
+nlohmann::json sweep_statistics(const std::string& sweep_dir, const StatsOptions& o = {});
+
+}  // namespace valverl
