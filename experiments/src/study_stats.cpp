@@ -59,10 +59,11 @@ Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& fi
   return out;
 }
 
-// First training episode whose evaluation MSE is <= target (-1: never).
+// First training episode whose evaluation MSE is below target (-1: never). Strictly below:
+// PI-RL starts as the PI and would otherwise "reach" it at episode 0.
 double first_reaching(const std::vector<double>& episode, const std::vector<double>& mse, double target) {
   for (std::size_t i = 0; i < mse.size(); ++i)
-    if (mse[i] <= target) return episode[i];
+    if (mse[i] < target) return episode[i];
   return -1;
 }
 
