@@ -4,6 +4,8 @@ file(GLOB VALVERL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 list(FILTER VALVERL_CLI_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
 add_library(valverl_cli OBJECT ${VALVERL_CLI_SOURCES})
 target_link_libraries(valverl_cli PUBLIC valverl_agents valverl_hardware cxxopts::cxxopts)
+# The report runs the plotting scripts from the source tree.
+target_compile_definitions(valverl_cli PRIVATE VALVERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 # Sweeps shard over MPI ranks when OpenMPI is there; the build works without it.
 find_package(MPI COMPONENTS C)
 if(MPI_C_FOUND)

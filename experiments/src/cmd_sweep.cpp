@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -214,6 +215,15 @@ int run_sweep(int argc, char** argv) {
   std::fprintf(stderr, "%sfinished in %.1f s: %d done now, %d done earlier, %d failed, %d skipped\n", who.c_str(),
                wall, done, already, failed, skipped);
   for (const auto& f : failures) std::fprintf(stderr, "%s  failed: %s\n", who.c_str(), f.c_str());
+  // The sweep's history (one line per invocation and rank), for the report's wall times.
+  {
+    const std::time_t end = std::time(nullptr);
+    const nlohmann::json h = {{"command", command_line(argc, argv)}, {"rank", cluster.rank}, {"ranks", cluster.size},
+                              {"workers", workers}, {"wall_s", wall}, {"finished_unix", end},
+                              {"done", done}, {"done_earlier", already}, {"failed", failed}, {"skipped", skipped},
+                              {"task", r.count("task") ? r["task"].as<int>() : -1}};
+    std::ofstream(m.dir + "/sweep_history.jsonl", std::ios::app) << h.dump() << "\n";
+  }
   int bad = failed + skipped;
 #ifdef VALVERL_HAVE_MPI
   if (cluster.mpi) {
