@@ -28,6 +28,15 @@ if(VALVERL_BUILD_FIRMWARE)
       COMMENT "valve_firmware.hex (flash: see docs/bench.md)" VERBATIM)
     add_custom_target(valverl_firmware ALL DEPENDS ${fw_elf} ${fw_hex})
     set(VALVERL_FIRMWARE_ELF ${fw_elf})
+    # `ninja flash`: the Mega's stk500v2 bootloader ("wiring" in avrdude), as the Arduino IDE does.
+    find_program(AVRDUDE avrdude)
+    set(VALVERL_FLASH_PORT /dev/ttyACM0 CACHE STRING "serial port of the board for `flash`")
+    if(AVRDUDE)
+      add_custom_target(flash
+        COMMAND ${AVRDUDE} -p atmega2560 -c wiring -P ${VALVERL_FLASH_PORT} -b 115200 -D
+                -U flash:w:${fw_hex}:i
+        DEPENDS ${fw_hex} COMMENT "Flashing ${fw_hex} to ${VALVERL_FLASH_PORT}" VERBATIM)
+    endif()
   else()
     message(WARNING "VALVERL_BUILD_FIRMWARE is ON but avr-g++/avr-objcopy were not found: "
                     "the firmware and the firmware-in-the-loop tests are skipped")

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <thread>
 
@@ -31,7 +32,11 @@ using testing_bench::TraceEvent;
 // Simulated seconds per wall second. The host's wall-clock latency (pty thread, scheduling
 // on a shared CI machine: p90 ~2.6 ms measured) is multiplied by this in simulated time, so
 // a higher speed makes the host late for ticks that a real bench would make in time.
-constexpr double kSpeed = 5.0;
+// VALVERL_FIL_SPEED overrides it to find how fast this machine keeps up.
+const double kSpeed = [] {
+  const char* s = std::getenv("VALVERL_FIL_SPEED");
+  return s ? std::atof(s) : 5.0;
+}();
 
 std::string temp_path(const std::string& name) {
   return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" + std::to_string(getpid());
