@@ -228,8 +228,11 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
       fail("the firmware restarted (tick went from " + std::to_string(last_.tick) + " to " +
            std::to_string(sample.tick) + ")");
     if (sample.ack_seq != seq) {
-      // Taken before our command arrived: the host was late for this tick.
+      // Taken before our command arrived: the host was late for this tick. If it was so late
+      // that the firmware's watchdog dropped the PWM, the episode is not what was commanded.
       ++stats_.stale;
+      if (have_last_ && (sample.flags & proto::kFatalFlags))
+        fail("firmware fault while the host was late: " + flag_names(sample.flags));
       continue;
     }
     return sample;

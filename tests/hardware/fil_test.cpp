@@ -344,6 +344,31 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
   std::remove(trace.c_str());
 }
 
+TEST(Fil, HostTooLateForTheWatchdogEndsTheEpisode) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  Emulator emu({"valve1", kSpeed, false, "", {}});
+  HardwareConfig h = config_for(emu);
+  h.max_missed_samples = 1000;  // so that the firmware's own verdict is what ends it
+  const EnvConfig task = step_task(0.5, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(2);
+  for (int k = 0; k < 20; ++k) x = env.step(pi.control(x)).observation;
+  // A host stalled for 1 s of simulated time (a long gradient step, say): the firmware's
+  // watchdog drops the PWM, and the samples say so.
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));
+  std::string message;
+  try {
+    env.step(pi.control(x));
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("link watchdog tripped"), std::string::npos) << message;
+  // The next episode resumes the link.
+  EXPECT_NO_THROW(env.reset());
+}
+
 TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
