@@ -35,7 +35,7 @@ using testing_bench::TraceEvent;
 // VALVERL_FIL_SPEED overrides it to find how fast this machine keeps up.
 const double kSpeed = [] {
   const char* s = std::getenv("VALVERL_FIL_SPEED");
-  return s ? std::atof(s) : 5.0;
+  return s ? std::atof(s) : 3.0;
 }();
 
 std::string temp_path(const std::string& name) {
@@ -45,7 +45,7 @@ std::string temp_path(const std::string& name) {
 HardwareConfig config_for(const Emulator& emu) {
   HardwareConfig h;
   h.port = emu.pty();
-  // At kSpeed = 5 one 50 ms period is 10 ms of wall time; 200 ms of wall time is still 20
+  // At kSpeed = 3 one 50 ms period is 17 ms of wall time; 200 ms of wall time is still 12
   // periods: generous for a loaded CI machine.
   h.sample_timeout_ms = 200;
   return h;
@@ -325,7 +325,7 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
   EXPECT_NE(message.find("no sample within 200 ms"), std::string::npos) << message;
   EXPECT_NE(message.find("PWM 0 commanded"), std::string::npos) << message;
   emu.signal(SIGCONT);
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // 1 s of simulated time
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));  // 1 s simulated
   emu.stop();
   // The host's PWM 0 reached the firmware at once, well before its watchdog would have.
   const auto ev = Emulator::read_trace(trace);
