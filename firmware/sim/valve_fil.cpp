@@ -51,6 +51,7 @@ using Clock = std::chrono::steady_clock;
 constexpr uint32_t kCpuHz = 16000000;
 constexpr uint32_t kMillivolts = 5000;  // Vcc = AVcc = Aref (AVcc reference, as on the board)
 constexpr uint16_t kOcr3cl = 0x9C, kOcr3ch = 0x9D, kIcr3l = 0x96, kIcr3h = 0x97;  // iom2560.h
+constexpr uint16_t kTimsk1 = 0x6F;
 constexpr double kShuntVoltsPerAmp = 1.65;  // Motor Shield R3 current sense
 
 struct Options {
@@ -64,6 +65,7 @@ struct Options {
   double stop_mv = 500.0;     // sensor output with the plate at the driven stop (angle 0)
   std::string trace;          // file of "t_s event value" lines: pwm writes, received bytes
   std::vector<std::pair<double, int>> garbage;  // (sim time, bytes) injected towards the host
+  double hang_at_s = -1.0;    // from this simulated time the firmware's tick stops: a hang
 };
 
 struct Sim {
@@ -80,6 +82,7 @@ struct Sim {
   FILE* trace = nullptr;
   Clock::time_point wall_start;
   size_t next_garbage = 0;
+  bool hung = false;
   uint64_t pwm_writes = 0, rx_bytes = 0, injected = 0;
 };
 
@@ -103,8 +106,14 @@ void feed_adc() {
   avr_raise_irq(g.adc_current, current_millivolts());
 }
 
+avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*);
+
 // OCR3C low byte written (avr-gcc writes the high byte first): the new duty is complete.
 void on_ocr3c(avr_t* avr, avr_io_addr_t, uint8_t v, void*) {
+  // A watchdog reset (avr_reset) clears simavr's cycle timers, the plant's included; the
+  // firmware's first act after any reset is to write OCR3C, so the plant resumes here.
+  if (avr_cycle_timer_status(avr, plant_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, 1000, plant_tick, nullptr);
   const uint16_t ocr = static_cast<uint16_t>(v | (avr->data[kOcr3ch] << 8));
   const uint16_t top = static_cast<uint16_t>(avr->data[kIcr3l] | (avr->data[kIcr3h] << 8));
   g.duty = top == 0 ? 0.0 : std::min(1.0, static_cast<double>(ocr) / top);
@@ -134,6 +143,20 @@ avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
     if (g.trace) std::fprintf(g.trace, "%.6f garbage %d\n", t, g.opt.garbage[g.next_garbage].second);
     ++g.next_garbage;
   }
+  if (g.opt.hang_at_s >= 0.0 && !g.hung && t >= g.opt.hang_at_s) {
+    // The tick interrupt is masked, as if the main loop were stuck: nothing resets the AVR
+    // watchdog any more. simavr reads interrupt enables from the data space directly.
+    g.hung = true;
+    avr->data[kTimsk1] = 0;
+    if (g.trace) std::fprintf(g.trace, "%.6f hang 1\n", t);
+  }
+  if (g.hung && (avr->data[kTimsk1] & 0x02)) {
+    g.hung = false;  // the firmware re-initialised its timers: the watchdog reset it
+    g.opt.hang_at_s = -1.0;
+    if (g.trace) std::fprintf(g.trace, "%.6f reset 1\n", t);
+    std::printf("valve_fil: firmware restarted at %.3f s (hung at its tick from the --hang-at time)\n", t);
+    std::fflush(stdout);
+  }
   if (g.opt.speed > 0.0) {
     const auto target = g.wall_start + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(t / g.opt.speed));
@@ -155,7 +178,7 @@ void on_signal(int) { g_stop = true; }
                "valve_fil: %s\n"
                "usage: valve_fil --elf FILE [--valve NAME] [--speed X] [--duration S] [--seed N]\n"
                "                 [--blank-eeprom] [--rest-mv MV] [--stop-mv MV] [--trace FILE]\n"
-               "                 [--garbage T:N]...\n",
+               "                 [--garbage T:N]... [--hang-at T]\n",
                why);
   std::exit(2);
 }
@@ -177,6 +200,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--rest-mv") o.rest_mv = std::stod(value());
     else if (a == "--stop-mv") o.stop_mv = std::stod(value());
     else if (a == "--trace") o.trace = value();
+    else if (a == "--hang-at") o.hang_at_s = std::stod(value());
     else if (a == "--garbage") {
       const std::string v = value();
       const auto colon = v.find(':');

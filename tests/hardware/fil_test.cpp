@@ -369,6 +369,48 @@ TEST(Fil, HostTooLateForTheWatchdogEndsTheEpisode) {
   EXPECT_NO_THROW(env.reset());
 }
 
+TEST(Fil, HungFirmwareIsResetByTheAvrWatchdog) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("hang");
+  // At 3 s of simulated time the firmware's tick stops being serviced, as in a hung main
+  // loop: nothing resets the AVR watchdog any more.
+  Emulator emu({"valve1", kSpeed, false, trace, {"--hang-at", "3"}});
+  const EnvConfig task = step_task(0.5, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(5);
+  std::string message;
+  int steps = 0;
+  try {
+    for (; steps < 100; ++steps) x = env.step(pi.control(x)).observation;
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  std::printf("[ measured ] hung firmware, step %d: %s\n", steps, message.c_str());
+  EXPECT_LT(steps, 100);
+  EXPECT_NE(message.find("the firmware restarted (tick went from"), std::string::npos) << message;
+  // The board came back with its EEPROM settings: the next episode runs.
+  auto& sv = static_cast<SerialValve&>(env.backend());
+  ASSERT_NO_THROW(x = env.reset());
+  EXPECT_TRUE(sv.firmware_info().flags & proto::kFlagWatchdogReset);  // reported on reconnect
+  for (int k = 0; k < 20; ++k) ASSERT_NO_THROW(x = env.step(pi.control(x)).observation);
+  emu.stop();
+  double hang = -1.0, reset = -1.0, zero_after_hang = -1.0;
+  for (const TraceEvent& e : Emulator::read_trace(trace)) {
+    if (e.kind == "hang") hang = e.t;
+    if (e.kind == "reset") reset = e.t;
+    if (e.kind == "pwm" && hang > 0.0 && zero_after_hang < 0.0 && e.value == 0.0) zero_after_hang = e.t;
+  }
+  ASSERT_GT(hang, 0.0);
+  ASSERT_GT(reset, hang);
+  std::printf("[ measured ] AVR watchdog reset %.1f ms after the hang; PWM 0 %.1f ms after it\n",
+              1e3 * (reset - hang), 1e3 * (zero_after_hang - hang));
+  EXPECT_LE(reset - hang, 0.050 + 0.250 + 0.010);  // last wdt_reset at a tick + 250 ms
+  EXPECT_LE(zero_after_hang - hang, 0.310);
+  std::remove(trace.c_str());
+}
+
 TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
