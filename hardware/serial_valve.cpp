@@ -231,8 +231,12 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
       // Taken before our command arrived: the host was late for this tick. If it was so late
       // that the firmware's watchdog dropped the PWM, the episode is not what was commanded.
       ++stats_.stale;
-      if (have_last_ && (sample.flags & proto::kFatalFlags))
-        fail("firmware fault while the host was late: " + flag_names(sample.flags));
+      if (have_last_ && (sample.flags & proto::kFatalFlags)) {
+        const double ms = std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - last_time_).count();
+        fail("firmware fault while the host was late: " + flag_names(sample.flags) + " (tick " +
+             std::to_string(sample.tick) + ", last answered tick " + std::to_string(last_.tick) + ", " +
+             std::to_string(static_cast<int>(ms)) + " ms since)");
+      }
       continue;
     }
     return sample;

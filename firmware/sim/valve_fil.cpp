@@ -13,6 +13,7 @@
 // level triggering off), sleep is paced to the wall clock (replaced: we pace ourselves),
 // the pty transmit buffer has no back-pressure (pace to a speed the host keeps up with).
 #include <signal.h>
+#include <sys/ioctl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -83,6 +84,7 @@ struct Sim {
   Clock::time_point wall_start;
   size_t next_garbage = 0;
   bool hung = false;
+  uint64_t pacing_slips = 0;  // times the emulator fell behind the wall clock and re-anchored
   uint64_t pwm_writes = 0, rx_bytes = 0, injected = 0;
 };
 
@@ -129,7 +131,21 @@ void on_uart_input(avr_irq_t*, uint32_t value, void*) {
 // The ADC samples when the firmware starts a conversion: refresh the inputs then.
 void on_adc_trigger(avr_irq_t*, uint32_t, void*) { feed_adc(); }
 
+// Bytes the pty thread has not moved yet: written by the host but not read from the master,
+// read but not queued for the AVR, or sent by the AVR but not written to the master.
+bool link_backlog() {
+  int unread = 0;
+  if (ioctl(g.pty.pty.s, FIONREAD, &unread) == 0 && unread > 0) return true;
+  if (g.pty.pty.buffer_done < g.pty.pty.buffer_len) return true;
+  return g.pty.pty.out.read != g.pty.pty.out.write;  // uart_pty_fifo_isempty is not exported
+}
+
 avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
+  // The cable has no delay of its own: simulated time waits (a little) for uart_pty's thread,
+  // so a descheduled emulator thread cannot make the firmware miss bytes the host sent in
+  // time. What the host itself is late for stays late.
+  const auto wait_until = Clock::now() + std::chrono::milliseconds(20);
+  while (link_backlog() && Clock::now() < wait_until) std::this_thread::sleep_for(std::chrono::microseconds(50));
   g.state = g.plant->step(g.state, g.duty, 1e-3, g.rng);
   feed_adc();
   const double t = sim_time(avr);
@@ -161,7 +177,14 @@ avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
     const auto target = g.wall_start + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(t / g.opt.speed));
     const auto now = Clock::now();
-    if (target - now > std::chrono::microseconds(200)) std::this_thread::sleep_until(target);
+    if (target - now > std::chrono::microseconds(200)) {
+      std::this_thread::sleep_until(target);
+    } else if (now - target > std::chrono::milliseconds(5)) {
+      // Descheduled (a loaded machine): do not catch up. A burst at full speed would shrink
+      // the host's reply time in simulated time and trip the firmware's link watchdog.
+      g.wall_start += now - target;
+      ++g.pacing_slips;
+    }
   }
   if (g.opt.duration_s > 0.0 && t >= g.opt.duration_s) g_stop = true;
   return when + avr_usec_to_cycles(avr, 1000);
@@ -317,10 +340,11 @@ int main(int argc, char** argv) {
   const double wall = std::chrono::duration<double>(Clock::now() - g.wall_start).count();
   const double t = sim_time(g.avr);
   std::printf("valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
-              "%llu PWM writes, %llu bytes received, %llu garbage bytes injected\n",
+              "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips\n",
               state == cpu_Crashed ? "firmware crashed" : state == cpu_Done ? "firmware done" : "signal",
               t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
-              static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected));
+              static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected),
+              static_cast<unsigned long long>(g.pacing_slips));
   std::fflush(stdout);
   if (g.trace) std::fclose(g.trace);
   // No uart_pty_stop: it signals its thread with SIGINT; exiting closes the pty master and

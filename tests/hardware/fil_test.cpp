@@ -35,7 +35,7 @@ using testing_bench::TraceEvent;
 // VALVERL_FIL_SPEED overrides it to find how fast this machine keeps up.
 const double kSpeed = [] {
   const char* s = std::getenv("VALVERL_FIL_SPEED");
-  return s ? std::atof(s) : 3.0;
+  return s ? std::atof(s) : 1.0;
 }();
 
 std::string temp_path(const std::string& name) {
@@ -45,7 +45,7 @@ std::string temp_path(const std::string& name) {
 HardwareConfig config_for(const Emulator& emu) {
   HardwareConfig h;
   h.port = emu.pty();
-  // At kSpeed = 3 one 50 ms period is 17 ms of wall time; 200 ms of wall time is still 12
+  // At kSpeed = 1 one 50 ms period is 50 ms of wall time; 200 ms of wall time is 4
   // periods: generous for a loaded CI machine.
   h.sample_timeout_ms = 200;
   return h;
@@ -376,8 +376,12 @@ TEST(Fil, HungFirmwareIsResetByTheAvrWatchdog) {
   // At 3 s of simulated time the firmware's tick stops being serviced, as in a hung main
   // loop: nothing resets the AVR watchdog any more.
   Emulator emu({"valve1", kSpeed, false, trace, {"--hang-at", "3"}});
+  HardwareConfig h = config_for(emu);
+  // Longer than the AVR watchdog (250 ms of simulated time at any speed): the host sees the
+  // board come back rather than timing out first.
+  h.sample_timeout_ms = static_cast<int>(1000 / std::min(kSpeed, 1.0));
   const EnvConfig task = step_task(0.5, 100);
-  ValveEnv env(task, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
   const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
   Observation x = env.reset(5);
   std::string message;
