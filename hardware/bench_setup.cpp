@@ -17,8 +17,10 @@ using Ms = std::chrono::milliseconds;
 
 proto::InfoPayload wait_info(SerialLink& link, const char* what) {
   proto::InfoPayload info;
-  const auto s = link.next_info(info, SerialLink::Clock::now() + Ms(link.config().sample_timeout_ms + 200));
-  if (s != LinkStatus::kOk) lost(link, std::string("no answer to ") + what + " (" + link_status_name(s) + ")");
+  const auto s =
+      link.next_info(info, SerialLink::Clock::now() + Ms(link.config().sample_timeout_ms + 200));
+  if (s != LinkStatus::kOk)
+    lost(link, std::string("no answer to ") + what + " (" + link_status_name(s) + ")");
   return info;
 }
 
@@ -54,9 +56,10 @@ proto::InfoPayload write_range(SerialLink& link, const ValveParams& valve) {
 
 proto::InfoPayload write_calibration(SerialLink& link, const proto::CalibrationPayload& c) {
   if (!proto::valid_calibration(c))
-    throw BackendError("bench: calibration rest " + std::to_string(c.raw_rest) + ", stop " +
-                       std::to_string(c.raw_stop) +
-                       " is not a sensor travel (both <= 16368, at least 64 apart): check the wiring");
+    throw BackendError(
+        "bench: calibration rest " + std::to_string(c.raw_rest) + ", stop " +
+        std::to_string(c.raw_stop) +
+        " is not a sensor travel (both <= 16368, at least 64 apart): check the wiring");
   const IoResult w = link.send_calibration(c);
   if (w.status != LinkStatus::kOk) lost(link, "cannot send the calibration: " + w.describe());
   const proto::InfoPayload info = wait_info(link, "set-calibration");

@@ -23,7 +23,8 @@ struct CalibrationReport {
 proto::InfoPayload write_range(SerialLink& link, const ValveParams& valve);
 // Holds PWM 0 then control_max for `hold_s` each and averages the raw readings of the
 // second half of each hold. Leaves the PWM at 0. Throws BackendError.
-CalibrationReport measure_calibration(SerialLink& link, const ValveParams& valve, double hold_s = 1.5);
+CalibrationReport measure_calibration(SerialLink& link, const ValveParams& valve,
+                                      double hold_s = 1.5);
 proto::InfoPayload write_calibration(SerialLink& link, const proto::CalibrationPayload& c);
 
 // Holds `pwm` (1/10000) for one tick: sends it and waits for the sample that acknowledges it.

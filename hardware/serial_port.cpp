@@ -14,18 +14,30 @@ namespace {
 
 speed_t to_speed(int baud) {
   switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 500000: return B500000;
-    case 921600: return B921600;
-    case 1000000: return B1000000;
-    case 2000000: return B2000000;
-    default: return B0;
+    case 9600:
+      return B9600;
+    case 19200:
+      return B19200;
+    case 38400:
+      return B38400;
+    case 57600:
+      return B57600;
+    case 115200:
+      return B115200;
+    case 230400:
+      return B230400;
+    case 460800:
+      return B460800;
+    case 500000:
+      return B500000;
+    case 921600:
+      return B921600;
+    case 1000000:
+      return B1000000;
+    case 2000000:
+      return B2000000;
+    default:
+      return B0;
   }
 }
 
@@ -34,12 +46,13 @@ IoResult from_errno(int e) {
   r.error = e;
   // EIO: the pty's master closed (emulator exited) or the USB device went away.
   r.status = (e == EIO || e == ENXIO || e == ENODEV || e == EPIPE) ? LinkStatus::kDisconnected
-                                                                     : LinkStatus::kError;
+                                                                   : LinkStatus::kError;
   return r;
 }
 
 int remaining_ms(SerialPort::Clock::time_point deadline) {
-  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - SerialPort::Clock::now());
+  const auto left =
+      std::chrono::duration_cast<std::chrono::milliseconds>(deadline - SerialPort::Clock::now());
   return left.count() < 0 ? 0 : static_cast<int>(left.count()) + 1;
 }
 
@@ -47,10 +60,14 @@ int remaining_ms(SerialPort::Clock::time_point deadline) {
 
 const char* link_status_name(LinkStatus s) {
   switch (s) {
-    case LinkStatus::kOk: return "ok";
-    case LinkStatus::kTimeout: return "timeout";
-    case LinkStatus::kDisconnected: return "disconnected";
-    case LinkStatus::kError: return "I/O error";
+    case LinkStatus::kOk:
+      return "ok";
+    case LinkStatus::kTimeout:
+      return "timeout";
+    case LinkStatus::kDisconnected:
+      return "disconnected";
+    case LinkStatus::kError:
+      return "I/O error";
   }
   return "?";
 }

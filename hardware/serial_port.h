@@ -48,7 +48,8 @@ class SerialPort {
   SerialPort& operator=(const SerialPort&) = delete;
 
   // Writes every byte (waiting for room up to `timeout`).
-  IoResult write(const uint8_t* data, size_t n, std::chrono::milliseconds timeout = std::chrono::milliseconds(100));
+  IoResult write(const uint8_t* data, size_t n,
+                 std::chrono::milliseconds timeout = std::chrono::milliseconds(100));
   // Reads what is available, waiting until `deadline` for the first byte.
   IoResult read(uint8_t* buf, size_t capacity, Clock::time_point deadline);
   // Discards unread input (stale samples from before the host connected).

@@ -35,7 +35,8 @@ std::string flag_names(uint8_t flags) {
 
 // ---- SerialLink -------------------------------------------------------------------------
 
-SerialLink::SerialLink(const HardwareConfig& config) try : config_(config), port_(config.port, config.baud) {
+SerialLink::SerialLink(const HardwareConfig& config) try
+    : config_(config), port_(config.port, config.baud) {
 } catch (const SerialPortError& e) {
   throw BackendError(std::string("bench: ") + e.what());
 }
@@ -130,7 +131,8 @@ std::string SerialLink::error_summary() const {
   std::string s;
   for (uint8_t e = proto::kErrGarbage; e < proto::kErrorKinds; ++e) {
     const uint32_t n = decoder_.errors(static_cast<proto::Error>(e));
-    if (n) s += (s.empty() ? "" : ", ") + std::string(proto::error_name(e)) + " " + std::to_string(n);
+    if (n)
+      s += (s.empty() ? "" : ", ") + std::string(proto::error_name(e)) + " " + std::to_string(n);
   }
   return s.empty() ? "no errors" : s;
 }
@@ -160,21 +162,25 @@ void SerialValve::connect() {
     throw;
   }
   if (info_.flags & proto::kFlagWatchdogReset)
-    std::fprintf(stderr, "%s: warning: the firmware was reset by its watchdog since it was last asked\n",
+    std::fprintf(stderr,
+                 "%s: warning: the firmware was reset by its watchdog since it was last asked\n",
                  describe().c_str());
   const uint16_t lo = to_permyriad(valve_.control_min), hi = to_permyriad(valve_.control_max);
   auto fmt = [](uint16_t x) { return std::to_string(x / double(proto::kPwmScale)).substr(0, 6); };
   if (info_.flags & proto::kFlagDefaults) {
     link_.reset();
-    throw BackendError(describe() + ": the board has no settings in EEPROM (freshly flashed): "
-                       "run `valverl bench setup --valve " + valve_.name + " --port " + config_.port +
+    throw BackendError(describe() +
+                       ": the board has no settings in EEPROM (freshly flashed): "
+                       "run `valverl bench setup --valve " +
+                       valve_.name + " --port " + config_.port +
                        "` to store the control range and calibrate the sensor");
   }
   if (info_.pwm_min != lo || info_.pwm_max != hi) {
     link_.reset();
     throw BackendError(describe() + ": the firmware's control range [" + fmt(info_.pwm_min) + ", " +
-                       fmt(info_.pwm_max) + "] differs from " + valve_.name + "'s [" + fmt(lo) + ", " +
-                       fmt(hi) + "]: wrong valve on this port, or run `valverl bench setup`");
+                       fmt(info_.pwm_max) + "] differs from " + valve_.name + "'s [" + fmt(lo) +
+                       ", " + fmt(hi) +
+                       "]: wrong valve on this port, or run `valverl bench setup`");
   }
   period_s_ = info_.period_ms / 1000.0;
   have_last_ = false;
@@ -186,8 +192,9 @@ void SerialValve::connect() {
   if (link_) {
     uint8_t seq;
     const IoResult w = link_->send_pwm(0, seq);
-    if (w.status != LinkStatus::kOk) status = "PWM 0 could not be sent (" + w.describe() +
-                                              "): the firmware's watchdog stops the motor within 3 ticks";
+    if (w.status != LinkStatus::kOk)
+      status = "PWM 0 could not be sent (" + w.describe() +
+               "): the firmware's watchdog stops the motor within 3 ticks";
     // A port that still works stays open: closing it could discard the PWM 0 just written
     // (a pty flushes on hang-up) and reopening resets a Mega. The next episode handshakes
     // again; a lost port is reopened.
@@ -209,8 +216,8 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
     stats_.episode_errors = errors;
     if (errors > static_cast<uint32_t>(config_.max_link_errors))
       fail(std::to_string(errors) + " corrupted or rejected frames this episode (" +
-           link_->error_summary() + "), more than max_link_errors = " +
-           std::to_string(config_.max_link_errors));
+           link_->error_summary() +
+           "), more than max_link_errors = " + std::to_string(config_.max_link_errors));
     if (s == LinkStatus::kTimeout)
       fail(std::string("no sample within ") + std::to_string(config_.sample_timeout_ms) +
            " ms after the " + what + " (last firmware tick " +
@@ -232,10 +239,12 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
       // that the firmware's watchdog dropped the PWM, the episode is not what was commanded.
       ++stats_.stale;
       if (have_last_ && (sample.flags & proto::kFatalFlags)) {
-        const double ms = std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - last_time_).count();
+        const double ms =
+            std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - last_time_)
+                .count();
         fail("firmware fault while the host was late: " + flag_names(sample.flags) + " (tick " +
-             std::to_string(sample.tick) + ", last answered tick " + std::to_string(last_.tick) + ", " +
-             std::to_string(static_cast<int>(ms)) + " ms since)");
+             std::to_string(sample.tick) + ", last answered tick " + std::to_string(last_.tick) +
+             ", " + std::to_string(static_cast<int>(ms)) + " ms since)");
       }
       continue;
     }
@@ -246,8 +255,8 @@ proto::SamplePayload SerialValve::wait_sample(uint8_t seq, const char* what) {
 void SerialValve::begin_episode(Rng&) {
   if (!link_ || failed_) connect();
   if (stats_.episode_missed > 0)
-    std::fprintf(stderr, "%s: the last episode missed %llu samples (host late)\n", describe().c_str(),
-                 static_cast<unsigned long long>(stats_.episode_missed));
+    std::fprintf(stderr, "%s: the last episode missed %llu samples (host late)\n",
+                 describe().c_str(), static_cast<unsigned long long>(stats_.episode_missed));
   stats_.episode_missed = 0;
   errors_at_episode_start_ = link_->decoder().frame_errors();
   stats_.episode_errors = 0;
@@ -264,7 +273,8 @@ void SerialValve::begin_episode(Rng&) {
   last_ = wait_sample(seq, "episode's first command");
   have_last_ = true;
   last_time_ = SerialLink::Clock::now();
-  if (last_.flags & proto::kFatalFlags) fail("firmware fault at episode start: " + flag_names(last_.flags));
+  if (last_.flags & proto::kFatalFlags)
+    fail("firmware fault at episode start: " + flag_names(last_.flags));
 }
 
 ValveSample SerialValve::apply(double pwm, Rng&) {
@@ -291,7 +301,8 @@ ValveSample SerialValve::apply(double pwm, Rng&) {
   ++stats_.samples;
   if (s.flags & proto::kFatalFlags) fail("firmware fault: " + flag_names(s.flags));
   if (stats_.episode_missed > static_cast<uint64_t>(config_.max_missed_samples))
-    fail(std::to_string(stats_.episode_missed) + " samples missed this episode (the host is slower "
+    fail(std::to_string(stats_.episode_missed) +
+         " samples missed this episode (the host is slower "
          "than the 50 ms period), more than max_missed_samples = " +
          std::to_string(config_.max_missed_samples));
   ValveSample out;
@@ -310,10 +321,13 @@ void SerialValve::rest() {
 }
 
 // `env: {type: hardware, valve: valve1, hardware: {port: /dev/ttyACM0}}`
-VALVERL_REGISTER(EnvRegistry, "hardware", [](const EnvConfig& c, const std::string& file) -> std::unique_ptr<Env> {
-  const HardwareConfig h = read_config<HardwareConfig>(c.hardware, file, "env.hardware");
-  const ValveParams valve = load_valve(c.valve);
-  return std::make_unique<ValveEnv>(c, valve, std::make_unique<SerialValve>(h, valve));
-});
+VALVERL_REGISTER(EnvRegistry, "hardware",
+                 [](const EnvConfig& c, const std::string& file) -> std::unique_ptr<Env> {
+                   const HardwareConfig h =
+                       read_config<HardwareConfig>(c.hardware, file, "env.hardware");
+                   const ValveParams valve = load_valve(c.valve);
+                   return std::make_unique<ValveEnv>(c, valve,
+                                                     std::make_unique<SerialValve>(h, valve));
+                 });
 
 }  // namespace valverl

@@ -23,7 +23,7 @@
 
 namespace {
 
-constexpr uint16_t kPwmTop = 800;        // ICR3: 16 MHz / (2 * 800) = 10 kHz
+constexpr uint16_t kPwmTop = 800;         // ICR3: 16 MHz / (2 * 800) = 10 kHz
 constexpr uint16_t kTickCompare = 12499;  // 16 MHz / 64 / 12500 = 20 Hz
 
 // Byte rings between the UART interrupts and the main loop (power-of-two sizes).
@@ -32,7 +32,9 @@ struct Ring {
   volatile uint8_t head = 0, tail = 0;
   uint8_t data[kSize];
   bool empty() const { return head == tail; }
-  uint8_t free_space() const { return static_cast<uint8_t>(kSize - 1 - ((head - tail) & (kSize - 1))); }
+  uint8_t free_space() const {
+    return static_cast<uint8_t>(kSize - 1 - ((head - tail) & (kSize - 1)));
+  }
   void put(uint8_t b) {
     data[head & (kSize - 1)] = b;
     head = static_cast<uint8_t>(head + 1);

@@ -53,8 +53,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   // Each dropped byte is counted once: as garbage, or as the start byte of a failed frame.
-  const uint64_t dropped = d.errors(proto::kErrGarbage) + d.errors(proto::kErrBadLength) +
-                           d.errors(proto::kErrBadCrc);
+  const uint64_t dropped =
+      d.errors(proto::kErrGarbage) + d.errors(proto::kErrBadLength) + d.errors(proto::kErrBadCrc);
   if (dropped + frame_bytes + d.buffered() != size) abort();
 
   CheckingHal hal;

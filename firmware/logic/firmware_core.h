@@ -147,7 +147,9 @@ class FirmwareCore {
     if (tx_overflow_) f |= proto::kFlagTxOverflow;
     return f;
   }
-  uint32_t rx_error_total() const { return decoder_.frame_errors() + decoder_.errors(proto::kErrGarbage); }
+  uint32_t rx_error_total() const {
+    return decoder_.frame_errors() + decoder_.errors(proto::kErrGarbage);
+  }
 
   void on_frame(const proto::Frame& f) {
     proto::Error e = proto::kErrUnknownType;

@@ -22,33 +22,33 @@ namespace valverl {
 namespace proto {
 
 constexpr uint8_t kStart = 0xA5;
-constexpr uint8_t kVersion = 1;        // bumped on any incompatible change
+constexpr uint8_t kVersion = 1;  // bumped on any incompatible change
 constexpr uint8_t kMaxPayload = 20;
-constexpr uint8_t kHeaderSize = 4;     // start, len, type, seq
+constexpr uint8_t kHeaderSize = 4;  // start, len, type, seq
 constexpr uint8_t kMaxFrame = kHeaderSize + kMaxPayload + 2;
-constexpr uint16_t kPwmScale = 10000;  // duty 1.0
+constexpr uint16_t kPwmScale = 10000;    // duty 1.0
 constexpr uint16_t kAngleScale = 65535;  // normalised angle 1.0
-constexpr uint8_t kOversample = 16;    // ADC conversions summed per raw angle
+constexpr uint8_t kOversample = 16;      // ADC conversions summed per raw angle
 constexpr uint16_t kRawMax = 1023u * kOversample;
 
 // Frame types. Host -> firmware below 0x80, firmware -> host from 0x80.
 enum Type : uint8_t {
-  kCmdPwm = 0x01,          // u16 pwm
-  kCmdSetRange = 0x02,     // u16 pwm_min, u16 pwm_max (stored in EEPROM)
+  kCmdPwm = 0x01,             // u16 pwm
+  kCmdSetRange = 0x02,        // u16 pwm_min, u16 pwm_max (stored in EEPROM)
   kCmdSetCalibration = 0x03,  // u16 raw_rest (angle 1), u16 raw_stop (angle 0) (EEPROM)
-  kCmdPing = 0x04,         // empty; answered by kInfo
-  kSample = 0x81,          // SamplePayload, once per 50 ms tick
-  kInfo = 0x82,            // InfoPayload, answers ping and settings commands
+  kCmdPing = 0x04,            // empty; answered by kInfo
+  kSample = 0x81,             // SamplePayload, once per 50 ms tick
+  kInfo = 0x82,               // InfoPayload, answers ping and settings commands
 };
 
 // Fault and status flags of a sample frame.
 enum Flag : uint8_t {
-  kFlagLinkTimeout = 1u << 0,  // no valid PWM command for kWatchdogTicks ticks: PWM forced 0
-  kFlagClamped = 1u << 1,      // the last PWM command was outside the EEPROM range
-  kFlagRxError = 1u << 2,      // a frame was rejected since the previous sample
+  kFlagLinkTimeout = 1u << 0,    // no valid PWM command for kWatchdogTicks ticks: PWM forced 0
+  kFlagClamped = 1u << 1,        // the last PWM command was outside the EEPROM range
+  kFlagRxError = 1u << 2,        // a frame was rejected since the previous sample
   kFlagWatchdogReset = 1u << 3,  // the AVR watchdog reset a hung firmware (sticky)
-  kFlagDefaults = 1u << 4,     // EEPROM settings invalid: safe defaults in use (range [0, 0])
-  kFlagTxOverflow = 1u << 5,   // the transmit buffer was full and a frame was dropped
+  kFlagDefaults = 1u << 4,       // EEPROM settings invalid: safe defaults in use (range [0, 0])
+  kFlagTxOverflow = 1u << 5,     // the transmit buffer was full and a frame was dropped
 };
 // Flags that mean the bench is not doing what the host asked: the host ends the episode.
 constexpr uint8_t kFatalFlags = kFlagLinkTimeout | kFlagWatchdogReset;
@@ -56,14 +56,14 @@ constexpr uint8_t kFatalFlags = kFlagLinkTimeout | kFlagWatchdogReset;
 constexpr uint8_t kWatchdogTicks = 3;  // ticks without a valid PWM command before PWM 0
 
 struct SamplePayload {
-  uint32_t tick = 0;        // 50 ms ticks since reset
-  uint16_t raw = 0;         // oversampled angle sensor reading (0..kRawMax)
-  uint16_t angle = 0;       // calibrated normalised angle (0..kAngleScale)
-  uint16_t pwm = 0;         // duty applied during this tick (0..kPwmScale)
+  uint32_t tick = 0;         // 50 ms ticks since reset
+  uint16_t raw = 0;          // oversampled angle sensor reading (0..kRawMax)
+  uint16_t angle = 0;        // calibrated normalised angle (0..kAngleScale)
+  uint16_t pwm = 0;          // duty applied during this tick (0..kPwmScale)
   uint16_t current_raw = 0;  // oversampled motor current sense (A0), 0..kRawMax
-  uint8_t flags = 0;        // Flag bits
-  uint8_t ack_seq = 0;      // seq of the last PWM command applied
-  uint16_t rx_errors = 0;   // frames rejected by the firmware since reset (wraps)
+  uint8_t flags = 0;         // Flag bits
+  uint8_t ack_seq = 0;       // seq of the last PWM command applied
+  uint16_t rx_errors = 0;    // frames rejected by the firmware since reset (wraps)
 };
 constexpr uint8_t kSampleSize = 16;
 
@@ -72,9 +72,9 @@ struct InfoPayload {
   uint8_t flags = 0;           // Flag bits, as in samples
   uint16_t pwm_min = 0;        // control range in EEPROM
   uint16_t pwm_max = 0;
-  uint16_t raw_rest = 0;       // calibration in EEPROM
+  uint16_t raw_rest = 0;  // calibration in EEPROM
   uint16_t raw_stop = 0;
-  uint16_t period_ms = 50;     // the tick period
+  uint16_t period_ms = 50;  // the tick period
 };
 constexpr uint8_t kInfoSize = 12;
 
@@ -101,21 +101,30 @@ enum Error : uint8_t {
 
 inline const char* error_name(uint8_t e) {
   switch (e) {
-    case kOk: return "ok";
-    case kErrGarbage: return "garbage byte";
-    case kErrBadLength: return "bad length";
-    case kErrBadCrc: return "bad CRC";
-    case kErrUnknownType: return "unknown type";
-    case kErrBadSize: return "bad payload size";
-    case kErrFieldRange: return "field out of range";
-    default: return "?";
+    case kOk:
+      return "ok";
+    case kErrGarbage:
+      return "garbage byte";
+    case kErrBadLength:
+      return "bad length";
+    case kErrBadCrc:
+      return "bad CRC";
+    case kErrUnknownType:
+      return "unknown type";
+    case kErrBadSize:
+      return "bad payload size";
+    case kErrFieldRange:
+      return "field out of range";
+    default:
+      return "?";
   }
 }
 
 inline uint16_t crc16_update(uint16_t crc, uint8_t byte) {
   crc ^= static_cast<uint16_t>(byte) << 8;
   for (uint8_t i = 0; i < 8; ++i)
-    crc = (crc & 0x8000u) ? static_cast<uint16_t>((crc << 1) ^ 0x1021u) : static_cast<uint16_t>(crc << 1);
+    crc = (crc & 0x8000u) ? static_cast<uint16_t>((crc << 1) ^ 0x1021u)
+                          : static_cast<uint16_t>(crc << 1);
   return crc;
 }
 inline uint16_t crc16(const uint8_t* data, uint8_t n, uint16_t crc = 0xFFFFu) {
@@ -146,7 +155,8 @@ struct Frame {
 };
 
 // Writes a frame into `out` (at least kMaxFrame bytes); returns its size, 0 if len is too big.
-inline uint8_t encode(uint8_t type, uint8_t seq, const uint8_t* payload, uint8_t len, uint8_t* out) {
+inline uint8_t encode(uint8_t type, uint8_t seq, const uint8_t* payload, uint8_t len,
+                      uint8_t* out) {
   if (len > kMaxPayload) return 0;
   out[0] = kStart;
   out[1] = len;
@@ -177,7 +187,9 @@ inline uint8_t encode_calibration(uint8_t seq, const CalibrationPayload& c, uint
   put_u16(p + 2, c.raw_stop);
   return encode(kCmdSetCalibration, seq, p, 4, out);
 }
-inline uint8_t encode_ping(uint8_t seq, uint8_t* out) { return encode(kCmdPing, seq, nullptr, 0, out); }
+inline uint8_t encode_ping(uint8_t seq, uint8_t* out) {
+  return encode(kCmdPing, seq, nullptr, 0, out);
+}
 
 inline uint8_t encode_sample(uint8_t seq, const SamplePayload& s, uint8_t* out) {
   uint8_t p[kSampleSize];
@@ -204,7 +216,9 @@ inline uint8_t encode_info(uint8_t seq, const InfoPayload& i, uint8_t* out) {
 }
 
 // Field checks shared by both ends.
-inline bool valid_range(const RangePayload& r) { return r.pwm_min <= r.pwm_max && r.pwm_max <= kPwmScale; }
+inline bool valid_range(const RangePayload& r) {
+  return r.pwm_min <= r.pwm_max && r.pwm_max <= kPwmScale;
+}
 inline bool valid_calibration(const CalibrationPayload& c) {
   // Both ends within the oversampled ADC range and far enough apart to be a real sensor
   // travel (64 raw = 4 LSB of the 10-bit ADC).

@@ -16,6 +16,7 @@
 #include <sys/ioctl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -23,7 +24,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
-#include <algorithm>
 #include <thread>
 #include <vector>
 
@@ -58,15 +58,15 @@ constexpr double kShuntVoltsPerAmp = 1.65;  // Motor Shield R3 current sense
 struct Options {
   std::string elf;
   std::string valve = "valve1";
-  double speed = 10.0;        // simulated seconds per wall second; 0: as fast as possible
-  double duration_s = 0.0;    // stop after this much simulated time; 0: until killed
+  double speed = 10.0;      // simulated seconds per wall second; 0: as fast as possible
+  double duration_s = 0.0;  // stop after this much simulated time; 0: until killed
   uint64_t seed = 1;
   bool blank_eeprom = false;  // start as a freshly flashed board: no range, no calibration
   double rest_mv = 4500.0;    // sensor output with the plate at rest (angle 1)
   double stop_mv = 500.0;     // sensor output with the plate at the driven stop (angle 0)
   std::string trace;          // file of "t_s event value" lines: pwm writes, received bytes
   std::vector<std::pair<double, int>> garbage;  // (sim time, bytes) injected towards the host
-  double hang_at_s = -1.0;    // from this simulated time the firmware's tick stops: a hang
+  double hang_at_s = -1.0;  // from this simulated time the firmware's tick stops: a hang
 };
 
 struct Sim {
@@ -145,18 +145,21 @@ avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
   // so a descheduled emulator thread cannot make the firmware miss bytes the host sent in
   // time. What the host itself is late for stays late.
   const auto wait_until = Clock::now() + std::chrono::milliseconds(20);
-  while (link_backlog() && Clock::now() < wait_until) std::this_thread::sleep_for(std::chrono::microseconds(50));
+  while (link_backlog() && Clock::now() < wait_until)
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
   g.state = g.plant->step(g.state, g.duty, 1e-3, g.rng);
   feed_adc();
   const double t = sim_time(avr);
   while (g.next_garbage < g.opt.garbage.size() && g.opt.garbage[g.next_garbage].first <= t) {
     // Into the pty's AVR-to-host stream, as line noise on the board's TX would.
     for (int i = 0; i < g.opt.garbage[g.next_garbage].second; ++i) {
-      const uint8_t b = (i % 7 == 0) ? valverl::proto::kStart : static_cast<uint8_t>(g.garbage_rng.below(256));
+      const uint8_t b =
+          (i % 7 == 0) ? valverl::proto::kStart : static_cast<uint8_t>(g.garbage_rng.below(256));
       avr_raise_irq(g.pty.irq + IRQ_UART_PTY_BYTE_IN, b);
       ++g.injected;
     }
-    if (g.trace) std::fprintf(g.trace, "%.6f garbage %d\n", t, g.opt.garbage[g.next_garbage].second);
+    if (g.trace)
+      std::fprintf(g.trace, "%.6f garbage %d\n", t, g.opt.garbage[g.next_garbage].second);
     ++g.next_garbage;
   }
   if (g.opt.hang_at_s >= 0.0 && !g.hung && t >= g.opt.hang_at_s) {
@@ -170,7 +173,8 @@ avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
     g.hung = false;  // the firmware re-initialised its timers: the watchdog reset it
     g.opt.hang_at_s = -1.0;
     if (g.trace) std::fprintf(g.trace, "%.6f reset 1\n", t);
-    std::printf("valve_fil: firmware restarted at %.3f s (hung at its tick from the --hang-at time)\n", t);
+    std::printf(
+        "valve_fil: firmware restarted at %.3f s (hung at its tick from the --hang-at time)\n", t);
     std::fflush(stdout);
   }
   if (g.opt.speed > 0.0) {
@@ -214,22 +218,33 @@ Options parse(int argc, char** argv) {
       if (i + 1 >= argc) usage(("missing value after " + a).c_str());
       return argv[++i];
     };
-    if (a == "--elf") o.elf = value();
-    else if (a == "--valve") o.valve = value();
-    else if (a == "--speed") o.speed = std::stod(value());
-    else if (a == "--duration") o.duration_s = std::stod(value());
-    else if (a == "--seed") o.seed = std::stoull(value());
-    else if (a == "--blank-eeprom") o.blank_eeprom = true;
-    else if (a == "--rest-mv") o.rest_mv = std::stod(value());
-    else if (a == "--stop-mv") o.stop_mv = std::stod(value());
-    else if (a == "--trace") o.trace = value();
-    else if (a == "--hang-at") o.hang_at_s = std::stod(value());
+    if (a == "--elf")
+      o.elf = value();
+    else if (a == "--valve")
+      o.valve = value();
+    else if (a == "--speed")
+      o.speed = std::stod(value());
+    else if (a == "--duration")
+      o.duration_s = std::stod(value());
+    else if (a == "--seed")
+      o.seed = std::stoull(value());
+    else if (a == "--blank-eeprom")
+      o.blank_eeprom = true;
+    else if (a == "--rest-mv")
+      o.rest_mv = std::stod(value());
+    else if (a == "--stop-mv")
+      o.stop_mv = std::stod(value());
+    else if (a == "--trace")
+      o.trace = value();
+    else if (a == "--hang-at")
+      o.hang_at_s = std::stod(value());
     else if (a == "--garbage") {
       const std::string v = value();
       const auto colon = v.find(':');
       if (colon == std::string::npos) usage("--garbage takes T:N (simulated seconds : bytes)");
       o.garbage.emplace_back(std::stod(v.substr(0, colon)), std::stoi(v.substr(colon + 1)));
-    } else usage(("unknown option " + a).c_str());
+    } else
+      usage(("unknown option " + a).c_str());
   }
   if (o.elf.empty()) usage("--elf is required");
   if (o.speed < 0.0) usage("--speed must be >= 0");
@@ -339,12 +354,15 @@ int main(int argc, char** argv) {
   }
   const double wall = std::chrono::duration<double>(Clock::now() - g.wall_start).count();
   const double t = sim_time(g.avr);
-  std::printf("valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
-              "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips\n",
-              state == cpu_Crashed ? "firmware crashed" : state == cpu_Done ? "firmware done" : "signal",
-              t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
-              static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected),
-              static_cast<unsigned long long>(g.pacing_slips));
+  std::printf(
+      "valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
+      "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips\n",
+      state == cpu_Crashed ? "firmware crashed"
+      : state == cpu_Done  ? "firmware done"
+                           : "signal",
+      t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
+      static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected),
+      static_cast<unsigned long long>(g.pacing_slips));
   std::fflush(stdout);
   if (g.trace) std::fclose(g.trace);
   // No uart_pty_stop: it signals its thread with SIGINT; exiting closes the pty master and

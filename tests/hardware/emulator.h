@@ -40,8 +40,8 @@ class Emulator {
   };
 
   explicit Emulator(const Options& o) {
-    std::vector<std::string> args = {VALVERL_FIL_EXE, "--elf", VALVERL_FIRMWARE_ELF, "--valve", o.valve,
-                                     "--speed", std::to_string(o.speed)};
+    std::vector<std::string> args = {VALVERL_FIL_EXE, "--elf",   VALVERL_FIRMWARE_ELF,   "--valve",
+                                     o.valve,         "--speed", std::to_string(o.speed)};
     if (o.blank_eeprom) args.push_back("--blank-eeprom");
     if (!o.trace.empty()) {
       args.push_back("--trace");

@@ -1,7 +1,6 @@
 // Firmware in the loop: the real firmware ELF in simavr (valve_fil), UART0 on a real
 // pseudo-terminal, the host's SerialValve on the other end, the valve plant on the ADC.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 
 #include <algorithm>
@@ -25,8 +24,8 @@ namespace {
 using testing_bench::Emulator;
 using testing_bench::TraceEvent;
 
-#define REQUIRE_EMULATOR()                                                                \
-  if (!testing_bench::emulator_built())                                                   \
+#define REQUIRE_EMULATOR()              \
+  if (!testing_bench::emulator_built()) \
   GTEST_SKIP() << "valve_fil not built (VALVERL_BUILD_SIMAVR off or libsimavr-dev missing)"
 
 // Simulated seconds per wall second. The host's wall-clock latency (pty thread, scheduling
@@ -39,7 +38,8 @@ const double kSpeed = [] {
 }();
 
 std::string temp_path(const std::string& name) {
-  return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" + std::to_string(getpid());
+  return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" +
+         std::to_string(getpid());
 }
 
 HardwareConfig config_for(const Emulator& emu) {
@@ -64,8 +64,8 @@ EnvConfig step_task(double reference, int steps) {
 }
 
 struct Tracking {
-  double mean_error = 0.0;    // mean |alpha - alpha_ref| over the episode
-  double final_error = 0.0;   // mean over the last quarter: steady state
+  double mean_error = 0.0;   // mean |alpha - alpha_ref| over the episode
+  double final_error = 0.0;  // mean over the last quarter: steady state
   std::vector<double> angles;
 };
 
@@ -121,8 +121,9 @@ TEST(HardwareConfig, IsValidatedWhereTheYamlEnters) {
     EXPECT_NE(std::string(e.what()).find("exp.yaml"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("baud"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(read_config<HardwareConfig>(YAML::Load("{prot: /dev/x}"), "exp.yaml", "env.hardware"),
-               ConfigError);
+  EXPECT_THROW(
+      read_config<HardwareConfig>(YAML::Load("{prot: /dev/x}"), "exp.yaml", "env.hardware"),
+      ConfigError);
 }
 
 TEST(SerialValve, MissingPortIsAClearError) {
@@ -132,7 +133,8 @@ TEST(SerialValve, MissingPortIsAClearError) {
     SerialValve v(h, load_valve("valve1"));
     FAIL();
   } catch (const BackendError& e) {
-    EXPECT_NE(std::string(e.what()).find("cannot open /nonexistent/ttyACM9"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("cannot open /nonexistent/ttyACM9"), std::string::npos)
+        << e.what();
   }
   EXPECT_TRUE(EnvRegistry::instance().contains("hardware"));
 }
@@ -150,14 +152,17 @@ TEST(Fil, PiTracksAStepLikeOnTheSimulator) {
     const Tracking on_bench = run_pi(bench, valve, 11);
     const Tracking on_sim = run_pi(sim, valve, 11);
     auto& sv = static_cast<SerialValve&>(bench.backend());
-    std::printf("[ measured ] step to %.1f: mean |error| bench %.4f, simulator %.4f; steady state "
-                "bench %.4f, simulator %.4f; missed samples %llu, stale %llu\n",
-                ref, on_bench.mean_error, on_sim.mean_error, on_bench.final_error, on_sim.final_error,
-                static_cast<unsigned long long>(sv.stats().missed),
-                static_cast<unsigned long long>(sv.stats().stale));
-    const int rise_bench = rise_steps(on_bench.angles, ref), rise_sim = rise_steps(on_sim.angles, ref);
-    std::printf("[ measured ] step to %.1f: 90 %% rise in %d steps on the bench, %d on the simulator\n",
-                ref, rise_bench, rise_sim);
+    std::printf(
+        "[ measured ] step to %.1f: mean |error| bench %.4f, simulator %.4f; steady state "
+        "bench %.4f, simulator %.4f; missed samples %llu, stale %llu\n",
+        ref, on_bench.mean_error, on_sim.mean_error, on_bench.final_error, on_sim.final_error,
+        static_cast<unsigned long long>(sv.stats().missed),
+        static_cast<unsigned long long>(sv.stats().stale));
+    const int rise_bench = rise_steps(on_bench.angles, ref),
+              rise_sim = rise_steps(on_sim.angles, ref);
+    std::printf(
+        "[ measured ] step to %.1f: 90 %% rise in %d steps on the bench, %d on the simulator\n",
+        ref, rise_bench, rise_sim);
     // The PI reaches the reference on the emulated bench...
     EXPECT_LT(on_bench.final_error, 0.02);
     // ...and tracks as on the simulator alone. The loops differ in their sample-to-PWM
@@ -177,10 +182,11 @@ TEST(Fil, PiTracksAStepLikeOnTheSimulator) {
     if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
   ASSERT_GT(phase.size(), 100u);
   std::sort(phase.begin(), phase.end());
-  std::printf("[ measured ] tick-to-PWM delay (simulated ms): min %.1f, median %.1f, p90 %.1f, max %.1f "
-              "over %zu commands\n",
-              phase.front(), phase[phase.size() / 2], phase[phase.size() * 9 / 10], phase.back(),
-              phase.size());
+  std::printf(
+      "[ measured ] tick-to-PWM delay (simulated ms): min %.1f, median %.1f, p90 %.1f, max %.1f "
+      "over %zu commands\n",
+      phase.front(), phase[phase.size() / 2], phase[phase.size() * 9 / 10], phase.back(),
+      phase.size());
   std::remove(trace.c_str());
 }
 
@@ -201,8 +207,10 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   const auto deadline = SerialLink::Clock::now() + std::chrono::seconds(2);
   while (!dropped && link.next_frame(f, deadline) == LinkStatus::kOk) {
     if (proto::parse_sample(f, zero) != proto::kOk) continue;
-    if (zero.pwm == 0) dropped = true;
-    else EXPECT_FALSE(zero.flags & proto::kFlagLinkTimeout);
+    if (zero.pwm == 0)
+      dropped = true;
+    else
+      EXPECT_FALSE(zero.flags & proto::kFlagLinkTimeout);
   }
   ASSERT_TRUE(dropped) << "the firmware kept driving the motor";
   EXPECT_TRUE(zero.flags & proto::kFlagLinkTimeout);
@@ -229,7 +237,7 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   const double dt = zero_at - last_rx;
   std::printf("[ measured ] PWM 0 written %.1f ms of simulated time after the last received byte\n",
               1e3 * dt);
-  EXPECT_GT(dt, 0.100);           // at least two ticks held (the watchdog is not trigger-happy)
+  EXPECT_GT(dt, 0.100);              // at least two ticks held (the watchdog is not trigger-happy)
   EXPECT_LE(dt, 3 * 0.050 + 0.005);  // within three ticks (+ the tick's ADC sampling)
   std::remove(trace.c_str());
 }
@@ -268,13 +276,14 @@ TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   const uint32_t host_errors = sv.link()->decoder().frame_errors();
   const uint32_t host_garbage = sv.link()->decoder().errors(proto::kErrGarbage);
   const uint16_t firmware_errors = sv.last_sample().rx_errors;
-  std::printf("[ measured ] garbage bursts: host rejected %u frames (%s), firmware rejected %u "
-              "frames; %llu samples missed; steady-state error %.4f\n",
-              host_errors, sv.link()->error_summary().c_str(), firmware_errors,
-              static_cast<unsigned long long>(sv.stats().missed), final_error);
-  EXPECT_GT(host_garbage, 64u);  // both bursts reached the host's decoder...
-  EXPECT_GT(firmware_errors, 0); // ...and the host's bursts the firmware's
-  EXPECT_LT(final_error, 0.03);  // the loop kept tracking
+  std::printf(
+      "[ measured ] garbage bursts: host rejected %u frames (%s), firmware rejected %u "
+      "frames; %llu samples missed; steady-state error %.4f\n",
+      host_errors, sv.link()->error_summary().c_str(), firmware_errors,
+      static_cast<unsigned long long>(sv.stats().missed), final_error);
+  EXPECT_GT(host_garbage, 64u);   // both bursts reached the host's decoder...
+  EXPECT_GT(firmware_errors, 0);  // ...and the host's bursts the firmware's
+  EXPECT_LT(final_error, 0.03);   // the loop kept tracking
 }
 
 TEST(Fil, KilledEmulatorEndsTheEpisodeWithAClearError) {
@@ -325,7 +334,8 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
   EXPECT_NE(message.find("no sample within 200 ms"), std::string::npos) << message;
   EXPECT_NE(message.find("PWM 0 commanded"), std::string::npos) << message;
   emu.signal(SIGCONT);
-  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));  // 1 s simulated
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));  // 1 s simulated
   emu.stop();
   // The host's PWM 0 reached the firmware at once, well before its watchdog would have.
   const auto ev = Emulator::read_trace(trace);
@@ -338,8 +348,9 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
       break;
     }
   ASSERT_GT(zero_at, 0.0);
-  std::printf("[ measured ] stalled board: PWM 0 applied %.1f ms (simulated) after the last drive\n",
-              1e3 * (zero_at - last_drive));
+  std::printf(
+      "[ measured ] stalled board: PWM 0 applied %.1f ms (simulated) after the last drive\n",
+      1e3 * (zero_at - last_drive));
   EXPECT_LT(zero_at - last_drive, 0.060);  // the watchdog would take >= 100 ms
   std::remove(trace.c_str());
 }
@@ -404,7 +415,8 @@ TEST(Fil, HungFirmwareIsResetByTheAvrWatchdog) {
   for (const TraceEvent& e : Emulator::read_trace(trace)) {
     if (e.kind == "hang") hang = e.t;
     if (e.kind == "reset") reset = e.t;
-    if (e.kind == "pwm" && hang > 0.0 && zero_after_hang < 0.0 && e.value == 0.0) zero_after_hang = e.t;
+    if (e.kind == "pwm" && hang > 0.0 && zero_after_hang < 0.0 && e.value == 0.0)
+      zero_after_hang = e.t;
   }
   ASSERT_GT(hang, 0.0);
   ASSERT_GT(reset, hang);
@@ -456,8 +468,10 @@ TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
 TEST(Fil, HardwareEnvFromYaml) {
   REQUIRE_EMULATOR();
   Emulator emu({"valve1", kSpeed, false, "", {}});
-  const YAML::Node node = YAML::Load("{type: hardware, valve: valve1, episode_steps: 20, settle_steps: 5, "
-                                     "hardware: {port: " + emu.pty() + "}}");
+  const YAML::Node node = YAML::Load(
+      "{type: hardware, valve: valve1, episode_steps: 20, settle_steps: 5, "
+      "hardware: {port: " +
+      emu.pty() + "}}");
   const EnvConfig c = read_config<EnvConfig>(node, "exp.yaml", "env");
   std::unique_ptr<Env> env = make_env(c, "exp.yaml");
   EXPECT_EQ(env->name(), "bench valve1 on " + emu.pty());

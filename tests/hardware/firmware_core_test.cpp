@@ -1,10 +1,10 @@
 // The firmware's logic on the host: link watchdog, clamping, settings, flags. The register
 // layer is replaced by a recorder (the real one runs in the firmware-in-the-loop tests).
+#include "firmware/logic/firmware_core.h"
+
 #include <gtest/gtest.h>
 
 #include <vector>
-
-#include "firmware/logic/firmware_core.h"
 
 namespace valverl {
 namespace {
@@ -31,9 +31,12 @@ struct RecordingHal : fw::Hal {
       while (out.next(f)) {
         SamplePayload s;
         InfoPayload info;
-        if (parse_sample(f, s) == kOk) samples.push_back(s);
-        else if (parse_info(f, info) == kOk) infos.push_back(info);
-        else ADD_FAILURE() << "firmware sent an unparsable frame";
+        if (parse_sample(f, s) == kOk)
+          samples.push_back(s);
+        else if (parse_info(f, info) == kOk)
+          infos.push_back(info);
+        else
+          ADD_FAILURE() << "firmware sent an unparsable frame";
       }
     }
     return true;

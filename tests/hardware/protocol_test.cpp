@@ -1,12 +1,13 @@
 // The serial protocol on the host: round trips, resynchronisation, CRC rejection, field
 // ranges, error accounting. The same header is compiled into the firmware.
+#include "firmware/protocol/protocol.h"
+
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "core/random.h"
 #include "firmware/logic/firmware_core.h"
-#include "firmware/protocol/protocol.h"
 
 namespace valverl {
 namespace {
@@ -138,10 +139,13 @@ TEST(Protocol, FieldRanges) {
   EXPECT_EQ(parse_range(one(encode_range(1, {0, kPwmScale + 1}, buf)), r), kErrFieldRange);
   CalibrationPayload c;
   EXPECT_EQ(parse_calibration(one(encode_calibration(1, {kRawMax, 0}, buf)), c), kOk);
-  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {0, kRawMax}, buf)), c), kOk);  // inverted sensor
-  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {kRawMax + 1, 0}, buf)), c), kErrFieldRange);
+  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {0, kRawMax}, buf)), c),
+            kOk);  // inverted sensor
+  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {kRawMax + 1, 0}, buf)), c),
+            kErrFieldRange);
   EXPECT_EQ(parse_calibration(one(encode_calibration(1, {1000, 0x8000}, buf)), c), kErrFieldRange);
-  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {1000, 1000 - 63}, buf)), c), kErrFieldRange);
+  EXPECT_EQ(parse_calibration(one(encode_calibration(1, {1000, 1000 - 63}, buf)), c),
+            kErrFieldRange);
   EXPECT_EQ(parse_calibration(one(encode_calibration(1, {1000, 1000 - 64}, buf)), c), kOk);
   SamplePayload s;
   s.raw = kRawMax + 1;
@@ -199,8 +203,9 @@ TEST(Protocol, ResynchronisesAfterGarbage) {
     const int n = static_cast<int>(rng.below(40));
     for (int i = 0; i < n; ++i) {
       const uint64_t r = rng.below(4);
-      stream.push_back(r == 0 ? kStart : r == 1 ? static_cast<uint8_t>(rng.below(kMaxPayload + 1))
-                                                 : static_cast<uint8_t>(rng.below(256)));
+      stream.push_back(r == 0   ? kStart
+                       : r == 1 ? static_cast<uint8_t>(rng.below(kMaxPayload + 1))
+                                : static_cast<uint8_t>(rng.below(256)));
     }
     SamplePayload s;
     s.tick = k;
@@ -224,7 +229,8 @@ TEST(Protocol, ResynchronisesAfterGarbage) {
   EXPECT_GT(d.errors(kErrBadCrc) + d.errors(kErrBadLength), 100u);
   // Byte accounting: every input byte is a frame byte, garbage, or a failed start byte.
   const uint64_t dropped = d.errors(kErrGarbage) + d.errors(kErrBadLength) + d.errors(kErrBadCrc);
-  EXPECT_EQ(dropped + frames.size() * (kHeaderSize + kSampleSize + 2) + d.buffered(), stream.size());
+  EXPECT_EQ(dropped + frames.size() * (kHeaderSize + kSampleSize + 2) + d.buffered(),
+            stream.size());
 }
 
 TEST(Protocol, FrameHiddenBehindFalseStartIsFound) {

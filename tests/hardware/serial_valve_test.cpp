@@ -1,9 +1,10 @@
 // SerialValve's failure paths that the real firmware cannot be made to take: a board with
 // another protocol version, another range, a stream of corrupted frames, a restart. A
 // failing double plays the board on the master side of a real pseudo-terminal.
-#include <gtest/gtest.h>
+#include "hardware/serial_valve.h"
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <poll.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -14,7 +15,6 @@
 
 #include "envs/valve_params.h"
 #include "firmware/protocol/protocol.h"
-#include "hardware/serial_valve.h"
 
 namespace valverl {
 namespace {
@@ -31,7 +31,8 @@ class FakeBoard {
 
   FakeBoard() {
     master_ = posix_openpt(O_RDWR | O_NOCTTY);
-    if (master_ < 0 || grantpt(master_) != 0 || unlockpt(master_) != 0) throw std::runtime_error("no pty");
+    if (master_ < 0 || grantpt(master_) != 0 || unlockpt(master_) != 0)
+      throw std::runtime_error("no pty");
     slave_ = ptsname(master_);
     info.pwm_min = 0;
     info.pwm_max = 8000;  // valve1's range
@@ -44,7 +45,9 @@ class FakeBoard {
     close(master_);
   }
   const std::string& slave() const { return slave_; }
-  void start() { thread_ = std::thread([this] { run(); }); }
+  void start() {
+    thread_ = std::thread([this] { run(); });
+  }
 
  private:
   void send(const uint8_t* b, uint8_t n) {
@@ -112,7 +115,9 @@ TEST(SerialValveFaults, AnotherProtocolVersionIsRefused) {
   board.info.version = kVersion + 1;
   board.start();
   const std::string e = error_of([&] { SerialValve v(config_for(board), load_valve("valve1")); });
-  EXPECT_NE(e.find("firmware speaks protocol version " + std::to_string(kVersion + 1)), std::string::npos) << e;
+  EXPECT_NE(e.find("firmware speaks protocol version " + std::to_string(kVersion + 1)),
+            std::string::npos)
+      << e;
 }
 
 TEST(SerialValveFaults, AnotherRangeIsRefused) {
@@ -120,7 +125,9 @@ TEST(SerialValveFaults, AnotherRangeIsRefused) {
   board.info.pwm_max = 5000;
   board.start();
   const std::string e = error_of([&] { SerialValve v(config_for(board), load_valve("valve1")); });
-  EXPECT_NE(e.find("control range [0.0000, 0.5000] differs from valve1's [0.0000, 0.8000]"), std::string::npos) << e;
+  EXPECT_NE(e.find("control range [0.0000, 0.5000] differs from valve1's [0.0000, 0.8000]"),
+            std::string::npos)
+      << e;
 }
 
 TEST(SerialValveFaults, SilentBoardIsAClearError) {
@@ -143,7 +150,9 @@ TEST(SerialValveFaults, CorruptedFramesAboveTheThresholdEndTheEpisode) {
     for (; steps < 10; ++steps) v.apply(0.4, rng);
   });
   EXPECT_EQ(steps, 2);  // 6, 9 errors pass; 12 > 10 fails
-  EXPECT_NE(e.find("12 corrupted or rejected frames this episode (garbage byte 252, bad CRC 12)"), std::string::npos) << e;
+  EXPECT_NE(e.find("12 corrupted or rejected frames this episode (garbage byte 252, bad CRC 12)"),
+            std::string::npos)
+      << e;
   EXPECT_NE(e.find("PWM 0 commanded"), std::string::npos) << e;
   EXPECT_EQ(v.last_commanded_pwm(), 0.0);
   // The next episode starts with a fresh count.
