@@ -23,6 +23,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -66,7 +68,8 @@ struct Options {
   double stop_mv = 500.0;     // sensor output with the plate at the driven stop (angle 0)
   std::string trace;          // file of "t_s event value" lines: pwm writes, received bytes
   std::vector<std::pair<double, int>> garbage;  // (sim time, bytes) injected towards the host
-  double hang_at_s = -1.0;  // from this simulated time the firmware's tick stops: a hang
+  double hang_at_s = -1.0;     // from this simulated time the firmware's tick stops: a hang
+  double link_delay_ms = 0.0;  // extra delay of host-to-board bytes (a slower host, USB)
 };
 
 struct Sim {
@@ -84,6 +87,9 @@ struct Sim {
   Clock::time_point wall_start;
   size_t next_garbage = 0;
   bool hung = false;
+  avr_irq_t* uart_in = nullptr;
+  std::mutex delayed_mutex;
+  std::deque<std::pair<avr_cycle_count_t, uint8_t>> delayed;  // (due cycle, byte) to the AVR
   uint64_t pacing_slips = 0;  // times the emulator fell behind the wall clock and re-anchored
   uint64_t pwm_writes = 0, rx_bytes = 0, injected = 0;
 };
@@ -109,13 +115,40 @@ void feed_adc() {
 }
 
 avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*);
+avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*);
+
+void ensure_timers(avr_t* avr) {
+  if (avr_cycle_timer_status(avr, plant_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, 1000, plant_tick, nullptr);
+  if (g.opt.link_delay_ms > 0.0 && avr_cycle_timer_status(avr, link_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, 100, link_tick, nullptr);
+}
+
+// --link-delay-ms: bytes from the host wait in a queue before they reach the AVR's UART.
+void on_host_byte(avr_irq_t*, uint32_t value, void*) {
+  const avr_cycle_count_t due =
+      g.avr->cycle + avr_usec_to_cycles(g.avr, static_cast<uint32_t>(1000.0 * g.opt.link_delay_ms));
+  std::lock_guard<std::mutex> lock(g.delayed_mutex);
+  g.delayed.emplace_back(due, static_cast<uint8_t>(value));
+}
+avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*) {
+  std::vector<uint8_t> due;
+  {
+    std::lock_guard<std::mutex> lock(g.delayed_mutex);
+    while (!g.delayed.empty() && g.delayed.front().first <= avr->cycle) {
+      due.push_back(g.delayed.front().second);
+      g.delayed.pop_front();
+    }
+  }
+  for (uint8_t b : due) avr_raise_irq(g.uart_in, b);
+  return when + avr_usec_to_cycles(avr, 100);
+}
 
 // OCR3C low byte written (avr-gcc writes the high byte first): the new duty is complete.
 void on_ocr3c(avr_t* avr, avr_io_addr_t, uint8_t v, void*) {
   // A watchdog reset (avr_reset) clears simavr's cycle timers, the plant's included; the
   // firmware's first act after any reset is to write OCR3C, so the plant resumes here.
-  if (avr_cycle_timer_status(avr, plant_tick, nullptr) == 0)
-    avr_cycle_timer_register_usec(avr, 1000, plant_tick, nullptr);
+  ensure_timers(avr);
   const uint16_t ocr = static_cast<uint16_t>(v | (avr->data[kOcr3ch] << 8));
   const uint16_t top = static_cast<uint16_t>(avr->data[kIcr3l] | (avr->data[kIcr3h] << 8));
   g.duty = top == 0 ? 0.0 : std::min(1.0, static_cast<double>(ocr) / top);
@@ -205,7 +238,8 @@ void on_signal(int) { g_stop = true; }
                "valve_fil: %s\n"
                "usage: valve_fil --elf FILE [--valve NAME] [--speed X] [--duration S] [--seed N]\n"
                "                 [--blank-eeprom] [--rest-mv MV] [--stop-mv MV] [--trace FILE]\n"
-               "                 [--garbage T:N]... [--hang-at T]\n",
+               "                 [--garbage T:N]... [--hang-at T]\n"
+               "                 [--link-delay-ms D]\n",
                why);
   std::exit(2);
 }
@@ -238,6 +272,8 @@ Options parse(int argc, char** argv) {
       o.trace = value();
     else if (a == "--hang-at")
       o.hang_at_s = std::stod(value());
+    else if (a == "--link-delay-ms")
+      o.link_delay_ms = std::stod(value());
     else if (a == "--garbage") {
       const std::string v = value();
       const auto colon = v.find(':');
@@ -340,12 +376,17 @@ int main(int argc, char** argv) {
 
   uart_pty_init(g.avr, &g.pty);
   uart_pty_connect(&g.pty, '0');
+  g.uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  if (g.opt.link_delay_ms > 0.0) {
+    avr_unconnect_irq(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, g.uart_in);
+    avr_irq_register_notify(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, on_host_byte, nullptr);
+  }
   std::printf("valve_fil: pty %s\n", g.pty.pty.slavename);
   std::printf("valve_fil: firmware %s, valve %s, speed %gx%s\n", g.opt.elf.c_str(),
               valve.name.c_str(), g.opt.speed, g.opt.blank_eeprom ? ", blank EEPROM" : "");
   std::fflush(stdout);
 
-  avr_cycle_timer_register_usec(g.avr, 1000, plant_tick, nullptr);
+  ensure_timers(g.avr);
   g.wall_start = Clock::now();
   int state = cpu_Running;
   while (!g_stop) {

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "agents/guides/pi_guide.h"
+#include "core/identification.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
 #include "hardware/bench_build.h"
@@ -482,6 +483,68 @@ TEST(Fil, HardwareEnvFromYaml) {
   EXPECT_TRUE(r.truncated);
   EXPECT_NEAR(r.info.applied_control, 0.3, 1e-3);
   EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
+}
+
+}  // namespace
+}  // namespace valverl
+
+namespace valverl {
+namespace {
+
+// The paper's identification (section III-A) on the emulated bench and on the simulator: a
+// PRBS around an operating point, an ARX fit. firmware_core.h explains why the delay between
+// a sample and the PWM it causes makes |b2| > |b1|. The firmware and this C++ host take ~8 ms
+// of it; the emulator adds 12 ms on the host-to-board bytes (the paper's USB link and Python
+// host) so the whole delay is valve1's modelled latency_s (19.8 ms).
+TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("arx");
+  Emulator emu({"valve1", kSpeed, false, trace, {"--link-delay-ms", "12"}});
+  PrbsConfig p;
+  p.bits = 9;
+  p.length = 300;  // 15 s
+  const std::vector<double> u = prbs(p);
+  auto identify = [&](ValveBackend& b) {
+    Rng rng(3);
+    b.begin_episode(rng);
+    for (int k = 0; k < 40; ++k) b.apply(p.centre, rng);  // settle at the operating point
+    std::vector<double> angle, control;
+    for (double uk : u) {
+      control.push_back(uk);
+      angle.push_back(b.apply(uk, rng).angle);
+    }
+    // angle[t] follows control[t]: align as fit_arx expects (angle[t] after control[t-1]).
+    angle.insert(angle.begin(), angle.front());
+    control.push_back(control.back());
+    return fit_arx(angle, control);
+  };
+  SerialValve bench(config_for(emu), valve);
+  SimulatedValve sim(valve);
+  const ArxModel on_bench = identify(bench);
+  const ArxModel on_sim = identify(sim);
+  std::printf(
+      "[ measured ] ARX on the emulated bench: a %.3f b1 %.3f b2 %.3f (rmse %.4f, %llu missed)\n",
+      on_bench.a, on_bench.b1, on_bench.b2, on_bench.rmse,
+      static_cast<unsigned long long>(bench.stats().missed));
+  std::printf(
+      "[ measured ] ARX on the simulator:      a %.3f b1 %.3f b2 %.3f (rmse %.4f); paper a %.2f "
+      "b1 %.2f b2 %.2f\n",
+      on_sim.a, on_sim.b1, on_sim.b2, on_sim.rmse, valve.paper.a, valve.paper.b1, valve.paper.b2);
+  emu.stop();
+  std::vector<double> phase;
+  for (const TraceEvent& e : Emulator::read_trace(trace))
+    if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
+  std::sort(phase.begin(), phase.end());
+  ASSERT_GT(phase.size(), 100u);
+  std::printf("[ measured ] tick-to-PWM delay with the 12 ms link delay: median %.1f ms\n",
+              phase[phase.size() / 2]);
+  std::remove(trace.c_str());
+  EXPECT_EQ(bench.stats().missed, 0u);  // a missed tick would misalign the record
+  EXPECT_GT(std::abs(on_bench.b2), std::abs(on_bench.b1));  // the paper's signature
+  EXPECT_NEAR(on_bench.a, on_sim.a, 0.05);
+  EXPECT_NEAR(on_bench.b1, on_sim.b1, 0.05);
+  EXPECT_NEAR(on_bench.b2, on_sim.b2, 0.05);
 }
 
 }  // namespace
