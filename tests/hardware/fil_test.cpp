@@ -243,6 +243,28 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   std::remove(trace.c_str());
 }
 
+TEST(Fil, FirmwareClampsToItsEepromRange) {
+  REQUIRE_EMULATOR();
+  const std::string trace = temp_path("clamp");
+  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  SerialLink link(config_for(emu));  // no host clamp on this path: the firmware's alone
+  link.handshake();
+  proto::SamplePayload s;
+  for (int k = 0; k < 5; ++k) s = hold_one_tick(link, proto::kPwmScale);  // duty 1.0 asked
+  EXPECT_EQ(s.pwm, 8000);  // valve1's control_max
+  EXPECT_TRUE(s.flags & proto::kFlagClamped);
+  s = hold_one_tick(link, 4000);
+  EXPECT_EQ(s.pwm, 4000);
+  EXPECT_FALSE(s.flags & proto::kFlagClamped);
+  hold_one_tick(link, 0);
+  emu.stop();
+  double max_duty = 0.0;
+  for (const TraceEvent& e : Emulator::read_trace(trace))
+    if (e.kind == "pwm") max_duty = std::max(max_duty, e.value);
+  EXPECT_NEAR(max_duty, 0.8, 1e-9);  // OCR3C / ICR3 never exceeded the range
+  std::remove(trace.c_str());
+}
+
 TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
