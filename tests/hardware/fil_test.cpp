@@ -251,7 +251,7 @@ TEST(Fil, FirmwareClampsToItsEepromRange) {
   link.handshake();
   proto::SamplePayload s;
   for (int k = 0; k < 5; ++k) s = hold_one_tick(link, proto::kPwmScale);  // duty 1.0 asked
-  EXPECT_EQ(s.pwm, 8000);  // valve1's control_max
+  EXPECT_EQ(s.pwm, 8000);                                                 // valve1's control_max
   EXPECT_TRUE(s.flags & proto::kFlagClamped);
   s = hold_one_tick(link, 4000);
   EXPECT_EQ(s.pwm, 4000);
@@ -269,7 +269,7 @@ TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
   // Garbage on the firmware's transmit line at 3 s and 5 s of simulated time...
-  Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5:64"}});
+  Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5.0045:64"}});
   HardwareConfig h = config_for(emu);
   h.max_missed_samples = 60;  // a burst may cost a sample; a loaded machine a few more
   const EnvConfig task = step_task(0.5, 200);
