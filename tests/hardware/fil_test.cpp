@@ -268,7 +268,8 @@ TEST(Fil, FirmwareClampsToItsEepromRange) {
 TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
-  // Garbage on the firmware's transmit line at 3 s and 5 s of simulated time...
+  // Garbage on the firmware's transmit line at 3 s of simulated time (between frames) and
+  // at 5.0045 s (inside the sample frame sent 3.5-5.4 ms after the tick: it is lost)...
   Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5.0045:64"}});
   HardwareConfig h = config_for(emu);
   h.max_missed_samples = 60;  // a burst may cost a sample; a loaded machine a few more
@@ -304,7 +305,9 @@ TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
       "frames; %llu samples missed; steady-state error %.4f\n",
       host_errors, sv.link()->error_summary().c_str(), firmware_errors,
       static_cast<unsigned long long>(sv.stats().missed), final_error);
-  EXPECT_GT(host_garbage, 64u);   // both bursts reached the host's decoder...
+  EXPECT_GT(host_garbage, 64u);  // both bursts reached the host's decoder...
+  EXPECT_GE(sv.link()->decoder().errors(proto::kErrBadCrc), 1u);  // one split a sample...
+  EXPECT_GE(sv.stats().missed, 1u);                               // ...which was missed...
   EXPECT_GT(firmware_errors, 0);  // ...and the host's bursts the firmware's
   EXPECT_LT(final_error, 0.03);   // the loop kept tracking
 }
