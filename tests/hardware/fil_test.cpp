@@ -14,6 +14,7 @@
 #include "core/identification.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
+#include "experiments/src/command.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"
@@ -570,6 +571,32 @@ TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
   EXPECT_NEAR(on_bench.a, on_sim.a, 0.05);
   EXPECT_NEAR(on_bench.b1, on_sim.b1, 0.05);
   EXPECT_NEAR(on_bench.b2, on_sim.b2, 0.05);
+}
+
+}  // namespace
+}  // namespace valverl
+
+namespace valverl {
+namespace {
+
+int run_command(std::vector<std::string> args) {
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  return commands().at(args[0]).run(static_cast<int>(argv.size()), argv.data());
+}
+
+TEST(Fil, BenchCommandSetsUpAFreshBoard) {
+  REQUIRE_EMULATOR();
+  Emulator emu({"valve1", kSpeed, /*blank_eeprom=*/true, "", {}});
+  EXPECT_EQ(run_command({"bench", "info", "--port", emu.pty()}), 0);
+  EXPECT_THROW(SerialValve(config_for(emu), load_valve("valve1")), BackendError);
+  EXPECT_EQ(
+      run_command({"bench", "setup", "--port", emu.pty(), "--valve", "valve1", "--hold", "0.5"}),
+      0);
+  SerialValve v(config_for(emu), load_valve("valve1"));  // accepted now
+  EXPECT_EQ(v.firmware_info().pwm_max, 8000);
+  EXPECT_NEAR(v.firmware_info().raw_rest, 14720, 48);
+  EXPECT_THROW(run_command({"bench", "dance", "--port", emu.pty()}), ConfigError);
 }
 
 }  // namespace
