@@ -511,11 +511,6 @@ TEST(Fil, HardwareEnvFromYaml) {
   EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
 }
 
-}  // namespace
-}  // namespace valverl
-
-namespace valverl {
-namespace {
 
 // The paper's identification (section III-A) on the emulated bench and on the simulator: a
 // PRBS around an operating point, an ARX fit. firmware_core.h explains why the delay between
@@ -573,11 +568,6 @@ TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
   EXPECT_NEAR(on_bench.b2, on_sim.b2, 0.05);
 }
 
-}  // namespace
-}  // namespace valverl
-
-namespace valverl {
-namespace {
 
 int run_command(std::vector<std::string> args) {
   std::vector<char*> argv;
