@@ -7,9 +7,10 @@
 // angle and sends sample k; the host computes u_k from it and sends it; the firmware applies
 // u_k as soon as the command frame is valid, not at the next tick. So over the period
 // [k, k+1] the motor sees u_{k-1} for the serial + host computation latency d and u_k for
-// the rest: alpha_{k+1} depends on u_k and u_{k-1}. Because the plate responds to the
-// PWM through the motor current and its own inertia, the older command, applied for
-// longer, weighs more than the fresh one: |b2| > |b1| in the paper's ARX models.
+// the rest: alpha_{k+1} depends on u_k (b1) and u_{k-1} (b2). The plate answers the PWM
+// through the motor current and its inertia, so little of u_k shows by k+1 while u_{k-1} has
+// had a period longer to act; the larger d, the more weight moves from b1 to b2. The paper's
+// |b2| > |b1| needs d ~ 20 ms on valve1 (measured in the emulator: docs/bench.md).
 #pragma once
 
 #include <stdint.h>
