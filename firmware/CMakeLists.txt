@@ -67,7 +67,23 @@ endif()
 # libFuzzer target for the protocol decoder: clang only, with ASan and UBSan. Built by a
 # custom command so the rest of the tree keeps its own compiler.
 find_program(VALVERL_CLANGXX NAMES clang++-14 clang++)
-if(VALVERL_CLANGXX)
+if(VALVERL_CLANGXX AND NOT DEFINED VALVERL_FUZZ_WORKS)
+  # clang without its runtime (libclang-rt-dev) cannot link -fsanitize=fuzzer: probe once.
+  set(probe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_probe.cpp)
+  file(WRITE ${probe} "#include <stddef.h>\n#include <stdint.h>\nextern \"C\" int "
+       "LLVMFuzzerTestOneInput(const uint8_t*, size_t) { return 0; }\n")
+  execute_process(COMMAND ${VALVERL_CLANGXX} -fsanitize=fuzzer,address,undefined ${probe}
+                  -o ${CMAKE_CURRENT_BINARY_DIR}/fuzz_probe RESULT_VARIABLE probe_rc
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(probe_rc EQUAL 0)
+    set(VALVERL_FUZZ_WORKS ON CACHE INTERNAL "")
+  else()
+    set(VALVERL_FUZZ_WORKS OFF CACHE INTERNAL "")
+    message(WARNING "${VALVERL_CLANGXX} cannot link libFuzzer (install libclang-rt-dev): "
+                    "no decoder fuzz target")
+  endif()
+endif()
+if(VALVERL_CLANGXX AND VALVERL_FUZZ_WORKS)
   set(fuzz_exe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_decoder)
   add_custom_command(OUTPUT ${fuzz_exe}
     COMMAND ${VALVERL_CLANGXX} -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined
