@@ -55,6 +55,7 @@ constexpr uint32_t kCpuHz = 16000000;
 constexpr uint32_t kMillivolts = 5000;  // Vcc = AVcc = Aref (AVcc reference, as on the board)
 constexpr uint16_t kOcr3cl = 0x9C, kOcr3ch = 0x9D, kIcr3l = 0x96, kIcr3h = 0x97;  // iom2560.h
 constexpr uint16_t kTimsk1 = 0x6F;
+constexpr uint32_t kByteUsec = 85;          // one 8N1 byte at 117647 baud
 constexpr double kShuntVoltsPerAmp = 1.65;  // Motor Shield R3 current sense
 
 struct Options {
@@ -120,28 +121,34 @@ avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*);
 void ensure_timers(avr_t* avr) {
   if (avr_cycle_timer_status(avr, plant_tick, nullptr) == 0)
     avr_cycle_timer_register_usec(avr, 1000, plant_tick, nullptr);
-  if (g.opt.link_delay_ms > 0.0 && avr_cycle_timer_status(avr, link_tick, nullptr) == 0)
-    avr_cycle_timer_register_usec(avr, 100, link_tick, nullptr);
+  if (avr_cycle_timer_status(avr, link_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, kByteUsec, link_tick, nullptr);
 }
 
-// --link-delay-ms: bytes from the host wait in a queue before they reach the AVR's UART.
+// Bytes from the host reach the AVR's UART through this queue, from the AVR's own thread:
+// simavr 1.6's uart_pty raises them from its pty thread, which races the simulation (the
+// UART's receive pump is a cycle timer). The queue also holds them --link-delay-ms.
 void on_host_byte(avr_irq_t*, uint32_t value, void*) {
   const avr_cycle_count_t due =
       g.avr->cycle + avr_usec_to_cycles(g.avr, static_cast<uint32_t>(1000.0 * g.opt.link_delay_ms));
   std::lock_guard<std::mutex> lock(g.delayed_mutex);
   g.delayed.emplace_back(due, static_cast<uint8_t>(value));
 }
+// One byte per byte time of the line (10 bits at 117647 baud): the UART's receive fifo is
+// fed no faster than a real line could, so a burst cannot overflow it.
 avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*) {
-  std::vector<uint8_t> due;
+  bool have = false;
+  uint8_t b = 0;
   {
     std::lock_guard<std::mutex> lock(g.delayed_mutex);
-    while (!g.delayed.empty() && g.delayed.front().first <= avr->cycle) {
-      due.push_back(g.delayed.front().second);
+    if (!g.delayed.empty() && g.delayed.front().first <= avr->cycle) {
+      b = g.delayed.front().second;
       g.delayed.pop_front();
+      have = true;
     }
   }
-  for (uint8_t b : due) avr_raise_irq(g.uart_in, b);
-  return when + avr_usec_to_cycles(avr, 100);
+  if (have) avr_raise_irq(g.uart_in, b);
+  return when + avr_usec_to_cycles(avr, kByteUsec);
 }
 
 // OCR3C low byte written (avr-gcc writes the high byte first): the new duty is complete.
@@ -166,11 +173,13 @@ void on_adc_trigger(avr_irq_t*, uint32_t, void*) { feed_adc(); }
 
 // Bytes the pty thread has not moved yet: written by the host but not read from the master,
 // read but not queued for the AVR, or sent by the AVR but not written to the master.
+// uart_pty's fifos are named from the pty's side: `in` holds what the AVR sent, `out` and
+// `buffer` what the host sent. Its thread polls with a 500 us timeout.
 bool link_backlog() {
   int unread = 0;
-  if (ioctl(g.pty.pty.s, FIONREAD, &unread) == 0 && unread > 0) return true;
-  if (g.pty.pty.buffer_done < g.pty.pty.buffer_len) return true;
-  return g.pty.pty.out.read != g.pty.pty.out.write;  // uart_pty_fifo_isempty is not exported
+  if (ioctl(g.pty.pty.s, FIONREAD, &unread) == 0 && unread > 0) return true;  // host -> master
+  if (g.pty.pty.buffer_done < g.pty.pty.buffer_len) return true;  // read, not yet queued
+  return g.pty.pty.in.read != g.pty.pty.in.write;                 // AVR -> host, not yet written
 }
 
 avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
@@ -377,10 +386,8 @@ int main(int argc, char** argv) {
   uart_pty_init(g.avr, &g.pty);
   uart_pty_connect(&g.pty, '0');
   g.uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
-  if (g.opt.link_delay_ms > 0.0) {
-    avr_unconnect_irq(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, g.uart_in);
-    avr_irq_register_notify(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, on_host_byte, nullptr);
-  }
+  avr_unconnect_irq(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, g.uart_in);
+  avr_irq_register_notify(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, on_host_byte, nullptr);
   std::printf("valve_fil: pty %s\n", g.pty.pty.slavename);
   std::printf("valve_fil: firmware %s, valve %s, speed %gx%s\n", g.opt.elf.c_str(),
               valve.name.c_str(), g.opt.speed, g.opt.blank_eeprom ? ", blank EEPROM" : "");
