@@ -102,7 +102,11 @@ if(VALVERL_CLANGXX AND VALVERL_FUZZ_WORKS)
     add_test(NAME fuzz_decoder_20s
       COMMAND ${fuzz_exe} -max_total_time=20 -max_len=256 -print_final_stats=1
               ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus)
-    set_tests_properties(fuzz_decoder_20s PROPERTIES LABELS "hardware;fuzz" TIMEOUT 90)
+    # Alone: next to it (even at nice 19) the firmware-in-the-loop tests' host, which must
+    # answer every 50 ms tick in real time, was late enough to trip the firmware's watchdog
+    # in 4 of 4 `ctest -j2` runs on the shared 2-core machine; without it, in 0 of 9.
+    set_tests_properties(fuzz_decoder_20s PROPERTIES LABELS "hardware;fuzz" TIMEOUT 90
+                         RUN_SERIAL TRUE)
   endif()
 endif()
 
