@@ -12,12 +12,14 @@
 // Traps worked around (see shared/notes/simavr-firmware-in-the-loop.md): D3 is INT5 (strict
 // level triggering off), sleep is paced to the wall clock (replaced: we pace ourselves),
 // the pty transmit buffer has no back-pressure (pace to a speed the host keeps up with).
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/ioctl.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -71,6 +73,9 @@ struct Options {
   std::vector<std::pair<double, int>> garbage;  // (sim time, bytes) injected towards the host
   double hang_at_s = -1.0;     // from this simulated time the firmware's tick stops: a hang
   double link_delay_ms = 0.0;  // extra delay of host-to-board bytes (a slower host, USB)
+  // After each sample frame, hold simulated time up to this long (wall) until the host sends
+  // a frame: the host's scheduling on a loaded machine then costs no simulated time. 0: off.
+  double lockstep_ms = 0.0;
 };
 
 struct Sim {
@@ -89,8 +94,13 @@ struct Sim {
   size_t next_garbage = 0;
   bool hung = false;
   avr_irq_t* uart_in = nullptr;
+  avr_irq_t* uart_xon = nullptr;
   std::mutex delayed_mutex;
   std::deque<std::pair<avr_cycle_count_t, uint8_t>> delayed;  // (due cycle, byte) to the AVR
+  valverl::proto::Decoder host_frames;     // what the host sends (under delayed_mutex)
+  valverl::proto::Decoder board_frames;    // what the firmware sends (simulation thread)
+  std::atomic<bool> awaiting_host{false};  // a sample went out, no host frame since
+  uint64_t lockstep_waits = 0, lockstep_timeouts = 0;
   uint64_t pacing_slips = 0;  // times the emulator fell behind the wall clock and re-anchored
   uint64_t pwm_writes = 0, rx_bytes = 0, injected = 0;
 };
@@ -133,6 +143,38 @@ void on_host_byte(avr_irq_t*, uint32_t value, void*) {
       g.avr->cycle + avr_usec_to_cycles(g.avr, static_cast<uint32_t>(1000.0 * g.opt.link_delay_ms));
   std::lock_guard<std::mutex> lock(g.delayed_mutex);
   g.delayed.emplace_back(due, static_cast<uint8_t>(value));
+  g.host_frames.push(static_cast<uint8_t>(value));
+  valverl::proto::Frame f;
+  while (g.host_frames.next(f)) g.awaiting_host = false;
+}
+
+// Every byte the firmware transmits: a complete sample frame starts a lockstep wait.
+void on_board_byte(avr_irq_t*, uint32_t value, void*) {
+  g.board_frames.push(static_cast<uint8_t>(value));
+  valverl::proto::Frame f;
+  while (g.board_frames.next(f))
+    if (f.type == valverl::proto::kSample && g.opt.lockstep_ms > 0.0) g.awaiting_host = true;
+}
+
+// --lockstep-ms: simulated time stands still until the host answers the last sample (or the
+// wait times out: a host that does not answer at all is not waited for again until the next
+// sample). Simulated time then only sees the firmware's and the link's own delays.
+void lockstep_wait() {
+  if (!g.awaiting_host) return;
+  ++g.lockstep_waits;
+  const auto until =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                         std::chrono::duration<double, std::milli>(g.opt.lockstep_ms));
+  // uart_pty hands the host's bytes over when the simulated UART raises XON, which it does
+  // from this (now waiting) thread: raise it here so the bytes reach on_host_byte's decoder,
+  // whose queue takes them all and feeds the UART at line rate later.
+  while (g.awaiting_host && !g_stop && Clock::now() < until) {
+    avr_raise_irq(g.uart_xon, 1);
+    if (!g.awaiting_host) break;
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
+  }
+  if (g.awaiting_host) ++g.lockstep_timeouts;
+  g.awaiting_host = false;
 }
 // One byte per byte time of the line (10 bits at 117647 baud): the UART's receive fifo is
 // fed no faster than a real line could, so a burst cannot overflow it.
@@ -219,6 +261,7 @@ avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
         "valve_fil: firmware restarted at %.3f s (hung at its tick from the --hang-at time)\n", t);
     std::fflush(stdout);
   }
+  lockstep_wait();
   if (g.opt.speed > 0.0) {
     const auto target = g.wall_start + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(t / g.opt.speed));
@@ -248,7 +291,7 @@ void on_signal(int) { g_stop = true; }
                "usage: valve_fil --elf FILE [--valve NAME] [--speed X] [--duration S] [--seed N]\n"
                "                 [--blank-eeprom] [--rest-mv MV] [--stop-mv MV] [--trace FILE]\n"
                "                 [--garbage T:N]... [--hang-at T]\n"
-               "                 [--link-delay-ms D]\n",
+               "                 [--link-delay-ms D] [--lockstep-ms W]\n",
                why);
   std::exit(2);
 }
@@ -281,6 +324,8 @@ Options parse(int argc, char** argv) {
       o.trace = value();
     else if (a == "--hang-at")
       o.hang_at_s = std::stod(value());
+    else if (a == "--lockstep-ms")
+      o.lockstep_ms = std::stod(value());
     else if (a == "--link-delay-ms")
       o.link_delay_ms = std::stod(value());
     else if (a == "--garbage") {
@@ -385,9 +430,21 @@ int main(int argc, char** argv) {
 
   uart_pty_init(g.avr, &g.pty);
   uart_pty_connect(&g.pty, '0');
+  // Hold the slave open ourselves (never read): without any slave open, the pty thread's read
+  // of the master fails with EIO, which uart_pty 1.6 takes as a buffer of SIZE_MAX bytes to
+  // hand to the AVR. With it open, output waits in the pty until the host connects.
+  const int keep_slave_open = open(g.pty.pty.slavename, O_RDWR | O_NOCTTY);
+  if (keep_slave_open < 0) {
+    std::fprintf(stderr, "valve_fil: cannot open %s: %s\n", g.pty.pty.slavename,
+                 std::strerror(errno));
+    return 2;
+  }
   g.uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  g.uart_xon = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON);
   avr_unconnect_irq(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, g.uart_in);
   avr_irq_register_notify(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, on_host_byte, nullptr);
+  avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+                          on_board_byte, nullptr);
   std::printf("valve_fil: pty %s\n", g.pty.pty.slavename);
   std::printf("valve_fil: firmware %s, valve %s, speed %gx%s\n", g.opt.elf.c_str(),
               valve.name.c_str(), g.opt.speed, g.opt.blank_eeprom ? ", blank EEPROM" : "");
@@ -404,13 +461,16 @@ int main(int argc, char** argv) {
   const double t = sim_time(g.avr);
   std::printf(
       "valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
-      "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips\n",
+      "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips, "
+      "%llu lockstep waits (%llu timed out)\n",
       state == cpu_Crashed ? "firmware crashed"
       : state == cpu_Done  ? "firmware done"
                            : "signal",
       t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
       static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected),
-      static_cast<unsigned long long>(g.pacing_slips));
+      static_cast<unsigned long long>(g.pacing_slips),
+      static_cast<unsigned long long>(g.lockstep_waits),
+      static_cast<unsigned long long>(g.lockstep_timeouts));
   std::fflush(stdout);
   if (g.trace) std::fclose(g.trace);
   // No uart_pty_stop: it signals its thread with SIGINT; exiting closes the pty master and

@@ -37,6 +37,11 @@ class Emulator {
     bool blank_eeprom = false;
     std::string trace;  // file for the emulator's event trace
     std::vector<std::string> extra;
+    // Hold simulated time until the host answers each sample (--lockstep-ms 500, less than
+    // the tests' 2000 ms sample timeout: a sample lost on the line costs one wait, not the
+    // link): the tests then do not depend on how fast a loaded CI machine schedules the host.
+    // Off for the tests of what a late or silent host does.
+    bool lockstep = true;
   };
 
   explicit Emulator(const Options& o) {
@@ -46,6 +51,10 @@ class Emulator {
     if (!o.trace.empty()) {
       args.push_back("--trace");
       args.push_back(o.trace);
+    }
+    if (o.lockstep) {
+      args.push_back("--lockstep-ms");
+      args.push_back("500");
     }
     args.insert(args.end(), o.extra.begin(), o.extra.end());
     int fds[2];
