@@ -430,9 +430,9 @@ int main(int argc, char** argv) {
 
   uart_pty_init(g.avr, &g.pty);
   uart_pty_connect(&g.pty, '0');
-  // Hold the slave open ourselves (never read): without any slave open, the pty thread's read
-  // of the master fails with EIO, which uart_pty 1.6 takes as a buffer of SIZE_MAX bytes to
-  // hand to the AVR. With it open, output waits in the pty until the host connects.
+  // Hold the slave open ourselves (never read). With no slave open the pty thread's read of
+  // the master fails with EIO, and uart_pty's source stores that -1 in a size_t buffer
+  // length; with a slave open, output simply waits in the pty until the host connects.
   const int keep_slave_open = open(g.pty.pty.slavename, O_RDWR | O_NOCTTY);
   if (keep_slave_open < 0) {
     std::fprintf(stderr, "valve_fil: cannot open %s: %s\n", g.pty.pty.slavename,
