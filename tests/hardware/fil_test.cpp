@@ -515,14 +515,15 @@ TEST(Fil, HardwareEnvFromYaml) {
 
 // The paper's identification (section III-A) on the emulated bench and on the simulator: a
 // PRBS around an operating point, an ARX fit. firmware_core.h explains why the delay between
-// a sample and the PWM it causes makes |b2| > |b1|. The firmware and this C++ host take ~8 ms
-// of it; the emulator adds 12 ms on the host-to-board bytes (the paper's USB link and Python
-// host) so the whole delay is valve1's modelled latency_s (19.8 ms).
+// a sample and the PWM it causes makes |b2| > |b1|. The firmware and the line take 6.9 ms of
+// it (lockstep: this host's own time is not counted); the emulator adds 13 ms on the
+// host-to-board bytes (the paper's USB link and Python host) so the whole delay is valve1's
+// modelled latency_s (19.8 ms).
 TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
   const std::string trace = temp_path("arx");
-  Emulator emu({"valve1", kSpeed, false, trace, {"--link-delay-ms", "12"}});
+  Emulator emu({"valve1", kSpeed, false, trace, {"--link-delay-ms", "13"}});
   PrbsConfig p;
   p.bits = 9;
   p.length = 300;  // 15 s
@@ -559,7 +560,7 @@ TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
     if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
   std::sort(phase.begin(), phase.end());
   ASSERT_GT(phase.size(), 100u);
-  std::printf("[ measured ] tick-to-PWM delay with the 12 ms link delay: median %.1f ms\n",
+  std::printf("[ measured ] tick-to-PWM delay with the 13 ms link delay: median %.1f ms\n",
               phase[phase.size() / 2]);
   std::remove(trace.c_str());
   // A missed tick holds one command for two periods: one in 300 barely moves the fit, but
