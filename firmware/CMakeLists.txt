@@ -28,6 +28,15 @@ if(VALVERL_BUILD_FIRMWARE)
       COMMENT "valve_firmware.hex (flash: see docs/bench.md)" VERBATIM)
     add_custom_target(valverl_firmware ALL DEPENDS ${fw_elf} ${fw_hex})
     set(VALVERL_FIRMWARE_ELF ${fw_elf})
+    # `ninja flash`: the Mega's stk500v2 bootloader ("wiring" in avrdude), as the Arduino IDE does.
+    find_program(AVRDUDE avrdude)
+    set(VALVERL_FLASH_PORT /dev/ttyACM0 CACHE STRING "serial port of the board for `flash`")
+    if(AVRDUDE)
+      add_custom_target(flash
+        COMMAND ${AVRDUDE} -p atmega2560 -c wiring -P ${VALVERL_FLASH_PORT} -b 115200 -D
+                -U flash:w:${fw_hex}:i
+        DEPENDS ${fw_hex} COMMENT "Flashing ${fw_hex} to ${VALVERL_FLASH_PORT}" VERBATIM)
+    endif()
   else()
     message(WARNING "VALVERL_BUILD_FIRMWARE is ON but avr-g++/avr-objcopy were not found: "
                     "the firmware and the firmware-in-the-loop tests are skipped")
@@ -58,7 +67,23 @@ endif()
 # libFuzzer target for the protocol decoder: clang only, with ASan and UBSan. Built by a
 # custom command so the rest of the tree keeps its own compiler.
 find_program(VALVERL_CLANGXX NAMES clang++-14 clang++)
-if(VALVERL_CLANGXX)
+if(VALVERL_CLANGXX AND NOT DEFINED VALVERL_FUZZ_WORKS)
+  # clang without its runtime (libclang-rt-dev) cannot link -fsanitize=fuzzer: probe once.
+  set(probe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_probe.cpp)
+  file(WRITE ${probe} "#include <stddef.h>\n#include <stdint.h>\nextern \"C\" int "
+       "LLVMFuzzerTestOneInput(const uint8_t*, size_t) { return 0; }\n")
+  execute_process(COMMAND ${VALVERL_CLANGXX} -fsanitize=fuzzer,address,undefined ${probe}
+                  -o ${CMAKE_CURRENT_BINARY_DIR}/fuzz_probe RESULT_VARIABLE probe_rc
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(probe_rc EQUAL 0)
+    set(VALVERL_FUZZ_WORKS ON CACHE INTERNAL "")
+  else()
+    set(VALVERL_FUZZ_WORKS OFF CACHE INTERNAL "")
+    message(WARNING "${VALVERL_CLANGXX} cannot link libFuzzer (install libclang-rt-dev): "
+                    "no decoder fuzz target")
+  endif()
+endif()
+if(VALVERL_CLANGXX AND VALVERL_FUZZ_WORKS)
   set(fuzz_exe ${CMAKE_CURRENT_BINARY_DIR}/fuzz_decoder)
   add_custom_command(OUTPUT ${fuzz_exe}
     COMMAND ${VALVERL_CLANGXX} -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined
@@ -77,9 +102,26 @@ if(VALVERL_CLANGXX)
     add_test(NAME fuzz_decoder_20s
       COMMAND ${fuzz_exe} -max_total_time=20 -max_len=256 -print_final_stats=1
               ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus)
-    set_tests_properties(fuzz_decoder_20s PROPERTIES LABELS "hardware;fuzz" TIMEOUT 90)
+    # Alone: next to it (even at nice 19) the firmware-in-the-loop tests' host, which must
+    # answer every 50 ms tick in real time, was late enough to trip the firmware's watchdog
+    # in 4 of 4 `ctest -j2` runs on the shared 2-core machine; without it, in 0 of 9.
+    set_tests_properties(fuzz_decoder_20s PROPERTIES LABELS "hardware;fuzz" TIMEOUT 90
+                         RUN_SERIAL TRUE)
   endif()
 endif()
+
+# The hardware tests run the firmware and the emulator: build them first even for
+# `ninja tests_hardware`. Deferred: tests/ is added after this directory.
+function(valverl_hardware_test_deps)
+  if(TARGET tests_hardware)
+    foreach(t valverl_firmware valve_fil valverl_fuzz_decoder)
+      if(TARGET ${t})
+        add_dependencies(tests_hardware ${t})
+      endif()
+    endforeach()
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL valverl_hardware_test_deps)
 
 # What the hardware tests need to know about this build.
 file(GENERATE OUTPUT ${CMAKE_BINARY_DIR}/generated/hardware/bench_build.h CONTENT

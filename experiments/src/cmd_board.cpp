@@ -93,6 +93,6 @@ int run_board(int argc, char** argv) {
 
 }  // namespace
 
-VALVERL_COMMAND(board, "Set up and inspect a bench board over its serial link (info, setup, monitor)", run_board);
+VALVERL_COMMAND(board, "Set up and inspect a bench board (info, setup, monitor)", run_board);
 
 }  // namespace valverl

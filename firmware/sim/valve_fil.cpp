@@ -12,17 +12,22 @@
 // Traps worked around (see shared/notes/simavr-firmware-in-the-loop.md): D3 is INT5 (strict
 // level triggering off), sleep is paced to the wall clock (replaced: we pace ourselves),
 // the pty transmit buffer has no back-pressure (pace to a speed the host keeps up with).
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/ioctl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
+#include <mutex>
 #include <string>
-#include <algorithm>
 #include <thread>
 #include <vector>
 
@@ -51,19 +56,26 @@ using Clock = std::chrono::steady_clock;
 constexpr uint32_t kCpuHz = 16000000;
 constexpr uint32_t kMillivolts = 5000;  // Vcc = AVcc = Aref (AVcc reference, as on the board)
 constexpr uint16_t kOcr3cl = 0x9C, kOcr3ch = 0x9D, kIcr3l = 0x96, kIcr3h = 0x97;  // iom2560.h
+constexpr uint16_t kTimsk1 = 0x6F;
+constexpr uint32_t kByteUsec = 85;          // one 8N1 byte at 117647 baud
 constexpr double kShuntVoltsPerAmp = 1.65;  // Motor Shield R3 current sense
 
 struct Options {
   std::string elf;
   std::string valve = "valve1";
-  double speed = 10.0;        // simulated seconds per wall second; 0: as fast as possible
-  double duration_s = 0.0;    // stop after this much simulated time; 0: until killed
+  double speed = 10.0;      // simulated seconds per wall second; 0: as fast as possible
+  double duration_s = 0.0;  // stop after this much simulated time; 0: until killed
   uint64_t seed = 1;
   bool blank_eeprom = false;  // start as a freshly flashed board: no range, no calibration
   double rest_mv = 4500.0;    // sensor output with the plate at rest (angle 1)
   double stop_mv = 500.0;     // sensor output with the plate at the driven stop (angle 0)
   std::string trace;          // file of "t_s event value" lines: pwm writes, received bytes
   std::vector<std::pair<double, int>> garbage;  // (sim time, bytes) injected towards the host
+  double hang_at_s = -1.0;     // from this simulated time the firmware's tick stops: a hang
+  double link_delay_ms = 0.0;  // extra delay of host-to-board bytes (a slower host, USB)
+  // After each sample frame, hold simulated time up to this long (wall) until the host sends
+  // a frame: the host's scheduling on a loaded machine then costs no simulated time. 0: off.
+  double lockstep_ms = 0.0;
 };
 
 struct Sim {
@@ -80,6 +92,16 @@ struct Sim {
   FILE* trace = nullptr;
   Clock::time_point wall_start;
   size_t next_garbage = 0;
+  bool hung = false;
+  avr_irq_t* uart_in = nullptr;
+  avr_irq_t* uart_xon = nullptr;
+  std::mutex delayed_mutex;
+  std::deque<std::pair<avr_cycle_count_t, uint8_t>> delayed;  // (due cycle, byte) to the AVR
+  valverl::proto::Decoder host_frames;     // what the host sends (under delayed_mutex)
+  valverl::proto::Decoder board_frames;    // what the firmware sends (simulation thread)
+  std::atomic<bool> awaiting_host{false};  // a sample went out, no host frame since
+  uint64_t lockstep_waits = 0, lockstep_timeouts = 0;
+  uint64_t pacing_slips = 0;  // times the emulator fell behind the wall clock and re-anchored
   uint64_t pwm_writes = 0, rx_bytes = 0, injected = 0;
 };
 
@@ -103,8 +125,79 @@ void feed_adc() {
   avr_raise_irq(g.adc_current, current_millivolts());
 }
 
+avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*);
+avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*);
+
+void ensure_timers(avr_t* avr) {
+  if (avr_cycle_timer_status(avr, plant_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, 1000, plant_tick, nullptr);
+  if (avr_cycle_timer_status(avr, link_tick, nullptr) == 0)
+    avr_cycle_timer_register_usec(avr, kByteUsec, link_tick, nullptr);
+}
+
+// Bytes from the host reach the AVR's UART through this queue, from the AVR's own thread:
+// simavr 1.6's uart_pty raises them from its pty thread, which races the simulation (the
+// UART's receive pump is a cycle timer). The queue also holds them --link-delay-ms.
+void on_host_byte(avr_irq_t*, uint32_t value, void*) {
+  const avr_cycle_count_t due =
+      g.avr->cycle + avr_usec_to_cycles(g.avr, static_cast<uint32_t>(1000.0 * g.opt.link_delay_ms));
+  std::lock_guard<std::mutex> lock(g.delayed_mutex);
+  g.delayed.emplace_back(due, static_cast<uint8_t>(value));
+  g.host_frames.push(static_cast<uint8_t>(value));
+  valverl::proto::Frame f;
+  while (g.host_frames.next(f)) g.awaiting_host = false;
+}
+
+// Every byte the firmware transmits: a complete sample frame starts a lockstep wait.
+void on_board_byte(avr_irq_t*, uint32_t value, void*) {
+  g.board_frames.push(static_cast<uint8_t>(value));
+  valverl::proto::Frame f;
+  while (g.board_frames.next(f))
+    if (f.type == valverl::proto::kSample && g.opt.lockstep_ms > 0.0) g.awaiting_host = true;
+}
+
+// --lockstep-ms: simulated time stands still until the host answers the last sample (or the
+// wait times out: a host that does not answer at all is not waited for again until the next
+// sample). Simulated time then only sees the firmware's and the link's own delays.
+void lockstep_wait() {
+  if (!g.awaiting_host) return;
+  ++g.lockstep_waits;
+  const auto until =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                         std::chrono::duration<double, std::milli>(g.opt.lockstep_ms));
+  // uart_pty hands the host's bytes over when the simulated UART raises XON, which it does
+  // from this (now waiting) thread: raise it here so the bytes reach on_host_byte's decoder,
+  // whose queue takes them all and feeds the UART at line rate later.
+  while (g.awaiting_host && !g_stop && Clock::now() < until) {
+    avr_raise_irq(g.uart_xon, 1);
+    if (!g.awaiting_host) break;
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
+  }
+  if (g.awaiting_host) ++g.lockstep_timeouts;
+  g.awaiting_host = false;
+}
+// One byte per byte time of the line (10 bits at 117647 baud): the UART's receive fifo is
+// fed no faster than a real line could, so a burst cannot overflow it.
+avr_cycle_count_t link_tick(avr_t* avr, avr_cycle_count_t when, void*) {
+  bool have = false;
+  uint8_t b = 0;
+  {
+    std::lock_guard<std::mutex> lock(g.delayed_mutex);
+    if (!g.delayed.empty() && g.delayed.front().first <= avr->cycle) {
+      b = g.delayed.front().second;
+      g.delayed.pop_front();
+      have = true;
+    }
+  }
+  if (have) avr_raise_irq(g.uart_in, b);
+  return when + avr_usec_to_cycles(avr, kByteUsec);
+}
+
 // OCR3C low byte written (avr-gcc writes the high byte first): the new duty is complete.
 void on_ocr3c(avr_t* avr, avr_io_addr_t, uint8_t v, void*) {
+  // A watchdog reset (avr_reset) clears simavr's cycle timers, the plant's included; the
+  // firmware's first act after any reset is to write OCR3C, so the plant resumes here.
+  ensure_timers(avr);
   const uint16_t ocr = static_cast<uint16_t>(v | (avr->data[kOcr3ch] << 8));
   const uint16_t top = static_cast<uint16_t>(avr->data[kIcr3l] | (avr->data[kIcr3h] << 8));
   g.duty = top == 0 ? 0.0 : std::min(1.0, static_cast<double>(ocr) / top);
@@ -120,25 +213,67 @@ void on_uart_input(avr_irq_t*, uint32_t value, void*) {
 // The ADC samples when the firmware starts a conversion: refresh the inputs then.
 void on_adc_trigger(avr_irq_t*, uint32_t, void*) { feed_adc(); }
 
+// Bytes the pty thread has not moved yet: written by the host but not read from the master,
+// read but not queued for the AVR, or sent by the AVR but not written to the master.
+// uart_pty's fifos are named from the pty's side: `in` holds what the AVR sent, `out` and
+// `buffer` what the host sent. Its thread polls with a 500 us timeout.
+bool link_backlog() {
+  int unread = 0;
+  if (ioctl(g.pty.pty.s, FIONREAD, &unread) == 0 && unread > 0) return true;  // host -> master
+  if (g.pty.pty.buffer_done < g.pty.pty.buffer_len) return true;  // read, not yet queued
+  return g.pty.pty.in.read != g.pty.pty.in.write;                 // AVR -> host, not yet written
+}
+
 avr_cycle_count_t plant_tick(avr_t* avr, avr_cycle_count_t when, void*) {
+  // The cable has no delay of its own: simulated time waits (a little) for uart_pty's thread,
+  // so a descheduled emulator thread cannot make the firmware miss bytes the host sent in
+  // time. What the host itself is late for stays late.
+  const auto wait_until = Clock::now() + std::chrono::milliseconds(20);
+  while (link_backlog() && Clock::now() < wait_until)
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
   g.state = g.plant->step(g.state, g.duty, 1e-3, g.rng);
   feed_adc();
   const double t = sim_time(avr);
   while (g.next_garbage < g.opt.garbage.size() && g.opt.garbage[g.next_garbage].first <= t) {
     // Into the pty's AVR-to-host stream, as line noise on the board's TX would.
     for (int i = 0; i < g.opt.garbage[g.next_garbage].second; ++i) {
-      const uint8_t b = (i % 7 == 0) ? valverl::proto::kStart : static_cast<uint8_t>(g.garbage_rng.below(256));
+      const uint8_t b =
+          (i % 7 == 0) ? valverl::proto::kStart : static_cast<uint8_t>(g.garbage_rng.below(256));
       avr_raise_irq(g.pty.irq + IRQ_UART_PTY_BYTE_IN, b);
       ++g.injected;
     }
-    if (g.trace) std::fprintf(g.trace, "%.6f garbage %d\n", t, g.opt.garbage[g.next_garbage].second);
+    if (g.trace)
+      std::fprintf(g.trace, "%.6f garbage %d\n", t, g.opt.garbage[g.next_garbage].second);
     ++g.next_garbage;
   }
+  if (g.opt.hang_at_s >= 0.0 && !g.hung && t >= g.opt.hang_at_s) {
+    // The tick interrupt is masked, as if the main loop were stuck: nothing resets the AVR
+    // watchdog any more. simavr reads interrupt enables from the data space directly.
+    g.hung = true;
+    avr->data[kTimsk1] = 0;
+    if (g.trace) std::fprintf(g.trace, "%.6f hang 1\n", t);
+  }
+  if (g.hung && (avr->data[kTimsk1] & 0x02)) {
+    g.hung = false;  // the firmware re-initialised its timers: the watchdog reset it
+    g.opt.hang_at_s = -1.0;
+    if (g.trace) std::fprintf(g.trace, "%.6f reset 1\n", t);
+    std::printf(
+        "valve_fil: firmware restarted at %.3f s (hung at its tick from the --hang-at time)\n", t);
+    std::fflush(stdout);
+  }
+  lockstep_wait();
   if (g.opt.speed > 0.0) {
     const auto target = g.wall_start + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(t / g.opt.speed));
     const auto now = Clock::now();
-    if (target - now > std::chrono::microseconds(200)) std::this_thread::sleep_until(target);
+    if (target - now > std::chrono::microseconds(200)) {
+      std::this_thread::sleep_until(target);
+    } else if (now - target > std::chrono::milliseconds(5)) {
+      // Descheduled (a loaded machine): do not catch up. A burst at full speed would shrink
+      // the host's reply time in simulated time and trip the firmware's link watchdog.
+      g.wall_start += now - target;
+      ++g.pacing_slips;
+    }
   }
   if (g.opt.duration_s > 0.0 && t >= g.opt.duration_s) g_stop = true;
   return when + avr_usec_to_cycles(avr, 1000);
@@ -155,7 +290,8 @@ void on_signal(int) { g_stop = true; }
                "valve_fil: %s\n"
                "usage: valve_fil --elf FILE [--valve NAME] [--speed X] [--duration S] [--seed N]\n"
                "                 [--blank-eeprom] [--rest-mv MV] [--stop-mv MV] [--trace FILE]\n"
-               "                 [--garbage T:N]...\n",
+               "                 [--garbage T:N]... [--hang-at T]\n"
+               "                 [--link-delay-ms D] [--lockstep-ms W]\n",
                why);
   std::exit(2);
 }
@@ -168,21 +304,37 @@ Options parse(int argc, char** argv) {
       if (i + 1 >= argc) usage(("missing value after " + a).c_str());
       return argv[++i];
     };
-    if (a == "--elf") o.elf = value();
-    else if (a == "--valve") o.valve = value();
-    else if (a == "--speed") o.speed = std::stod(value());
-    else if (a == "--duration") o.duration_s = std::stod(value());
-    else if (a == "--seed") o.seed = std::stoull(value());
-    else if (a == "--blank-eeprom") o.blank_eeprom = true;
-    else if (a == "--rest-mv") o.rest_mv = std::stod(value());
-    else if (a == "--stop-mv") o.stop_mv = std::stod(value());
-    else if (a == "--trace") o.trace = value();
+    if (a == "--elf")
+      o.elf = value();
+    else if (a == "--valve")
+      o.valve = value();
+    else if (a == "--speed")
+      o.speed = std::stod(value());
+    else if (a == "--duration")
+      o.duration_s = std::stod(value());
+    else if (a == "--seed")
+      o.seed = std::stoull(value());
+    else if (a == "--blank-eeprom")
+      o.blank_eeprom = true;
+    else if (a == "--rest-mv")
+      o.rest_mv = std::stod(value());
+    else if (a == "--stop-mv")
+      o.stop_mv = std::stod(value());
+    else if (a == "--trace")
+      o.trace = value();
+    else if (a == "--hang-at")
+      o.hang_at_s = std::stod(value());
+    else if (a == "--lockstep-ms")
+      o.lockstep_ms = std::stod(value());
+    else if (a == "--link-delay-ms")
+      o.link_delay_ms = std::stod(value());
     else if (a == "--garbage") {
       const std::string v = value();
       const auto colon = v.find(':');
       if (colon == std::string::npos) usage("--garbage takes T:N (simulated seconds : bytes)");
       o.garbage.emplace_back(std::stod(v.substr(0, colon)), std::stoi(v.substr(colon + 1)));
-    } else usage(("unknown option " + a).c_str());
+    } else
+      usage(("unknown option " + a).c_str());
   }
   if (o.elf.empty()) usage("--elf is required");
   if (o.speed < 0.0) usage("--speed must be >= 0");
@@ -278,12 +430,27 @@ int main(int argc, char** argv) {
 
   uart_pty_init(g.avr, &g.pty);
   uart_pty_connect(&g.pty, '0');
+  // Hold the slave open ourselves (never read). With no slave open the pty thread's read of
+  // the master fails with EIO, and uart_pty's source stores that -1 in a size_t buffer
+  // length; with a slave open, output simply waits in the pty until the host connects.
+  const int keep_slave_open = open(g.pty.pty.slavename, O_RDWR | O_NOCTTY);
+  if (keep_slave_open < 0) {
+    std::fprintf(stderr, "valve_fil: cannot open %s: %s\n", g.pty.pty.slavename,
+                 std::strerror(errno));
+    return 2;
+  }
+  g.uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  g.uart_xon = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON);
+  avr_unconnect_irq(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, g.uart_in);
+  avr_irq_register_notify(g.pty.irq + IRQ_UART_PTY_BYTE_OUT, on_host_byte, nullptr);
+  avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+                          on_board_byte, nullptr);
   std::printf("valve_fil: pty %s\n", g.pty.pty.slavename);
   std::printf("valve_fil: firmware %s, valve %s, speed %gx%s\n", g.opt.elf.c_str(),
               valve.name.c_str(), g.opt.speed, g.opt.blank_eeprom ? ", blank EEPROM" : "");
   std::fflush(stdout);
 
-  avr_cycle_timer_register_usec(g.avr, 1000, plant_tick, nullptr);
+  ensure_timers(g.avr);
   g.wall_start = Clock::now();
   int state = cpu_Running;
   while (!g_stop) {
@@ -292,11 +459,18 @@ int main(int argc, char** argv) {
   }
   const double wall = std::chrono::duration<double>(Clock::now() - g.wall_start).count();
   const double t = sim_time(g.avr);
-  std::printf("valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
-              "%llu PWM writes, %llu bytes received, %llu garbage bytes injected\n",
-              state == cpu_Crashed ? "firmware crashed" : state == cpu_Done ? "firmware done" : "signal",
-              t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
-              static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected));
+  std::printf(
+      "valve_fil: stopped (%s) after %.3f s simulated in %.3f s: %.2fx real time; "
+      "%llu PWM writes, %llu bytes received, %llu garbage bytes injected, %llu pacing slips, "
+      "%llu lockstep waits (%llu timed out)\n",
+      state == cpu_Crashed ? "firmware crashed"
+      : state == cpu_Done  ? "firmware done"
+                           : "signal",
+      t, wall, wall > 0 ? t / wall : 0.0, static_cast<unsigned long long>(g.pwm_writes),
+      static_cast<unsigned long long>(g.rx_bytes), static_cast<unsigned long long>(g.injected),
+      static_cast<unsigned long long>(g.pacing_slips),
+      static_cast<unsigned long long>(g.lockstep_waits),
+      static_cast<unsigned long long>(g.lockstep_timeouts));
   std::fflush(stdout);
   if (g.trace) std::fclose(g.trace);
   // No uart_pty_stop: it signals its thread with SIGINT; exiting closes the pty master and

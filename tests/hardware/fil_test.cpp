@@ -1,18 +1,20 @@
 // Firmware in the loop: the real firmware ELF in simavr (valve_fil), UART0 on a real
 // pseudo-terminal, the host's SerialValve on the other end, the valve plant on the ADC.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <thread>
 
 #include "agents/guides/pi_guide.h"
+#include "core/identification.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
+#include "experiments/src/command.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"
@@ -24,25 +26,30 @@ namespace {
 using testing_bench::Emulator;
 using testing_bench::TraceEvent;
 
-#define REQUIRE_EMULATOR()                                                                \
-  if (!testing_bench::emulator_built())                                                   \
+#define REQUIRE_EMULATOR()              \
+  if (!testing_bench::emulator_built()) \
   GTEST_SKIP() << "valve_fil not built (VALVERL_BUILD_SIMAVR off or libsimavr-dev missing)"
 
 // Simulated seconds per wall second. The host's wall-clock latency (pty thread, scheduling
 // on a shared CI machine: p90 ~2.6 ms measured) is multiplied by this in simulated time, so
 // a higher speed makes the host late for ticks that a real bench would make in time.
-constexpr double kSpeed = 5.0;
+// VALVERL_FIL_SPEED overrides it to find how fast this machine keeps up.
+const double kSpeed = [] {
+  const char* s = std::getenv("VALVERL_FIL_SPEED");
+  return s ? std::atof(s) : 1.0;
+}();
 
 std::string temp_path(const std::string& name) {
-  return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" + std::to_string(getpid());
+  return std::string(VALVERL_BINARY_DIR) + "/firmware/test_" + name + "_" +
+         std::to_string(getpid());
 }
 
 HardwareConfig config_for(const Emulator& emu) {
   HardwareConfig h;
   h.port = emu.pty();
-  // At kSpeed = 5 one 50 ms period is 10 ms of wall time; 200 ms of wall time is still 20
-  // periods: generous for a loaded CI machine.
-  h.sample_timeout_ms = 200;
+  // 40 periods at 1x: on a loaded CI machine the host and the emulator can be descheduled
+  // for 100-200 ms (measured next to CPU-bound processes). The timeout's own test sets 200.
+  h.sample_timeout_ms = 2000;
   return h;
 }
 
@@ -59,8 +66,8 @@ EnvConfig step_task(double reference, int steps) {
 }
 
 struct Tracking {
-  double mean_error = 0.0;    // mean |alpha - alpha_ref| over the episode
-  double final_error = 0.0;   // mean over the last quarter: steady state
+  double mean_error = 0.0;   // mean |alpha - alpha_ref| over the episode
+  double final_error = 0.0;  // mean over the last quarter: steady state
   std::vector<double> angles;
 };
 
@@ -116,8 +123,9 @@ TEST(HardwareConfig, IsValidatedWhereTheYamlEnters) {
     EXPECT_NE(std::string(e.what()).find("exp.yaml"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("baud"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(read_config<HardwareConfig>(YAML::Load("{prot: /dev/x}"), "exp.yaml", "env.hardware"),
-               ConfigError);
+  EXPECT_THROW(
+      read_config<HardwareConfig>(YAML::Load("{prot: /dev/x}"), "exp.yaml", "env.hardware"),
+      ConfigError);
 }
 
 TEST(SerialValve, MissingPortIsAClearError) {
@@ -127,7 +135,8 @@ TEST(SerialValve, MissingPortIsAClearError) {
     SerialValve v(h, load_valve("valve1"));
     FAIL();
   } catch (const BackendError& e) {
-    EXPECT_NE(std::string(e.what()).find("cannot open /nonexistent/ttyACM9"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("cannot open /nonexistent/ttyACM9"), std::string::npos)
+        << e.what();
   }
   EXPECT_TRUE(EnvRegistry::instance().contains("hardware"));
 }
@@ -145,14 +154,17 @@ TEST(Fil, PiTracksAStepLikeOnTheSimulator) {
     const Tracking on_bench = run_pi(bench, valve, 11);
     const Tracking on_sim = run_pi(sim, valve, 11);
     auto& sv = static_cast<SerialValve&>(bench.backend());
-    std::printf("[ measured ] step to %.1f: mean |error| bench %.4f, simulator %.4f; steady state "
-                "bench %.4f, simulator %.4f; missed samples %llu, stale %llu\n",
-                ref, on_bench.mean_error, on_sim.mean_error, on_bench.final_error, on_sim.final_error,
-                static_cast<unsigned long long>(sv.stats().missed),
-                static_cast<unsigned long long>(sv.stats().stale));
-    const int rise_bench = rise_steps(on_bench.angles, ref), rise_sim = rise_steps(on_sim.angles, ref);
-    std::printf("[ measured ] step to %.1f: 90 %% rise in %d steps on the bench, %d on the simulator\n",
-                ref, rise_bench, rise_sim);
+    std::printf(
+        "[ measured ] step to %.1f: mean |error| bench %.4f, simulator %.4f; steady state "
+        "bench %.4f, simulator %.4f; missed samples %llu, stale %llu\n",
+        ref, on_bench.mean_error, on_sim.mean_error, on_bench.final_error, on_sim.final_error,
+        static_cast<unsigned long long>(sv.stats().missed),
+        static_cast<unsigned long long>(sv.stats().stale));
+    const int rise_bench = rise_steps(on_bench.angles, ref),
+              rise_sim = rise_steps(on_sim.angles, ref);
+    std::printf(
+        "[ measured ] step to %.1f: 90 %% rise in %d steps on the bench, %d on the simulator\n",
+        ref, rise_bench, rise_sim);
     // The PI reaches the reference on the emulated bench...
     EXPECT_LT(on_bench.final_error, 0.02);
     // ...and tracks as on the simulator alone. The loops differ in their sample-to-PWM
@@ -172,17 +184,18 @@ TEST(Fil, PiTracksAStepLikeOnTheSimulator) {
     if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
   ASSERT_GT(phase.size(), 100u);
   std::sort(phase.begin(), phase.end());
-  std::printf("[ measured ] tick-to-PWM delay (simulated ms): min %.1f, median %.1f, p90 %.1f, max %.1f "
-              "over %zu commands\n",
-              phase.front(), phase[phase.size() / 2], phase[phase.size() * 9 / 10], phase.back(),
-              phase.size());
+  std::printf(
+      "[ measured ] tick-to-PWM delay (simulated ms): min %.1f, median %.1f, p90 %.1f, max %.1f "
+      "over %zu commands\n",
+      phase.front(), phase[phase.size() / 2], phase[phase.size() * 9 / 10], phase.back(),
+      phase.size());
   std::remove(trace.c_str());
 }
 
 TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   REQUIRE_EMULATOR();
   const std::string trace = temp_path("silence");
-  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  Emulator emu({"valve1", kSpeed, false, trace, {}, /*lockstep=*/false});
   SerialLink link(config_for(emu));
   link.handshake();
   proto::SamplePayload s;
@@ -196,8 +209,10 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   const auto deadline = SerialLink::Clock::now() + std::chrono::seconds(2);
   while (!dropped && link.next_frame(f, deadline) == LinkStatus::kOk) {
     if (proto::parse_sample(f, zero) != proto::kOk) continue;
-    if (zero.pwm == 0) dropped = true;
-    else EXPECT_FALSE(zero.flags & proto::kFlagLinkTimeout);
+    if (zero.pwm == 0)
+      dropped = true;
+    else
+      EXPECT_FALSE(zero.flags & proto::kFlagLinkTimeout);
   }
   ASSERT_TRUE(dropped) << "the firmware kept driving the motor";
   EXPECT_TRUE(zero.flags & proto::kFlagLinkTimeout);
@@ -224,16 +239,39 @@ TEST(Fil, LinkSilenceDrivesPwmToZeroWithinThreeTicks) {
   const double dt = zero_at - last_rx;
   std::printf("[ measured ] PWM 0 written %.1f ms of simulated time after the last received byte\n",
               1e3 * dt);
-  EXPECT_GT(dt, 0.100);           // at least two ticks held (the watchdog is not trigger-happy)
+  EXPECT_GT(dt, 0.100);              // at least two ticks held (the watchdog is not trigger-happy)
   EXPECT_LE(dt, 3 * 0.050 + 0.005);  // within three ticks (+ the tick's ADC sampling)
+  std::remove(trace.c_str());
+}
+
+TEST(Fil, FirmwareClampsToItsEepromRange) {
+  REQUIRE_EMULATOR();
+  const std::string trace = temp_path("clamp");
+  Emulator emu({"valve1", kSpeed, false, trace, {}});
+  SerialLink link(config_for(emu));  // no host clamp on this path: the firmware's alone
+  link.handshake();
+  proto::SamplePayload s;
+  for (int k = 0; k < 5; ++k) s = hold_one_tick(link, proto::kPwmScale);  // duty 1.0 asked
+  EXPECT_EQ(s.pwm, 8000);                                                 // valve1's control_max
+  EXPECT_TRUE(s.flags & proto::kFlagClamped);
+  s = hold_one_tick(link, 4000);
+  EXPECT_EQ(s.pwm, 4000);
+  EXPECT_FALSE(s.flags & proto::kFlagClamped);
+  hold_one_tick(link, 0);
+  emu.stop();
+  double max_duty = 0.0;
+  for (const TraceEvent& e : Emulator::read_trace(trace))
+    if (e.kind == "pwm") max_duty = std::max(max_duty, e.value);
+  EXPECT_NEAR(max_duty, 0.8, 1e-9);  // OCR3C / ICR3 never exceeded the range
   std::remove(trace.c_str());
 }
 
 TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   REQUIRE_EMULATOR();
   const ValveParams valve = load_valve("valve1");
-  // Garbage on the firmware's transmit line at 3 s and 5 s of simulated time...
-  Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5:64"}});
+  // Garbage on the firmware's transmit line at 3 s of simulated time (between frames) and
+  // at 5.0045 s (inside the sample frame sent 3.5-5.4 ms after the tick: it is lost)...
+  Emulator emu({"valve1", kSpeed, false, "", {"--garbage", "3:64", "--garbage", "5.0045:64"}});
   HardwareConfig h = config_for(emu);
   h.max_missed_samples = 60;  // a burst may cost a sample; a loaded machine a few more
   const EnvConfig task = step_task(0.5, 200);
@@ -263,13 +301,16 @@ TEST(Fil, GarbageBurstIsSurvivedWithoutLosingTheEpisode) {
   const uint32_t host_errors = sv.link()->decoder().frame_errors();
   const uint32_t host_garbage = sv.link()->decoder().errors(proto::kErrGarbage);
   const uint16_t firmware_errors = sv.last_sample().rx_errors;
-  std::printf("[ measured ] garbage bursts: host rejected %u frames (%s), firmware rejected %u "
-              "frames; %llu samples missed; steady-state error %.4f\n",
-              host_errors, sv.link()->error_summary().c_str(), firmware_errors,
-              static_cast<unsigned long long>(sv.stats().missed), final_error);
+  std::printf(
+      "[ measured ] garbage bursts: host rejected %u frames (%s), firmware rejected %u "
+      "frames; %llu samples missed; steady-state error %.4f\n",
+      host_errors, sv.link()->error_summary().c_str(), firmware_errors,
+      static_cast<unsigned long long>(sv.stats().missed), final_error);
   EXPECT_GT(host_garbage, 64u);  // both bursts reached the host's decoder...
-  EXPECT_GT(firmware_errors, 0); // ...and the host's bursts the firmware's
-  EXPECT_LT(final_error, 0.03);  // the loop kept tracking
+  EXPECT_GE(sv.link()->decoder().errors(proto::kErrBadCrc), 1u);  // one split a sample...
+  EXPECT_GE(sv.stats().missed, 1u);                               // ...which was missed...
+  EXPECT_GT(firmware_errors, 0);  // ...and the host's bursts the firmware's
+  EXPECT_LT(final_error, 0.03);   // the loop kept tracking
 }
 
 TEST(Fil, KilledEmulatorEndsTheEpisodeWithAClearError) {
@@ -305,8 +346,10 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
   const ValveParams valve = load_valve("valve1");
   const std::string trace = temp_path("stall");
   Emulator emu({"valve1", kSpeed, false, trace, {}});
+  HardwareConfig h = config_for(emu);
+  h.sample_timeout_ms = 200;  // the default
   const EnvConfig task = step_task(0.4, 100);
-  ValveEnv env(task, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
   const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
   Observation x = env.reset(1);
   for (int k = 0; k < 30; ++k) x = env.step(pi.control(x)).observation;
@@ -320,7 +363,8 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
   EXPECT_NE(message.find("no sample within 200 ms"), std::string::npos) << message;
   EXPECT_NE(message.find("PWM 0 commanded"), std::string::npos) << message;
   emu.signal(SIGCONT);
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // 1 s of simulated time
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));  // 1 s simulated
   emu.stop();
   // The host's PWM 0 reached the firmware at once, well before its watchdog would have.
   const auto ev = Emulator::read_trace(trace);
@@ -333,9 +377,82 @@ TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
       break;
     }
   ASSERT_GT(zero_at, 0.0);
-  std::printf("[ measured ] stalled board: PWM 0 applied %.1f ms (simulated) after the last drive\n",
-              1e3 * (zero_at - last_drive));
+  std::printf(
+      "[ measured ] stalled board: PWM 0 applied %.1f ms (simulated) after the last drive\n",
+      1e3 * (zero_at - last_drive));
   EXPECT_LT(zero_at - last_drive, 0.060);  // the watchdog would take >= 100 ms
+  std::remove(trace.c_str());
+}
+
+TEST(Fil, HostTooLateForTheWatchdogEndsTheEpisode) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  Emulator emu({"valve1", kSpeed, false, "", {}, /*lockstep=*/false});
+  HardwareConfig h = config_for(emu);
+  h.max_missed_samples = 1000;  // so that the firmware's own verdict is what ends it
+  const EnvConfig task = step_task(0.5, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(2);
+  for (int k = 0; k < 20; ++k) x = env.step(pi.control(x)).observation;
+  // A host stalled for 1 s of simulated time (a long gradient step, say): the firmware's
+  // watchdog drops the PWM, and the samples say so.
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(1000 / kSpeed)));
+  std::string message;
+  try {
+    env.step(pi.control(x));
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("link watchdog tripped"), std::string::npos) << message;
+  // The next episode resumes the link.
+  EXPECT_NO_THROW(env.reset());
+}
+
+TEST(Fil, HungFirmwareIsResetByTheAvrWatchdog) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("hang");
+  // At 3 s of simulated time the firmware's tick stops being serviced, as in a hung main
+  // loop: nothing resets the AVR watchdog any more.
+  Emulator emu({"valve1", kSpeed, false, trace, {"--hang-at", "3"}});
+  HardwareConfig h = config_for(emu);
+  // Longer than the AVR watchdog (250 ms of simulated time at any speed): the host sees the
+  // board come back rather than timing out first.
+  h.sample_timeout_ms = static_cast<int>(1000 / std::min(kSpeed, 1.0));
+  const EnvConfig task = step_task(0.5, 100);
+  ValveEnv env(task, valve, std::make_unique<SerialValve>(h, valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  Observation x = env.reset(5);
+  std::string message;
+  int steps = 0;
+  try {
+    for (; steps < 100; ++steps) x = env.step(pi.control(x)).observation;
+  } catch (const BackendError& e) {
+    message = e.what();
+  }
+  std::printf("[ measured ] hung firmware, step %d: %s\n", steps, message.c_str());
+  EXPECT_LT(steps, 100);
+  EXPECT_NE(message.find("the firmware restarted (tick went from"), std::string::npos) << message;
+  // The board came back with its EEPROM settings: the next episode runs.
+  auto& sv = static_cast<SerialValve&>(env.backend());
+  ASSERT_NO_THROW(x = env.reset());
+  EXPECT_TRUE(sv.firmware_info().flags & proto::kFlagWatchdogReset);  // reported on reconnect
+  for (int k = 0; k < 20; ++k) ASSERT_NO_THROW(x = env.step(pi.control(x)).observation);
+  emu.stop();
+  double hang = -1.0, reset = -1.0, zero_after_hang = -1.0;
+  for (const TraceEvent& e : Emulator::read_trace(trace)) {
+    if (e.kind == "hang") hang = e.t;
+    if (e.kind == "reset") reset = e.t;
+    if (e.kind == "pwm" && hang > 0.0 && zero_after_hang < 0.0 && e.value == 0.0)
+      zero_after_hang = e.t;
+  }
+  ASSERT_GT(hang, 0.0);
+  ASSERT_GT(reset, hang);
+  std::printf("[ measured ] AVR watchdog reset %.1f ms after the hang; PWM 0 %.1f ms after it\n",
+              1e3 * (reset - hang), 1e3 * (zero_after_hang - hang));
+  EXPECT_LE(reset - hang, 0.050 + 0.250 + 0.010);  // last wdt_reset at a tick + 250 ms
+  EXPECT_LE(zero_after_hang - hang, 0.310);
   std::remove(trace.c_str());
 }
 
@@ -380,8 +497,10 @@ TEST(Fil, FreshBoardIsRefusedUntilSetUp) {
 TEST(Fil, HardwareEnvFromYaml) {
   REQUIRE_EMULATOR();
   Emulator emu({"valve1", kSpeed, false, "", {}});
-  const YAML::Node node = YAML::Load("{type: hardware, valve: valve1, episode_steps: 20, settle_steps: 5, "
-                                     "hardware: {port: " + emu.pty() + "}}");
+  const YAML::Node node = YAML::Load(
+      "{type: hardware, valve: valve1, episode_steps: 20, settle_steps: 5, "
+      "hardware: {port: " +
+      emu.pty() + "}}");
   const EnvConfig c = read_config<EnvConfig>(node, "exp.yaml", "env");
   std::unique_ptr<Env> env = make_env(c, "exp.yaml");
   EXPECT_EQ(env->name(), "bench valve1 on " + emu.pty());
@@ -392,6 +511,85 @@ TEST(Fil, HardwareEnvFromYaml) {
   EXPECT_TRUE(r.truncated);
   EXPECT_NEAR(r.info.applied_control, 0.3, 1e-3);
   EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
+}
+
+// The paper's identification (section III-A) on the emulated bench and on the simulator: a
+// PRBS around an operating point, an ARX fit. firmware_core.h explains why the delay between
+// a sample and the PWM it causes makes |b2| > |b1|. The firmware and the line take 6.9 ms of
+// it (lockstep: this host's own time is not counted); the emulator adds 13 ms on the
+// host-to-board bytes (the paper's USB link and Python host) so the whole delay is valve1's
+// modelled latency_s (19.8 ms).
+TEST(Fil, ArxIdentifiedOnTheEmulatedBench) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  const std::string trace = temp_path("arx");
+  Emulator emu({"valve1", kSpeed, false, trace, {"--link-delay-ms", "13"}});
+  PrbsConfig p;
+  p.bits = 9;
+  p.length = 300;  // 15 s
+  const std::vector<double> u = prbs(p);
+  auto identify = [&](ValveBackend& b) {
+    Rng rng(3);
+    b.begin_episode(rng);
+    for (int k = 0; k < 40; ++k) b.apply(p.centre, rng);  // settle at the operating point
+    std::vector<double> angle, control;
+    for (double uk : u) {
+      control.push_back(uk);
+      angle.push_back(b.apply(uk, rng).angle);
+    }
+    // angle[t] follows control[t]: align as fit_arx expects (angle[t] after control[t-1]).
+    angle.insert(angle.begin(), angle.front());
+    control.push_back(control.back());
+    return fit_arx(angle, control);
+  };
+  SerialValve bench(config_for(emu), valve);
+  SimulatedValve sim(valve);
+  const ArxModel on_bench = identify(bench);
+  const ArxModel on_sim = identify(sim);
+  std::printf(
+      "[ measured ] ARX on the emulated bench: a %.3f b1 %.3f b2 %.3f (rmse %.4f, %llu missed)\n",
+      on_bench.a, on_bench.b1, on_bench.b2, on_bench.rmse,
+      static_cast<unsigned long long>(bench.stats().missed));
+  std::printf(
+      "[ measured ] ARX on the simulator:      a %.3f b1 %.3f b2 %.3f (rmse %.4f); paper a %.2f "
+      "b1 %.2f b2 %.2f\n",
+      on_sim.a, on_sim.b1, on_sim.b2, on_sim.rmse, valve.paper.a, valve.paper.b1, valve.paper.b2);
+  emu.stop();
+  std::vector<double> phase;
+  for (const TraceEvent& e : Emulator::read_trace(trace))
+    if (e.kind == "pwm" && e.t > 0.1) phase.push_back(1e3 * std::fmod(e.t, 0.05));
+  std::sort(phase.begin(), phase.end());
+  ASSERT_GT(phase.size(), 100u);
+  std::printf("[ measured ] tick-to-PWM delay with the 13 ms link delay: median %.1f ms\n",
+              phase[phase.size() / 2]);
+  std::remove(trace.c_str());
+  // A missed tick holds one command for two periods: one in 300 barely moves the fit, but
+  // more would mean the loop was not the one modelled.
+  EXPECT_LE(bench.stats().missed, 2u);
+  EXPECT_GT(std::abs(on_bench.b2), std::abs(on_bench.b1));  // the paper's signature
+  EXPECT_NEAR(on_bench.a, on_sim.a, 0.05);
+  EXPECT_NEAR(on_bench.b1, on_sim.b1, 0.05);
+  EXPECT_NEAR(on_bench.b2, on_sim.b2, 0.05);
+}
+
+int run_command(std::vector<std::string> args) {
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  return commands().at(args[0]).run(static_cast<int>(argv.size()), argv.data());
+}
+
+TEST(Fil, BenchCommandSetsUpAFreshBoard) {
+  REQUIRE_EMULATOR();
+  Emulator emu({"valve1", kSpeed, /*blank_eeprom=*/true, "", {}});
+  EXPECT_EQ(run_command({"board", "info", "--port", emu.pty()}), 0);
+  EXPECT_THROW(SerialValve(config_for(emu), load_valve("valve1")), BackendError);
+  EXPECT_EQ(
+      run_command({"board", "setup", "--port", emu.pty(), "--valve", "valve1", "--hold", "0.5"}),
+      0);
+  SerialValve v(config_for(emu), load_valve("valve1"));  // accepted now
+  EXPECT_EQ(v.firmware_info().pwm_max, 8000);
+  EXPECT_NEAR(v.firmware_info().raw_rest, 14720, 48);
+  EXPECT_THROW(run_command({"board", "dance", "--port", emu.pty()}), ConfigError);
 }
 
 }  // namespace
