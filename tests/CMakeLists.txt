@@ -20,6 +20,8 @@ endfunction()
 valverl_test_area(core)
 valverl_test_area(envs)
 valverl_test_area(agents)
-valverl_test_area(hardware)
+# The firmware-in-the-loop tests keep simulated time near real time: alone, or a busy
+# neighbour makes the host miss its samples.
+valverl_test_area(hardware RUN_SERIAL TRUE)
 valverl_test_area(experiments)
-valverl_test_area(learning)
+valverl_test_area(learning RUN_SERIAL TRUE)
