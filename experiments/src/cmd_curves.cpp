@@ -112,8 +112,8 @@ int run_curves(int argc, char** argv) {
 
   nlohmann::json out = nlohmann::json::array();
   if (!r.count("json"))
-    std::printf("%-8s %-6s %5s %9s  %-22s %-24s %s\n", "valve", "agent", "seeds", "episodes",
-                "final eval mse", "95% CI", "episodes to reach target (seeds reaching)");
+    std::printf("%-8s %-6s %5s %9s  %-14s %-24s %12s  %s\n", "valve", "agent", "seeds", "episodes",
+                "final eval mse", "95% CI", "train cost", "episodes to reach target (seeds reaching)");
   for (const auto& [key, g] : groups) {
     std::vector<double> finals;
     for (const auto& run : g.runs) finals.push_back(run.eval_mse.back());
@@ -129,6 +129,13 @@ int run_curves(int argc, char** argv) {
           reach.push_back(run.eval_episode[i]);
           break;
         }
+    // The cost paid while learning (area under the training curve), per seed.
+    std::vector<double> paid;
+    for (const auto& run : g.runs) {
+      double sum = 0;
+      for (double x : run.train_cost) sum += x;
+      paid.push_back(sum);
+    }
     std::vector<std::vector<double>> costs, evals;
     for (const auto& run : g.runs) {
       costs.push_back(run.train_cost);
@@ -144,6 +151,7 @@ int run_curves(int argc, char** argv) {
     if (r.count("json")) {
       nlohmann::json j = {{"valve", key.first}, {"agent", key.second}, {"seeds", g.runs.size()},
                           {"episodes", episodes}, {"final_eval_mse", {{"mean", mean(finals)}, {"lo", ci.lo}, {"hi", ci.hi}, {"per_seed", finals}}},
+                          {"training_cost_total", {{"mean", mean(paid)}, {"per_seed", paid}}},
                           {"target_mse", std::isnan(target) ? nlohmann::json(nullptr) : nlohmann::json(target)},
                           {"episodes_to_target", {{"mean", reach.empty() ? nlohmann::json(nullptr) : nlohmann::json(mean(reach))},
                                                   {"per_seed", reach}, {"seeds_reaching", reach.size()}}},
@@ -151,9 +159,9 @@ int run_curves(int argc, char** argv) {
                           {"eval_mse", {{"episode", eval.episode}, {"mean", eval.mean}, {"lo", eval.lo}, {"hi", eval.hi}}}};
       out.push_back(j);
     } else {
-      std::printf("%-8s %-6s %5zu %9d  %-22s [%.6f, %.6f]   %s\n", key.first.c_str(), key.second.c_str(),
+      std::printf("%-8s %-6s %5zu %9d  %-14s [%.6f, %.6f] %12.1f  %s\n", key.first.c_str(), key.second.c_str(),
                   g.runs.size(), episodes, fmt::format("{:.6f}", mean(finals)).c_str(), ci.lo, ci.hi,
-                  key.second == "guide" ? "-" : reach_text.c_str());
+                  mean(paid), key.second == "guide" ? "-" : reach_text.c_str());
     }
   }
   if (r.count("json")) print_json(out);
