@@ -118,7 +118,7 @@ def main():
         ax_e.legend()
         ax_c.grid(alpha=0.3)
         ax_e.grid(alpha=0.3)
-    fig.suptitle("Learning curves, mean and 95 % bootstrap CI over seeds (cf. paper Fig. 5)")
+    fig.suptitle("Learning curves: mean and 95 % bootstrap CI over seeds (cf. paper Fig. 5)", fontsize=10)
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
