@@ -185,3 +185,41 @@ TEST(Guides, ScheduledPiIsRegisteredAndDrivesPiRl) {
 
 }  // namespace
 }  // namespace valverl
+
+#include <nlohmann/json.hpp>
+
+#include "experiments/src/command.h"
+
+namespace valverl {
+namespace {
+
+TEST(Curves, AggregatesRunsByAgentAndValve) {
+  const fs::path dir = fresh_dir("curves");
+  for (uint64_t seed : {0, 1}) {
+    ExperimentConfig c = tiny("pirl");
+    c.seed = seed;
+    run(c, dir / ("pirl_" + std::to_string(seed)));
+  }
+  run(tiny("guide"), dir / "guide");
+  std::vector<std::string> args = {"curves", dir.string(), "--json", "--smooth", "1"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  testing::internal::CaptureStdout();
+  const int code = commands().at("curves").run(static_cast<int>(argv.size()), argv.data());
+  const auto j = nlohmann::json::parse(testing::internal::GetCapturedStdout());
+  EXPECT_EQ(code, 0);
+  ASSERT_EQ(j.size(), 2u);  // (valve1, guide), (valve1, pirl)
+  const auto& pirl = j[1];
+  EXPECT_EQ(pirl["agent"], "pirl");
+  EXPECT_EQ(pirl["seeds"], 2);
+  EXPECT_EQ(pirl["train_cost"]["mean"].size(), 4u);
+  // The per-episode mean is the mean of the two seeds' costs.
+  const auto a = column(dir / "pirl_0", "tables/train/cost"), b = column(dir / "pirl_1", "tables/train/cost");
+  EXPECT_NEAR(pirl["train_cost"]["mean"][2].get<double>(), 0.5 * (a[2] + b[2]), 1e-12);
+  EXPECT_LE(pirl["train_cost"]["lo"][2].get<double>(), pirl["train_cost"]["mean"][2].get<double>());
+  // The default target is the guide's MSE, which PI-RL matches (not beats) at episode 0.
+  EXPECT_DOUBLE_EQ(pirl["target_mse"].get<double>(), column(dir / "guide", "tables/eval/mse").back());
+}
+
+}  // namespace
+}  // namespace valverl
