@@ -48,6 +48,10 @@ constexpr double kTolClosing = 0.05;  // PWM_MAX within +/-0.05
 // The crossing sits between the last open level and PWM_MAX, so that PWM_MAX closes and the
 // level below it does not.
 constexpr double kClosingAim = 0.025;
+// What tests/envs/test_calibration.cpp asks of a staircase.
+constexpr double kMinGap = 0.03;
+constexpr double kMinGapAsymmetry = 0.15;
+constexpr double kMinSpread = 0.01;
 // The staircase goes this far above PWM_MAX, to see where the plate closes.
 constexpr double kStaircaseHeadroom = 0.10;
 
@@ -65,15 +69,19 @@ double sample_std(const std::vector<double>& v) {
   return v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;
 }
 
+// Top of the evaluation staircase; NaN: PWM_MAX + kStaircaseHeadroom.
+double g_staircase_top = std::numeric_limits<double>::quiet_NaN();
+
 StaircaseConfig calibration_staircase(const ValveParams& v) {
   StaircaseConfig c;
-  c.pwm_max = std::min(1.0, v.paper.pwm_max + kStaircaseHeadroom);
+  c.pwm_max = std::isnan(g_staircase_top) ? std::min(1.0, v.paper.pwm_max + kStaircaseHeadroom)
+                                          : g_staircase_top;
   return c;
 }
 
 // The ARX over `seeds` (seed_base, seed_base + 1, ...) and one staircase (seed staircase_seed).
 Evaluation evaluate(const ValveParams& v, const IdentificationConfig& id, uint64_t seed_base,
-                    int seeds, uint64_t staircase_seed, bool with_staircase = true) {
+                    int seeds, uint64_t staircase_seed, int staircase_repeats = 5) {
   Evaluation e;
   std::vector<double> as, b1s, b2s;
   for (int k = 0; k < seeds; ++k) {
@@ -96,10 +104,12 @@ Evaluation evaluate(const ValveParams& v, const IdentificationConfig& id, uint64
   auto sq = [](double x) { return x * x; };
   e.objective = sq((e.a - v.paper.a) / kTolA) + sq((e.b1 - v.paper.b1) / kTolB) +
                 sq((e.b2 - v.paper.b2) / kTolB);
-  if (with_staircase) {
+  if (staircase_repeats > 0) {
     SimulatedValve valve(v);
     Rng rng(staircase_seed);
-    e.staircase = run_staircase(valve, rng, calibration_staircase(v));
+    StaircaseConfig sc = calibration_staircase(v);
+    sc.repeats = staircase_repeats;
+    e.staircase = run_staircase(valve, rng, sc);
     const double cross = e.staircase.closing_crossing;
     e.objective += std::isnan(cross) ? 100.0
                                      : sq((cross - (v.paper.pwm_max - kClosingAim)) / kTolClosing);
@@ -127,6 +137,7 @@ const std::map<std::string, FreeParameter>& free_parameters() {
       {"coulomb_closing", {&PlantParams::coulomb_closing, 0.0, 0.3, 0.005}},
       {"coulomb_growth", {&PlantParams::coulomb_growth, 0.0, 3.0, 0.1}},
       {"stiction_ratio", {&PlantParams::stiction_ratio, 1.0, 4.0, 0.1}},
+      {"stiction_ratio_stop", {&PlantParams::stiction_ratio_stop, 1.0, 5.0, 0.2}},
       {"torque_constant", {&PlantParams::torque_constant, 0.05, 2.0, 0.03}},
   };
   return table;
@@ -232,7 +243,8 @@ struct PiBand {
 // The published PI gains on ValveEnv with the 5 s schedule (references held 100 steps).
 // A hold's steady part is its last 3 s; it "oscillates" when the angle's peak-to-peak there
 // exceeds kOscillationP2p (10x the sensor noise) and the error changes sign at least twice.
-std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed) {
+std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed,
+                             std::ostream* trace = nullptr) {
   constexpr double kOscillationP2p = 0.03;
   constexpr int kHold = 100, kSteadyFrom = 40;
   std::vector<PiBand> bands = {{"low (ref < 0.35)", 0.0, 0.35}, {"mid", 0.35, 0.65},
@@ -251,7 +263,11 @@ std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed) 
       const double ref = x.reference;
       std::vector<double> err;
       for (int k = 0; k < kHold; ++k) {
-        const StepResult r = env.step(pi.control(x));
+        const double u = pi.control(x);
+        const StepResult r = env.step(u);
+        if (trace)
+          *trace << ep << "," << r.info.time_s << "," << ref << "," << r.info.sensor_angle << "," << u
+                 << "\n";
         if (k >= kSteadyFrom) err.push_back(r.info.sensor_angle - ref);
         x = r.observation;
       }
@@ -321,7 +337,7 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["b1_std"] = e.b1_std;
   j["b2_std"] = e.b2_std;
   nlohmann::json per_seed = nlohmann::json::array();
-  for (const auto& m : e.models) per_seed.push_back({{"a", m.a}, {"b1", m.b1}, {"b2", m.b2}, {"rmse", m.rmse}});
+  for (const auto& m : e.models) per_seed.push_back({{"a", m.a}, {"b1", m.b1}, {"b2", m.b2}, {"rmse", m.rmse}, {"mean_angle", m.mean_angle}});
   j["per_seed"] = per_seed;
   const StaircaseResult& s = e.staircase;
   auto num = [](double x) { return std::isnan(x) ? nlohmann::json(nullptr) : nlohmann::json(x); };
@@ -330,6 +346,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["release_pwm"] = num(s.release_pwm);
   j["max_gap"] = s.max_gap;
   j["max_gap_pwm"] = s.max_gap_pwm;
+  j["stop_lag"] = num(s.stop_lag);
+  j["rest_lag"] = num(s.rest_lag);
   j["gap_low"] = s.gap_low;
   j["gap_high"] = s.gap_high;
   j["gap_asymmetry"] = s.gap_asymmetry;
@@ -339,6 +357,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
   j["levels"] = s.levels;
   j["up"] = s.up;
   j["down"] = s.down;
+  j["up_by_repeat"] = s.up_by_repeat;
+  j["down_by_repeat"] = s.down_by_repeat;
   j["up_std"] = s.up_std;
   j["down_std"] = s.down_std;
   j["objective"] = e.objective;
@@ -349,7 +369,8 @@ nlohmann::json to_json(const Evaluation& e, const ValveParams& v) {
                           std::abs(s.closing_pwm - v.paper.pwm_max) <= kTolClosing + 1e-9;
   j["arx_ok"] = arx_ok;
   j["closing_ok"] = closing_ok;
-  j["hysteresis_ok"] = s.max_gap > 0.0 && s.gap_low > 0.0 && s.gap_high > 0.0;
+  j["hysteresis_ok"] = s.max_gap > 0.0 && s.gap_low > 0.0 && s.gap_high > 0.0 &&
+                       s.stop_lag != s.rest_lag;
   return j;
 }
 
@@ -361,10 +382,12 @@ void print_evaluation(const Evaluation& e, const ValveParams& v, const std::stri
                            e.models.size(), e.a, e.a_std, e.b1, e.b1_std, e.b2, e.b2_std, v.paper.a,
                            v.paper.b1, v.paper.b2);
   std::cout << fmt::format("  staircase: closing PWM {} (crossing {:.3f}, paper {:.2f}), release "
-                           "PWM {}, max gap {:.3f} at {:.2f}, gap low/high {:.3f}/{:.3f} "
-                           "(asymmetry {:.2f}), spread std mean {:.3f} max {:.3f}, max range {:.3f}\n",
+                           "PWM {}, lag at stop/rest {}/{}, max gap {:.3f} at {:.2f}, gap low/high "
+                           "{:.3f}/{:.3f} (asymmetry {:.2f}), spread std mean {:.3f} max {:.3f}, max "
+                           "range {:.3f}\n",
                            format_number(s.closing_pwm), s.closing_crossing, v.paper.pwm_max,
-                           format_number(s.release_pwm), s.max_gap, s.max_gap_pwm, s.gap_low,
+                           format_number(s.release_pwm), format_number(s.stop_lag),
+                           format_number(s.rest_lag), s.max_gap, s.max_gap_pwm, s.gap_low,
                            s.gap_high, s.gap_asymmetry, s.spread_mean_std, s.spread_max_std,
                            s.spread_max_range);
   std::cout << "  level:";
@@ -389,15 +412,24 @@ int run_calibrate(int argc, char** argv) {
       ("free", "comma-separated free parameters for --search",
        cxxopts::value<std::string>()->default_value("spring_rise,spring_cubic,viscous,latency_s"))
       ("calibration-seeds", "identification seeds used by the search",
-       cxxopts::value<int>()->default_value("8"))
+       cxxopts::value<int>()->default_value("20"))
       ("calibration-seed-base", "first search seed (disjoint from the evaluation seeds)",
        cxxopts::value<uint64_t>()->default_value("1001"))
       ("max-evals", "objective evaluations for the search", cxxopts::value<int>()->default_value("250"))
       ("amplitude", "PRBS amplitude", cxxopts::value<double>()->default_value("0.05"))
+      ("staircase-max", "top PWM of the evaluation staircase (default: PWM_MAX + 0.10; the "
+       "paper's own test stops at PWM_MAX)", cxxopts::value<double>())
       ("set", "override a plant parameter before evaluating: key=value (repeatable)",
        cxxopts::value<std::vector<std::string>>())
       ("out", "write the (calibrated) valve parameter file here", cxxopts::value<std::string>())
+      ("note", "a comment line for the written file's header (e.g. where --valve came from)",
+       cxxopts::value<std::vector<std::string>>())
       ("pi", "also run the paper's PI (published gains) on the 5 s schedule for N episodes",
+       cxxopts::value<int>()->default_value("0"))
+      ("pi-trace", "write the PI runs as CSV (episode,time_s,reference,angle,control)",
+       cxxopts::value<std::string>())
+      ("groups", "robustness: also evaluate N disjoint seed groups (ARX over --seeds seeds and one "
+       "staircase each, seeds from 5000) and count how many meet each target",
        cxxopts::value<int>()->default_value("0"))
       ("json", "print one JSON object on stdout")
       ("h,help", "print this help");
@@ -418,6 +450,10 @@ int run_calibrate(int argc, char** argv) {
   }
   IdentificationConfig id;
   id.amplitude = args["amplitude"].as<double>();
+  if (args.count("staircase-max")) {
+    if (args.count("search")) throw ConfigError("--staircase-max: not with --search (the search needs headroom above PWM_MAX)");
+    g_staircase_top = args["staircase-max"].as<double>();
+  }
   const int seeds = args["seeds"].as<int>();
   const uint64_t seed_base = args["seed-base"].as<uint64_t>();
   const bool json = args.count("json") > 0;
@@ -451,7 +487,8 @@ int run_calibrate(int argc, char** argv) {
       return v;
     };
     auto objective = [&](const std::vector<double>& x) {
-      return evaluate(with(x), id, cal_base, cal_seeds, cal_base + 500).objective;
+      // 20 staircase repeats: the closing PWM of 5 repeats is too noisy a target.
+      return evaluate(with(x), id, cal_base, cal_seeds, cal_base + 500, 20).objective;
     };
     const double j0 = objective(x0);
     int evals = 0;
@@ -476,13 +513,47 @@ int run_calibrate(int argc, char** argv) {
   for (auto it = report.begin(); it != report.end(); ++it) ej[it.key()] = it.value();
   ej["amplitude"] = id.amplitude;
   if (const int episodes = args["pi"].as<int>(); episodes > 0) {
-    for (const PiBand& b : pi_check(valve, episodes, seed_base)) {
+    std::ofstream trace;
+    if (args.count("pi-trace")) {
+      trace.open(args["pi-trace"].as<std::string>());
+      if (!trace) throw ConfigError("--pi-trace: cannot write " + args["pi-trace"].as<std::string>());
+      trace << "episode,time_s,reference,angle,control\n";
+    }
+    for (const PiBand& b : pi_check(valve, episodes, seed_base, trace.is_open() ? &trace : nullptr)) {
       ej["pi"][b.name] = {{"holds", b.holds}, {"oscillating", b.oscillating}, {"rmse", b.rmse}, {"p2p", b.p2p}};
       if (!json)
         std::cout << fmt::format("PI {:<20} holds {:3d}  oscillating {:3d}  steady rmse {:.4f}  "
                                  "mean peak-to-peak {:.4f}\n",
                                  b.name, b.holds, b.oscillating, b.rmse, b.p2p);
     }
+  }
+  if (const int groups = args["groups"].as<int>(); groups > 0) {
+    constexpr uint64_t kGroupSeedBase = 5000;
+    int arx_ok = 0, closing_ok = 0, hysteresis_ok = 0, spread_ok = 0;
+    double worst_a = 0, worst_b1 = 0, worst_b2 = 0;
+    for (int g = 0; g < groups; ++g) {
+      const uint64_t base = kGroupSeedBase + static_cast<uint64_t>(g) * seeds;
+      const Evaluation ge = evaluate(valve, id, base, seeds, kGroupSeedBase + 100000 + g);
+      const nlohmann::json gj = to_json(ge, valve);
+      arx_ok += gj["arx_ok"].get<bool>();
+      closing_ok += gj["closing_ok"].get<bool>();
+      const StaircaseResult& st = ge.staircase;
+      hysteresis_ok += st.max_gap > kMinGap && st.gap_low > 0 && st.gap_high > 0 &&
+                       (st.stop_lag > st.rest_lag || std::abs(st.gap_asymmetry) > kMinGapAsymmetry);
+      spread_ok += st.spread_mean_std > kMinSpread;
+      worst_a = std::max(worst_a, std::abs(ge.a - valve.paper.a));
+      worst_b1 = std::max(worst_b1, std::abs(ge.b1 - valve.paper.b1));
+      worst_b2 = std::max(worst_b2, std::abs(ge.b2 - valve.paper.b2));
+    }
+    ej["groups"] = {{"groups", groups}, {"arx_ok", arx_ok}, {"closing_ok", closing_ok},
+                    {"hysteresis_ok", hysteresis_ok}, {"spread_ok", spread_ok},
+                    {"worst_abs_error", {{"a", worst_a}, {"b1", worst_b1}, {"b2", worst_b2}}}};
+    if (!json)
+      std::cout << fmt::format("robustness over {} disjoint seed groups: ARX within tolerance {}, "
+                               "closing PWM {}, asymmetric hysteresis (gap > {}) {}, spread > {} {}; "
+                               "worst |error| a {:.3f} b1 {:.3f} b2 {:.3f}\n",
+                               groups, arx_ok, closing_ok, kMinGap, hysteresis_ok, kMinSpread,
+                               spread_ok, worst_a, worst_b1, worst_b2);
   }
   if (json) {
     std::cout << ej.dump() << "\n";
@@ -494,11 +565,16 @@ int run_calibrate(int argc, char** argv) {
   if (args.count("out")) {
     std::ostringstream cmd;
     cmd << "valverl";
-    for (int i = 0; i < argc; ++i) cmd << " " << argv[i];
+    for (int i = 0; i < argc; ++i) {
+      const std::string a = argv[i];
+      cmd << " " << (a.find(' ') == std::string::npos ? a : "'" + a + "'");
+    }
     std::ostringstream header;
     header << fmt::format("# {}: simulated valve of the paper (Daoudi et al.), calibrated by valverl {} ({}).\n",
                           valve.name, kVersion, kGitDescribe);
     header << "# Reproduce: " << cmd.str() << "\n";
+    if (args.count("note"))
+      for (const auto& n : args["note"].as<std::vector<std::string>>()) header << "# " << n << "\n";
     header << log.str();
     header << fmt::format(
         "# Evaluation (seeds {}..{}, PRBS {:.2f} +/- {:.2f}): a {:.3f}+/-{:.3f}, b1 {:.3f}+/-{:.3f}, "
