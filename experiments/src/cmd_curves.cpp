@@ -33,7 +33,7 @@ std::vector<Run> find_runs(const fs::path& dir) {
   std::vector<Run> out;
   if (!fs::is_directory(dir)) throw ConfigError(dir.string() + ": not a directory");
   std::vector<fs::path> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
+  for (const auto& e : fs::recursive_directory_iterator(dir, fs::directory_options::follow_directory_symlink))
     if (e.is_regular_file() && e.path().filename() == "run.h5") files.push_back(e.path());
   std::sort(files.begin(), files.end());
   for (const auto& f : files) {
