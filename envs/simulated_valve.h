@@ -17,6 +17,7 @@ class SimulatedValve : public ValveBackend {
     state_ = plant_.step(state_, pwm, period_s(), rng);
     return {plant_.sensor_reading(state_, rng), plant_.normalised_angle(state_), pwm, 0};
   }
+  void restart() override { state_ = plant_.rest_state(); }
   void rest() override { state_.pwm = 0.0; }
   std::string describe() const override { return "simulated " + valve_.name; }
 

@@ -38,6 +38,9 @@ class ValveBackend {
   virtual ValveSample apply(double pwm, Rng& rng) = 0;
   // Drives the valve to its rest state (PWM 0: the spring returns the plate).
   virtual void rest() = 0;
+  // A seeded reset of the task starts from a known state where the backend can: the
+  // simulator puts the plate at rest; the bench cannot, and leaves it where it is.
+  virtual void restart() {}
   virtual double period_s() const { return 0.05; }
   virtual std::string describe() const = 0;
 };

@@ -36,6 +36,9 @@ Observation ValveEnv::reset(std::optional<uint64_t> seed) {
     plant_rng_ = root.split(kPlantStream);
     noise_rng_ = root.split(kNoiseStream);
     seeded_ = true;
+    // Without this the plate's state (and its hysteresis) would carry over from whatever
+    // ran before, and reset(seed) would not define the episode.
+    backend_->restart();
   }
   backend_->begin_episode(plant_rng_);
   // Drawn whatever the start mode, so the references do not depend on it.

@@ -159,3 +159,17 @@ TEST(ValveParams, EmbeddedValvesLoadAndBadFilesAreClear) {
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+// reset(seed) defines the episode whatever ran on the env before.
+TEST(ValveEnv, SeededResetForgetsThePast) {
+  EnvConfig c;
+  c.valve = "valve1";
+  auto fresh = make_env(c, "test"), used = make_env(c, "test");
+  used->reset(99);
+  for (int t = 0; t < 50; ++t) used->step(0.7);  // leave the plate at the stop
+  EXPECT_EQ(rollout(*fresh, 5, bang_policy, 2), rollout(*used, 5, bang_policy, 2));
+}
+}  // namespace
+}  // namespace valverl
