@@ -155,19 +155,28 @@ int run_sweep(int argc, char** argv) {
   std::map<std::string, const SweepJob*> by_id;
   for (const auto& j : m.jobs) by_id[j.id] = &j;
   int total = 0, done = 0, failed = 0, skipped = 0, already = 0, running = 0;
-  double busy_s = 0.0;
-  int finished_runs = 0;
+  // Training runs and evaluations take very different times: the ETA keeps them apart.
+  std::map<std::string, double> busy_s;
+  std::map<std::string, int> finished, pending;
   std::vector<std::string> failures;
   for (const auto& j : m.jobs)
-    if (mine.count(j.group)) ++total;
+    if (mine.count(j.group)) {
+      ++total;
+      if (!fs::exists(j.done)) ++pending[j.kind];
+    }
   const std::string who = cluster.size > 1 ? "[sweep rank " + std::to_string(cluster.rank) + "] " : "[sweep] ";
   const auto t0 = std::chrono::steady_clock::now();
   auto progress = [&]() {
-    const int left = total - done - failed - skipped - already - running;
-    const double per = finished_runs ? busy_s / finished_runs : NAN;
-    std::fprintf(stderr, "%s%d/%d done (%d earlier), %d running, %d failed, %d skipped, ETA %s\n",
-                 who.c_str(), done + already, total, already, running, failed, skipped,
-                 eta_text(per * (left + running * 0.5) / workers).c_str());
+    double eta = 0.0;
+    std::string unknown;
+    for (const auto& [kind, n] : pending) {
+      if (n <= 0) continue;
+      if (finished[kind]) eta += n * busy_s[kind] / finished[kind] / workers;
+      else unknown += " + the " + kind + " jobs";
+    }
+    std::fprintf(stderr, "%s%d/%d done (%d earlier), %d running, %d failed, %d skipped, ETA %s%s\n",
+                 who.c_str(), done + already, total, already, running, failed, skipped, eta_text(eta).c_str(),
+                 unknown.c_str());
   };
 
   // Phase 1 trains, phase 2 evaluates what trained.
@@ -182,6 +191,7 @@ int run_sweep(int argc, char** argv) {
       }
       if (!j.after.empty() && !fs::exists(by_id.at(j.after)->done)) {
         ++skipped;  // its training failed
+        --pending[j.kind];
         continue;
       }
       Job job{j.id, {exe}, j.log};
@@ -196,8 +206,10 @@ int run_sweep(int argc, char** argv) {
     };
     cb.finished = [&](const Job& job, const JobResult& res) {
       --running;
-      busy_s += res.wall_s;
-      ++finished_runs;
+      const std::string& kind = by_id.at(job.id)->kind;
+      busy_s[kind] += res.wall_s;
+      ++finished[kind];
+      --pending[kind];
       if (res.exit_code == 0) {
         ++done;
         if (by_id.at(job.id)->kind == "train") std::ofstream(by_id.at(job.id)->done) << "done\n";
