@@ -95,6 +95,7 @@ int run_sweep(int argc, char** argv) {
     ("episodes", "Training budget of every run (e.g. a smoke test)", cxxopts::value<int>())
     ("set", "Override for every training run, key=value (repeatable)", cxxopts::value<std::vector<std::string>>())
     ("dry-run", "Print the manifest and run nothing")
+    ("only", "Run only one phase: train, or eval (evaluates the runs that finished training)", cxxopts::value<std::string>())
     ("task", "Run only group K of the manifest (a Slurm array task)", cxxopts::value<int>())
     ("emit-slurm", "Write a Slurm job-array script for this sweep and exit", cxxopts::value<std::string>());
   options.parse_positional({"sweep"});
@@ -180,7 +181,11 @@ int run_sweep(int argc, char** argv) {
   };
 
   // Phase 1 trains, phase 2 evaluates what trained.
+  const std::string only = r.count("only") ? r["only"].as<std::string>() : "";
+  if (!only.empty() && only != "train" && only != "eval")
+    throw ConfigError("--only: value '" + only + "' is not one of {train, eval}");
   for (const char* phase : {"train", "eval"}) {
+    if (!only.empty() && only != phase) continue;
     std::vector<Job> jobs;
     std::vector<const SweepJob*> chosen;
     for (const auto& j : m.jobs) {
