@@ -61,6 +61,26 @@ nlohmann::json eval_tags(const SweepEvaluation& e) {
           {"control_noise", e.control_noise}, {"eval_seed", e.seed}};
 }
 
+// Evaluation `e` of what `args` names (a trained policy or a controller), in `group`,
+// after job `after` ("" = none).
+SweepJob eval_job(const std::string& dir, const std::string& group, const std::string& after,
+                  std::vector<std::string> args, const SweepEvaluation& e, const nlohmann::json& tags) {
+  SweepJob ev;
+  ev.id = group + "__" + e.name;
+  ev.kind = "eval";
+  ev.group = group;
+  ev.after = after;
+  const auto more = eval_args(e);
+  args.insert(args.end(), more.begin(), more.end());
+  ev.done = dir + "/evals/" + ev.id + ".json";
+  args.insert(args.end(), {"--out", dir + "/evals/" + ev.id + ".h5", "--json-out", ev.done});
+  ev.args = std::move(args);
+  ev.log = dir + "/logs/" + ev.id + ".log";
+  ev.tags = tags;
+  ev.tags.update(eval_tags(e));
+  return ev;
+}
+
 }  // namespace
 
 SweepConfig load_sweep(const std::string& path) {
@@ -126,23 +146,8 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
                       {"seed", seed}, {"grid", grid}};
         m.groups.push_back(id);
         m.jobs.push_back(train);
-        for (const auto& e : evaluations) {
-          SweepJob ev;
-          ev.id = id + "__" + e.name;
-          ev.kind = "eval";
-          ev.group = id;
-          ev.after = id;
-          ev.args = {"eval", "--policy", run_dir, "--valve", valve};
-          const auto more = eval_args(e);
-          ev.args.insert(ev.args.end(), more.begin(), more.end());
-          ev.args.insert(ev.args.end(), {"--out", m.dir + "/evals/" + ev.id + ".h5", "--json-out",
-                                         m.dir + "/evals/" + ev.id + ".json"});
-          ev.done = m.dir + "/evals/" + ev.id + ".json";
-          ev.log = m.dir + "/logs/" + ev.id + ".log";
-          ev.tags = train.tags;
-          ev.tags.update(eval_tags(e));
-          m.jobs.push_back(ev);
-        }
+        for (const auto& e : evaluations)
+          m.jobs.push_back(eval_job(m.dir, id, id, {"eval", "--policy", run_dir, "--valve", valve}, e, train.tags));
       }
     }
   }
@@ -150,23 +155,10 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
     for (const auto& valve : s.controllers.valves) {
       const std::string group = type + "_" + valve;
       m.groups.push_back(group);
-      for (const auto& e : evaluations) {
-        SweepJob ev;
-        ev.id = group + "__" + e.name;
-        ev.kind = "eval";
-        ev.group = group;
-        ev.args = {"eval", "--controller", type, "--valve", valve};
-        const auto more = eval_args(e);
-        ev.args.insert(ev.args.end(), more.begin(), more.end());
-        ev.args.insert(ev.args.end(), {"--out", m.dir + "/evals/" + ev.id + ".h5", "--json-out",
-                                       m.dir + "/evals/" + ev.id + ".json"});
-        ev.done = m.dir + "/evals/" + ev.id + ".json";
-        ev.log = m.dir + "/logs/" + ev.id + ".log";
-        ev.tags = {{"experiment", group}, {"agent", type}, {"valve", valve}, {"seed", nullptr},
-                   {"grid", nlohmann::json::object()}};
-        ev.tags.update(eval_tags(e));
-        m.jobs.push_back(ev);
-      }
+      const nlohmann::json tags = {{"experiment", group}, {"agent", type}, {"valve", valve}, {"seed", nullptr},
+                                   {"grid", nlohmann::json::object()}};
+      for (const auto& e : evaluations)
+        m.jobs.push_back(eval_job(m.dir, group, "", {"eval", "--controller", type, "--valve", valve}, e, tags));
     }
   }
   std::set<std::string> ids;

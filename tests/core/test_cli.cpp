@@ -10,22 +10,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/common/run_cli.h"
+
 namespace {
 
-struct Output {
-  int code;
-  std::string text;  // stdout and stderr
-};
-
-Output run(const std::string& args) {
-  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string text;
-  std::array<char, 4096> buf;
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, text};
-}
+using Output = valverl::testing::CliOutput;
+Output run(const std::string& args) { return valverl::testing::run_valverl(args); }
 
 TEST(Cli, VersionAndHelp) {
   EXPECT_EQ(run("--version").code, 0);

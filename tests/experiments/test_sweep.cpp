@@ -9,6 +9,7 @@
 #include <regex>
 
 #include "experiments/src/sweep.h"
+#include "tests/common/run_cli.h"
 
 namespace fs = std::filesystem;
 
@@ -28,14 +29,9 @@ std::string write(const fs::path& p, const std::string& text) {
 }
 
 int run(const std::string& args, std::string* out = nullptr) {
-  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string text;
-  std::array<char, 4096> buf;
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
-  const int status = pclose(p);
-  if (out) *out = text;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  const auto o = valverl::testing::run_valverl(args);
+  if (out) *out = o.text;
+  return o.code;
 }
 
 TEST(Sweep, ExpandsExperimentsGridAndSeedsWithStableIds) {
@@ -123,13 +119,10 @@ TEST(Sweep, MpiRanksRunEveryJobExactlyOnce) {
   if (std::system("command -v mpirun > /dev/null 2>&1") != 0) GTEST_SKIP() << "no mpirun";
   const fs::path d = scratch("mpi");
   const std::string sweep = controller_sweep(d);
-  const std::string cmd = "mpirun --allow-run-as-root --oversubscribe -n 2 " + std::string(VALVERL_BINARY_DIR) +
-                          "/experiments/valverl sweep " + sweep + " --out " + (d / "o").string() + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string text;
-  std::array<char, 4096> buf;
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), p)) text.append(buf.data(), n);
-  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << text;
+  const auto o = valverl::testing::run_valverl("sweep " + sweep + " --out " + (d / "o").string(),
+                                               "mpirun --allow-run-as-root --oversubscribe -n 2");
+  const std::string& text = o.text;
+  ASSERT_EQ(o.code, 0) << text;
   EXPECT_NE(text.find("[sweep rank 0]"), std::string::npos) << text;
   EXPECT_NE(text.find("[sweep rank 1]"), std::string::npos) << text;
   for (const char* v : {"valve1", "valve2", "valve3"}) {
