@@ -12,9 +12,11 @@
 
 #include "agents/guides/pi_guide.h"
 #include "core/identification.h"
+#include "core/run_log.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
 #include "experiments/src/command.h"
+#include "experiments/src/evaluation.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"
@@ -339,6 +341,35 @@ TEST(Fil, KilledEmulatorEndsTheEpisodeWithAClearError) {
   EXPECT_FALSE(sv.connected());
   // The next episode tries to reconnect and says why it cannot.
   EXPECT_THROW(env.reset(), BackendError);
+}
+
+// A board lost mid-run: the run's HDF5 log keeps every finished episode and stays readable;
+// only the episode in flight is lost.
+TEST(Fil, KilledEmulatorLeavesAReadableLog) {
+  REQUIRE_EMULATOR();
+  const ValveParams valve = load_valve("valve1");
+  Emulator emu({"valve1", kSpeed, false, "", {}});
+  ValveEnv env(step_task(0.5, 30), valve, std::make_unique<SerialValve>(config_for(emu), valve));
+  const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+  const std::string path = temp_path("killed_run") + ".h5";
+  std::string message;
+  {
+    RunLog log = RunLog::create(path, {"bench: killed\n", 1, "fil test"});
+    int steps = 0;
+    const PolicyFn policy = [&](const Observation& x) {
+      if (++steps == 45) emu.stop(/*kill=*/true);  // in the second episode
+      return pi.control(x);
+    };
+    try {
+      evaluate(env, policy, 3, 1, &log);
+    } catch (const BackendError& e) {
+      message = e.what();
+    }
+  }
+  EXPECT_NE(message.find("PWM 0"), std::string::npos) << message;
+  EXPECT_EQ(read_column(path, "tables/episodes/episode"), (std::vector<double>{0}));
+  EXPECT_EQ(read_column(path, "steps/angle").size(), 30u);
+  EXPECT_EQ(read_string_dataset(path, "config"), "bench: killed\n");
 }
 
 TEST(Fil, StalledFirmwareTimesOutAndPwmZeroIsCommanded) {
