@@ -147,3 +147,37 @@ TEST(Sweep, SlurmScriptHasOneTaskPerGroup) {
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+
+TEST(Report, WritesMarkdownTablesAndFiguresOfATinySweep) {
+  if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' 2>/dev/null") != 0)
+    GTEST_SKIP() << "Debian's python3-h5py and python3-matplotlib are needed for the figures";
+  const fs::path d = scratch("report");
+  const std::string sweep = write(d / "s.yaml",
+      "name: tiny\nevaluations: [{name: track5s, schedule: 5s, episodes: 1},\n"
+      "  {name: output_noise_0.2, schedule: 5s, episodes: 1, output_noise: 0.2}]\n"
+      "controllers: {types: [pi, oracle], valves: [valve3]}\n");
+  std::string out;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 2", &out), 0) << out;
+  const fs::path readme = d / "README.md";
+  write(readme, "# x\n<!-- results:begin -->\nold\n<!-- results:end -->\ntail\n");
+  ASSERT_EQ(run("report " + (d / "o").string() + " --readme " + readme.string(), &out), 0) << out;
+  std::ifstream in(d / "o" / "report" / "report.md");
+  const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("| PI |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| oracle (MPC) |"), std::string::npos) << md;
+  EXPECT_NE(md.find("## Machine and versions"), std::string::npos);
+  EXPECT_NE(md.find("valverl sweep"), std::string::npos);
+  for (const char* f : {"fig2_hysteresis.png", "fig3_robustness.png", "fig4_tracking.png", "stats.json"})
+    EXPECT_TRUE(fs::exists(d / "o" / "report" / f)) << f;
+  std::ifstream r(readme);
+  const std::string text((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.find("old"), std::string::npos) << text;
+  EXPECT_NE(text.find("Tracking, references changing every 5 s"), std::string::npos) << text;
+  EXPECT_NE(text.find("tail"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace valverl
