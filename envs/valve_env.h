@@ -52,6 +52,7 @@ struct EnvConfig {
   int settle_steps = 20;
   NoiseConfig noise;
   YAML::Node hardware;  // the bench's options (port, baud, ...), read by the hardware env
+  std::string port;     // shorthand for hardware.port: env: {type: hardware, port: /dev/ttyACM0}
 
   double hold_s() const { return schedule == "5s" ? 5.0 : schedule == "2.5s" ? 2.5 : 0.0; }
 
@@ -67,6 +68,7 @@ struct EnvConfig {
     v("settle_steps", settle_steps, "steps to settle before an episode", Range{0, 10000});
     v("noise", noise, "noise injected by the task");
     v("hardware", hardware, "bench options (hardware env only)");
+    v("port", port, "bench serial device, shorthand for hardware.port (hardware env only)");
   }
   void validate(const YamlReader& r) const {
     if (reference_max < reference_min)

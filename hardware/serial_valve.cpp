@@ -323,8 +323,8 @@ void SerialValve::rest() {
 // `env: {type: hardware, valve: valve1, hardware: {port: /dev/ttyACM0}}`
 VALVERL_REGISTER(EnvRegistry, "hardware",
                  [](const EnvConfig& c, const std::string& file) -> std::unique_ptr<Env> {
-                   const HardwareConfig h =
-                       read_config<HardwareConfig>(c.hardware, file, "env.hardware");
+                   HardwareConfig h = read_config<HardwareConfig>(c.hardware, file, "env.hardware");
+                   if (!c.port.empty()) h.port = c.port;  // the flat form of the YAML
                    const ValveParams valve = load_valve(c.valve);
                    return std::make_unique<ValveEnv>(c, valve,
                                                      std::make_unique<SerialValve>(h, valve));

@@ -544,6 +544,19 @@ TEST(Fil, HardwareEnvFromYaml) {
   EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
 }
 
+// The flat form `env: {type: hardware, port: ..., valve: ...}` names the same bench.
+TEST(Fil, HardwareEnvFromFlatYaml) {
+  REQUIRE_EMULATOR();
+  Emulator emu({"valve1", kSpeed, false, "", {}});
+  const YAML::Node node = YAML::Load("{type: hardware, port: " + emu.pty() +
+                                     ", valve: valve1, episode_steps: 5, settle_steps: 2}");
+  const EnvConfig c = read_config<EnvConfig>(node, "exp.yaml", "env");
+  std::unique_ptr<Env> env = make_env(c, "exp.yaml");
+  EXPECT_EQ(env->name(), "bench valve1 on " + emu.pty());
+  env->reset(1);
+  EXPECT_NEAR(env->step(0.2).info.applied_control, 0.2, 1e-3);
+}
+
 // The paper's identification (section III-A) on the emulated bench and on the simulator: a
 // PRBS around an operating point, an ARX fit. firmware_core.h explains why the delay between
 // a sample and the PWM it causes makes |b2| > |b1|. The firmware and the line take 6.9 ms of
