@@ -25,7 +25,7 @@
 #include "agents/agent.h"
 #include "core/config.h"
 #include "envs/valve_env.h"
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 
 namespace valverl {
 

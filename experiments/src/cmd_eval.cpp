@@ -9,7 +9,7 @@
 #include "envs/simulated_valve.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 
 namespace valverl {
 namespace {

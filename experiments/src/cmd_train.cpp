@@ -17,7 +17,7 @@
 #include "core/run_log.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 
 namespace valverl {
 namespace {

@@ -14,7 +14,7 @@
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 
 namespace fs = std::filesystem;
 

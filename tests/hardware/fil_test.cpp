@@ -16,7 +16,7 @@
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
 #include "experiments/src/command.h"
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"

@@ -1,4 +1,4 @@
-#include "experiments/src/evaluation.h"
+#include "envs/evaluation.h"
 
 #include <cmath>
 #include <optional>
