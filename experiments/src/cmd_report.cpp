@@ -222,12 +222,11 @@ int run_report(int argc, char** argv) {
   std::ostringstream summary;
   summary << "Measured on the simulated valves by `valverl sweep experiments/sweeps/" << s["sweep"].get<std::string>()
           << ".yaml`, reported by `valverl report` (" << stamp << "). MSE is the mean squared tracking error over "
-          << "10 evaluation episodes of 20 s on the same references for every controller (evaluation seed 2000); "
-          << "for TD3 and PI-RL the mean over training seeds with its 95 % bootstrap CI.\n\n"
+          << "the sweep's evaluation episodes, on the same references for every controller; for TD3 and PI-RL the "
+          << "mean over training seeds with its 95 % bootstrap CI.\n\n"
           << "Tracking, references changing every 5 s (Fig. 4):\n\n" << tracking_table(s, "track5s", valves)
           << "\nTracking, references changing every 2.5 s:\n\n" << tracking_table(s, "track2.5s", valves)
-          << "\nSample efficiency, on each training run's own evaluation references (10 single-reference episodes, "
-          << "seed 1000):\n\n" << efficiency_table(s)
+          << "\nSample efficiency, on each training run's own evaluation references (its config's `eval:` section):\n\n" << efficiency_table(s)
           << "\nSweep wall time:\n\n" << wall_time(dir);
   std::ofstream md(out + "/report.md");
   md << "# valverl report: " << s["sweep"].get<std::string>() << "\n\n" << summary.str()
