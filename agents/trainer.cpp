@@ -139,6 +139,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   if (opt.resume && fs::exists(dir / kStateFile)) {
     state = load_state(dir);
     agent->load_checkpoint((dir / state.agent_file).string());
+    std::fprintf(stderr, "train: resuming %s from its checkpoint after episode %d\n", dir.c_str(), state.episode);
     log = std::make_unique<RunLog>(RunLog::open_append(log_path.string()));
     // Rows logged after the checkpoint are dropped: they are about to be recomputed.
     log->truncate("train", state.train_rows);

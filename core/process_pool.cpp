@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -72,9 +73,14 @@ std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
       std::vector<char*> argv;
       for (const auto& a : job.argv) argv.push_back(const_cast<char*>(a.c_str()));
       argv.push_back(nullptr);
+      const pid_t parent = getpid();
       const pid_t pid = fork();
       if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
       if (pid == 0) {
+        // A worker must not outlive its pool: if the pool is killed (SIGKILL, the OOM killer)
+        // a restarted sweep would run the same job beside the orphan, both writing one run.
+        prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (getppid() != parent) _exit(137);  // the pool died before prctl took effect
         signal(SIGINT, SIG_DFL);
         signal(SIGTERM, SIG_DFL);
         setenv("OMP_NUM_THREADS", "1", 0);

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -8,6 +10,7 @@
 #include <fstream>
 #include <regex>
 
+#include "core/run_log.h"
 #include "experiments/src/sweep.h"
 #include "tests/common/run_cli.h"
 
@@ -113,6 +116,87 @@ TEST(Sweep, ResumeSkipsWhatIsDoneAndFailuresAreIsolated) {
   EXPECT_EQ(run("sweep " + bad + " --out " + (d / "b").string() + " --jobs 2", &out), 1);
   EXPECT_NE(out.find("FAILED nosuchcontroller_valve1__e"), std::string::npos) << out;
   EXPECT_TRUE(fs::exists(d / "b" / "evals" / "pi_valve1__e.json"));
+}
+
+// Processes whose command line names `dir`: the sweep's workers, if any outlived it.
+int processes_naming(const std::string& dir) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string pid = e.path().filename().string();
+    if (pid.find_first_not_of("0123456789") != std::string::npos || pid == std::to_string(getpid())) continue;
+    std::ifstream in(e.path() / "cmdline");
+    std::string cmd((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    n += cmd.find(dir) != std::string::npos;
+  }
+  return n;
+}
+
+TEST(Sweep, KilledSweepResumesFromCheckpointsNoRunLostNoneDoneTwice) {
+  const fs::path d = scratch("killed");
+  write(d / "td3.yaml",
+        "name: td3\nepisodes: 160\ncheckpoint_every: 5\n"
+        "env: {valve: valve1, schedule: random, episode_steps: 100, initial: random}\n"
+        "agent: {type: td3, learning_starts: 200, batch_size: 32, buffer_size: 5000}\n"
+        "eval: {every: 40, episodes: 1, seed: 1000, schedule: random}\n");
+  const std::string sweep = write(d / "s.yaml",
+      "name: killed\nexperiments: [td3.yaml]\nseeds: [0, 1, 2]\n"
+      "evaluations: [{name: e, schedule: 5s, episodes: 1}]\n");
+  const fs::path out = d / "o";
+  const std::string exe = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const int fd = open((d / "first.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    execl(exe.c_str(), exe.c_str(), "sweep", sweep.c_str(), "--out", out.c_str(), "--jobs", "2",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Kill the sweep itself, hard, as soon as a training run has a checkpoint.
+  auto has_checkpoint = [&] {
+    if (!fs::exists(out / "runs")) return false;
+    for (const auto& run : fs::directory_iterator(out / "runs"))
+      if (fs::exists(run.path() / "trainer_state.yaml")) return true;
+    return false;
+  };
+  for (int i = 0; i < 6000 && !has_checkpoint(); ++i) usleep(5000);
+  ASSERT_TRUE(has_checkpoint()) << "no checkpoint within 30 s";
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  // Its workers die with it, at once (they would otherwise race a restarted sweep on the same
+  // runs); left alone they would train for another second or more.
+  for (int i = 0; i < 25 && processes_naming(out.string()) > 0; ++i) usleep(10000);
+  EXPECT_EQ(processes_naming(out.string()), 0) << "workers outlived the killed sweep";
+  int interrupted = 0;
+  for (const auto& run : fs::directory_iterator(out / "runs"))
+    interrupted += fs::exists(run.path() / "trainer_state.yaml") && !fs::exists(run.path() / "DONE");
+  ASSERT_GE(interrupted, 1);
+
+  std::string text;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + out.string() + " --jobs 2", &text), 0) << text;
+  const std::regex counts(R"((\d+) done now, (\d+) done earlier, 0 failed, 0 skipped)");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(text, m, counts)) << text;
+  EXPECT_EQ(std::stoi(m[1]) + std::stoi(m[2]), 6) << text;
+  int resumed = 0;
+  for (int seed = 0; seed < 3; ++seed) {
+    const std::string id = "td3__seed" + std::to_string(seed);
+    const fs::path run_dir = out / "runs" / id;
+    EXPECT_TRUE(fs::exists(run_dir / "policy.pt")) << id;
+    std::ifstream in(out / "logs" / (id + ".log"));
+    const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    resumed += log.find("train: resuming") != std::string::npos;
+    // Every episode and every evaluation is in the log once: nothing lost, nothing twice.
+    std::vector<double> episodes = read_column((run_dir / "run.h5").string(), "tables/train/episode");
+    ASSERT_EQ(episodes.size(), 160u) << id;
+    for (int k = 0; k < 160; ++k) EXPECT_EQ(episodes[k], k + 1) << id;  // episodes completed
+    EXPECT_EQ(read_column((run_dir / "run.h5").string(), "tables/eval/episode"),
+              (std::vector<double>{0, 40, 80, 120, 160})) << id;
+    EXPECT_EQ(runs_logged(out / "logs" / (id + "__e.log")), 1) << id;
+  }
+  EXPECT_GE(resumed, interrupted);
 }
 
 TEST(Sweep, MpiRanksRunEveryJobExactlyOnce) {
