@@ -23,6 +23,7 @@ int run_eval(int argc, char** argv) {
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
     ("oracle-horizon", "Oracle: steps planned ahead", cxxopts::value<int>())
     ("oracle-population", "Oracle: candidates per CEM iteration", cxxopts::value<int>())
+    ("oracle-set", "Oracle: set any key of its config, e.g. --oracle-set iterations=8 (repeatable; keys: envs/oracle.h)", cxxopts::value<std::vector<std::string>>())
     ("r0", "PI gain r0 (with --r1: manual gains)", cxxopts::value<double>())
     ("r1", "PI gain r1", cxxopts::value<double>())
     ("episodes", "Number of episodes", cxxopts::value<int>()->default_value("10"))
@@ -53,10 +54,11 @@ int run_eval(int argc, char** argv) {
     auto* venv = dynamic_cast<ValveEnv*>(env.get());
     auto* sim = venv ? dynamic_cast<SimulatedValve*>(&venv->backend()) : nullptr;
     if (!sim) throw ConfigError("--controller oracle needs the simulated valve (it reads the plant's state)");
-    YAML::Node oc;
+    YAML::Node oc(YAML::NodeType::Map);
     if (r.count("oracle-horizon")) oc["horizon"] = r["oracle-horizon"].as<int>();
     if (r.count("oracle-population")) oc["population"] = r["oracle-population"].as<int>();
-    const auto cfg = read_config<OracleConfig>(oc, "command line", "oracle");
+    if (r.count("oracle-set")) apply_overrides(oc, r["oracle-set"].as<std::vector<std::string>>());
+    const auto cfg = read_config<OracleConfig>(oc, "--oracle-set", "oracle");
     guide_node = to_yaml(cfg);
     guide_node["type"] = "oracle";
     oracle = std::make_unique<MpcOracle>(valve.plant, valve.control_min, valve.control_max,
@@ -65,7 +67,7 @@ int run_eval(int argc, char** argv) {
     policy = [&, venv, sim](const Observation&) {
       return oracle->control(sim->state(), venv->reference());
     };
-    described = "oracle(cem, horizon " + std::to_string(cfg.horizon) + ")";
+    described = "oracle(" + cfg.describe() + ")";
   }
   if (controller == "pi") {
     guide_node["gains"] = r["gains"].as<std::string>();

@@ -62,5 +62,48 @@ TEST(Oracle, StaysInTheControlRangeAndIsDeterministic) {
   EXPECT_LT(c.control(PlantState{}, 1.0), 0.1);
 }
 
+// The plan is what the frozen plant then does, and no candidate the oracle starts from beats
+// it: holding any PWM of the range, or kicking to either end first.
+TEST(Oracle, ThePlanBeatsItsStartingCandidatesAndItsCostIsExact) {
+  const ValveParams valve = load_valve("valve1");
+  PlantParams frozen = valve.plant;
+  frozen.friction_walk_std = 0.0;
+  const ValvePlant plant(frozen);
+  OracleConfig c;
+  MpcOracle oracle(valve.plant, valve.control_min, valve.control_max, 0.05, c);
+  auto cost_of = [&](const PlantState& s0, const std::vector<double>& u, double ref) {
+    Rng unused(0);
+    PlantState s = s0;
+    double j = 0.0;
+    for (double p : u) {
+      s = plant.step(s, p, 0.05, unused);
+      j += (plant.normalised_angle(s) - ref) * (plant.normalised_angle(s) - ref);
+    }
+    return j;
+  };
+  // A plate held half open, then asked to move both ways.
+  PlantState s;
+  Rng rng(3);
+  const double hold = 0.35;
+  for (int k = 0; k < 40; ++k) s = plant.step(s, hold, 0.05, rng);
+  const double alpha0 = plant.normalised_angle(s);
+  ASSERT_GT(alpha0, 0.3) << "hold " << hold;
+  ASSERT_LT(alpha0, 0.75);
+  for (double ref : {alpha0 - 0.25, alpha0 + 0.2}) {
+    oracle.reset();
+    oracle.control(s, ref);
+    const std::vector<double> plan = oracle.plan();
+    ASSERT_EQ(plan.size(), static_cast<std::size_t>(c.horizon));
+    EXPECT_NEAR(oracle.planned_cost(), cost_of(s, plan, ref), 1e-12);
+    for (int k = 0; k <= 16; ++k) {
+      const double level = valve.control_min + (valve.control_max - valve.control_min) * k / 16;
+      EXPECT_LE(oracle.planned_cost(), cost_of(s, std::vector<double>(c.horizon, level), ref)) << level;
+    }
+    // A lower angle means a more open plate: the plan starts with more PWM than the hold,
+    // and with less to close it.
+    EXPECT_EQ(plan[0] > hold, ref < alpha0) << ref << " " << plan[0];
+  }
+}
+
 }  // namespace
 }  // namespace valverl
