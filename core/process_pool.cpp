@@ -23,6 +23,8 @@ double now_s() {
 }
 }  // namespace
 
+bool pool_interrupted() { return g_interrupted != 0; }
+
 std::string self_executable() {
   char buf[4096];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);

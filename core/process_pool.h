@@ -32,6 +32,10 @@ struct PoolCallbacks {
 std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
                                 const PoolCallbacks& callbacks = {});
 
+// Whether SIGINT or SIGTERM reached the running (or the last) run_jobs(): its unstarted jobs
+// report exit code 130, and so do the workers it stopped.
+bool pool_interrupted();
+
 // The path of the running executable (/proc/self/exe), for re-invoking valverl.
 std::string self_executable();
 

@@ -41,6 +41,13 @@ Cluster start_cluster(int* argc, char*** argv) {
     MPI_Comm_size(MPI_COMM_WORLD, &c.size);
     c.mpi = true;
   }
+#else
+  // Each copy would run the whole manifest, all of them writing the same runs.
+  const char* size = std::getenv("OMPI_COMM_WORLD_SIZE");
+  if (!size) size = std::getenv("PMI_SIZE");
+  if (size && std::atoi(size) > 1)
+    throw ConfigError("this valverl was built without MPI (libopenmpi-dev was not found), so it cannot share a "
+                      "sweep between " + std::string(size) + " ranks: run it without mpirun (--jobs N), or rebuild");
 #endif
   return c;
 }
@@ -155,7 +162,7 @@ int run_sweep(int argc, char** argv) {
   const std::string exe = self_executable();
   std::map<std::string, const SweepJob*> by_id;
   for (const auto& j : m.jobs) by_id[j.id] = &j;
-  int total = 0, done = 0, failed = 0, skipped = 0, already = 0, running = 0;
+  int total = 0, done = 0, failed = 0, skipped = 0, already = 0, running = 0, interrupted = 0;
   // Training runs and evaluations take very different times: the ETA keeps them apart.
   std::map<std::string, double> busy_s;
   std::map<std::string, int> finished, pending;
@@ -218,6 +225,9 @@ int run_sweep(int argc, char** argv) {
       if (res.exit_code == 0) {
         ++done;
         if (by_id.at(job.id)->kind == "train") std::ofstream(by_id.at(job.id)->done) << "done\n";
+      } else if (pool_interrupted() && res.exit_code == 130) {
+        ++interrupted;  // stopped by the user's Ctrl-C: resumable, not a failure
+        return;
       } else {
         ++failed;
         failures.push_back(job.id + " (exit " + std::to_string(res.exit_code) + ", log " + job.log_path + ")");
@@ -227,10 +237,15 @@ int run_sweep(int argc, char** argv) {
       progress();
     };
     run_jobs(jobs, workers, cb);
+    // Interrupted: stop here, rather than start the next phase's jobs.
+    if (pool_interrupted()) break;
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::fprintf(stderr, "%sfinished in %.1f s: %d done now, %d done earlier, %d failed, %d skipped\n", who.c_str(),
                wall, done, already, failed, skipped);
+  if (pool_interrupted())
+    std::fprintf(stderr, "%sinterrupted: %d jobs stopped and the rest not started; the same command resumes the sweep\n",
+                 who.c_str(), interrupted);
   for (const auto& f : failures) std::fprintf(stderr, "%s  failed: %s\n", who.c_str(), f.c_str());
   // The sweep's history (one line per invocation and rank), for the report's wall times.
   {
@@ -238,10 +253,11 @@ int run_sweep(int argc, char** argv) {
     const nlohmann::json h = {{"command", command_line(argc, argv)}, {"rank", cluster.rank}, {"ranks", cluster.size},
                               {"workers", workers}, {"wall_s", wall}, {"finished_unix", end},
                               {"done", done}, {"done_earlier", already}, {"failed", failed}, {"skipped", skipped},
+                              {"interrupted", pool_interrupted()},
                               {"task", r.count("task") ? r["task"].as<int>() : -1}};
     std::ofstream(m.dir + "/sweep_history.jsonl", std::ios::app) << h.dump() << "\n";
   }
-  int bad = failed + skipped;
+  int bad = failed + skipped + (pool_interrupted() ? 1 : 0);
 #ifdef VALVERL_HAVE_MPI
   if (cluster.mpi) {
     int all_bad = 0;
@@ -250,6 +266,7 @@ int run_sweep(int argc, char** argv) {
   }
 #endif
   stop_cluster(cluster);
+  if (pool_interrupted()) return 130;
   return bad ? 1 : 0;
 }
 

@@ -131,47 +131,100 @@ int processes_naming(const std::string& dir) {
   return n;
 }
 
-TEST(Sweep, KilledSweepResumesFromCheckpointsNoRunLostNoneDoneTwice) {
-  const fs::path d = scratch("killed");
-  write(d / "td3.yaml",
+// A sweep of 3 short training runs (checkpoints every 5 episodes) and their evaluations,
+// started in the background; returns its pid once a training run has a checkpoint.
+struct BackgroundSweep {
+  fs::path dir, out;
+  std::string sweep;
+  pid_t pid = -1;
+};
+
+BackgroundSweep start_training_sweep(const std::string& name) {
+  BackgroundSweep b;
+  b.dir = scratch(name);
+  write(b.dir / "td3.yaml",
         "name: td3\nepisodes: 160\ncheckpoint_every: 5\n"
         "env: {valve: valve1, schedule: random, episode_steps: 100, initial: random}\n"
         "agent: {type: td3, learning_starts: 200, batch_size: 32, buffer_size: 5000}\n"
         "eval: {every: 40, episodes: 1, seed: 1000, schedule: random}\n");
-  const std::string sweep = write(d / "s.yaml",
+  b.sweep = write(b.dir / "s.yaml",
       "name: killed\nexperiments: [td3.yaml]\nseeds: [0, 1, 2]\n"
       "evaluations: [{name: e, schedule: 5s, episodes: 1}]\n");
-  const fs::path out = d / "o";
+  b.out = b.dir / "o";
   const std::string exe = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl";
-  const pid_t pid = fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const int fd = open((d / "first.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  b.pid = fork();
+  if (b.pid == 0) {
+    const int fd = open((b.dir / "first.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     dup2(fd, 1);
     dup2(fd, 2);
-    execl(exe.c_str(), exe.c_str(), "sweep", sweep.c_str(), "--out", out.c_str(), "--jobs", "2",
+    execl(exe.c_str(), exe.c_str(), "sweep", b.sweep.c_str(), "--out", b.out.c_str(), "--jobs", "2",
           static_cast<char*>(nullptr));
     _exit(127);
   }
-  // Kill the sweep itself, hard, as soon as a training run has a checkpoint.
   auto has_checkpoint = [&] {
-    if (!fs::exists(out / "runs")) return false;
-    for (const auto& run : fs::directory_iterator(out / "runs"))
+    if (!fs::exists(b.out / "runs")) return false;
+    for (const auto& run : fs::directory_iterator(b.out / "runs"))
       if (fs::exists(run.path() / "trainer_state.yaml")) return true;
     return false;
   };
   for (int i = 0; i < 6000 && !has_checkpoint(); ++i) usleep(5000);
-  ASSERT_TRUE(has_checkpoint()) << "no checkpoint within 30 s";
-  kill(pid, SIGKILL);
+  if (!has_checkpoint()) {
+    kill(b.pid, SIGKILL);
+    waitpid(b.pid, nullptr, 0);
+    b.pid = -1;
+  }
+  return b;
+}
+
+// Training runs stopped after a checkpoint and before their end.
+int interrupted_runs(const fs::path& out) {
+  int n = 0;
+  for (const auto& run : fs::directory_iterator(out / "runs"))
+    n += fs::exists(run.path() / "trainer_state.yaml") && !fs::exists(run.path() / "DONE");
+  return n;
+}
+
+TEST(Sweep, CtrlCStopsTheSweepWithoutFailuresAndTheSameCommandResumes) {
+  BackgroundSweep b = start_training_sweep("interrupted");
+  ASSERT_GT(b.pid, 0) << "no checkpoint within 30 s";
+  kill(b.pid, SIGINT);
   int status = 0;
-  waitpid(pid, &status, 0);
+  waitpid(b.pid, &status, 0);
+  std::ifstream in(b.dir / "first.log");
+  const std::string first((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << first;
+  EXPECT_EQ(WEXITSTATUS(status), 130) << first;
+  EXPECT_NE(first.find("the same command resumes"), std::string::npos) << first;
+  EXPECT_EQ(first.find("FAILED"), std::string::npos) << first;
+  EXPECT_GE(interrupted_runs(b.out), 1);
+  // The evaluation phase did not start.
+  EXPECT_TRUE(fs::is_empty(b.out / "evals")) << first;
+  std::string text;
+  ASSERT_EQ(run("sweep " + b.sweep + " --out " + b.out.string() + " --jobs 2", &text), 0) << text;
+  int resumed = 0;
+  for (int seed = 0; seed < 3; ++seed) {
+    std::ifstream log(b.out / "logs" / ("td3__seed" + std::to_string(seed) + ".log"));
+    const std::string t((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+    resumed += t.find("train: resuming") != std::string::npos;
+    EXPECT_TRUE(fs::exists(b.out / "evals" / ("td3__seed" + std::to_string(seed) + "__e.json")));
+  }
+  EXPECT_GE(resumed, 1);
+}
+
+TEST(Sweep, KilledSweepResumesFromCheckpointsNoRunLostNoneDoneTwice) {
+  BackgroundSweep b = start_training_sweep("killed");
+  ASSERT_GT(b.pid, 0) << "no checkpoint within 30 s";
+  const fs::path& out = b.out;
+  const std::string& sweep = b.sweep;
+  // Kill the sweep itself, hard.
+  kill(b.pid, SIGKILL);
+  int status = 0;
+  waitpid(b.pid, &status, 0);
   // Its workers die with it, at once (they would otherwise race a restarted sweep on the same
   // runs); left alone they would train for another second or more.
   for (int i = 0; i < 25 && processes_naming(out.string()) > 0; ++i) usleep(10000);
   EXPECT_EQ(processes_naming(out.string()), 0) << "workers outlived the killed sweep";
-  int interrupted = 0;
-  for (const auto& run : fs::directory_iterator(out / "runs"))
-    interrupted += fs::exists(run.path() / "trainer_state.yaml") && !fs::exists(run.path() / "DONE");
+  const int interrupted = interrupted_runs(out);
   ASSERT_GE(interrupted, 1);
 
   std::string text;
