@@ -14,6 +14,10 @@ experiments:
   - ../pirl_valve2.yaml
   - ../pirl_valve3.yaml
 seeds: [0, 1, 2, 3, 4]
+# The learning curves are evaluated every 5 episodes (not the experiments' 25): the agents beat
+# the PI within the first tens of episodes, and a coarser grid would hide which one is faster.
+# 500 evaluations of 10 episodes cost about 1 s of a 2-minute run.
+set: [eval.every=5]
 evaluations:
   - {name: track5s, schedule: 5s, episodes: 10, seed: 2000}
   - {name: track2.5s, schedule: 2.5s, episodes: 10, seed: 2000}
