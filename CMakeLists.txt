@@ -29,13 +29,6 @@ find_package(Threads REQUIRED)
 # Torch last: its config script mutates CMAKE_CXX_FLAGS.
 find_package(Torch REQUIRED)
 
-execute_process(COMMAND git describe --always --dirty --tags
-  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} OUTPUT_VARIABLE VALVERL_GIT_DESCRIBE
-  OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT VALVERL_GIT_DESCRIBE)
-  set(VALVERL_GIT_DESCRIBE "unknown")
-endif()
-
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 include_directories(${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)

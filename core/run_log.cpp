@@ -133,7 +133,7 @@ RunLog RunLog::create(const std::string& path, const RunMeta& meta) {
     throw std::runtime_error(path + ": cannot create the HDF5 run file (" + e.getDetailMsg() + ")");
   }
   write_string_attribute(impl->file, "valverl_version", kVersion);
-  write_string_attribute(impl->file, "git_describe", kGitDescribe);
+  write_string_attribute(impl->file, "git_describe", git_describe());
   write_string_attribute(impl->file, "seed", std::to_string(meta.seed));
   write_string_attribute(impl->file, "command", meta.command);
   const std::time_t now = std::time(nullptr);

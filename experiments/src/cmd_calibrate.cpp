@@ -571,7 +571,7 @@ int run_calibrate(int argc, char** argv) {
     }
     std::ostringstream header;
     header << fmt::format("# {}: simulated valve of the paper (Daoudi et al.), calibrated by valverl {} ({}).\n",
-                          valve.name, kVersion, kGitDescribe);
+                          valve.name, kVersion, git_describe());
     header << "# Reproduce: " << cmd.str() << "\n";
     if (args.count("note"))
       for (const auto& n : args["note"].as<std::vector<std::string>>()) header << "# " << n << "\n";

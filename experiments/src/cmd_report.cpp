@@ -5,6 +5,7 @@
 #include <sys/utsname.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -18,6 +19,7 @@
 
 #include "agents/agent.h"
 #include "core/process_pool.h"
+#include "core/run_log.h"
 #include "core/version.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
@@ -69,9 +71,10 @@ std::string wall_time(const std::string& dir) {
     const auto j = nlohmann::json::parse(line);
     if (j["rank"] != 0) continue;
     total += j["wall_s"].get<double>();
-    text += fmt::format("- `{}`: {:.0f} s ({} workers, {} ranks; {} jobs done, {} done earlier, {} failed)\n",
-                        j["command"].get<std::string>(), j["wall_s"].get<double>(), j["workers"].get<int>(),
-                        j["ranks"].get<int>(), j["done"].get<int>(), j["done_earlier"].get<int>(),
+    const int workers = j["workers"], ranks = j["ranks"];
+    text += fmt::format("- `{}`: {:.0f} s ({} worker{}, {} rank{}; {} jobs done, {} done earlier, {} failed)\n",
+                        j["command"].get<std::string>(), j["wall_s"].get<double>(), workers, workers == 1 ? "" : "s",
+                        ranks, ranks == 1 ? "" : "s", j["done"].get<int>(), j["done_earlier"].get<int>(),
                         j["failed"].get<int>());
     ++n;
   }
@@ -89,6 +92,29 @@ std::string wall_time(const std::string& dir) {
                      "(no sweep_history.jsonl: the sweep predates it)\n", s, s / 60);
 }
 
+// The versions (git describe) the training runs of the sweep were made by.
+std::string run_versions(const std::string& dir) {
+  std::set<std::string> seen;
+  if (fs::exists(dir + "/runs"))
+    for (const auto& e : fs::directory_iterator(dir + "/runs"))
+      if (fs::exists(e.path() / "run.h5")) seen.insert(read_attribute((e.path() / "run.h5").string(), "git_describe"));
+  if (seen.empty()) return "(no training runs)";
+  std::string out;
+  for (const auto& v : seen) out += (out.empty() ? "" : ", ") + v;
+  return out;
+}
+
+// The sweep's own command lines, from its history; `fallback` when it kept none.
+std::string sweep_commands(const std::string& dir, const std::string& fallback) {
+  std::ifstream h(dir + "/sweep_history.jsonl");
+  std::string line, out;
+  while (std::getline(h, line)) {
+    const auto j = nlohmann::json::parse(line);
+    if (j["rank"] == 0) out += j["command"].get<std::string>() + "\n";
+  }
+  return out.empty() ? fallback + "\n" : out;
+}
+
 std::string tracking_table(const nlohmann::json& s, const std::string& scenario, std::vector<std::string> valves) {
   std::ostringstream o;
   o << "| agent |";
@@ -102,12 +128,19 @@ std::string tracking_table(const nlohmann::json& s, const std::string& scenario,
     row << "| " << label(agent) << " |";
     for (const auto& v : valves) {
       std::string cell = " – |";
+      double oracle = NAN;
+      for (const auto& f : s["final"])
+        if (f["agent"] == "oracle" && f["valve"] == v && f["scenario"] == scenario) oracle = f["mean"];
       for (const auto& f : s["final"])
         if (f["agent"] == agent && f["valve"] == v && f["scenario"] == scenario) {
+          // How far from the oracle, in every cell: most of the MSE is the reference's jump itself.
+          const std::string ratio = agent != "oracle" && std::isfinite(oracle) && oracle > 0
+                                        ? fmt::format(", {:.2f}× oracle", f["mean"].get<double>() / oracle)
+                                        : "";
           cell = f["n"].get<int>() > 1
-                     ? fmt::format(" {} [{}, {}] (n={}) |", sci(f["mean"]), sci(f["ci_lo"]), sci(f["ci_hi"]),
-                                   f["n"].get<int>())
-                     : fmt::format(" {} |", sci(f["mean"]));
+                     ? fmt::format(" {} [{}, {}] (n={}){} |", sci(f["mean"]), sci(f["ci_lo"]), sci(f["ci_hi"]),
+                                   f["n"].get<int>(), ratio)
+                     : fmt::format(" {}{} |", sci(f["mean"]), ratio);
           any = true;
         }
       row << cell;
@@ -239,11 +272,12 @@ int run_report(int argc, char** argv) {
      << probability_table(s)
      << "\n## Figures\n\n![staircase](fig2_hysteresis.png)\n\n![tracking](fig4_tracking.png)\n\n"
      << "![learning curves](fig5_learning_curves.png)\n"
-     << "\n## Machine and versions\n\n- machine: " << machine() << "\n- valverl " << kVersion << " (" << kGitDescribe
+     << "\n## Machine and versions\n\n- machine: " << machine() << "\n- runs made by valverl " << run_versions(dir)
+     << "\n- report made by valverl " << kVersion << " (" << git_describe()
      << ")\n- LibTorch: " << shell_output("dpkg-query -W -f='${Version}' libtorch-dev 2>/dev/null")
      << "\n- BLAS: " << blas_in_use() << "\n\n## Commands\n\n```sh\n"
-     << "valverl sweep " << "experiments/sweeps/" << s["sweep"].get<std::string>() << ".yaml --out " << dir
-     << " --jobs 2\n" << command_line(argc, argv) << "\n```\n\nStatistics in `stats.json`; every number above comes "
+     << sweep_commands(dir, "valverl sweep experiments/sweeps/" + s["sweep"].get<std::string>() + ".yaml --out " + dir)
+     << command_line(argc, argv) << "\n```\n\nStatistics in `stats.json`; every number above comes "
      << "from the HDF5 and JSON files under " << dir << ".\n";
   md.close();
 

@@ -12,7 +12,7 @@
 
 namespace {
 void usage() {
-  std::cout << "valverl " << valverl::kVersion << " (" << valverl::kGitDescribe
+  std::cout << "valverl " << valverl::kVersion << " (" << valverl::git_describe()
             << "): deep RL for throttle valves\n\nUsage: valverl <command> [options]\n\nCommands:\n";
   for (const auto& [name, cmd] : valverl::commands())
     std::printf("  %-12s %s\n", name.c_str(), cmd.summary.c_str());
@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 1 : 0;
   }
   if (!std::strcmp(argv[1], "--version")) {
-    std::cout << "valverl " << valverl::kVersion << " (" << valverl::kGitDescribe << ")\n";
+    std::cout << "valverl " << valverl::kVersion << " (" << valverl::git_describe() << ")\n";
     return 0;
   }
   auto it = valverl::commands().find(argv[1]);

@@ -305,6 +305,7 @@ TEST(Report, WritesMarkdownTablesAndFiguresOfATinySweep) {
   const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(md.find("| PI |"), std::string::npos) << md;
   EXPECT_NE(md.find("| oracle (MPC) |"), std::string::npos) << md;
+  EXPECT_NE(md.find("× oracle |"), std::string::npos) << md;  // every agent's distance to the oracle
   EXPECT_NE(md.find("## Machine and versions"), std::string::npos);
   EXPECT_NE(md.find("valverl sweep"), std::string::npos);
   for (const char* f : {"fig2_hysteresis.png", "fig3_robustness.png", "fig4_tracking.png", "stats.json"})
