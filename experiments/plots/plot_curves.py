@@ -11,6 +11,7 @@ dashed line. By default the curves are averaged over the valves, as in the paper
   /usr/bin/python3 experiments/plots/plot_curves.py runs/paper -o learning_curves.png
 """
 import argparse
+import json
 import glob
 import os
 import sys
@@ -78,7 +79,17 @@ def main():
     p.add_argument("-o", "--out", default="learning_curves.png")
     p.add_argument("--smooth", type=int, default=20, help="moving-average window [episodes]")
     p.add_argument("--per-valve", action="store_true", help="one column per valve")
+    p.add_argument("--references", help="stats.json of `valverl stats --json`/`report`: draw the PI's and the "
+                   "oracle's MSE on the runs' evaluation references")
+    p.add_argument("--linear-x", action="store_true",
+                   help="linear episode axis (default: linear to 100 episodes, logarithmic beyond, where the "
+                        "sample-efficiency question is decided early)")
     args = p.parse_args()
+    references = {}
+    if args.references:
+        with open(args.references) as f:
+            for e in json.load(f).get("sample_efficiency", []):
+                references[e["valve"]] = (e["pi_mse"], e["oracle_mse"])
     paths = sorted(glob.glob(os.path.join(args.dir, "**", "run.h5"), recursive=True))
     runs = [read_run(path) for path in paths]
     if not runs:
@@ -105,6 +116,11 @@ def main():
             xe = group[0]["eval_episode"][:k]
             ax_e.plot(xe, m, color=COLORS[agent], label=LABELS[agent])
             ax_e.fill_between(xe, lo, hi, color=COLORS[agent], alpha=0.25)
+        refs = [references[x] for x in (valves if v == "all" else [v]) if x in references]
+        if refs:
+            ax_e.axhline(np.mean([r[0] for r in refs]), color="0.3", ls="--", lw=1, label="PI (paper's gains)")
+            if all(r[1] is not None for r in refs):
+                ax_e.axhline(np.mean([r[1] for r in refs]), color="0.3", ls=":", lw=1.2, label="oracle (MPC)")
         guides = [r for r in sel if r["agent"] == "guide"]
         if guides:
             ax_e.axhline(np.mean([g["eval_mse"][-1] for g in guides]), color=COLORS["guide"],
@@ -114,6 +130,9 @@ def main():
         ax_e.set_ylabel("evaluation MSE")
         ax_e.set_yscale("log")
         ax_e.set_xlabel("episode")
+        if not args.linear_x:
+            ax_e.set_xscale("symlog", linthresh=100, linscale=1.5)
+            ax_e.set_xlim(left=0)
         ax_c.legend()
         ax_e.legend()
         ax_c.grid(alpha=0.3)

@@ -245,7 +245,8 @@ int run_report(int argc, char** argv) {
   const std::vector<Job> plots = {
       {"report figures", figs, out + "/figures.log"},
       {"learning curves", {"/usr/bin/python3", src + "/experiments/plots/plot_curves.py", dir + "/runs", "-o",
-                           out + "/fig5_learning_curves.png"}, out + "/figures.log"}};
+                           out + "/fig5_learning_curves.png", "--references", out + "/stats.json"},
+       out + "/figures.log"}};
   for (const auto& res : run_jobs(plots, 1))
     if (res.exit_code) std::cerr << "[report] warning: " << res.id << " failed (see " << out << "/figures.log)\n";
 
