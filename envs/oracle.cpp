@@ -35,7 +35,7 @@ std::string OracleConfig::describe() const {
 MpcOracle::MpcOracle(const PlantParams& plant, double control_min, double control_max,
                      double period_s, const OracleConfig& c)
     : plant_(frozen(plant)), lo_(control_min), hi_(control_max), period_(period_s), c_(c),
-      rng_(c.seed), blocks_(make_blocks(c.horizon, c.free_steps)) {
+      squared_(c.cost == "squared"), rng_(c.seed), blocks_(make_blocks(c.horizon, c.free_steps)) {
   for (int b = 0; b < static_cast<int>(blocks_.size()); ++b)
     block_of_.insert(block_of_.end(), blocks_[b], b);
   reset();
@@ -45,6 +45,7 @@ void MpcOracle::reset() {
   best_.assign(c_.horizon, 0.5 * (lo_ + hi_));
   mean_.assign(c_.horizon, 0.0);
   std_.assign(blocks_.size(), c_.initial_std);
+  block_scratch_.assign(blocks_.size(), 0.0);
   samples_.assign(static_cast<std::size_t>(c_.population) * c_.horizon, 0.0);
   costs_.assign(c_.population, 0.0);
   order_.resize(c_.population);
@@ -55,11 +56,10 @@ double MpcOracle::rollout_cost(const PlantState& s0, const double* u, double ref
   Rng unused(0);
   PlantState s = s0;
   double cost = 0.0;
-  const bool squared = c_.cost == "squared";
   for (int h = 0; h < c_.horizon; ++h) {
     s = plant_.step(s, u[h], period_, unused);
     const double e = plant_.normalised_angle(s) - reference;
-    cost += squared ? e * e : std::abs(e);
+    cost += squared_ ? e * e : std::abs(e);
   }
   return cost;
 }
@@ -76,7 +76,6 @@ double MpcOracle::control(const PlantState& state, double reference) {
   mean_ = best_;
   std::fill(std_.begin(), std_.end(), c_.initial_std);
   double best_cost = INFINITY;
-  std::vector<double> noise(B);
   const int structured = c_.hold_levels * (1 + 2 * c_.free_steps);
   for (int it = 0; it < c_.iterations; ++it) {
     for (int n = 0; n < N; ++n) {
@@ -93,8 +92,8 @@ double MpcOracle::control(const PlantState& state, double reference) {
       } else {
         // One perturbation per block on the step-wise mean: the mean may vary within a
         // block (a shifted plan), the search does not.
-        for (int b = 0; b < B; ++b) noise[b] = std_[b] * rng_.normal();
-        for (int h = 0; h < H; ++h) u[h] = std::clamp(mean_[h] + noise[block_of_[h]], lo_, hi_);
+        for (int b = 0; b < B; ++b) block_scratch_[b] = std_[b] * rng_.normal();
+        for (int h = 0; h < H; ++h) u[h] = std::clamp(mean_[h] + block_scratch_[block_of_[h]], lo_, hi_);
       }
       score(state, n, reference);
     }
@@ -111,15 +110,15 @@ double MpcOracle::control(const PlantState& state, double reference) {
       for (int e = 0; e < c_.elites; ++e) m += samples_[static_cast<std::size_t>(order_[e]) * H + h];
       mean_[h] = m / c_.elites;
     }
-    std::vector<double> var(B, 0.0);
+    std::fill(block_scratch_.begin(), block_scratch_.end(), 0.0);  // now: each block's variance
     for (int h = 0; h < H; ++h) {
       for (int e = 0; e < c_.elites; ++e) {
         const double d = samples_[static_cast<std::size_t>(order_[e]) * H + h] - mean_[h];
-        var[block_of_[h]] += d * d;
+        block_scratch_[block_of_[h]] += d * d;
       }
     }
     for (int b = 0; b < B; ++b)
-      std_[b] = std::max(c_.min_std, std::sqrt(var[b] / (c_.elites * blocks_[b])));
+      std_[b] = std::max(c_.min_std, std::sqrt(block_scratch_[b] / (c_.elites * blocks_[b])));
   }
   planned_cost_ = refine(state, reference, best_cost);
   return std::clamp(best_[0], lo_, hi_);

@@ -93,9 +93,11 @@ class MpcOracle {
   ValvePlant plant_;  // the valve's own model with its within-period randomness frozen
   double lo_, hi_, period_;
   OracleConfig c_;
+  bool squared_;  // c_.cost == "squared", decided once: rollout_cost is the inner loop
   Rng rng_;
   std::vector<int> blocks_, block_of_;  // block lengths; the block of each step
   std::vector<double> best_, mean_, std_, samples_, costs_;
+  std::vector<double> block_scratch_;  // per block: a sample's perturbation, then the elites' variance
   std::vector<int> order_;
   double planned_cost_ = 0.0;
 };
