@@ -51,7 +51,7 @@ void MpcOracle::reset() {
   order_.resize(c_.population);
 }
 
-double MpcOracle::rollout_cost(const PlantState& s0, const double* u, double reference) const {
+double MpcOracle::rollout_cost(const PlantState& s0, const double* u, double reference, double bound) const {
   // The frozen plant draws no random numbers, but step() takes a generator.
   Rng unused(0);
   PlantState s = s0;
@@ -60,12 +60,9 @@ double MpcOracle::rollout_cost(const PlantState& s0, const double* u, double ref
     s = plant_.step(s, u[h], period_, unused);
     const double e = plant_.normalised_angle(s) - reference;
     cost += squared_ ? e * e : std::abs(e);
+    if (cost > bound) return cost;
   }
   return cost;
-}
-
-void MpcOracle::score(const PlantState& s, int n, double reference) {
-  costs_[n] = rollout_cost(s, &samples_[static_cast<std::size_t>(n) * c_.horizon], reference);
 }
 
 double MpcOracle::control(const PlantState& state, double reference) {
@@ -78,6 +75,7 @@ double MpcOracle::control(const PlantState& state, double reference) {
   double best_cost = INFINITY;
   const int structured = c_.hold_levels * (1 + 2 * c_.free_steps);
   for (int it = 0; it < c_.iterations; ++it) {
+    elite_costs_.clear();
     for (int n = 0; n < N; ++n) {
       double* u = &samples_[static_cast<std::size_t>(n) * H];
       if (n == 0) {
@@ -95,7 +93,12 @@ double MpcOracle::control(const PlantState& state, double reference) {
         for (int b = 0; b < B; ++b) block_scratch_[b] = std_[b] * rng_.normal();
         for (int h = 0; h < H; ++h) u[h] = std::clamp(mean_[h] + block_scratch_[block_of_[h]], lo_, hi_);
       }
-      score(state, n, reference);
+      const double bound = static_cast<int>(elite_costs_.size()) < c_.elites ? INFINITY : elite_costs_.back();
+      costs_[n] = rollout_cost(state, u, reference, bound);
+      if (costs_[n] < bound) {
+        elite_costs_.insert(std::upper_bound(elite_costs_.begin(), elite_costs_.end(), costs_[n]), costs_[n]);
+        if (static_cast<int>(elite_costs_.size()) > c_.elites) elite_costs_.pop_back();
+      }
     }
     std::iota(order_.begin(), order_.end(), 0);
     std::partial_sort(order_.begin(), order_.begin() + c_.elites, order_.end(),
@@ -133,7 +136,7 @@ double MpcOracle::refine(const PlantState& state, double reference, double best_
       for (const double sign : {1.0, -1.0}) {
         trial = best_;
         for (int h = first; h < first + blocks_[b]; ++h) trial[h] = std::clamp(trial[h] + sign * delta, lo_, hi_);
-        const double cost = rollout_cost(state, trial.data(), reference);
+        const double cost = rollout_cost(state, trial.data(), reference, best_cost);
         if (cost < best_cost) {
           best_cost = cost;
           best_ = trial;

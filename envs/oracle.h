@@ -25,6 +25,7 @@
 // achievable, not a proof of optimality.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -85,8 +86,11 @@ class MpcOracle {
   double planned_cost() const { return planned_cost_; }
 
  private:
-  double rollout_cost(const PlantState& s, const double* u, double reference) const;
-  void score(const PlantState& s, int n, double reference);
+  // The plan's cost, or, once its running cost passes `bound`, that running cost: the terms
+  // are never negative, so such a plan cannot come under the bound any more. Pruning against
+  // the current elites' worst cost leaves the elites, the plan and its cost exactly as
+  // without it, at about half the rollouts' steps.
+  double rollout_cost(const PlantState& s, const double* u, double reference, double bound = INFINITY) const;
   // Polishes best_ (of cost best_cost) in place; returns its new cost.
   double refine(const PlantState& s, double reference, double best_cost);
 
@@ -98,6 +102,7 @@ class MpcOracle {
   std::vector<int> blocks_, block_of_;  // block lengths; the block of each step
   std::vector<double> best_, mean_, std_, samples_, costs_;
   std::vector<double> block_scratch_;  // per block: a sample's perturbation, then the elites' variance
+  std::vector<double> elite_costs_;    // the iteration's best costs so far, ascending
   std::vector<int> order_;
   double planned_cost_ = 0.0;
 };
