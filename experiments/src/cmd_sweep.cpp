@@ -192,7 +192,11 @@ int run_sweep(int argc, char** argv) {
   if (!only.empty() && only != "train" && only != "eval")
     throw ConfigError("--only: value '" + only + "' is not one of {train, eval}");
   for (const char* phase : {"train", "eval"}) {
-    if (!only.empty() && only != phase) continue;
+    if (!only.empty() && only != phase) {
+      // Not run now, but what it finished earlier still counts towards the total.
+      for (const auto& j : m.jobs) already += j.kind == phase && mine.count(j.group) && fs::exists(j.done);
+      continue;
+    }
     std::vector<Job> jobs;
     std::vector<const SweepJob*> chosen;
     for (const auto& j : m.jobs) {

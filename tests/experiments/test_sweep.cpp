@@ -199,8 +199,13 @@ TEST(Sweep, CtrlCStopsTheSweepWithoutFailuresAndTheSameCommandResumes) {
   EXPECT_GE(interrupted_runs(b.out), 1);
   // The evaluation phase did not start.
   EXPECT_TRUE(fs::is_empty(b.out / "evals")) << first;
+  // Resumed one phase at a time: the training runs, then their evaluations, which count the
+  // training runs as done earlier.
   std::string text;
-  ASSERT_EQ(run("sweep " + b.sweep + " --out " + b.out.string() + " --jobs 2", &text), 0) << text;
+  ASSERT_EQ(run("sweep " + b.sweep + " --out " + b.out.string() + " --jobs 2 --only train", &text), 0) << text;
+  EXPECT_TRUE(fs::is_empty(b.out / "evals")) << text;
+  ASSERT_EQ(run("sweep " + b.sweep + " --out " + b.out.string() + " --jobs 2 --only eval", &text), 0) << text;
+  EXPECT_NE(text.find("3 done now, 3 done earlier, 0 failed"), std::string::npos) << text;
   int resumed = 0;
   for (int seed = 0; seed < 3; ++seed) {
     std::ifstream log(b.out / "logs" / ("td3__seed" + std::to_string(seed) + ".log"));
