@@ -21,8 +21,6 @@ int run_eval(int argc, char** argv) {
     ("controller", "Controller: a registered guide (pi, ...) or oracle (MPC on the simulator's true state)", cxxopts::value<std::string>()->default_value("pi"))
     ("policy", "Evaluate the trained agent of this run directory (valverl train --out) instead", cxxopts::value<std::string>())
     ("gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)", cxxopts::value<std::string>()->default_value("preset"))
-    ("oracle-horizon", "Oracle: steps planned ahead", cxxopts::value<int>())
-    ("oracle-population", "Oracle: candidates per CEM iteration", cxxopts::value<int>())
     ("oracle-set", "Oracle: set any key of its config, e.g. --oracle-set iterations=8 (repeatable; keys: envs/oracle.h)", cxxopts::value<std::vector<std::string>>())
     ("r0", "PI gain r0 (with --r1: manual gains)", cxxopts::value<double>())
     ("r1", "PI gain r1", cxxopts::value<double>())
@@ -55,8 +53,6 @@ int run_eval(int argc, char** argv) {
     auto* sim = venv ? dynamic_cast<SimulatedValve*>(&venv->backend()) : nullptr;
     if (!sim) throw ConfigError("--controller oracle needs the simulated valve (it reads the plant's state)");
     YAML::Node oc(YAML::NodeType::Map);
-    if (r.count("oracle-horizon")) oc["horizon"] = r["oracle-horizon"].as<int>();
-    if (r.count("oracle-population")) oc["population"] = r["oracle-population"].as<int>();
     if (r.count("oracle-set")) apply_overrides(oc, r["oracle-set"].as<std::vector<std::string>>());
     const auto cfg = read_config<OracleConfig>(oc, "--oracle-set", "oracle");
     guide_node = to_yaml(cfg);
