@@ -1,7 +1,7 @@
 # Guides need no LibTorch; the learning agents do, behind a precompiled header.
 file(GLOB VALVERL_GUIDE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/guides/*.cpp)
 add_library(valverl_guides OBJECT ${VALVERL_GUIDE_SOURCES})
-target_link_libraries(valverl_guides PUBLIC valverl_envs)
+target_link_libraries(valverl_guides PUBLIC valverl_core)
 
 file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(VALVERL_AGENT_SOURCES)

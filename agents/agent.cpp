@@ -1,23 +1,12 @@
-// The agent registry: td3, pirl, and the plain guide run as an agent.
+// The registered agents: td3, pirl, and the plain guide run as an agent.
 #include <fmt/format.h>
 
 #include <fstream>
 
-#include "agents/agent.h"
+#include "core/agent.h"
 #include "agents/td3.h"
 
 namespace valverl {
-
-std::unique_ptr<Agent> make_agent(const AgentContext& ctx) {
-  const auto& reg = AgentRegistry::instance();
-  std::string known;
-  for (const auto& n : reg.names()) known += (known.empty() ? "" : ", ") + n;
-  if (!ctx.config || !ctx.config.IsMap() || !ctx.config["type"])
-    throw ConfigError(ctx.file + ": key '" + ctx.key + ".type' is missing (registered: " + known + ")");
-  if (!ctx.config["type"].IsScalar())
-    throw ConfigError(ctx.file + ": key '" + ctx.key + ".type': expected a name (registered: " + known + ")");
-  return reg.create(ctx.config["type"].Scalar(), ctx.file + ": key '" + ctx.key + ".type'", ctx);
-}
 
 namespace {
 
@@ -60,19 +49,20 @@ class GuideAgent : public Agent {
 };
 
 std::unique_ptr<Guide> guide_for(const AgentContext& ctx) {
-  return make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.valve});
+  return make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
 }
 
 }  // namespace
 
 VALVERL_REGISTER(AgentRegistry, "td3", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
   const auto c = read_config<Td3Config>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<Td3Agent>(c, ctx.valve.control_range(), ctx.seed);
+  return std::make_unique<Td3Agent>(c, ctx.spec.observation_size(), ctx.spec.control, ctx.seed);
 });
 
 VALVERL_REGISTER(AgentRegistry, "pirl", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
   const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<PiRlAgent>(c, guide_for(ctx), ctx.valve.control_range(), ctx.seed);
+  return std::make_unique<PiRlAgent>(c, guide_for(ctx), ctx.spec.observation_size(), ctx.spec.control,
+                                     ctx.seed);
 });
 
 VALVERL_REGISTER(AgentRegistry, "guide", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {

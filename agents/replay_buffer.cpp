@@ -7,22 +7,29 @@
 
 namespace valverl {
 
-ReplayBuffer::ReplayBuffer(int64_t capacity)
+ReplayBuffer::ReplayBuffer(int64_t capacity, int obs_size)
     : capacity_(capacity),
-      x_(kObs * capacity),
+      obs_(obs_size),
+      x_(obs_ * capacity),
       u_(capacity),
       cost_(capacity),
-      next_x_(kObs * capacity),
+      next_x_(obs_ * capacity),
       terminated_(capacity),
       truncated_(capacity) {
   if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
+  if (obs_size <= 0) throw std::invalid_argument("ReplayBuffer: observation size must be positive");
 }
 
 void ReplayBuffer::add(const Transition& t) {
   const int64_t i = next_;
-  const auto x = t.x.as_floats(), nx = t.next_x.as_floats();
-  std::memcpy(&x_[kObs * i], x.data(), sizeof(float) * kObs);
-  std::memcpy(&next_x_[kObs * i], nx.data(), sizeof(float) * kObs);
+  if (static_cast<int>(t.x.size()) != obs_ || static_cast<int>(t.next_x.size()) != obs_)
+    throw std::invalid_argument("ReplayBuffer: a transition's observation has " +
+                                std::to_string(t.x.size()) + " entries, the buffer " +
+                                std::to_string(obs_));
+  for (int k = 0; k < obs_; ++k) {
+    x_[obs_ * i + k] = static_cast<float>(t.x[k]);
+    next_x_[obs_ * i + k] = static_cast<float>(t.next_x[k]);
+  }
   u_[i] = static_cast<float>(t.u);
   cost_[i] = static_cast<float>(t.cost);
   terminated_[i] = t.terminated;
@@ -34,8 +41,8 @@ void ReplayBuffer::add(const Transition& t) {
 void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
   for (int k = 0; k < b.n; ++k) {
     const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
-    std::memcpy(b.x + kObs * k, &x_[kObs * i], sizeof(float) * kObs);
-    std::memcpy(b.next_x + kObs * k, &next_x_[kObs * i], sizeof(float) * kObs);
+    std::memcpy(b.x + obs_ * k, &x_[obs_ * i], sizeof(float) * obs_);
+    std::memcpy(b.next_x + obs_ * k, &next_x_[obs_ * i], sizeof(float) * obs_);
     b.u[k] = u_[i];
     b.cost[k] = cost_[i];
     b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;
@@ -45,8 +52,8 @@ void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
 Transition ReplayBuffer::at(int64_t k) const {
   const int64_t i = size_ < capacity_ ? k : (next_ + k) % capacity_;
   Transition t;
-  t.x = Observation::from_floats(&x_[kObs * i]);
-  t.next_x = Observation::from_floats(&next_x_[kObs * i]);
+  t.x.assign(&x_[obs_ * i], &x_[obs_ * i] + obs_);
+  t.next_x.assign(&next_x_[obs_ * i], &next_x_[obs_ * i] + obs_);
   t.u = u_[i];
   t.cost = cost_[i];
   t.terminated = terminated_[i];
@@ -69,10 +76,10 @@ void read_vec(std::istream& in, std::vector<T>& v, int64_t n) {
 void ReplayBuffer::save(std::ostream& out) const {
   const int64_t header[3] = {capacity_, size_, next_};
   out.write(reinterpret_cast<const char*>(header), sizeof(header));
-  write_vec(out, x_, kObs * size_);
+  write_vec(out, x_, obs_ * size_);
   write_vec(out, u_, size_);
   write_vec(out, cost_, size_);
-  write_vec(out, next_x_, kObs * size_);
+  write_vec(out, next_x_, obs_ * size_);
   write_vec(out, terminated_, size_);
   write_vec(out, truncated_, size_);
 }
@@ -85,10 +92,10 @@ void ReplayBuffer::load(std::istream& in) {
                              std::to_string(header[0]) + " vs " + std::to_string(capacity_) + ")");
   size_ = header[1];
   next_ = header[2];
-  read_vec(in, x_, kObs * size_);
+  read_vec(in, x_, obs_ * size_);
   read_vec(in, u_, size_);
   read_vec(in, cost_, size_);
-  read_vec(in, next_x_, kObs * size_);
+  read_vec(in, next_x_, obs_ * size_);
   read_vec(in, terminated_, size_);
   read_vec(in, truncated_, size_);
   if (!in) throw std::runtime_error("replay buffer checkpoint is truncated");

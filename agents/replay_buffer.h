@@ -10,7 +10,7 @@
 #include <iosfwd>
 #include <vector>
 
-#include "agents/agent.h"
+#include "core/agent.h"
 #include "core/random.h"
 
 namespace valverl {
@@ -18,31 +18,34 @@ namespace valverl {
 // A sampled batch: views into storage owned by the caller (see ReplayBuffer::Batch).
 struct BatchView {
   int n = 0;
-  float* x = nullptr;          // n x 4
+  int obs_size = 0;            // observation entries per row
+  float* x = nullptr;          // n x obs_size
   float* u = nullptr;          // n
   float* cost = nullptr;       // n
-  float* next_x = nullptr;     // n x 4
+  float* next_x = nullptr;     // n x obs_size
   float* not_terminal = nullptr;  // n: 0 for a true terminal, 1 otherwise (incl. truncated)
 };
 
 class ReplayBuffer {
  public:
-  static constexpr int kObs = Observation::kSize;
-
-  explicit ReplayBuffer(int64_t capacity);
+  ReplayBuffer(int64_t capacity, int obs_size);
 
   void add(const Transition& t);
   int64_t size() const { return size_; }
   int64_t capacity() const { return capacity_; }
+  int obs_size() const { return obs_; }
 
   // Owns the arrays of one batch; allocate once, sample into it every step.
   struct Batch {
-    explicit Batch(int n) : x(4 * n), u(n), cost(n), next_x(4 * n), not_terminal(n), n_(n) {}
-    BatchView view() { return {n_, x.data(), u.data(), cost.data(), next_x.data(), not_terminal.data()}; }
+    Batch(int n, int obs_size)
+        : x(obs_size * n), u(n), cost(n), next_x(obs_size * n), not_terminal(n), n_(n), obs_(obs_size) {}
+    BatchView view() {
+      return {n_, obs_, x.data(), u.data(), cost.data(), next_x.data(), not_terminal.data()};
+    }
     std::vector<float> x, u, cost, next_x, not_terminal;
 
    private:
-    int n_;
+    int n_, obs_;
   };
 
   // Uniform sampling with replacement (as TD3 and SB3 do). Requires size() > 0.
@@ -56,6 +59,7 @@ class ReplayBuffer {
 
  private:
   int64_t capacity_;
+  int obs_;  // observation entries per transition
   int64_t size_ = 0;
   int64_t next_ = 0;
   std::vector<float> x_, u_, cost_, next_x_;

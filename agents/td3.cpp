@@ -1,6 +1,5 @@
 #include "agents/td3.h"
 
-#include <dlfcn.h>
 #if defined(__SSE2__)
 #include <immintrin.h>
 #endif
@@ -115,25 +114,6 @@ void get_floats(std::istream& i, float* p, int64_t n, const char* what) {
 
 }  // namespace
 
-void use_single_thread() {
-  torch::set_num_threads(1);
-  using SetThreads = void (*)(int);
-  if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) f(1);
-}
-
-std::string blas_in_use() {
-  Dl_info info{};
-  std::string lib = "unknown";
-  if (dladdr(reinterpret_cast<void*>(&sgemm_), &info) && info.dli_fname) {
-    lib = info.dli_fname;
-    char resolved[4096];
-    if (realpath(info.dli_fname, resolved)) lib = resolved;
-  }
-  using GetConfig = char* (*)();
-  if (auto f = reinterpret_cast<GetConfig>(dlsym(RTLD_DEFAULT, "openblas_get_config"))) lib += std::string(" (") + f() + ")";
-  return lib;
-}
-
 // ---- networks ----------------------------------------------------------------------------
 
 MlpImpl::MlpImpl(int in, const std::vector<int>& hidden, int out, bool tanh_output_)
@@ -155,12 +135,12 @@ torch::Tensor MlpImpl::forward(torch::Tensor x) {
   return tanh_output ? torch::tanh(x) : x;
 }
 
-ActorImpl::ActorImpl(const std::vector<int>& hidden)
-    : net(register_module("net", Mlp(Observation::kSize, hidden, 1, true))) {}
+ActorImpl::ActorImpl(int obs_size, const std::vector<int>& hidden)
+    : net(register_module("net", Mlp(obs_size, hidden, 1, true))) {}
 
-TwinCriticImpl::TwinCriticImpl(const std::vector<int>& hidden)
-    : q1(register_module("q1", Mlp(Observation::kSize + 1, hidden, 1, false))),
-      q2(register_module("q2", Mlp(Observation::kSize + 1, hidden, 1, false))) {}
+TwinCriticImpl::TwinCriticImpl(int obs_size, const std::vector<int>& hidden)
+    : q1(register_module("q1", Mlp(obs_size + 1, hidden, 1, false))),
+      q2(register_module("q2", Mlp(obs_size + 1, hidden, 1, false))) {}
 
 std::pair<torch::Tensor, torch::Tensor> TwinCriticImpl::forward(torch::Tensor x, torch::Tensor u) {
   const auto xu = torch::cat({x, u}, 1);
@@ -321,22 +301,23 @@ void FlatAdam::step(float* p, const float* g) {
 
 // ---- TD3 ---------------------------------------------------------------------------------
 
-Td3Agent::Td3Agent(const Td3Config& c, const ControlRange& range, uint64_t seed)
+Td3Agent::Td3Agent(const Td3Config& c, int obs_size, const ControlRange& range, uint64_t seed)
     : range_(range),
+      obs_(obs_size),
       config_(c),
       rng_(Rng(seed).split(0x7d3)),
-      actor_kernel_(Observation::kSize, c.hidden, 1, true),
-      critic_kernel_(Observation::kSize + 1, c.hidden, 1, false),
+      actor_kernel_(obs_size, c.hidden, 1, true),
+      critic_kernel_(obs_size + 1, c.hidden, 1, false),
       actor_adam_(actor_kernel_.num_params(), c.actor_lr),
       critic_adam_(2 * critic_kernel_.num_params(), c.critic_lr),
-      buffer_(c.buffer_size),
-      batch_(c.batch_size) {
+      buffer_(c.buffer_size, obs_size),
+      batch_(c.batch_size, obs_size) {
   // LibTorch's default initialisation (Kaiming-uniform weights), from the run's seed.
   torch::manual_seed(seed);
-  actor_ = Actor(c.hidden);
-  critic_ = TwinCritic(c.hidden);
-  actor_target_ = Actor(c.hidden);
-  critic_target_ = TwinCritic(c.hidden);
+  actor_ = Actor(obs_size, c.hidden);
+  critic_ = TwinCritic(obs_size, c.hidden);
+  actor_target_ = Actor(obs_size, c.hidden);
+  critic_target_ = TwinCritic(obs_size, c.hidden);
   actor_flat_ = std::make_unique<FlatParams>(*actor_);
   critic_flat_ = std::make_unique<FlatParams>(*critic_);
   actor_target_flat_ = std::make_unique<FlatParams>(*actor_target_);
@@ -383,8 +364,8 @@ double Td3Agent::act(const Observation& x, bool explore) {
   if (explore && env_steps_ < config_.learning_starts) {
     a = static_cast<float>(rng_.uniform(-1.0, 1.0));  // uniform over the searched range
   } else {
-    const auto xf = x.as_floats();
-    std::memcpy(act_w_.act[0].data(), xf.data(), sizeof(xf));
+    float* in = act_w_.act[0].data();
+    for (int k = 0; k < obs_; ++k) in[k] = static_cast<float>(x[k]);
     actor_kernel_.forward(actor_flat_->data(), act_w_);
     a = act_w_.act.back()[0];
     if (explore) a = std::clamp(a + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f, 1.0f);
@@ -409,10 +390,11 @@ void Td3Agent::critic_forward(const float* params, MlpKernel::Work& w1, MlpKerne
 }
 
 namespace {
-void fill_critic_input(const float* x, const float* u, int n, float* xu) {
+// Critic input rows [x, u]: obs entries, then the control.
+void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
   for (int i = 0; i < n; ++i) {
-    std::memcpy(xu + 5 * i, x + 4 * i, sizeof(float) * 4);
-    xu[5 * i + 4] = u[i];
+    std::memcpy(xu + (obs + 1) * i, x + obs * i, sizeof(float) * obs);
+    xu[(obs + 1) * i + obs] = u[i];
   }
 }
 }  // namespace
@@ -421,7 +403,7 @@ void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
   const int n = b.n;
   // Target policy at x': the target actor, smoothed with clipped noise (TD3's third trick),
   // mapped through the hook, so PI-RL's target is guide(x') + xi_target(x').
-  std::memcpy(aw1_.act[0].data(), b.next_x, sizeof(float) * 4 * n);
+  std::memcpy(aw1_.act[0].data(), b.next_x, sizeof(float) * obs_ * n);
   actor_kernel_.forward(actor_target_flat_->data(), aw1_);
   float* a = aw1_.act.back().data();
   if (smoothing) {
@@ -432,7 +414,7 @@ void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
     }
   }
   to_control(b.next_x, a, n, u_next_.data(), nullptr);
-  fill_critic_input(b.next_x, u_next_.data(), n, tw1_.act[0].data());
+  fill_critic_input(b.next_x, u_next_.data(), n, obs_, tw1_.act[0].data());
   critic_forward(critic_target_flat_->data(), tw1_, tw2_);
   const float gamma = static_cast<float>(config_.gamma);
   const float* q1 = tw1_.act.back().data();
@@ -447,7 +429,7 @@ double Td3Agent::train_step(const BatchView& b, std::vector<float>* targets) {
   if (targets) targets->assign(y_.begin(), y_.end());
 
   // Critic step: minimise sum_k mean (Q_k(x, u) - y)^2.
-  fill_critic_input(b.x, b.u, n, cw1_.act[0].data());
+  fill_critic_input(b.x, b.u, n, obs_, cw1_.act[0].data());
   critic_forward(critic_flat_->data(), cw1_, cw2_);
   const float* q1 = cw1_.act.back().data();
   const float* q2 = cw2_.act.back().data();
@@ -478,12 +460,12 @@ double Td3Agent::train_step(const BatchView& b, std::vector<float>* targets) {
 
 void Td3Agent::actor_step(const BatchView& b) {
   const int n = b.n;
-  std::memcpy(aw_.act[0].data(), b.x, sizeof(float) * 4 * n);
+  std::memcpy(aw_.act[0].data(), b.x, sizeof(float) * obs_ * n);
   actor_kernel_.forward(actor_flat_->data(), aw_);
   const float* a = aw_.act.back().data();
   to_control(b.x, a, n, u_pi_.data(), du_da_.data());
   // Actor loss: mean Q1(x, u(x, a(x))), minimised (cost-to-go).
-  fill_critic_input(b.x, u_pi_.data(), n, cw1_.act[0].data());
+  fill_critic_input(b.x, u_pi_.data(), n, obs_, cw1_.act[0].data());
   critic_kernel_.forward(critic_flat_->data(), cw1_);
   const float* q = cw1_.act.back().data();
   double loss = 0.0;
@@ -498,7 +480,7 @@ void Td3Agent::actor_step(const BatchView& b) {
   cw1_.input_grad = false;
   const float* dxu = cw1_.grad[0].data();
   float* ga = aw_.grad.back().data();
-  for (int i = 0; i < n; ++i) ga[i] = dxu[5 * i + 4] * du_da_[i];
+  for (int i = 0; i < n; ++i) ga[i] = dxu[(obs_ + 1) * i + obs_] * du_da_[i];
   actor_kernel_.backward(actor_flat_->data(), aw_, actor_grad_.data());
   actor_adam_.step(actor_flat_->data(), actor_grad_.data());
 }
@@ -611,15 +593,15 @@ std::string Td3Agent::describe() const {
 
 // ---- PI-RL -------------------------------------------------------------------------------
 
-PiRlAgent::PiRlAgent(const PiRlConfig& c, std::unique_ptr<Guide> guide, const ControlRange& range,
-                     uint64_t seed)
-    : Td3Agent(c.td3, range, seed), pirl_config_(c), guide_(std::move(guide)), eta_(c.eta) {
+PiRlAgent::PiRlAgent(const PiRlConfig& c, std::unique_ptr<Guide> guide, int obs_size,
+                     const ControlRange& range, uint64_t seed)
+    : Td3Agent(c.td3, obs_size, range, seed), pirl_config_(c), guide_(std::move(guide)), eta_(c.eta) {
   g_.resize(std::max(1, c.td3.batch_size));
 }
 
 void PiRlAgent::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
   if (static_cast<int>(g_.size()) < n) g_.resize(n);
-  guide_->control_batch(x, n, g_.data());
+  guide_->control_batch(x, n, obs_, g_.data());
   const float h = static_cast<float>(search_half_width());
   const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
   for (int i = 0; i < n; ++i) {

@@ -23,7 +23,8 @@
 #include <memory>
 #include <vector>
 
-#include "agents/agent.h"
+#include "core/agent.h"
+#include "agents/runtime.h"
 #include "agents/guides/guide.h"
 #include "agents/replay_buffer.h"
 #include "core/config.h"
@@ -105,17 +106,17 @@ struct MlpImpl : torch::nn::Module {
 };
 TORCH_MODULE(Mlp);
 
-// The actor: observation (4) -> a in [-1, 1].
+// The actor: observation -> a in [-1, 1].
 struct ActorImpl : torch::nn::Module {
-  explicit ActorImpl(const std::vector<int>& hidden);
+  ActorImpl(int obs_size, const std::vector<int>& hidden);
   torch::Tensor forward(torch::Tensor x) { return net->forward(x); }
   Mlp net;
 };
 TORCH_MODULE(Actor);
 
-// Twin critics: [observation, control] (5) -> (Q1, Q2), cost-to-go estimates.
+// Twin critics: [observation, control] -> (Q1, Q2), cost-to-go estimates.
 struct TwinCriticImpl : torch::nn::Module {
-  explicit TwinCriticImpl(const std::vector<int>& hidden);
+  TwinCriticImpl(int obs_size, const std::vector<int>& hidden);
   std::pair<torch::Tensor, torch::Tensor> forward(torch::Tensor x, torch::Tensor u);
   Mlp q1, q2;
 };
@@ -181,7 +182,7 @@ class FlatAdam {
 
 class Td3Agent : public Agent {
  public:
-  Td3Agent(const Td3Config& config, const ControlRange& range, uint64_t seed);
+  Td3Agent(const Td3Config& config, int obs_size, const ControlRange& range, uint64_t seed);
 
   double act(const Observation& x, bool explore) override;
   void observe(const Transition& t) override;
@@ -222,6 +223,7 @@ class Td3Agent : public Agent {
 
  protected:
   ControlRange range_;
+  int obs_;  // observation entries
 
  private:
   void critic_forward(const float* params, MlpKernel::Work& w1, MlpKernel::Work& w2) const;
@@ -253,8 +255,8 @@ class Td3Agent : public Agent {
 // minimises Q1(x, pi_guide(x) + xi(x)) through xi only (the guide has no parameters).
 class PiRlAgent : public Td3Agent {
  public:
-  PiRlAgent(const PiRlConfig& config, std::unique_ptr<Guide> guide, const ControlRange& range,
-            uint64_t seed);
+  PiRlAgent(const PiRlConfig& config, std::unique_ptr<Guide> guide, int obs_size,
+            const ControlRange& range, uint64_t seed);
   // du/da passes straight through the clamp to U: a perturbation pushing past a saturated
   // guide still gets the critic's gradient at the boundary and is pulled back.
   void to_control(const float* x, const float* a, int n, float* u, float* du_da) const override;

@@ -17,6 +17,17 @@ ValveEnv::ValveEnv(const EnvConfig& config, const ValveParams& valve,
   const double hold = config_.hold_s();
   steps_per_reference_ =
       hold > 0.0 ? static_cast<int>(std::lround(hold / backend_->period_s())) : config_.episode_steps;
+  spec_.name = backend_->describe();
+  spec_.observation_names = valve_observation_names();
+  spec_.control = range_;
+  spec_.period_s = backend_->period_s();
+  spec_.max_episode_steps = config_.episode_steps;
+  spec_.metadata = valve_metadata(valve_);
+}
+
+std::map<std::string, double> valve_metadata(const ValveParams& v) {
+  return {{"pi.r0", v.paper.r0}, {"pi.r1", v.paper.r1}, {"arx.a", v.paper.a},
+          {"arx.b1", v.paper.b1}, {"arx.b2", v.paper.b2}};
 }
 
 double ValveEnv::next_reference() {
@@ -77,6 +88,7 @@ StepResult ValveEnv::step(double control) {
   previous_control_ = u;
   // The cost is that of the state reached under the reference it was aimed at.
   r.cost = std::abs(s.angle - reference_);
+  info.reference = reference_;
   if (t_ % steps_per_reference_ == 0) reference_ = next_reference();
 
   r.observation = {reference_, previous_observed_angle_, observed_angle_, previous_control_};
@@ -84,18 +96,28 @@ StepResult ValveEnv::step(double control) {
   r.terminated = false;  // the valve has no terminal states
   info.step = t_;
   info.time_s = t_ * backend_->period_s();
-  info.sensor_angle = s.angle;
-  info.plate_angle = s.plate_angle;
+  info.output = s.angle;
+  info.true_output = s.plate_angle;
+  info.observed_output = observed_angle_;
   info.clamp_count = clamp_count_;
   info.faults = s.faults;
   return r;
 }
 
 std::unique_ptr<Env> make_env(const EnvConfig& config, const std::string& file) {
-  return EnvRegistry::instance().create(config.type, file + ": key 'env.type'", config, file);
+  return make_env(EnvContext{to_yaml(config), file, "env"});
 }
 
-VALVERL_REGISTER(EnvRegistry, "valve", [](const EnvConfig& c, const std::string&) -> std::unique_ptr<Env> {
+EnvSpec valve_spec(const ValveParams& valve, const EnvConfig& config) {
+  return ValveEnv(config, valve, std::make_unique<SimulatedValve>(valve)).spec();
+}
+
+EnvConfig read_valve_env_config(const YAML::Node& env, const std::string& file) {
+  return read_config<EnvConfig>(env, file, "env");
+}
+
+VALVERL_REGISTER(EnvRegistry, "valve", [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+  const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
   const ValveParams valve = load_valve(c.valve);
   return std::make_unique<ValveEnv>(c, valve, std::make_unique<SimulatedValve>(valve));
 });

@@ -11,6 +11,7 @@
 //   applied PWM clamp_U(clamp_U(u) + N(0, s_ctl)); a commanded u outside U is counted
 #pragma once
 
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -20,7 +21,7 @@
 #include "core/config.h"
 #include "core/random.h"
 #include "core/registry.h"
-#include "envs/env.h"
+#include "core/env.h"
 #include "envs/valve_backend.h"
 #include "envs/valve_params.h"
 
@@ -76,16 +77,25 @@ struct EnvConfig {
   }
 };
 
+// The observation's entries, in order (section II-C), and where each one is.
+namespace valve_obs {
+constexpr int kReference = 0, kPreviousAngle = 1, kAngle = 2, kPreviousControl = 3;
+}
+inline const std::vector<std::string>& valve_observation_names() {
+  static const std::vector<std::string> names = {"reference", "previous_angle", "angle",
+                                                 "previous_control"};
+  return names;
+}
+
 class ValveEnv : public Env {
  public:
   ValveEnv(const EnvConfig& config, const ValveParams& valve, std::unique_ptr<ValveBackend> backend);
 
   Observation reset(std::optional<uint64_t> seed = std::nullopt) override;
   StepResult step(double control) override;
-  ControlRange control_range() const override { return range_; }
-  int max_episode_steps() const override { return config_.episode_steps; }
-  double period_s() const override { return backend_->period_s(); }
-  std::string name() const override { return backend_->describe(); }
+  // Metadata: the paper's PI gains (pi.r0, pi.r1) and ARX model (arx.a, arx.b1, arx.b2).
+  const EnvSpec& spec() const override { return spec_; }
+  YAML::Node resolved_config() const override { return to_yaml(config_); }
 
   const EnvConfig& config() const { return config_; }
   const ValveParams& valve() const { return valve_; }
@@ -101,6 +111,7 @@ class ValveEnv : public Env {
   ValveParams valve_;
   ControlRange range_;
   std::unique_ptr<ValveBackend> backend_;
+  EnvSpec spec_;
   Rng reference_rng_;  // references and start PWMs: the same for every controller
   Rng plant_rng_;      // the valve's own randomness
   Rng noise_rng_;      // injected noise
@@ -115,9 +126,15 @@ class ValveEnv : public Env {
   bool seeded_ = false;
 };
 
-// Environments by name: `make_env` builds the one `config.type` names.
+// The registered env `config.type` names ("valve", "hardware"), built from a typed config;
 // `file` names the config file in error messages.
-using EnvRegistry = Registry<Env, const EnvConfig&, const std::string&>;
 std::unique_ptr<Env> make_env(const EnvConfig& config, const std::string& file);
+// The valve task's config from an experiment's `env:` section (ConfigError if it is not
+// one: the CLI's valve-only commands use it).
+EnvConfig read_valve_env_config(const YAML::Node& env, const std::string& file);
+// The spec of the simulated task on `valve` (tests and valve-only commands).
+EnvSpec valve_spec(const ValveParams& valve, const EnvConfig& config = {});
+// What a valve publishes for guides (EnvSpec::metadata).
+std::map<std::string, double> valve_metadata(const ValveParams& valve);
 
 }  // namespace valverl

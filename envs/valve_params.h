@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "envs/env.h"
+#include "core/env.h"
 #include "envs/valve_plant.h"
 
 namespace valverl {

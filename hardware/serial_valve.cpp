@@ -322,8 +322,10 @@ void SerialValve::rest() {
 
 // `env: {type: hardware, valve: valve1, hardware: {port: /dev/ttyACM0}}`
 VALVERL_REGISTER(EnvRegistry, "hardware",
-                 [](const EnvConfig& c, const std::string& file) -> std::unique_ptr<Env> {
-                   HardwareConfig h = read_config<HardwareConfig>(c.hardware, file, "env.hardware");
+                 [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+                   const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
+                   HardwareConfig h =
+                       read_config<HardwareConfig>(c.hardware, ctx.file, ctx.key + ".hardware");
                    if (!c.port.empty()) h.port = c.port;  // the flat form of the YAML
                    const ValveParams valve = load_valve(c.valve);
                    return std::make_unique<ValveEnv>(c, valve,

@@ -1,7 +1,7 @@
 // A guide controller (section IV): a fixed controller that PI-RL perturbs.
 //
-// A guide is a pure function of the observation x = [alpha_ref, alpha_{t-1}, alpha_t,
-// u_{t-1}]. That is what PAG needs: the critic's Bellman target evaluates the guide at
+// A guide is a pure function of the observation x (laid out as the env's spec names it:
+// [alpha_ref, alpha_{t-1}, alpha_t, u_{t-1}] for the valves). That is what PAG needs: the critic's Bellman target evaluates the guide at
 // stored next observations x' of any past transition, so a guide may not keep state
 // between calls. The PI's velocity form satisfies it (its memory u_{t-1} is in x).
 //
@@ -13,9 +13,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "core/env.h"
 #include "core/registry.h"
-#include "envs/env.h"
-#include "envs/valve_params.h"
 
 namespace valverl {
 
@@ -25,19 +24,25 @@ class Guide {
   virtual ~Guide() = default;
   // The guide's control for observation x, clamped to the control range U.
   virtual double control(const Observation& x) const = 0;
-  // Batched form for the critic target: `n` rows of 4 floats in, `n` controls out.
-  virtual void control_batch(const float* x, int n, float* out) const {
-    for (int i = 0; i < n; ++i) out[i] = static_cast<float>(control(Observation::from_floats(x + 4 * i)));
+  // Batched form for the critic target: `n` rows of `observation_size` floats in, `n`
+  // controls out.
+  virtual void control_batch(const float* x, int n, int observation_size, float* out) const {
+    Observation row(observation_size);
+    for (int i = 0; i < n; ++i, x += observation_size) {
+      for (int k = 0; k < observation_size; ++k) row[k] = x[k];
+      out[i] = static_cast<float>(control(row));
+    }
   }
   virtual std::string describe() const = 0;
 };
 
-// What a guide's factory receives: its YAML section and the valve it will drive.
+// What a guide's factory receives: its YAML section and the spec of the env it will drive
+// (its observation names, U, and metadata such as the paper's gains for that valve).
 struct GuideContext {
-  YAML::Node config;        // the `guide:` mapping of the experiment (may be empty)
-  std::string file;         // for error messages
+  YAML::Node config;  // the `guide:` mapping of the experiment (may be empty)
+  std::string file;   // for error messages
   std::string key = "guide";
-  ValveParams valve;
+  EnvSpec spec;
 };
 
 using GuideRegistry = Registry<Guide, const GuideContext&>;

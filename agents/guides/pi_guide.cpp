@@ -4,21 +4,31 @@
 
 namespace valverl {
 
-PiGains resolve_pi_gains(const PiGuideConfig& c, const ValveParams& valve) {
-  if (c.gains == "preset") return {valve.paper.r0, valve.paper.r1};
+PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std::string& who) {
+  if (c.gains == "preset") return {spec.meta("pi.r0", who), spec.meta("pi.r1", who)};
   if (c.gains == "manual") return {c.r0, c.r1};
   ArxModel m;
-  m.a = valve.paper.a;
-  m.b1 = valve.paper.b1;
-  m.b2 = valve.paper.b2;
+  m.a = spec.meta("arx.a", who);
+  m.b1 = spec.meta("arx.b1", who);
+  m.b2 = spec.meta("arx.b2", who);
   return design_pi(m, c.zeta, c.rise_time_s).gains;
 }
 
-void PiGuide::control_batch(const float* x, int n, float* out) const {
+PiLayout PiLayout::from(const EnvSpec& spec, const std::string& who) {
+  PiLayout l;
+  l.reference = spec.index("reference", who);
+  l.previous_angle = spec.index("previous_angle", who);
+  l.angle = spec.index("angle", who);
+  l.previous_control = spec.index("previous_control", who);
+  return l;
+}
+
+void PiGuide::control_batch(const float* x, int n, int observation_size, float* out) const {
   const float r0 = static_cast<float>(g_.r0), r1 = static_cast<float>(g_.r1);
   const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
-  for (int i = 0; i < n; ++i, x += 4) {
-    const float u = x[3] - r0 * x[2] - r1 * x[1] + (r0 + r1) * x[0];
+  for (int i = 0; i < n; ++i, x += observation_size) {
+    const float u = x[at_.previous_control] - r0 * x[at_.angle] - r1 * x[at_.previous_angle] +
+                    (r0 + r1) * x[at_.reference];
     out[i] = u < lo ? lo : (u > hi ? hi : u);
   }
 }
@@ -33,7 +43,9 @@ std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
 
 VALVERL_REGISTER(GuideRegistry, "pi", [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
   const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.valve), ctx.valve.control_range());
+  const std::string who = ctx.file + ": guide '" + c.type + "'";
+  return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
+                                   PiLayout::from(ctx.spec, who));
 });
 
 }  // namespace valverl

@@ -32,23 +32,33 @@ struct PiGuideConfig {
   }
 };
 
-// The gains a config asks for on a valve.
-PiGains resolve_pi_gains(const PiGuideConfig& c, const ValveParams& valve);
+// The gains a config asks for on an env: `preset` reads the env's published pi.r0, pi.r1,
+// `design` places the poles on its published ARX model (arx.a, arx.b1, arx.b2).
+PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std::string& who);
+
+// Where eq. 1 reads alpha_ref_t, alpha_{t-1}, alpha_t and u_{t-1} in the observation: by
+// name from the env's spec; the default is the valve's layout.
+struct PiLayout {
+  int reference = 0, previous_angle = 1, angle = 2, previous_control = 3;
+  static PiLayout from(const EnvSpec& spec, const std::string& who);
+};
 
 class PiGuide : public Guide {
  public:
-  PiGuide(const PiGains& gains, const ControlRange& range) : g_(gains), range_(range) {}
+  PiGuide(const PiGains& gains, const ControlRange& range, const PiLayout& layout = {})
+      : g_(gains), range_(range), at_(layout) {}
   double control(const Observation& x) const override {
-    return range_.clamp(x.previous_control - g_.r0 * x.angle - g_.r1 * x.previous_angle +
-                        (g_.r0 + g_.r1) * x.reference);
+    return range_.clamp(x[at_.previous_control] - g_.r0 * x[at_.angle] -
+                        g_.r1 * x[at_.previous_angle] + (g_.r0 + g_.r1) * x[at_.reference]);
   }
-  void control_batch(const float* x, int n, float* out) const override;
+  void control_batch(const float* x, int n, int observation_size, float* out) const override;
   std::string describe() const override;
   const PiGains& gains() const { return g_; }
 
  private:
   PiGains g_;
   ControlRange range_;
+  PiLayout at_;
 };
 
 }  // namespace valverl

@@ -39,8 +39,9 @@ struct ScheduledPiConfig {
 
 class ScheduledPiGuide : public Guide {
  public:
-  ScheduledPiGuide(const ScheduledPiConfig& c, const PiGains& g, const ControlRange& range)
-      : c_(c), g_(g), range_(range) {}
+  ScheduledPiGuide(const ScheduledPiConfig& c, const PiGains& g, const ControlRange& range,
+                   const PiLayout& at)
+      : c_(c), g_(g), range_(range), at_(at) {}
 
   double scale(double angle) const {
     const auto& a = c_.angles;
@@ -52,8 +53,9 @@ class ScheduledPiGuide : public Guide {
     return (1 - w) * s[k - 1] + w * s[k];
   }
   double control(const Observation& x) const override {
-    const double du = g_.r0 * x.angle + g_.r1 * x.previous_angle - (g_.r0 + g_.r1) * x.reference;
-    return range_.clamp(x.previous_control - scale(x.angle) * du);
+    const double du = g_.r0 * x[at_.angle] + g_.r1 * x[at_.previous_angle] -
+                      (g_.r0 + g_.r1) * x[at_.reference];
+    return range_.clamp(x[at_.previous_control] - scale(x[at_.angle]) * du);
   }
   std::string describe() const override {
     return fmt::format("scheduled_pi(r0={:.4f}, r1={:.4f}, {} breakpoints)", g_.r0, g_.r1, c_.angles.size());
@@ -63,13 +65,16 @@ class ScheduledPiGuide : public Guide {
   ScheduledPiConfig c_;
   PiGains g_;
   ControlRange range_;
+  PiLayout at_;
 };
 
 }  // namespace
 
 VALVERL_REGISTER(GuideRegistry, "scheduled_pi", [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
   const auto c = read_config<ScheduledPiConfig>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<ScheduledPiGuide>(c, resolve_pi_gains(c.pi, ctx.valve), ctx.valve.control_range());
+  const std::string who = ctx.file + ": guide 'scheduled_pi'";
+  return std::make_unique<ScheduledPiGuide>(c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
+                                            PiLayout::from(ctx.spec, who));
 });
 
 }  // namespace valverl

@@ -8,7 +8,8 @@
 #include <ctime>
 #include <cstdio>
 
-#include "agents/agent.h"
+#include "agents/runtime.h"
+#include "core/agent.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
 
@@ -60,7 +61,7 @@ int run_bench(int argc, char** argv) {
   ctx.config["learning_starts"] = starts;
   ctx.config["buffer_size"] = std::max<int64_t>(steps + starts, 1);
   ctx.file = "--agent";
-  ctx.valve = load_valve(ec.valve);
+  ctx.spec = env->spec();
   ctx.seed = r["seed"].as<uint64_t>();
   auto agent = make_agent(ctx);
 

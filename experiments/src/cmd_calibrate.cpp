@@ -260,15 +260,15 @@ std::vector<PiBand> pi_check(const ValveParams& v, int episodes, uint64_t seed,
   for (int ep = 0; ep < episodes; ++ep) {
     Observation x = env.reset(seed + ep);
     for (int h = 0; h < 4; ++h) {
-      const double ref = x.reference;
+      const double ref = x[valve_obs::kReference];
       std::vector<double> err;
       for (int k = 0; k < kHold; ++k) {
         const double u = pi.control(x);
         const StepResult r = env.step(u);
         if (trace)
-          *trace << ep << "," << r.info.time_s << "," << ref << "," << r.info.sensor_angle << "," << u
+          *trace << ep << "," << r.info.time_s << "," << ref << "," << r.info.output << "," << u
                  << "\n";
-        if (k >= kSteadyFrom) err.push_back(r.info.sensor_angle - ref);
+        if (k >= kSteadyFrom) err.push_back(r.info.output - ref);
         x = r.observation;
       }
       size_t b = 0;

@@ -3,13 +3,14 @@
 #include <iostream>
 
 #include "agents/guides/guide.h"
-#include "agents/trainer.h"
+#include "agents/runtime.h"
+#include "core/trainer.h"
 #include "core/run_log.h"
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 
 namespace valverl {
 namespace {
@@ -82,7 +83,7 @@ int run_eval(int argc, char** argv) {
     guide_node = YAML::Node(YAML::NodeType::Map);
     guide_node["policy"] = r["policy"].as<std::string>();
   } else if (!oracle) {
-    guide = make_guide({guide_node, "--controller", "controller", valve});
+    guide = make_guide({guide_node, "--controller", "controller", env->spec()});
     policy = [&](const Observation& x) { return guide->control(x); };
     described = guide->describe();
   }

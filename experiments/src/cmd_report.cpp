@@ -17,7 +17,8 @@
 
 #include <fmt/format.h>
 
-#include "agents/agent.h"
+#include "agents/runtime.h"
+#include "core/agent.h"
 #include "core/process_pool.h"
 #include "core/run_log.h"
 #include "core/version.h"

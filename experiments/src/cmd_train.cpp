@@ -11,13 +11,14 @@
 #include <iostream>
 #include <map>
 
-#include "agents/agent.h"
+#include "agents/runtime.h"
+#include "core/agent.h"
 #include "agents/guides/guide.h"
-#include "agents/trainer.h"
+#include "core/trainer.h"
 #include "core/run_log.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 
 namespace valverl {
 namespace {
@@ -48,10 +49,8 @@ std::vector<uint64_t> parse_seeds(const std::string& s) {
 
 // The guide's MSE on the evaluation references, for comparison with the trained agent.
 double guide_eval_mse(const ExperimentConfig& c, const std::string& file) {
-  EnvConfig e = c.env;
-  e.schedule = c.eval.schedule;
-  auto env = make_env(e, file);
-  auto guide = make_guide({c.guide, file, "guide", load_valve(c.env.valve)});
+  auto env = make_experiment_env(c, file, c.eval.schedule);
+  auto guide = make_guide({c.guide, file, "guide", env->spec()});
   return evaluate(*env, [&](const Observation& x) { return guide->control(x); }, c.eval.episodes, c.eval.seed).mse;
 }
 

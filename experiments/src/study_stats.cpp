@@ -7,14 +7,14 @@
 #include <set>
 
 #include "agents/guides/pi_guide.h"
-#include "agents/trainer.h"
+#include "core/trainer.h"
 #include "core/config.h"
 #include "core/run_log.h"
 #include "core/statistics.h"
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 
 namespace fs = std::filesystem;
 
@@ -40,7 +40,7 @@ struct Reference {
 };
 
 Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& file, bool oracle) {
-  EnvConfig env = c.env;
+  EnvConfig env = read_valve_env_config(c.env, file);
   env.schedule = c.eval.schedule;
   Reference out;
   const ValveParams valve = load_valve(env.valve);
@@ -163,13 +163,14 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     if (!fs::exists(run_dir + "/DONE") || !fs::exists(h5)) continue;
     const std::string cfg_file = run_dir + "/config.yaml";
     const ExperimentConfig c = load_experiment(load_yaml_file(cfg_file), cfg_file);
-    const std::string key = c.env.valve + "|" + c.eval.schedule + "|" + std::to_string(c.eval.episodes) + "|" +
-                            std::to_string(c.eval.seed) + "|" + std::to_string(c.env.episode_steps);
+    const EnvConfig env = read_valve_env_config(c.env, cfg_file);
+    const std::string key = env.valve + "|" + c.eval.schedule + "|" + std::to_string(c.eval.episodes) + "|" +
+                            std::to_string(c.eval.seed) + "|" + std::to_string(env.episode_steps);
     if (!references.count(key)) references[key] = reference_on_eval_set(c, cfg_file, o.reference_controllers);
     const Reference ref = references[key];
     const auto episode = read_column(h5, "tables/eval/episode");
     const auto mse = read_column(h5, "tables/eval/mse");
-    by_agent_valve[{job["tags"]["agent"], c.env.valve}].push_back(
+    by_agent_valve[{job["tags"]["agent"], env.valve}].push_back(
         {{"seed", job["tags"]["seed"]}, {"pi_mse", ref.pi}, {"oracle_mse", ref.oracle},
          {"final_eval_mse", mse.empty() ? NAN : mse.back()},
          {"episodes_to_pi", first_reaching(episode, mse, ref.pi)},

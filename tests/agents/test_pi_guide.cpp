@@ -7,7 +7,7 @@ namespace valverl {
 namespace {
 
 GuideContext context(const std::string& yaml, const std::string& valve = "valve1") {
-  return {parse_yaml(yaml, "exp.yaml"), "exp.yaml", "guide", load_valve(valve)};
+  return {parse_yaml(yaml, "exp.yaml"), "exp.yaml", "guide", valve_spec(load_valve(valve))};
 }
 
 TEST(PiGuide, IsTheVelocityFormOfEquation1) {
@@ -34,13 +34,13 @@ TEST(PiGuide, DoesNotWindUpInSaturation) {
   // An unreachable reference below the stop keeps the PI saturated at the top of U.
   int saturated = 0;
   for (int t = 0; t < 60; ++t) {
-    const double u = pi.control({-0.2, x.previous_angle, x.angle, x.previous_control});
+    const double u = pi.control({-0.2, x[valve_obs::kPreviousAngle], x[valve_obs::kAngle], x[valve_obs::kPreviousControl]});
     saturated += u == 0.8;
     x = env->step(u).observation;
   }
   EXPECT_GT(saturated, 10);
   // Now ask for the middle: the PI moves off the bound immediately.
-  const double u = pi.control({0.6, x.previous_angle, x.angle, x.previous_control});
+  const double u = pi.control({0.6, x[valve_obs::kPreviousAngle], x[valve_obs::kAngle], x[valve_obs::kPreviousControl]});
   EXPECT_LT(u, 0.8);
 }
 
@@ -48,9 +48,9 @@ TEST(PiGuide, BatchEqualsScalar) {
   const PiGuide pi({-1.31, 1.01}, {0.0, 0.8});
   const float xs[12] = {0.5f, 0.4f, 0.45f, 0.2f, 0.1f, 0.9f, 0.8f, 0.7f, 0.9f, 0.1f, 0.2f, 0.0f};
   float out[3];
-  pi.control_batch(xs, 3, out);
+  pi.control_batch(xs, 3, 4, out);
   for (int i = 0; i < 3; ++i)
-    EXPECT_NEAR(out[i], pi.control(Observation::from_floats(xs + 4 * i)), 1e-6);
+    EXPECT_NEAR(out[i], pi.control(Observation(xs + 4 * i, xs + 4 * i + 4)), 1e-6);
 }
 
 TEST(PiGuide, GainsFromPresetDesignOrManual) {

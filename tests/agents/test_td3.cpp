@@ -2,6 +2,8 @@
 // against torch::optim::Adam, PI-RL's start and bound, the Bellman target on known weights,
 // terminal vs truncated, checkpoint and policy round trips.
 #include <gtest/gtest.h>
+
+#include "envs/valve_env.h"
 #include <torch/torch.h>
 
 #include <cmath>
@@ -89,7 +91,7 @@ Td3Config small_config() {
 
 std::unique_ptr<PiRlAgent> make_pirl(const ValveParams& valve, PiRlConfig c) {
   auto guide = std::make_unique<PiGuide>(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
-  return std::make_unique<PiRlAgent>(c, std::move(guide), valve.control_range(), 1);
+  return std::make_unique<PiRlAgent>(c, std::move(guide), 4, valve.control_range(), 1);
 }
 
 Observation random_obs(Rng& rng) {
@@ -161,14 +163,13 @@ Td3Config known_config() {
 }
 
 struct KnownBatch {
-  ReplayBuffer::Batch b{4};
+  ReplayBuffer::Batch b{4, 4};
   KnownBatch() {
     for (int i = 0; i < 4; ++i) {
       // Next states where the PI is not saturated: guide(x') = u_{t-1} = 0.2 ... 0.5.
       const Observation x{0.5, 0.5, 0.5, 0.7 - 0.05 * i}, x2{0.5, 0.5, 0.5, 0.2 + 0.1 * i};
-      const auto xf = x.as_floats(), x2f = x2.as_floats();
-      std::copy(xf.begin(), xf.end(), b.x.begin() + 4 * i);
-      std::copy(x2f.begin(), x2f.end(), b.next_x.begin() + 4 * i);
+      std::copy(x.begin(), x.end(), b.x.begin() + 4 * i);
+      std::copy(x2.begin(), x2.end(), b.next_x.begin() + 4 * i);
       b.u[i] = 0.3f;
       b.cost[i] = 0.1f * (i + 1);
       b.not_terminal[i] = i == 3 ? 0.0f : 1.0f;  // the last one is a true terminal
@@ -186,7 +187,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
   const BatchView b = kb.b.view();
   std::vector<float> y(4), g(4);
   agent->compute_targets(b, false, y.data());
-  agent->guide().control_batch(b.next_x, 4, g.data());
+  agent->guide().control_batch(b.next_x, 4, 4, g.data());
   const double h = 0.5 * 0.8 / 2;  // eta |U| / 2
   for (int i = 0; i < 4; ++i) {
     EXPECT_NEAR(g[i], 0.2 + 0.1 * i, 1e-6);
@@ -195,7 +196,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
   }
   // Not the perturbation alone, not the guide at x.
   std::vector<float> g_now(4);
-  agent->guide().control_batch(b.x, 4, g_now.data());
+  agent->guide().control_batch(b.x, 4, 4, g_now.data());
   for (int i = 0; i < 3; ++i) {
     EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * h * 0.5)), 1e-3);
     EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * (g_now[i] + h * 0.5))), 1e-3);
@@ -204,7 +205,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
 
 TEST(Td3, TargetTakesThePessimisticTwinAndStopsAtTerminals) {
   const ValveParams valve = load_valve("valve1");
-  Td3Agent agent(known_config(), valve.control_range(), 1);
+  Td3Agent agent(known_config(), 4, valve.control_range(), 1);
   set_known_target_weights(agent, 1.0f, 2.0f);  // Q2 = 2 Q1 > Q1: the max is Q2
   KnownBatch kb;
   const BatchView b = kb.b.view();
@@ -216,14 +217,15 @@ TEST(Td3, TargetTakesThePessimisticTwinAndStopsAtTerminals) {
 }
 
 TEST(ReplayBuffer, TruncatedBootstrapsTerminatedDoesNot) {
-  ReplayBuffer buf(4);
+  ReplayBuffer buf(4, 4);
   Transition t;
+  t.x = t.next_x = Observation(4, 0.0);
   t.truncated = true;
   buf.add(t);
   t.truncated = false;
   t.terminated = true;
   buf.add(t);
-  ReplayBuffer::Batch batch(64);
+  ReplayBuffer::Batch batch(64, 4);
   Rng rng(0);
   buf.sample(rng, batch.view());
   int ones = 0, zeros = 0;
@@ -235,10 +237,18 @@ TEST(ReplayBuffer, TruncatedBootstrapsTerminatedDoesNot) {
   EXPECT_FALSE(buf.at(1).truncated);
 }
 
+TEST(ReplayBuffer, RefusesAnObservationOfAnotherSize) {
+  ReplayBuffer buf(4, 5);
+  Transition t;
+  t.x = t.next_x = Observation(4, 0.0);
+  EXPECT_THROW(buf.add(t), std::invalid_argument);
+}
+
 TEST(ReplayBuffer, WrapsAroundAndRoundTrips) {
-  ReplayBuffer buf(3);
+  ReplayBuffer buf(3, 4);
   for (int i = 0; i < 5; ++i) {
     Transition t;
+    t.x = t.next_x = Observation(4, 0.0);
     t.cost = i;
     buf.add(t);
   }
@@ -247,10 +257,10 @@ TEST(ReplayBuffer, WrapsAroundAndRoundTrips) {
   EXPECT_EQ(buf.at(2).cost, 4);
   std::stringstream ss;
   buf.save(ss);
-  ReplayBuffer back(3);
+  ReplayBuffer back(3, 4);
   back.load(ss);
   for (int i = 0; i < 3; ++i) EXPECT_EQ(back.at(i).cost, buf.at(i).cost);
-  ReplayBuffer wrong(4);
+  ReplayBuffer wrong(4, 4);
   std::stringstream ss2;
   buf.save(ss2);
   EXPECT_THROW(wrong.load(ss2), std::runtime_error);
@@ -260,7 +270,7 @@ void feed(Agent& a, Rng& rng, int steps, std::vector<double>* out) {
   for (int k = 0; k < steps; ++k) {
     const Observation x = random_obs(rng);
     const double u = a.act(x, true);
-    a.observe({x, u, std::abs(x.angle - x.reference), random_obs(rng), false, k % 10 == 9});
+    a.observe({x, u, std::abs(x[valve_obs::kAngle] - x[valve_obs::kReference]), random_obs(rng), false, k % 10 == 9});
     const UpdateStats s = a.update();
     if (out) {
       out->push_back(u);
@@ -274,11 +284,11 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
   const fs::path path = fs::temp_directory_path() / "valverl_td3_ckpt.bin";
   Td3Config c = small_config();
   c.learning_starts = 20;
-  Td3Agent a(c, valve.control_range(), 4);
+  Td3Agent a(c, 4, valve.control_range(), 4);
   Rng rng(11);
   feed(a, rng, 60, nullptr);
   a.save_checkpoint(path.string());
-  Td3Agent b(c, valve.control_range(), 99);  // different init: everything must come from the file
+  Td3Agent b(c, 4, valve.control_range(), 99);  // different init: everything must come from the file
   b.load_checkpoint(path.string());
   Rng rng_b = rng;
   std::vector<double> ya, yb;
@@ -287,7 +297,7 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
   EXPECT_EQ(ya, yb);
   Td3Config other = c;
   other.hidden = {8};
-  Td3Agent wrong(other, valve.control_range(), 1);
+  Td3Agent wrong(other, 4, valve.control_range(), 1);
   EXPECT_THROW(wrong.load_checkpoint(path.string()), std::runtime_error);
   fs::remove(path);
 }
@@ -295,11 +305,11 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
 TEST(Td3, PolicyRoundTrip) {
   const ValveParams valve = load_valve("valve1");
   const fs::path path = fs::temp_directory_path() / "valverl_td3_policy.pt";
-  Td3Agent a(small_config(), valve.control_range(), 4);
+  Td3Agent a(small_config(), 4, valve.control_range(), 4);
   Rng rng(3);
   feed(a, rng, 50, nullptr);
   a.save_policy(path.string());
-  Td3Agent b(small_config(), valve.control_range(), 8);
+  Td3Agent b(small_config(), 4, valve.control_range(), 8);
   b.load_policy(path.string());
   for (int k = 0; k < 20; ++k) {
     const Observation x = random_obs(rng);
@@ -312,7 +322,7 @@ TEST(Td3, ExplorationStaysInURandomBeforeLearningStarts) {
   const ValveParams valve = load_valve("valve3");  // U = [0, 0.6]
   Td3Config c = small_config();
   c.learning_starts = 100;
-  Td3Agent a(c, valve.control_range(), 1);
+  Td3Agent a(c, 4, valve.control_range(), 1);
   Rng rng(0);
   double lo = 1, hi = 0;
   for (int k = 0; k < 100; ++k) {

@@ -4,7 +4,8 @@
 
 #include <filesystem>
 
-#include "agents/trainer.h"
+#include "core/trainer.h"
+#include "envs/valve_env.h"
 #include "core/run_log.h"
 
 namespace valverl {
@@ -62,7 +63,7 @@ TEST(Trainer, TinyRunOfEveryAgent) {
     // The trained policy loads and scores what the trainer's last evaluation logged.
     const PolicyFn policy = load_policy(dir.string());
     const ExperimentConfig c = tiny(agent);
-    auto env = make_env(c.env, "tiny.yaml");
+    auto env = make_experiment_env(c, "tiny.yaml");
     const EvalResult e = evaluate(*env, policy, c.eval.episodes, c.eval.seed);
     EXPECT_DOUBLE_EQ(e.mse, column(dir, "tables/eval/mse").back()) << agent;
   }
@@ -154,7 +155,7 @@ TEST(Trainer, ShippedConfigsLoad) {
     for (int v = 1; v <= 3; ++v) {
       const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/" + agent + "_valve" + std::to_string(v) + ".yaml";
       const ExperimentConfig c = load_experiment(load_yaml_file(file), file);
-      EXPECT_EQ(c.env.valve, "valve" + std::to_string(v));
+      EXPECT_EQ(read_valve_env_config(c.env, file).valve, "valve" + std::to_string(v));
       if (std::string(agent) != "pi") {
         EXPECT_EQ(c.episodes, 2500) << file;
         EXPECT_EQ(c.agent["gamma"].as<double>(), 0.99) << file;

@@ -183,8 +183,8 @@ TEST(SimulatedEnv, SameSeedSameEpisode) {
     Observation x = env.reset(seed);
     for (int t = 0; t < 100; ++t) {
       const StepResult r = env.step(0.1 + 0.5 * ((t / 10) % 2));
-      out.push_back(r.observation.angle);
-      out.push_back(r.info.plate_angle);
+      out.push_back(r.observation[valve_obs::kAngle]);
+      out.push_back(r.info.true_output);
     }
     return out;
   };

@@ -36,11 +36,11 @@ Shares oscillating_shares(const ValveParams& v, int episodes) {
   for (int ep = 0; ep < episodes; ++ep) {
     Observation x = env.reset(1 + ep);
     for (int h = 0; h < 4; ++h) {
-      const double ref = x.reference;
+      const double ref = x[valve_obs::kReference];
       std::vector<double> err;
       for (int k = 0; k < kHold; ++k) {
         const StepResult r = env.step(pi.control(x));
-        if (k >= kSteadyFrom) err.push_back(r.info.sensor_angle - ref);
+        if (k >= kSteadyFrom) err.push_back(r.info.output - ref);
         x = r.observation;
       }
       const auto [mn, mx] = std::minmax_element(err.begin(), err.end());

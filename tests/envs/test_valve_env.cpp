@@ -21,7 +21,7 @@ std::vector<double> rollout(Env& env, uint64_t seed, double (*policy)(const Obse
     Observation x = env.reset(e == 0 ? std::optional<uint64_t>(seed) : std::nullopt);
     for (;;) {
       const StepResult r = env.step(policy(x));
-      trace.insert(trace.end(), {r.observation.reference, r.observation.angle, r.cost});
+      trace.insert(trace.end(), {r.observation[valve_obs::kReference], r.observation[valve_obs::kAngle], r.cost});
       if (r.truncated || r.terminated) break;
       x = r.observation;
     }
@@ -30,7 +30,7 @@ std::vector<double> rollout(Env& env, uint64_t seed, double (*policy)(const Obse
 }
 
 double constant_policy(const Observation&) { return 0.2; }
-double bang_policy(const Observation& x) { return x.angle > x.reference ? 0.5 : 0.0; }
+double bang_policy(const Observation& x) { return x[valve_obs::kAngle] > x[valve_obs::kReference] ? 0.5 : 0.0; }
 
 TEST(ValveEnv, SameSeedSameNumbers) {
   auto a = make_env(config(), "test"), b = make_env(config(), "test");
@@ -54,11 +54,11 @@ TEST(ValveEnv, PiecewiseScheduleChangesEveryHold) {
   double last = -1;
   for (int t = 1; t <= 400; ++t) {
     const StepResult r = env->step(0.2);
-    if (r.observation.reference != last && last >= 0) {
+    if (r.observation[valve_obs::kReference] != last && last >= 0) {
       ++changes;
       EXPECT_EQ(t % 100, 0) << "reference changed at step " << t;
     }
-    last = r.observation.reference;
+    last = r.observation[valve_obs::kReference];
     EXPECT_GE(last, 0.1);
     EXPECT_LE(last, 0.9);
     EXPECT_EQ(r.truncated, t == 400);
@@ -73,7 +73,7 @@ TEST(ValveEnv, ControlsOutsideTheRangeAreClampedAndCounted) {
   StepResult r = env->step(1.5);
   EXPECT_TRUE(r.info.clamped);
   EXPECT_DOUBLE_EQ(r.info.control, 0.8);
-  EXPECT_DOUBLE_EQ(r.observation.previous_control, 0.8);
+  EXPECT_DOUBLE_EQ(r.observation[valve_obs::kPreviousControl], 0.8);
   r = env->step(-0.1);
   EXPECT_DOUBLE_EQ(r.info.control, 0.0);
   r = env->step(0.3);
@@ -104,9 +104,9 @@ TEST(ValveEnv, InjectedNoiseDisturbsTheObservationNotTheCost) {
   double obs_dev = 0, ctl_dev = 0;
   for (int t = 0; t < 99; ++t) {
     const StepResult r = env->step(0.2);
-    obs_dev += std::abs(r.observation.angle - r.info.sensor_angle);
+    obs_dev += std::abs(r.observation[valve_obs::kAngle] - r.info.output);
     ctl_dev += std::abs(r.info.applied_control - r.info.control);
-    EXPECT_DOUBLE_EQ(r.cost, std::abs(r.info.sensor_angle - r.observation.reference));
+    EXPECT_DOUBLE_EQ(r.cost, std::abs(r.info.output - r.observation[valve_obs::kReference]));
   }
   EXPECT_NEAR(obs_dev / 99, 0.1 * std::sqrt(2 / M_PI), 0.02);  // E|N(0, s)| = s sqrt(2/pi)
   EXPECT_NEAR(ctl_dev / 99, 0.05 * std::sqrt(2 / M_PI), 0.01);
@@ -117,7 +117,7 @@ TEST(ValveEnv, ObservationCarriesThePreviousAngle) {
   Observation x = env->reset(4);
   for (int t = 0; t < 10; ++t) {
     const StepResult r = env->step(0.3);
-    EXPECT_DOUBLE_EQ(r.observation.previous_angle, x.angle);
+    EXPECT_DOUBLE_EQ(r.observation[valve_obs::kPreviousAngle], x[valve_obs::kAngle]);
     x = r.observation;
   }
 }

@@ -16,7 +16,7 @@
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
 #include "experiments/src/command.h"
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"
@@ -82,7 +82,7 @@ Tracking run_pi(Env& env, const ValveParams& valve, uint64_t seed) {
     const StepResult r = env.step(pi.control(x));
     t.mean_error += r.cost / n;
     if (k >= n - n / 4) t.final_error += r.cost / (n / 4);
-    t.angles.push_back(r.info.sensor_angle);
+    t.angles.push_back(r.info.output);
     x = r.observation;
     if (r.truncated || r.terminated) break;
   }
@@ -541,7 +541,7 @@ TEST(Fil, HardwareEnvFromYaml) {
   for (int k = 0; k < 20; ++k) r = env->step(0.3);
   EXPECT_TRUE(r.truncated);
   EXPECT_NEAR(r.info.applied_control, 0.3, 1e-3);
-  EXPECT_LT(r.observation.angle, 0.95);  // the plate moved
+  EXPECT_LT(r.observation[valve_obs::kAngle], 0.95);  // the plate moved
 }
 
 // The flat form `env: {type: hardware, port: ..., valve: ...}` names the same bench.

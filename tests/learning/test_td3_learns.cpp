@@ -9,17 +9,37 @@
 
 #include <filesystem>
 
-#include "agents/trainer.h"
+#include "core/random.h"
 #include "core/run_log.h"
+#include "core/trainer.h"
 
 namespace valverl {
 namespace {
 
 namespace fs = std::filesystem;
 
+// An env that is not a valve: its own config, its own spec, no valve anywhere.
+struct LinearTrackingConfig {
+  std::string type = "linear_tracking";
+  int episode_steps = 50;
+  double reference_min = 0.2, reference_max = 0.8;
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "env type");
+    v("episode_steps", episode_steps, "steps per episode", Range{1, 1e6});
+    v("reference_min", reference_min, "lowest reference", Range{0.0, 1.0});
+    v("reference_max", reference_max, "highest reference", Range{0.0, 1.0});
+  }
+};
+
 class LinearTrackingEnv : public Env {
  public:
-  explicit LinearTrackingEnv(const EnvConfig& c) : c_(c) {}
+  explicit LinearTrackingEnv(const LinearTrackingConfig& c) : c_(c) {
+    spec_.name = "linear";
+    spec_.observation_names = {"reference", "previous_angle", "angle", "previous_control"};
+    spec_.control = {0.0, 0.8};
+    spec_.max_episode_steps = c.episode_steps;
+  }
   Observation reset(std::optional<uint64_t> seed) override {
     if (seed) rng_.reseed(*seed);
     ref_ = rng_.uniform(c_.reference_min, c_.reference_max);
@@ -39,35 +59,35 @@ class LinearTrackingEnv : public Env {
     r.observation = {ref_, y_prev_, y_, u_prev_};
     r.truncated = t_ >= c_.episode_steps;
     r.info.control = u;
-    r.info.sensor_angle = y_;
+    r.info.output = y_;
+    r.info.reference = ref_;
     r.info.step = t_;
     return r;
   }
-  ControlRange control_range() const override { return {0.0, 0.8}; }
-  int max_episode_steps() const override { return c_.episode_steps; }
-  double period_s() const override { return 0.05; }
-  std::string name() const override { return "linear"; }
+  const EnvSpec& spec() const override { return spec_; }
+  YAML::Node resolved_config() const override { return to_yaml(c_); }
 
  private:
-  EnvConfig c_;
+  LinearTrackingConfig c_;
+  EnvSpec spec_;
   Rng rng_;
   double ref_ = 0.5, y_ = 0.5, y_prev_ = 0.5, u_prev_ = 0.0;
   int t_ = 0;
 };
 
-VALVERL_REGISTER(EnvRegistry, "linear_tracking", [](const EnvConfig& c, const std::string&) -> std::unique_ptr<Env> {
-  return std::make_unique<LinearTrackingEnv>(c);
+VALVERL_REGISTER(EnvRegistry, "linear_tracking", [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+  return std::make_unique<LinearTrackingEnv>(read_config<LinearTrackingConfig>(ctx.config, ctx.file, ctx.key));
 });
 
 double constant_policy_mse(const ExperimentConfig& c, double u) {
-  auto env = make_env(c.env, "learn.yaml");
+  auto env = make_experiment_env(c, "learn.yaml");
   return evaluate(*env, [u](const Observation&) { return u; }, c.eval.episodes, c.eval.seed).mse;
 }
 
 ExperimentConfig task(const std::string& agent_yaml) {
   const std::string yaml =
       "name: linear\nseed: 1\nepisodes: 120\ncheckpoint_every: 0\n"
-      "env: {type: linear_tracking, valve: valve1, episode_steps: 50, reference_min: 0.2, reference_max: 0.8}\n" +
+      "env: {type: linear_tracking, episode_steps: 50, reference_min: 0.2, reference_max: 0.8}\n" +
       agent_yaml + "eval: {every: 20, episodes: 20, seed: 5}\n";
   return load_experiment(parse_yaml(yaml, "learn.yaml"), "learn.yaml");
 }

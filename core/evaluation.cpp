@@ -1,4 +1,4 @@
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 
 #include <cmath>
 #include <optional>
@@ -14,17 +14,17 @@ EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t see
     int steps = 0;
     int64_t clamps = 0;
     for (;;) {
-      const double reference = x.reference;
       const StepResult r = env.step(policy(x));
-      const double err = r.info.sensor_angle - reference;
+      const double reference = r.info.reference;
+      const double err = r.info.output - reference;
       ep_sq += err * err;
       ep_cost += r.cost;
       ++steps;
       clamps = r.info.clamp_count;
       if (log) {
         log->record_step(ep, {static_cast<double>(r.info.step), r.info.time_s, reference,
-                              r.info.sensor_angle, r.info.control, r.cost, r.info.plate_angle,
-                              r.info.applied_control, r.observation.angle});
+                              r.info.output, r.info.control, r.cost, r.info.true_output,
+                              r.info.applied_control, r.info.observed_output});
       }
       if (r.terminated || r.truncated) break;
       x = r.observation;

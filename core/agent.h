@@ -1,4 +1,5 @@
-// The agent interface the trainer drives (after Acme's actor/learner and SB3's base class):
+// The agent interface the trainer drives (after Acme's actor/learner and SB3's base class),
+// on the ground floor: an agent sees an environment's spec, never a valve.
 //
 //   Observation x = env.reset(seed);
 //   for (;;) {
@@ -10,24 +11,22 @@
 //     x = r.observation;
 //   }
 //
-// Sign convention (section II-C): the task returns a cost c_t = |alpha_t - alpha_ref_t| that
-// is minimised. Learning agents estimate the discounted cost-to-go Q(x, u) and their actors
-// minimise it; nothing in valverl negates the cost into a reward.
+// Sign convention (section II-C): the task returns a cost c_t that is minimised. Learning
+// agents estimate the discounted cost-to-go Q(x, u) and their actors minimise it; nothing
+// in valverl negates the cost into a reward.
 //
 // No LibTorch in this header: the trainer, the CLI and the tests see agents only through it.
 #pragma once
 
-#include <cstdint>
-#include <functional>
-#include <memory>
-#include <string>
-#include <vector>
-
 #include <yaml-cpp/yaml.h>
 
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "core/env.h"
 #include "core/registry.h"
-#include "envs/env.h"
-#include "envs/valve_params.h"
 
 namespace valverl {
 
@@ -80,22 +79,15 @@ class Agent {
 
 // What an agent's factory receives.
 struct AgentContext {
-  YAML::Node config;        // the `agent:` mapping
-  YAML::Node guide;         // the `guide:` mapping (guide and pirl agents)
-  std::string file;         // for error messages
+  YAML::Node config;  // the `agent:` mapping
+  YAML::Node guide;   // the `guide:` mapping (guided agents and the guide agent)
+  std::string file;   // for error messages
   std::string key = "agent";
-  ValveParams valve;        // the valve it drives: control range U, guide gains
-  uint64_t seed = 0;        // network initialisation and the agent's random streams
+  EnvSpec spec;       // the env it will act on: observation size, U, metadata for guides
+  uint64_t seed = 0;  // network initialisation and the agent's random streams
 };
 
 using AgentRegistry = Registry<Agent, const AgentContext&>;
-
-// One intra-op thread for LibTorch and for OpenBLAS: on these tiny matrices more threads
-// are slower; parallelism goes across runs (issue 3).
-void use_single_thread();
-// Which BLAS the training kernels run on: the library that provides sgemm_ (and OpenBLAS's
-// own configuration string when it is OpenBLAS).
-std::string blas_in_use();
 
 // Creates the agent named by `ctx.config["type"]` (ConfigError if absent or unknown).
 std::unique_ptr<Agent> make_agent(const AgentContext& ctx);

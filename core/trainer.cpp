@@ -1,4 +1,4 @@
-#include "agents/trainer.h"
+#include "core/trainer.h"
 
 #include <fmt/format.h>
 #include <unistd.h>
@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "agents/guides/guide.h"
+#include "core/random.h"
 #include "core/run_log.h"
 
 namespace valverl {
@@ -20,15 +20,6 @@ namespace {
 
 constexpr const char* kStateFile = "trainer_state.yaml";
 
-AgentContext agent_context(const ExperimentConfig& c, const std::string& file, const ValveParams& valve) {
-  AgentContext ctx;
-  ctx.config = c.agent;
-  ctx.guide = c.guide;
-  ctx.file = file;
-  ctx.valve = valve;
-  ctx.seed = c.seed;
-  return ctx;
-}
 
 void write_text_atomic(const fs::path& path, const std::string& text) {
   const fs::path tmp = path.string() + ".tmp";
@@ -102,20 +93,40 @@ uint64_t training_episode_seed(uint64_t run_seed, int episode) {
   return Rng(run_seed).split(0x1000 + static_cast<uint64_t>(episode)).next_u64();
 }
 
+std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& c, const std::string& file,
+                                         const std::string& eval_schedule) {
+  YAML::Node env = c.env ? YAML::Clone(c.env) : YAML::Node(YAML::NodeType::Map);
+  if (!eval_schedule.empty()) env["schedule"] = eval_schedule;
+  return make_env(EnvContext{env, file, "env"});
+}
+
+std::unique_ptr<Agent> make_experiment_agent(const ExperimentConfig& c, const std::string& file,
+                                             const EnvSpec& spec) {
+  AgentContext ctx;
+  ctx.config = c.agent;
+  ctx.guide = c.guide;
+  ctx.file = file;
+  ctx.spec = spec;
+  ctx.seed = c.seed;
+  return make_agent(ctx);
+}
+
 ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file) {
   auto c = read_config<ExperimentConfig>(root, file);
-  if (c.env.initial == "continue")
+  const YAML::Node initial = c.env ? c.env["initial"] : YAML::Node();
+  if (initial && initial.IsScalar() && initial.Scalar() == "continue")
     throw ConfigError(file + ": key 'env.initial': value 'continue' is not supported for training "
                       "(each episode starts from its own seed, so that resuming is exact); use random or rest");
-  // Build agent (and guide) once so that their sections are checked here, at the edge.
+  // Build env, agent (and guide) once so that their sections are checked here, at the edge.
   resolved_experiment(c, file);
   return c;
 }
 
 YAML::Node resolved_experiment(const ExperimentConfig& c, const std::string& file) {
-  const ValveParams valve = load_valve(c.env.valve);
-  const auto agent = make_agent(agent_context(c, file, valve));
+  const auto env = make_experiment_env(c, file);
+  const auto agent = make_experiment_agent(c, file, env->spec());
   YAML::Node n = to_yaml(c);
+  n["env"] = env->resolved_config();
   n["agent"] = agent->resolved_config();
   if (!c.guide || c.guide.IsNull()) n.remove("guide");
   return n;
@@ -125,10 +136,8 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   using Clock = std::chrono::steady_clock;
   const fs::path dir = opt.out_dir;
   fs::create_directories(dir);
-  const ValveParams valve = load_valve(c.env.valve);
-  auto agent = make_agent(agent_context(c, file, valve));
-  EnvConfig eval_env_config = c.env;
-  eval_env_config.schedule = c.eval.schedule;
+  const EnvSpec spec = make_experiment_env(c, file)->spec();
+  auto agent = make_experiment_agent(c, file, spec);
 
   const YAML::Node resolved = resolved_experiment(c, file);
   const std::string resolved_text = yaml_to_string(resolved) + "\n";
@@ -150,7 +159,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
     write_text_atomic(dir / "config.yaml", resolved_text);
   }
   log->set_attribute("agent", agent->describe());
-  log->set_attribute("valve", valve.name);
+  log->set_attribute("env", spec.name);
   log->set_attribute("agent_type", c.agent["type"].as<std::string>());
   log->set_attribute("name", c.name);
 
@@ -162,7 +171,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   auto run_eval = [&](int episode) {
     // A fresh env each time: reset(seed) fixes the references and the valve's randomness,
     // but a reused backend would carry its plate state over from the last evaluation.
-    auto eval_env = make_env(eval_env_config, file);
+    auto eval_env = make_experiment_env(c, file, c.eval.schedule);
     const EvalResult e = evaluate(*eval_env, greedy, c.eval.episodes, c.eval.seed);
     log->append_row("eval", {{"episode", double(episode)}, {"env_steps", double(state.env_steps)},
                              {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost}});
@@ -187,7 +196,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
       // ---- one training episode -------------------------------------------------------
       // A fresh env per episode, seeded by the episode's index: the episode does not depend
       // on the plate state the last one left, so a resumed run repeats an uninterrupted one.
-      auto env = make_env(c.env, file);
+      auto env = make_experiment_env(c, file);
       Observation x = env->reset(training_episode_seed(c.seed, state.episode));
       double cost_sum = 0.0, critic_sum = 0.0, actor_sum = 0.0, q_sum = 0.0;
       int64_t critic_n = 0, actor_n = 0, steps = 0;
@@ -270,8 +279,8 @@ std::shared_ptr<Agent> load_agent(const std::string& run_dir) {
   if (!fs::exists(cfg)) throw ConfigError(run_dir + ": not a run directory (no config.yaml)");
   const YAML::Node root = load_yaml_file(cfg.string());
   const auto c = read_config<ExperimentConfig>(root, cfg.string());
-  const ValveParams valve = load_valve(c.env.valve);
-  std::shared_ptr<Agent> agent = make_agent(agent_context(c, cfg.string(), valve));
+  std::shared_ptr<Agent> agent =
+      make_experiment_agent(c, cfg.string(), make_experiment_env(c, cfg.string())->spec());
   const fs::path policy = dir / "policy.pt";
   if (!fs::exists(policy))
     throw ConfigError(run_dir + ": no policy.pt (the run has not finished; `valverl train --resume` it)");

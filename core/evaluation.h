@@ -11,7 +11,7 @@
 #include <string>
 
 #include "core/run_log.h"
-#include "envs/env.h"
+#include "core/env.h"
 
 namespace valverl {
 

@@ -5,7 +5,7 @@
 //   seed: 0
 //   episodes: 2500                 # budget (section V-C: 2500 episodes of 100 steps)
 //   checkpoint_every: 100          # episodes between atomic checkpoints
-//   env:   {valve: valve1, schedule: random, episode_steps: 100, noise: {...}}
+//   env:   {type: valve, valve: valve1, schedule: random, episode_steps: 100, noise: {...}}
 //   agent: {type: pirl, eta: 0.5, gamma: 0.99, ...}
 //   guide: {type: pi, gains: preset}
 //   eval:  {every: 25, episodes: 10, seed: 1000, schedule: random}
@@ -22,10 +22,9 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "agents/agent.h"
+#include "core/agent.h"
 #include "core/config.h"
-#include "envs/valve_env.h"
-#include "envs/evaluation.h"
+#include "core/evaluation.h"
 
 namespace valverl {
 
@@ -50,7 +49,7 @@ struct ExperimentConfig {
   uint64_t seed = 0;
   int episodes = 2500;
   int checkpoint_every = 100;
-  EnvConfig env;
+  YAML::Node env;    // parsed by the env named in env.type (default: valve)
   YAML::Node agent;  // parsed by the agent named in agent.type
   YAML::Node guide;  // parsed by the guide named in guide.type (pirl, guide agents)
   EvalConfig eval;
@@ -61,7 +60,7 @@ struct ExperimentConfig {
     v("seed", seed, "seed of the run (networks, exploration, training references)");
     v("episodes", episodes, "training budget in episodes", Range{0, 1e9});
     v("checkpoint_every", checkpoint_every, "episodes between checkpoints (0: only at the end)", Range{0, 1e9});
-    v("env", env, "the training task");
+    v("env", env, "the training task: type and its keys");
     v("agent", agent, "the agent: type and hyperparameters");
     v("guide", guide, "the guide controller (pirl, guide)");
     v("eval", eval, "periodic deterministic evaluation");
@@ -95,6 +94,14 @@ struct TrainResult {
 };
 
 TrainResult train(const ExperimentConfig& config, const std::string& file, const TrainOptions& options);
+
+// The env an experiment trains on (`eval_schedule`: evaluation's reference schedule instead
+// of the env's own, if not empty).
+std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& c, const std::string& file,
+                                         const std::string& eval_schedule = "");
+// The agent an experiment trains, built for `spec`.
+std::unique_ptr<Agent> make_experiment_agent(const ExperimentConfig& c, const std::string& file,
+                                             const EnvSpec& spec);
 
 // The trained policy of a run directory (deterministic: no exploration).
 PolicyFn load_policy(const std::string& run_dir);

@@ -1,0 +1,51 @@
+#include "core/env.h"
+
+#include "core/config.h"
+
+namespace valverl {
+
+namespace {
+std::string join(const std::vector<std::string>& names) {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+}  // namespace
+
+int EnvSpec::find(const std::string& observation_name) const {
+  for (std::size_t i = 0; i < observation_names.size(); ++i)
+    if (observation_names[i] == observation_name) return static_cast<int>(i);
+  return -1;
+}
+
+int EnvSpec::index(const std::string& observation_name, const std::string& who) const {
+  const int i = find(observation_name);
+  if (i < 0)
+    throw ConfigError(who + " needs the observation entry '" + observation_name + "', which env '" +
+                      name + "' does not have (it has: " + join(observation_names) + ")");
+  return i;
+}
+
+double EnvSpec::meta(const std::string& key, const std::string& who) const {
+  const auto it = metadata.find(key);
+  if (it == metadata.end()) {
+    std::vector<std::string> keys;
+    for (const auto& kv : metadata) keys.push_back(kv.first);
+    throw ConfigError(
+        who + " needs '" + key + "' from the env, which env '" + name +
+        "' does not publish (it publishes: " + (keys.empty() ? "nothing" : join(keys)) + ")");
+  }
+  return it->second;
+}
+
+std::unique_ptr<Env> make_env(const EnvContext& ctx) {
+  std::string type = "valve";
+  if (ctx.config && ctx.config.IsMap() && ctx.config["type"]) {
+    if (!ctx.config["type"].IsScalar())
+      throw ConfigError(ctx.file + ": key '" + ctx.key + ".type': expected a name");
+    type = ctx.config["type"].Scalar();
+  }
+  return EnvRegistry::instance().create(type, ctx.file + ": key '" + ctx.key + ".type'", ctx);
+}
+
+}  // namespace valverl
