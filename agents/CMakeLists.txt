@@ -3,7 +3,9 @@ file(GLOB VALVERL_GUIDE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/gu
 add_library(valverl_guides OBJECT ${VALVERL_GUIDE_SOURCES})
 target_link_libraries(valverl_guides PUBLIC valverl_envs)
 
-file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+# Networks (networks/*.cpp) register themselves like the agents.
+file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/networks/*.cpp)
 if(VALVERL_AGENT_SOURCES)
   add_library(valverl_agents OBJECT ${VALVERL_AGENT_SOURCES})
   target_link_libraries(valverl_agents PUBLIC valverl_guides ${TORCH_LIBRARIES})
