@@ -18,7 +18,8 @@ std::string tiny_yaml(const std::string& agent, int episodes = 4) {
   if (agent == "guide") {
     a = "agent: {type: guide}\nguide: {type: pi}\n";
   } else {
-    a = "agent: {type: " + agent + ", hidden: [16, 16], batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
+    const std::string net = agent == "sac" ? "network: {hidden: [16, 16]}" : "hidden: [16, 16]";
+    a = "agent: {type: " + agent + ", " + net + ", batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
     if (agent == "pirl") a += "guide: {type: pi, gains: preset}\n";
   }
   return "name: tiny_" + agent + "\nseed: 3\nepisodes: " + std::to_string(episodes) +
@@ -50,7 +51,7 @@ std::vector<double> column(const fs::path& dir, const std::string& ds) {
 }
 
 TEST(Trainer, TinyRunOfEveryAgent) {
-  for (const char* agent : {"td3", "pirl", "guide"}) {
+  for (const char* agent : {"td3", "pirl", "sac", "guide"}) {
     const fs::path dir = fresh_dir(std::string("every_") + agent);
     const TrainResult r = run(tiny(agent), dir);
     EXPECT_FALSE(r.diverged) << agent << ": " << r.message;
@@ -136,7 +137,7 @@ void expect_config_error(const std::string& yaml, const std::string& needle) {
 
 TEST(Trainer, BadConfigsGiveClearErrors) {
   const std::string env = "env: {valve: valve1}\n";
-  expect_config_error(env + "agent: {type: sac}\n", "unknown agent 'sac' (registered: guide, pirl, td3)");
+  expect_config_error(env + "agent: {type: ppo}\n", "unknown agent 'ppo' (registered: guide, pirl, sac, td3)");
   expect_config_error(env + "agent: {type: pirl}\nguide: {type: lqr}\n", "unknown guide 'lqr'");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "agent.gamma");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "not a number");
@@ -151,7 +152,7 @@ TEST(Trainer, BadConfigsGiveClearErrors) {
 }
 
 TEST(Trainer, ShippedConfigsLoad) {
-  for (const char* agent : {"td3", "pirl", "pi"})
+  for (const char* agent : {"td3", "pirl", "sac", "pi"})
     for (int v = 1; v <= 3; ++v) {
       const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/" + agent + "_valve" + std::to_string(v) + ".yaml";
       const ExperimentConfig c = load_experiment(load_yaml_file(file), file);
