@@ -3,14 +3,11 @@
 #include <fmt/format.h>
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 namespace valverl {
 
 namespace {
-
-constexpr uint64_t kCheckpointMagic = 0x31434153564c4156ULL;  // "VALVSAC1"
 
 template <class T>
 void put(std::ostream& o, const T& v) {
@@ -40,15 +37,22 @@ void polyak(Network& target, Network& online, double tau) {
   for (std::size_t k = 0; k < t.size(); ++k) t[k].mul_(1.0 - tau).add_(o[k], tau);
 }
 
-void save_module(torch::serialize::OutputArchive& ar, const char* key, const torch::nn::Module& m) {
+// A module or an optimiser as a nested archive.
+template <class T>
+void save_nested(torch::serialize::OutputArchive& ar, const char* key, const T& object) {
   torch::serialize::OutputArchive sub;
-  m.save(sub);
+  object.save(sub);
   ar.write(key, sub);
 }
-void load_module(torch::serialize::InputArchive& ar, const char* key, torch::nn::Module& m) {
+template <class T>
+void load_nested(torch::serialize::InputArchive& ar, const char* key, T& object) {
   torch::serialize::InputArchive sub;
   ar.read(key, sub);
-  m.load(sub);
+  object.load(sub);
+}
+
+std::unique_ptr<torch::optim::Adam> adam(std::vector<torch::Tensor> params, double lr) {
+  return std::make_unique<torch::optim::Adam>(std::move(params), torch::optim::AdamOptions(lr));
 }
 
 }  // namespace
@@ -77,20 +81,16 @@ SacAgent::SacAgent(const SacConfig& c, const AgentContext& ctx, std::unique_ptr<
   log_alpha_ = torch::full({1}, std::log(c.initial_alpha), torch::kFloat32).requires_grad_(true);
   std::vector<torch::Tensor> critic_params = q1_->parameters();
   for (const auto& p : q2_->parameters()) critic_params.push_back(p);
-  actor_opt_ = std::make_unique<torch::optim::Adam>(actor_->parameters(),
-                                                    torch::optim::AdamOptions(c.actor_lr));
-  critic_opt_ =
-      std::make_unique<torch::optim::Adam>(critic_params, torch::optim::AdamOptions(c.critic_lr));
-  alpha_opt_ = std::make_unique<torch::optim::Adam>(std::vector<torch::Tensor>{log_alpha_},
-                                                    torch::optim::AdamOptions(c.alpha_lr));
+  actor_opt_ = adam(actor_->parameters(), c.actor_lr);
+  critic_opt_ = adam(critic_params, c.critic_lr);
+  alpha_opt_ = adam({log_alpha_}, c.alpha_lr);
 }
 
 SacAgent::Sample SacAgent::sample(const torch::Tensor& x) {
   const auto out = actor_->forward(x);
   const auto mean = out.narrow(1, 0, 1);
-  // log sigma squashed into [log_std_min, log_std_max] (CleanRL), smooth where a clamp is not.
-  const auto log_std = c_.log_std_min + 0.5 * (c_.log_std_max - c_.log_std_min) *
-                                            (torch::tanh(out.narrow(1, 1, 1)) + 1.0);
+  // log sigma squashed into [-5, 2] (CleanRL's bounds), smooth where a clamp is not.
+  const auto log_std = -5.0 + 0.5 * (2.0 - -5.0) * (torch::tanh(out.narrow(1, 1, 1)) + 1.0);
   std::vector<float> eps(x.size(0));
   for (auto& e : eps) e = static_cast<float>(rng_.normal());
   const auto noise = torch::from_blob(eps.data(), {x.size(0), 1}).clone();
@@ -213,70 +213,39 @@ UpdateStats SacAgent::update() {
   return s;
 }
 
-// The file: magic, a LibTorch archive (networks, optimisers, log alpha), then the random
-// state, the counters and the replay buffer.
+// One LibTorch archive: the networks, the optimisers, log alpha, and the random state, the
+// counters and the replay buffer as one blob of bytes.
 void SacAgent::save_checkpoint(const std::string& path) const {
   torch::serialize::OutputArchive ar;
-  save_module(ar, "actor", *actor_);
-  save_module(ar, "q1", *q1_);
-  save_module(ar, "q2", *q2_);
-  save_module(ar, "q1_target", *q1_target_);
-  save_module(ar, "q2_target", *q2_target_);
+  for (auto [key, m] : modules()) save_nested(ar, key, *m);
+  for (auto [key, opt] : optimizers()) save_nested(ar, key, *opt);
   ar.write("log_alpha", log_alpha_);
-  for (auto [key, opt] : optimizers()) {
-    torch::serialize::OutputArchive sub;
-    opt->save(sub);
-    ar.write(key, sub);
-  }
-  std::ostringstream archive;
-  ar.save_to(archive);
-  const std::string bytes = archive.str();
-  std::ofstream o(path, std::ios::binary | std::ios::trunc);
-  if (!o) throw std::runtime_error("cannot write checkpoint " + path);
-  put(o, kCheckpointMagic);
-  put(o, static_cast<int64_t>(bytes.size()));
-  o.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  std::ostringstream o(std::ios::binary);
   put(o, rng_.state());
-  put(o, env_steps_);
-  put(o, gradient_steps_);
-  put(o, last_actor_loss_);
-  put(o, last_q_mean_);
+  for (const int64_t* k : {&env_steps_, &gradient_steps_}) put(o, *k);
+  for (const double* v : {&last_actor_loss_, &last_q_mean_}) put(o, *v);
   buffer_.save(o);
-  if (!o) throw std::runtime_error("error writing checkpoint " + path);
+  std::string bytes = o.str();
+  ar.write("state",
+           torch::from_blob(bytes.data(), {static_cast<int64_t>(bytes.size())}, torch::kUInt8));
+  ar.save_to(path);
 }
 
 void SacAgent::load_checkpoint(const std::string& path) {
-  std::ifstream i(path, std::ios::binary);
-  if (!i) throw std::runtime_error("cannot read checkpoint " + path);
-  uint64_t magic = 0;
-  int64_t size = -1;
-  get(i, magic);
-  get(i, size);
-  if (magic != kCheckpointMagic || size < 0)
-    throw std::runtime_error(path + " is not a SAC checkpoint");
-  std::string bytes(static_cast<std::size_t>(size), '\0');
-  i.read(bytes.data(), size);
-  std::istringstream archive(bytes);
   torch::serialize::InputArchive ar;
-  ar.load_from(archive);
-  load_module(ar, "actor", *actor_);
-  load_module(ar, "q1", *q1_);
-  load_module(ar, "q2", *q2_);
-  load_module(ar, "q1_target", *q1_target_);
-  load_module(ar, "q2_target", *q2_target_);
+  ar.load_from(path);
+  for (auto [key, m] : modules()) load_nested(ar, key, *m);
+  for (auto [key, opt] : optimizers()) load_nested(ar, key, *opt);
   ar.read("log_alpha", log_alpha_);
-  for (auto [key, opt] : optimizers()) {
-    torch::serialize::InputArchive sub;
-    ar.read(key, sub);
-    opt->load(sub);
-  }
+  torch::Tensor state;
+  ar.read("state", state);
+  std::istringstream i(
+      std::string(reinterpret_cast<const char*>(state.data_ptr<uint8_t>()), state.numel()));
   Rng::State st;
   get(i, st);
   rng_.set_state(st);
-  get(i, env_steps_);
-  get(i, gradient_steps_);
-  get(i, last_actor_loss_);
-  get(i, last_q_mean_);
+  for (int64_t* k : {&env_steps_, &gradient_steps_}) get(i, *k);
+  for (double* v : {&last_actor_loss_, &last_q_mean_}) get(i, *v);
   buffer_.load(i);
   if (!i) throw std::runtime_error("checkpoint " + path + " is truncated");
 }

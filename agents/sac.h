@@ -45,7 +45,6 @@ struct SacConfig {
   double initial_alpha = 1.0;
   bool autotune = true;
   double target_entropy = -1.0;  // -|A|
-  double log_std_min = -5.0, log_std_max = 2.0;
   double max_loss = 1e6;
 
   template <class V>
@@ -68,13 +67,10 @@ struct SacConfig {
     v("autotune", autotune, "learn alpha towards the target entropy (else alpha stays fixed)");
     v("target_entropy", target_entropy, "target entropy of pi in a-space (-|A| = -1)",
       Range{-100.0, 100.0});
-    v("log_std_min", log_std_min, "lower bound of the actor's log std", Range{-20.0, 5.0});
-    v("log_std_max", log_std_max, "upper bound of the actor's log std", Range{-20.0, 5.0});
     v("max_loss", max_loss, "critic loss treated as divergence", Range{0.0, 1e300});
   }
   void validate(const YamlReader& r) const {
     if (gamma >= 1.0) r.fail("gamma", "must be < 1 (the paper uses 0.99)");
-    if (log_std_min >= log_std_max) r.fail("log_std_max", "must be > log_std_min");
   }
 };
 
@@ -114,6 +110,13 @@ class SacAgent : public Agent {
   Sample sample(const torch::Tensor& x);  // reparameterised a ~ pi(.|x), noise from rng_
   torch::Tensor to_control(const float* x, const torch::Tensor& a) const;  // map, with du/da
   torch::Tensor max_q(Network& q1, Network& q2, const torch::Tensor& x, const torch::Tensor& u);
+  std::vector<std::pair<const char*, torch::nn::Module*>> modules() const {
+    return {{"actor", actor_.get()},
+            {"q1", q1_.get()},
+            {"q2", q2_.get()},
+            {"q1_target", q1_target_.get()},
+            {"q2_target", q2_target_.get()}};
+  }
   std::vector<std::pair<const char*, torch::optim::Adam*>> optimizers() const {
     return {{"actor_opt", actor_opt_.get()},
             {"critic_opt", critic_opt_.get()},

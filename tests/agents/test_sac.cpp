@@ -173,8 +173,7 @@ TEST(Sac, ConfigErrorsNameTheKey) {
   expect_config_error("{type: sac, gamma: 1.0}", {"bad.yaml", "agent.gamma", "must be < 1"});
   expect_config_error("{type: sac, tau: 2}", {"agent.tau", "out of range [0, 1]"});
   expect_config_error("{type: sac, alpha: 0.2}", {"agent", "alpha", "unknown key"});
-  expect_config_error("{type: sac, log_std_min: 1, log_std_max: 0}",
-                      {"agent.log_std_max", "log_std_min"});
+  expect_config_error("{type: sac, initial_alpha: 0}", {"agent.initial_alpha", "out of range"});
   expect_config_error("{type: sac, critic_network: {hidden: [0]}}",
                       {"bad.yaml", "agent.critic_network.hidden[0]", "out of range"});
   expect_config_error("{type: sac, network: {type: lstm}}",
