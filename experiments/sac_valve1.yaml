@@ -22,7 +22,8 @@ agent:
   buffer_size: 250000   # the whole 2500 x 100-step budget
   learning_starts: 1000 # as TD3 here (SAC's reference uses 5000 on 1M-step budgets)
   updates_per_step: 1
-  initial_alpha: 1.0
+  initial_alpha: 0.01   # not SAC's 1.0: the costs are 0.01-0.1 a step and alpha log pi would
+                        # swamp them; on valve 1 (5 seeds) the PI's MSE is beaten at episode 25, not 50-75
   autotune: true
   target_entropy: -1.0  # -|A|
 eval:

@@ -34,7 +34,7 @@ int run_bench(int argc, char** argv) {
   options.positional_help("train");
   options.add_options()
     ("what", "What to measure: train", cxxopts::value<std::string>()->default_value("train"))
-    ("agent", "td3 or pirl", cxxopts::value<std::string>()->default_value("td3"))
+    ("agent", "A learning agent: td3, pirl or sac", cxxopts::value<std::string>()->default_value("td3"))
     ("steps", "Measured steps (after learning_starts)", cxxopts::value<int64_t>()->default_value("20000"))
     ("learning-starts", "Random steps before the measured ones", cxxopts::value<int64_t>()->default_value("1000"))
     ("batch", "Batch size", cxxopts::value<int>()->default_value("256"))
