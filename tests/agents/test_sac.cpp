@@ -188,32 +188,60 @@ TEST(Sac, ResolvedConfigNamesBothNetworks) {
   EXPECT_FALSE(n["network"]);
 }
 
-// Through the trainer on valve 1: a tiny budget runs, logs losses once learning starts, and
-// the saved policy scores what the last evaluation logged.
-TEST(Sac, TinyTrainingRunOnValve1) {
-  const std::string yaml =
-      "name: tiny_sac\nseed: 3\nepisodes: 4\ncheckpoint_every: 2\n"
-      "env: {valve: valve1, episode_steps: 50}\n"
-      "agent: {type: sac, network: {hidden: [16, 16]}, batch_size: 32, learning_starts: 100, "
-      "buffer_size: 5000}\n"
-      "eval: {every: 2, episodes: 2, seed: 7}\n";
-  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "tiny.yaml"), "tiny.yaml");
-  const fs::path dir = fs::temp_directory_path() / "valverl_test_sac_tiny";
-  fs::remove_all(dir);
+// Through the trainer on valve 1: a tiny budget runs, logs losses once learning starts, the
+// saved policy scores what the last evaluation logged, and a resumed run repeats an
+// uninterrupted one.
+ExperimentConfig tiny_sac(int episodes) {
+  const std::string yaml = "name: tiny_sac\nseed: 3\nepisodes: " + std::to_string(episodes) +
+                           "\ncheckpoint_every: 2\nenv: {valve: valve1, episode_steps: 50}\n"
+                           "agent: {type: sac, network: {hidden: [16, 16]}, batch_size: 32, "
+                           "learning_starts: 100, buffer_size: 5000}\n"
+                           "eval: {every: 2, episodes: 2, seed: 7}\n";
+  return load_experiment(parse_yaml(yaml, "tiny.yaml"), "tiny.yaml");
+}
+
+TrainResult run(const ExperimentConfig& c, const fs::path& dir, bool resume = false,
+                int stop_after = -1) {
+  if (!resume) fs::remove_all(dir);
   TrainOptions o;
   o.out_dir = dir.string();
   o.progress = 0;
-  const TrainResult r = train(c, "tiny.yaml", o);
+  o.resume = resume;
+  o.stop_after = stop_after;
+  return train(c, "tiny.yaml", o);
+}
+
+std::vector<double> column(const fs::path& dir, const std::string& name) {
+  return read_column((dir / "run.h5").string(), name);
+}
+
+TEST(Sac, TinyTrainingRunOnValve1) {
+  const ExperimentConfig c = tiny_sac(4);
+  const fs::path dir = fs::temp_directory_path() / "valverl_test_sac_tiny";
+  const TrainResult r = run(c, dir);
   ASSERT_FALSE(r.diverged) << r.message;
   EXPECT_EQ(r.episodes, 4);
-  const auto loss = read_column((dir / "run.h5").string(), "tables/train/critic_loss");
+  const auto loss = column(dir, "tables/train/critic_loss");
   ASSERT_EQ(loss.size(), 4u);
   EXPECT_TRUE(std::isnan(loss[0]));
   EXPECT_TRUE(std::isfinite(loss[3]));
-  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
   auto env = make_experiment_env(c, "tiny.yaml", c.eval.schedule);
   EXPECT_DOUBLE_EQ(evaluate(*env, load_policy(dir.string()), c.eval.episodes, c.eval.seed).mse,
-                   mse.back());
+                   column(dir, "tables/eval/mse").back());
+}
+
+TEST(Sac, ResumedRunEqualsUninterruptedRun) {
+  const ExperimentConfig c = tiny_sac(6);
+  const fs::path full = fs::temp_directory_path() / "valverl_test_sac_full";
+  const fs::path part = fs::temp_directory_path() / "valverl_test_sac_part";
+  run(c, full);
+  EXPECT_EQ(run(c, part, false, 3).episodes, 3);  // interrupted after 3 episodes
+  EXPECT_EQ(run(c, part, true).episodes, 6);
+  for (const char* col : {"tables/train/cost", "tables/train/critic_loss",
+                          "tables/train/actor_loss", "tables/train/q_mean", "tables/eval/mse"}) {
+    SCOPED_TRACE(col);
+    expect_same(column(full, col), column(part, col));
+  }
 }
 
 }  // namespace
