@@ -5,7 +5,7 @@ target_link_libraries(valverl_guides PUBLIC valverl_core)
 
 # Networks (networks/*.cpp) register themselves like the agents.
 file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/networks/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/networks/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/fast/*.cpp)
 if(VALVERL_AGENT_SOURCES)
   add_library(valverl_agents OBJECT ${VALVERL_AGENT_SOURCES})
   target_link_libraries(valverl_agents PUBLIC valverl_guides ${TORCH_LIBRARIES})
@@ -21,4 +21,5 @@ if(VALVERL_AGENT_SOURCES)
   target_link_libraries(valverl_agents PUBLIC ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
 endif()
 # The kernels' element-wise loops (Polyak, copies) need the vectoriser.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/td3.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/fast/mlp_kernel.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/td3_fast.cpp PROPERTIES COMPILE_OPTIONS "-O3")

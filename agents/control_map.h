@@ -11,6 +11,8 @@
 // which has the map's value and its derivative du/da exactly.
 #pragma once
 
+#include <cstdint>
+#include <functional>
 #include <string>
 
 #include "core/env.h"
@@ -28,7 +30,15 @@ class ControlMap {
   // Half-width of the searched range in control units.
   virtual double search_half_width() const = 0;
   virtual std::string describe() const = 0;
+  // The learner's env-step count after each observed transition (and after a checkpoint is
+  // loaded): what a ramped map (PAG's beta) follows.
+  virtual void on_env_step(int64_t env_steps) {}
 };
+
+// PAG's critic target mixing (agents/guided.h): for n next observations x', the confidence
+// lambda(x') in [0, 1] and the guide's control u_g(x'). A base learner given one bootstraps
+// from lambda Q'(x', u_g') + (1 - lambda) Q'(x', u'), u' its own next control.
+using TargetMix = std::function<void(const float* next_x, int n, float* lambda, float* u_guide)>;
 
 // The whole range U: u = u_min + (a + 1) |U| / 2.
 class SpanMap : public ControlMap {

@@ -9,8 +9,12 @@
 #include <cmath>
 #include <filesystem>
 
+#include "agents/fast/mlp_kernel.h"
+#include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
+#include "agents/networks/network.h"
 #include "agents/td3.h"
+#include "agents/td3_nets.h"
 #include "envs/valve_params.h"
 
 namespace valverl {
@@ -29,7 +33,9 @@ void check_kernel_against_autograd(bool tanh_output) {
   torch::manual_seed(3);
   const int in = 5, n = 7;
   const std::vector<int> hidden = {6, 4};
-  Mlp net(in, hidden, 1, tanh_output);
+  YAML::Node section(YAML::NodeType::Map);
+  section["hidden"] = hidden;
+  auto net = make_network({section, "test", "network", in, 1});
   FlatParams flat(*net);
   MlpKernel kernel(in, hidden, 1, tanh_output);
   ASSERT_EQ(kernel.num_params(), flat.size());
@@ -46,7 +52,7 @@ void check_kernel_against_autograd(bool tanh_output) {
   kernel.backward(flat.data(), w, grad.data());
 
   auto xt = torch::from_blob(x.data(), {n, in}).clone().requires_grad_(true);
-  auto y = net->forward(xt);
+  auto y = tanh_output ? torch::tanh(net->forward(xt)) : net->forward(xt);
   auto loss = (y.squeeze(1) * torch::from_blob(upstream.data(), {n})).sum();
   loss.backward();
   for (int i = 0; i < n; ++i) EXPECT_NEAR(w.act.back()[i], y[i][0].item<float>(), 1e-5);
@@ -80,6 +86,8 @@ TEST(FlatAdam, MatchesTorchAdam) {
   for (int k = 0; k < 50; ++k) EXPECT_NEAR(mine[k], ref[k].item<float>(), 1e-5);  // float rounding order
 }
 
+EnvSpec spec_of(const ValveParams& valve) { return valve_spec(valve); }
+
 Td3Config small_config() {
   Td3Config c;
   c.hidden = {16, 16};
@@ -89,9 +97,21 @@ Td3Config small_config() {
   return c;
 }
 
-std::unique_ptr<PiRlAgent> make_pirl(const ValveParams& valve, PiRlConfig c) {
-  auto guide = std::make_unique<PiGuide>(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
-  return std::make_unique<PiRlAgent>(c, std::move(guide), 4, valve.control_range(), 1);
+// PI-RL as the paper runs it: TD3 with the guided map (beta 0), the valve's published PI.
+struct PiRl {
+  std::shared_ptr<GuidedMap> map;
+  std::unique_ptr<Td3Agent> agent;
+  const Guide& guide() const { return map->guide(); }
+  Td3Agent* operator->() { return agent.get(); }
+};
+PiRl make_pirl(const ValveParams& valve, const Td3Config& c, double eta = 0.5) {
+  auto guide = std::make_shared<PiGuide>(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
+  BetaSchedule fixed;
+  fixed.initial = 0.0;
+  PiRl p;
+  p.map = std::make_shared<GuidedMap>(guide, eta, fixed, valve.control_range(), 4);
+  p.agent = std::make_unique<Td3Agent>(c, spec_of(valve), 1, p.map);
+  return p;
 }
 
 Observation random_obs(Rng& rng) {
@@ -100,26 +120,24 @@ Observation random_obs(Rng& rng) {
 
 TEST(PiRl, ZeroPerturbationIsTheGuideExactly) {
   const ValveParams valve = load_valve("valve1");
-  PiRlConfig c;
-  c.td3 = small_config();
-  c.td3.zero_init_output = true;
+  Td3Config c = small_config();
+  c.zero_init_output = true;
   auto agent = make_pirl(valve, c);
   Rng rng(5);
   for (int k = 0; k < 200; ++k) {
     const Observation x = random_obs(rng);
-    EXPECT_EQ(agent->act(x, false), agent->guide().control(x));
+    EXPECT_EQ(agent->act(x, false), agent.guide().control(x));
   }
 }
 
 TEST(PiRl, PerturbationNeverLeavesItsBound) {
   for (const char* name : {"valve1", "valve3"}) {
     const ValveParams valve = load_valve(name);
-    PiRlConfig c;
-    c.td3 = small_config();
-    c.td3.zero_init_output = false;
-    c.td3.actor_lr = 0.5;  // drive the actor into saturation
+    Td3Config c = small_config();
+    c.zero_init_output = false;
+    c.actor_lr = 0.5;  // drive the actor into saturation
     auto agent = make_pirl(valve, c);
-    const double bound = c.eta * valve.control_range().width() / 2;  // 0.2 (valve 1), 0.15 (valve 3)
+    const double bound = 0.5 * valve.control_range().width() / 2;  // 0.2 (valve 1), 0.15 (valve 3)
     Rng rng(9);
     for (int k = 0; k < 300; ++k) {
       const Observation x = random_obs(rng);
@@ -128,7 +146,7 @@ TEST(PiRl, PerturbationNeverLeavesItsBound) {
       const Observation q = random_obs(rng);
       for (bool explore : {false, true}) {
         const double u = agent->act(q, explore);
-        EXPECT_LE(std::abs(u - agent->guide().control(q)), bound + 1e-6) << name;
+        EXPECT_LE(std::abs(u - agent.guide().control(q)), bound + 1e-6) << name;
         EXPECT_TRUE(valve.control_range().contains(u));
       }
     }
@@ -138,10 +156,10 @@ TEST(PiRl, PerturbationNeverLeavesItsBound) {
 // Known weights: the target actor outputs a = 0.5 everywhere; both target critics compute
 // Q(x, u) = k u (one ReLU unit passing u through).
 void set_known_target_weights(Td3Agent& agent, float k1, float k2) {
-  auto& at = agent.actor_target_params();
+  auto& at = *fast_actor_target_params(agent.nets());
   std::fill(at.data(), at.data() + at.size(), 0.0f);
   at.data()[at.size() - 1] = std::atanh(0.5f);  // output bias
-  auto& ct = agent.critic_target_params();
+  auto& ct = *fast_critic_target_params(agent.nets());
   std::fill(ct.data(), ct.data() + ct.size(), 0.0f);
   // Layout per critic (hidden {2}): W1 (2 x 5), b1 (2), W2 (1 x 2), b2 (1) = 15 values.
   for (int q = 0; q < 2; ++q) {
@@ -179,15 +197,13 @@ struct KnownBatch {
 
 TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
   const ValveParams valve = load_valve("valve1");
-  PiRlConfig c;
-  c.td3 = known_config();
-  auto agent = make_pirl(valve, c);
-  set_known_target_weights(*agent, 1.0f, 1.0f);
+  auto agent = make_pirl(valve, known_config());
+  set_known_target_weights(*agent.agent, 1.0f, 1.0f);
   KnownBatch kb;
   const BatchView b = kb.b.view();
   std::vector<float> y(4), g(4);
   agent->compute_targets(b, false, y.data());
-  agent->guide().control_batch(b.next_x, 4, 4, g.data());
+  agent.guide().control_batch(b.next_x, 4, 4, g.data());
   const double h = 0.5 * 0.8 / 2;  // eta |U| / 2
   for (int i = 0; i < 4; ++i) {
     EXPECT_NEAR(g[i], 0.2 + 0.1 * i, 1e-6);
@@ -196,7 +212,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
   }
   // Not the perturbation alone, not the guide at x.
   std::vector<float> g_now(4);
-  agent->guide().control_batch(b.x, 4, 4, g_now.data());
+  agent.guide().control_batch(b.x, 4, 4, g_now.data());
   for (int i = 0; i < 3; ++i) {
     EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * h * 0.5)), 1e-3);
     EXPECT_GT(std::abs(y[i] - (b.cost[i] + 0.9 * (g_now[i] + h * 0.5))), 1e-3);
@@ -205,7 +221,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
 
 TEST(Td3, TargetTakesThePessimisticTwinAndStopsAtTerminals) {
   const ValveParams valve = load_valve("valve1");
-  Td3Agent agent(known_config(), 4, valve.control_range(), 1);
+  Td3Agent agent(known_config(), spec_of(valve), 1);
   set_known_target_weights(agent, 1.0f, 2.0f);  // Q2 = 2 Q1 > Q1: the max is Q2
   KnownBatch kb;
   const BatchView b = kb.b.view();
@@ -284,11 +300,11 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
   const fs::path path = fs::temp_directory_path() / "valverl_td3_ckpt.bin";
   Td3Config c = small_config();
   c.learning_starts = 20;
-  Td3Agent a(c, 4, valve.control_range(), 4);
+  Td3Agent a(c, spec_of(valve), 4);
   Rng rng(11);
   feed(a, rng, 60, nullptr);
   a.save_checkpoint(path.string());
-  Td3Agent b(c, 4, valve.control_range(), 99);  // different init: everything must come from the file
+  Td3Agent b(c, spec_of(valve), 99);  // different init: everything must come from the file
   b.load_checkpoint(path.string());
   Rng rng_b = rng;
   std::vector<double> ya, yb;
@@ -297,7 +313,7 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
   EXPECT_EQ(ya, yb);
   Td3Config other = c;
   other.hidden = {8};
-  Td3Agent wrong(other, 4, valve.control_range(), 1);
+  Td3Agent wrong(other, spec_of(valve), 1);
   EXPECT_THROW(wrong.load_checkpoint(path.string()), std::runtime_error);
   fs::remove(path);
 }
@@ -305,11 +321,11 @@ TEST(Td3, CheckpointRoundTripContinuesBitForBit) {
 TEST(Td3, PolicyRoundTrip) {
   const ValveParams valve = load_valve("valve1");
   const fs::path path = fs::temp_directory_path() / "valverl_td3_policy.pt";
-  Td3Agent a(small_config(), 4, valve.control_range(), 4);
+  Td3Agent a(small_config(), spec_of(valve), 4);
   Rng rng(3);
   feed(a, rng, 50, nullptr);
   a.save_policy(path.string());
-  Td3Agent b(small_config(), 4, valve.control_range(), 8);
+  Td3Agent b(small_config(), spec_of(valve), 8);
   b.load_policy(path.string());
   for (int k = 0; k < 20; ++k) {
     const Observation x = random_obs(rng);
@@ -318,11 +334,64 @@ TEST(Td3, PolicyRoundTrip) {
   fs::remove(path);
 }
 
+// The fast kernels and LibTorch autograd on the same modules, fed the same transitions: the
+// same losses and parameters, to float rounding. Rounding differs (summation order inside
+// sgemm vs LibTorch's kernels) and Adam amplifies it: measured here, the critic losses agree
+// to 1e-8 at update 1, 7e-6 at update 10 and 4.5e-4 at update 200. So the losses are held to
+// 1e-5 for 10 updates and the parameters to 1e-3 after 200; a real difference in the
+// arithmetic (a swapped critic, a missing term) is orders of magnitude larger.
+TEST(Td3, FastAndAutogradPathsAgreeAfter200Updates) {
+  const ValveParams valve = load_valve("valve1");
+  Td3Config c;  // the paper's networks: mlp 2 x 64 ReLU
+  c.batch_size = 64;
+  c.buffer_size = 2000;
+  c.learning_starts = 0;
+  Td3Config ca = c;
+  ca.backend = "autograd";
+  Td3Agent fast(c, spec_of(valve), 7), autograd(ca, spec_of(valve), 7);
+  ASSERT_STREQ(fast.backend(), "fast");
+  ASSERT_STREQ(autograd.backend(), "autograd");
+  Rng rng(5);
+  for (int k = 0; k < 300; ++k) {
+    const Observation x = random_obs(rng);
+    const Transition t{x, rng.uniform(0, 0.8), std::abs(x[2] - x[0]), random_obs(rng), false, k % 100 == 99};
+    fast.observe(t);
+    autograd.observe(t);
+  }
+  double worst_loss = 0.0, worst_early = 0.0;
+  for (int k = 0; k < 200; ++k) {
+
+    const UpdateStats a = fast.update(), b = autograd.update();
+    const double critic_rel = std::abs(a.critic_loss - b.critic_loss) / std::abs(b.critic_loss);
+    if (k < 10) worst_early = std::max(worst_early, critic_rel);
+    worst_loss = std::max(worst_loss, critic_rel);
+    if (k == 0 || k == 9 || k == 49 || k == 99 || k == 199)
+      std::printf("update %d: critic loss fast %.9g autograd %.9g\n", k + 1, a.critic_loss, b.critic_loss);
+    if (std::isfinite(b.actor_loss))
+      worst_loss = std::max(worst_loss, std::abs(a.actor_loss - b.actor_loss) / std::max(0.1, std::abs(b.actor_loss)));
+  }
+  EXPECT_LT(worst_early, 1e-5);
+  EXPECT_LT(worst_loss, 1e-2);
+  auto flat = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> ps;
+    for (auto& p : m.parameters()) ps.push_back(p.detach().flatten());
+    return torch::cat(ps);
+  };
+  auto& mf = fast.nets().modules();
+  auto& ma = autograd.nets().modules();
+  for (auto [f, a] : {std::pair{flat(*mf.actor), flat(*ma.actor)}, std::pair{flat(*mf.critic), flat(*ma.critic)},
+                      std::pair{flat(*mf.critic_target), flat(*ma.critic_target)}}) {
+    const double rel = (f - a).norm().item<double>() / a.norm().item<double>();
+    EXPECT_LT(rel, 1e-3);
+  }
+  std::printf("fast vs autograd after 200 updates: worst relative loss difference %.3g\n", worst_loss);
+}
+
 TEST(Td3, ExplorationStaysInURandomBeforeLearningStarts) {
   const ValveParams valve = load_valve("valve3");  // U = [0, 0.6]
   Td3Config c = small_config();
   c.learning_starts = 100;
-  Td3Agent a(c, 4, valve.control_range(), 1);
+  Td3Agent a(c, spec_of(valve), 1);
   Rng rng(0);
   double lo = 1, hi = 0;
   for (int k = 0; k < 100; ++k) {

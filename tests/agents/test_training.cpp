@@ -136,7 +136,9 @@ void expect_config_error(const std::string& yaml, const std::string& needle) {
 
 TEST(Trainer, BadConfigsGiveClearErrors) {
   const std::string env = "env: {valve: valve1}\n";
-  expect_config_error(env + "agent: {type: sac}\n", "unknown agent 'sac' (registered: guide, pirl, td3)");
+  std::string registered;
+  for (const auto& n : AgentRegistry::instance().names()) registered += (registered.empty() ? "" : ", ") + n;
+  expect_config_error(env + "agent: {type: nope}\n", "unknown agent 'nope' (registered: " + registered + ")");
   expect_config_error(env + "agent: {type: pirl}\nguide: {type: lqr}\n", "unknown guide 'lqr'");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "agent.gamma");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "not a number");

@@ -1,10 +1,10 @@
-// The registered agents: td3, pirl, and the plain guide run as an agent.
+// The guide controller run as an agent: the baseline of every comparison.
 #include <fmt/format.h>
 
 #include <fstream>
 
 #include "core/agent.h"
-#include "agents/td3.h"
+#include "agents/guides/guide.h"
 
 namespace valverl {
 
@@ -53,17 +53,6 @@ std::unique_ptr<Guide> guide_for(const AgentContext& ctx) {
 }
 
 }  // namespace
-
-VALVERL_REGISTER(AgentRegistry, "td3", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  const auto c = read_config<Td3Config>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<Td3Agent>(c, ctx.spec.observation_size(), ctx.spec.control, ctx.seed);
-});
-
-VALVERL_REGISTER(AgentRegistry, "pirl", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<PiRlAgent>(c, guide_for(ctx), ctx.spec.observation_size(), ctx.spec.control,
-                                     ctx.seed);
-});
 
 VALVERL_REGISTER(AgentRegistry, "guide", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
   read_config<GuideAgentConfig>(ctx.config, ctx.file, ctx.key);

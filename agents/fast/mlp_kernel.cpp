@@ -1,0 +1,243 @@
+#include "agents/fast/mlp_kernel.h"
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
+
+#include <algorithm>
+#include <cmath>
+
+// Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh).
+extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n,
+                       const int* k, const float* alpha, const float* a, const int* lda,
+                       const float* b, const int* ldb, const float* beta, float* c,
+                       const int* ldc);
+
+namespace valverl {
+
+namespace {
+
+// Row-major C (m x n) = op(A) op(B) + beta C, through column-major sgemm on the transposes.
+// trans_a: A is stored (k x m) row-major instead of (m x k).
+void gemm_rm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, const float* b,
+             float beta, float* c) {
+  // Row-major C = A B  <=>  column-major C^T = B^T A^T.
+  const char ta = trans_b ? 'T' : 'N', tb = trans_a ? 'T' : 'N';
+  const int lda = trans_b ? k : n, ldb = trans_a ? m : k, ldc = n;
+  const float one = 1.0f;
+  sgemm_(&ta, &tb, &n, &m, &k, &one, b, &lda, a, &ldb, &beta, c, &ldc);
+}
+
+// Element-wise passes over the activations, four floats at a time (SSE2 is baseline on
+// x86-64; GCC leaves these loops scalar and branchy, a third of the step's time).
+#if defined(__SSE2__)
+void bias_relu(float* y, const float* b, int n, int out) {
+  const __m128 zero = _mm_setzero_ps();
+  for (int i = 0; i < n; ++i, y += out) {
+    int j = 0;
+    for (; j + 4 <= out; j += 4)
+      _mm_storeu_ps(y + j, _mm_max_ps(_mm_add_ps(_mm_loadu_ps(y + j), _mm_loadu_ps(b + j)), zero));
+    for (; j < out; ++j) y[j] = std::max(y[j] + b[j], 0.0f);
+  }
+}
+void relu_mask(float* dz, const float* y, int total) {
+  const __m128 zero = _mm_setzero_ps();
+  int i = 0;
+  for (; i + 4 <= total; i += 4)
+    _mm_storeu_ps(dz + i, _mm_and_ps(_mm_loadu_ps(dz + i), _mm_cmpgt_ps(_mm_loadu_ps(y + i), zero)));
+  for (; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+}
+// Dot product and axpy for the single-output layers (Q and the actor's output), where an
+// sgemm call costs 3-8 us of packing for 16k multiply-adds (measured, OpenBLAS 0.3.21).
+float dot(const float* a, const float* b, int n) {
+  __m128 s0 = _mm_setzero_ps(), s1 = _mm_setzero_ps();
+  int k = 0;
+  for (; k + 8 <= n; k += 8) {
+    s0 = _mm_add_ps(s0, _mm_mul_ps(_mm_loadu_ps(a + k), _mm_loadu_ps(b + k)));
+    s1 = _mm_add_ps(s1, _mm_mul_ps(_mm_loadu_ps(a + k + 4), _mm_loadu_ps(b + k + 4)));
+  }
+  float t[4];
+  _mm_storeu_ps(t, _mm_add_ps(s0, s1));
+  float r = (t[0] + t[1]) + (t[2] + t[3]);
+  for (; k < n; ++k) r += a[k] * b[k];
+  return r;
+}
+void axpy(float alpha, const float* x, float* y, int n) {
+  const __m128 a = _mm_set1_ps(alpha);
+  int k = 0;
+  for (; k + 4 <= n; k += 4) _mm_storeu_ps(y + k, _mm_add_ps(_mm_loadu_ps(y + k), _mm_mul_ps(a, _mm_loadu_ps(x + k))));
+  for (; k < n; ++k) y[k] += alpha * x[k];
+}
+#else
+float dot(const float* a, const float* b, int n) {
+  float r = 0.0f;
+  for (int k = 0; k < n; ++k) r += a[k] * b[k];
+  return r;
+}
+void axpy(float alpha, const float* x, float* y, int n) {
+  for (int k = 0; k < n; ++k) y[k] += alpha * x[k];
+}
+void bias_relu(float* y, const float* b, int n, int out) {
+  for (int i = 0; i < n; ++i, y += out)
+    for (int j = 0; j < out; ++j) y[j] = std::max(y[j] + b[j], 0.0f);
+}
+void relu_mask(float* dz, const float* y, int total) {
+  for (int i = 0; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
+}
+#endif
+
+}  // namespace
+
+FlatParams::FlatParams(torch::nn::Module& module) {
+  int64_t total = 0;
+  for (const auto& p : module.parameters()) total += p.numel();
+  flat_ = torch::zeros({total}, torch::kFloat32);
+  rebind(module);
+}
+
+void FlatParams::rebind(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  int64_t offset = 0;
+  for (auto& p : module.parameters()) {
+    const int64_t n = p.numel();
+    auto view = flat_.narrow(0, offset, n).view(p.sizes());
+    view.copy_(p);
+    p.set_data(view);
+    offset += n;
+  }
+}
+
+MlpKernel::MlpKernel(int in, const std::vector<int>& hidden, int out, bool tanh_output)
+    : tanh_output_(tanh_output) {
+  sizes_.push_back(in);
+  sizes_.insert(sizes_.end(), hidden.begin(), hidden.end());
+  sizes_.push_back(out);
+  for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) {
+    weight_offset_.push_back(num_params_);
+    num_params_ += int64_t{sizes_[l]} * sizes_[l + 1];
+    bias_offset_.push_back(num_params_);
+    num_params_ += sizes_[l + 1];
+  }
+}
+
+MlpKernel::Work MlpKernel::make_work(int n) const {
+  Work w;
+  w.n = n;
+  for (int s : sizes_) {
+    w.act.emplace_back(static_cast<std::size_t>(n) * s, 0.0f);
+    w.grad.emplace_back(static_cast<std::size_t>(n) * s, 0.0f);
+  }
+  return w;
+}
+
+void MlpKernel::forward(const float* params, Work& w) const {
+  const int n = w.n;
+  const int layers = static_cast<int>(sizes_.size()) - 1;
+  for (int l = 0; l < layers; ++l) {
+    const int in = sizes_[l], out = sizes_[l + 1];
+    const float* b = params + bias_offset_[l];
+    float* y = w.act[l + 1].data();
+    // y (n x out) = x (n x in) W^T, W stored (out x in); then bias and activation in one
+    // branch-free pass (ReLU as max: a branch mispredicts on half the units).
+    const float* x = w.act[l].data();
+    const float* wt = params + weight_offset_[l];
+    if (out == 1) {
+      for (int i = 0; i < n; ++i) y[i] = dot(x + i * in, wt, in);
+    } else {
+      gemm_rm(false, true, n, out, in, x, wt, 0.0f, y);
+    }
+    if (l + 1 < layers) {
+      bias_relu(y, b, n, out);
+    } else {
+      for (int i = 0; i < n; ++i, y += out)
+        for (int j = 0; j < out; ++j) y[j] = tanh_output_ ? std::tanh(y[j] + b[j]) : y[j] + b[j];
+    }
+  }
+}
+
+void MlpKernel::backward(const float* params, Work& w, float* param_grad) const {
+  const int n = w.n;
+  const int layers = static_cast<int>(sizes_.size()) - 1;
+  for (int l = layers - 1; l >= 0; --l) {
+    const int in = sizes_[l], out = sizes_[l + 1];
+    float* dz = w.grad[l + 1].data();  // becomes d loss / d pre-activation, in place
+    const float* y = w.act[l + 1].data();
+    const int total = n * out;
+    if (l + 1 < layers) {
+      relu_mask(dz, y, total);
+    } else if (tanh_output_) {
+      for (int i = 0; i < total; ++i) dz[i] *= 1.0f - y[i] * y[i];
+    }
+    const float* wt = params + weight_offset_[l];
+    if (out == 1) {
+      if (param_grad) {
+        float* dw = param_grad + weight_offset_[l];
+        std::fill(dw, dw + in, 0.0f);
+        float db = 0.0f;
+        for (int i = 0; i < n; ++i) {
+          axpy(dz[i], w.act[l].data() + i * in, dw, in);
+          db += dz[i];
+        }
+        param_grad[bias_offset_[l]] = db;
+      }
+      if (l > 0 || w.input_grad) {
+        float* dx = w.grad[l].data();
+        for (int i = 0; i < n; ++i)
+          for (int k = 0; k < in; ++k) dx[i * in + k] = dz[i] * wt[k];
+      }
+      continue;
+    }
+    if (param_grad) {
+      // dW (out x in) = dz^T (out x n) x (n x in); db = column sums of dz.
+      gemm_rm(true, false, out, in, n, dz, w.act[l].data(), 0.0f, param_grad + weight_offset_[l]);
+      float* db = param_grad + bias_offset_[l];
+      std::fill(db, db + out, 0.0f);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
+    }
+    // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for.
+    if (l > 0 || w.input_grad)
+      gemm_rm(false, false, n, in, out, dz, wt, 0.0f, w.grad[l].data());
+  }
+}
+
+FlatAdam::FlatAdam(int64_t n, double lr, double beta1, double beta2, double eps)
+    : m(n, 0.0f), v(n, 0.0f), lr_(lr), beta1_(beta1), beta2_(beta2), eps_(eps) {}
+
+// torch::optim::Adam (1.13, no weight decay, no amsgrad):
+//   m = b1 m + (1 - b1) g;  v = b2 v + (1 - b2) g^2
+//   p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)
+void FlatAdam::step(float* p, const float* g) {
+  ++t;
+  const float b1 = static_cast<float>(beta1_), b2 = static_cast<float>(beta2_);
+  const float step_size = static_cast<float>(lr_ / (1.0 - std::pow(beta1_, static_cast<double>(t))));
+  const float inv_bc2 = static_cast<float>(1.0 / std::sqrt(1.0 - std::pow(beta2_, static_cast<double>(t))));
+  const float eps = static_cast<float>(eps_);
+  const int64_t n = static_cast<int64_t>(m.size());
+  float* mm = m.data();
+  float* vv = v.data();
+  int64_t i = 0;
+#if defined(__SSE2__)
+  // Four at a time (sqrtps): the scalar loop calls sqrtf, which GCC will not vectorise
+  // without -fno-math-errno, and that flag would invalidate the precompiled header.
+  const __m128 vb1 = _mm_set1_ps(b1), vb2 = _mm_set1_ps(b2), c1 = _mm_set1_ps(1.0f - b1),
+               c2 = _mm_set1_ps(1.0f - b2), vs = _mm_set1_ps(step_size), vbc = _mm_set1_ps(inv_bc2),
+               ve = _mm_set1_ps(eps);
+  for (; i + 4 <= n; i += 4) {
+    const __m128 gi = _mm_loadu_ps(g + i);
+    const __m128 mi = _mm_add_ps(_mm_mul_ps(vb1, _mm_loadu_ps(mm + i)), _mm_mul_ps(c1, gi));
+    const __m128 vi = _mm_add_ps(_mm_mul_ps(vb2, _mm_loadu_ps(vv + i)), _mm_mul_ps(c2, _mm_mul_ps(gi, gi)));
+    _mm_storeu_ps(mm + i, mi);
+    _mm_storeu_ps(vv + i, vi);
+    const __m128 denom = _mm_add_ps(_mm_mul_ps(_mm_sqrt_ps(vi), vbc), ve);
+    _mm_storeu_ps(p + i, _mm_sub_ps(_mm_loadu_ps(p + i), _mm_div_ps(_mm_mul_ps(vs, mi), denom)));
+  }
+#endif
+  for (; i < n; ++i) {
+    mm[i] = b1 * mm[i] + (1.0f - b1) * g[i];
+    vv[i] = b2 * vv[i] + (1.0f - b2) * g[i] * g[i];
+    p[i] -= step_size * mm[i] / (std::sqrt(vv[i]) * inv_bc2 + eps);
+  }
+}
+
+}  // namespace valverl

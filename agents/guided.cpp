@@ -1,0 +1,157 @@
+#include "agents/guided.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "agents/td3.h"
+
+namespace valverl {
+
+double BetaSchedule::at(int64_t env_steps) const {
+  const double b = initial * std::pow(decay, static_cast<double>(env_steps / every_steps));
+  return std::max(min, b);
+}
+
+GuidedMap::GuidedMap(std::shared_ptr<Guide> guide, double phi, const BetaSchedule& beta,
+                     const ControlRange& range, int obs_size)
+    : guide_(std::move(guide)),
+      phi_(phi),
+      schedule_(beta),
+      beta_(beta.at(0)),
+      range_(range),
+      obs_(obs_size),
+      h_(phi * 0.5 * range.width()) {}
+
+void GuidedMap::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
+  if (static_cast<int>(g_.size()) < n) g_.resize(n);
+  guide_->control_batch(x, n, obs_, g_.data());
+  const float h = static_cast<float>(h_);
+  const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
+  // du/da passes straight through the clamp to U: a perturbation pushing past a saturated
+  // guide still gets the critic's gradient at the boundary and is pulled back.
+  for (int i = 0; i < n; ++i) {
+    u[i] = std::clamp(g_[i] + h * a[i], lo, hi);
+    if (du_da) du_da[i] = h;
+  }
+}
+
+double GuidedMap::to_control(const Observation& x, double a) const {
+  return range_.clamp(guide_->control(x) + (1.0 - beta_) * h_ * a);
+}
+
+std::string GuidedMap::describe() const {
+  return fmt::format("guided(phi={}, beta={}, guide={})", phi_, beta_, guide_->describe());
+}
+
+namespace {
+
+// PAG's own keys; every other key of the section is the base learner's.
+struct PagConfig {
+  std::string type = "pag";
+  std::string base = "td3";
+  double phi = 0.5;  // reference grid: 0.5, 0.7, 0.9 (the paper's eta)
+  BetaSchedule beta;
+  double target_mixing = 1.0;  // reference: lambda = use_local = 1 where the guide is trusted
+
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "agent type (registered name)");
+    v("base", base, "the base learner (a registered base: td3, sac)");
+    v("phi", phi, "perturbation half-range as a fraction of |U|/2 (reference: 0.5-0.9)",
+      Range{0.0, 1.0});
+    v("beta", beta, "the perturbation's ramp: acting uses (1 - beta) phi");
+    v("target_mixing", target_mixing, "weight of the guide's next action in the critic target",
+      Range{0.0, 1.0});
+  }
+};
+
+// PI-RL (section IV): TD3's keys and eta, flat in one mapping, as the paper runs it.
+struct PiRlConfig {
+  Td3Config td3;
+  double eta = 0.5;  // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)
+  PiRlConfig() {
+    td3.type = "pirl";
+    td3.zero_init_output = true;  // the output layer starts at zero: PI-RL starts as the PI
+  }
+  template <class V>
+  void visit(V& v) {
+    td3.visit(v);
+    v("eta", eta, "perturbation half-range as a fraction of |U|/2", Range{0.0, 1.0});
+  }
+  void validate(const YamlReader& r) const { td3.validate(r); }
+};
+
+// The base learner built with the guided map, recorded under the guided agent's own config.
+class GuidedAgent : public Agent {
+ public:
+  GuidedAgent(std::unique_ptr<Agent> base, std::shared_ptr<GuidedMap> map, YAML::Node resolved)
+      : base_(std::move(base)), map_(std::move(map)), resolved_(std::move(resolved)) {}
+  double act(const Observation& x, bool explore) override { return base_->act(x, explore); }
+  void observe(const Transition& t) override { base_->observe(t); }
+  UpdateStats update() override { return base_->update(); }
+  void save_checkpoint(const std::string& p) const override { base_->save_checkpoint(p); }
+  void load_checkpoint(const std::string& p) override { base_->load_checkpoint(p); }
+  void save_policy(const std::string& p) const override { base_->save_policy(p); }
+  void load_policy(const std::string& p) override { base_->load_policy(p); }
+  std::string describe() const override { return base_->describe(); }
+  YAML::Node resolved_config() const override { return resolved_; }
+  Agent& base() { return *base_; }
+  const GuidedMap& map() const { return *map_; }
+
+ private:
+  std::unique_ptr<Agent> base_;
+  std::shared_ptr<GuidedMap> map_;
+  YAML::Node resolved_;
+};
+
+std::shared_ptr<Guide> guide_for(const AgentContext& ctx) {
+  return make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
+}
+
+TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
+  if (weight <= 0.0) return {};
+  return [guide, weight, obs](const float* x, int n, float* lambda, float* u) {
+    guide->control_batch(x, n, obs, u);
+    for (int i = 0; i < n; ++i) lambda[i] = static_cast<float>(weight);
+  };
+}
+
+}  // namespace
+
+VALVERL_REGISTER(AgentRegistry, "pag", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+  // PAG's keys are read here; the rest of the section goes to the base learner.
+  YAML::Node own(YAML::NodeType::Map), rest(YAML::NodeType::Map);
+  const PagConfig defaults;
+  const auto own_keys = to_yaml(defaults);
+  for (const auto& kv : ctx.config) {
+    const std::string k = kv.first.Scalar();
+    (own_keys[k] ? own : rest)[k] = kv.second;
+  }
+  const auto c = read_config<PagConfig>(own, ctx.file, ctx.key);
+  rest["type"] = c.base;
+  AgentContext base_ctx = ctx;
+  base_ctx.config = rest;
+  auto guide = guide_for(ctx);
+  auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control,
+                                         ctx.spec.observation_size());
+  auto base = BaseLearnerRegistry::instance().create(
+      c.base, ctx.file + ": key '" + ctx.key + ".base'", base_ctx, map,
+      mixing(guide, c.target_mixing, ctx.spec.observation_size()));
+  YAML::Node resolved = base->resolved_config();
+  for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
+  return std::make_unique<GuidedAgent>(std::move(base), map, resolved);
+});
+
+VALVERL_REGISTER(AgentRegistry, "pirl", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+  const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
+  BetaSchedule fixed;
+  fixed.initial = 0.0;  // the paper applies the whole perturbation from the start
+  auto map = std::make_shared<GuidedMap>(guide_for(ctx), c.eta, fixed, ctx.spec.control,
+                                         ctx.spec.observation_size());
+  auto base = std::make_unique<Td3Agent>(c.td3, ctx.spec, ctx.seed, map, ctx.file);
+  return std::make_unique<GuidedAgent>(std::move(base), map, to_yaml(c));
+});
+
+}  // namespace valverl

@@ -1,0 +1,229 @@
+// TD3's fast path: the modules' parameters live in one flat buffer per network and the
+// hand-written kernels (agents/fast/mlp_kernel.h) train them. The arithmetic and its order
+// are those of the TD3 agent before the autograd path existed, so runs reproduce bit for bit.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <istream>
+#include <ostream>
+
+#include "agents/fast/mlp_kernel.h"
+#include "agents/serialize.h"
+#include "agents/td3_nets.h"
+
+namespace valverl {
+
+namespace {
+
+// Critic input rows [x, u]: the observation, then the control.
+void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
+  for (int i = 0; i < n; ++i) {
+    std::memcpy(xu + (obs + 1) * i, x + obs * i, sizeof(float) * obs);
+    xu[(obs + 1) * i + obs] = u[i];
+  }
+}
+
+class FastTd3Nets : public Td3Nets {
+ public:
+  FastTd3Nets(Td3Modules m, const Td3NetsOptions& o, const std::vector<int>& actor_hidden,
+              const std::vector<int>& critic_hidden)
+      : m_(std::move(m)),
+        obs_(o.obs_size),
+        actor_flat_(*m_.actor),
+        critic_flat_(*m_.critic),
+        actor_target_flat_(*m_.actor_target),
+        critic_target_flat_(*m_.critic_target),
+        actor_kernel_(o.obs_size, actor_hidden, 1, true),
+        critic_kernel_(o.obs_size + 1, critic_hidden, 1, false),
+        actor_adam_(actor_kernel_.num_params(), o.actor_lr),
+        critic_adam_(2 * critic_kernel_.num_params(), o.critic_lr) {
+    critic_half_ = critic_kernel_.num_params();
+    if (actor_flat_.size() != actor_kernel_.num_params() || critic_flat_.size() != 2 * critic_half_)
+      throw std::logic_error("FastTd3Nets: module layout differs from the kernel's");
+    // The targets start as copies of the online networks.
+    std::memcpy(actor_target_flat_.data(), actor_flat_.data(), sizeof(float) * actor_flat_.size());
+    std::memcpy(critic_target_flat_.data(), critic_flat_.data(),
+                sizeof(float) * critic_flat_.size());
+    for (torch::nn::Module* mod : {static_cast<torch::nn::Module*>(m_.actor.get()),
+                                   static_cast<torch::nn::Module*>(m_.critic.get()),
+                                   static_cast<torch::nn::Module*>(m_.actor_target.get()),
+                                   static_cast<torch::nn::Module*>(m_.critic_target.get())})
+      for (auto& p : mod->parameters()) p.set_requires_grad(false);  // trained by the kernels
+    const int n = o.batch_size;
+    aw_ = actor_kernel_.make_work(n);
+    aw1_ = actor_kernel_.make_work(n);
+    cw1_ = critic_kernel_.make_work(n);
+    cw2_ = critic_kernel_.make_work(n);
+    tw1_ = critic_kernel_.make_work(n);
+    tw2_ = critic_kernel_.make_work(n);
+    act_w_ = actor_kernel_.make_work(1);
+    u_pi_.resize(n);
+    du_da_.resize(n);
+    critic_grad_.resize(critic_flat_.size());
+    actor_grad_.resize(actor_flat_.size());
+  }
+
+  void actor(const float* x, int n, bool target, float* a) override {
+    MlpKernel::Work& w = n == 1 ? act_w_ : (target ? aw1_ : aw_);
+    if (w.n != n) w = actor_kernel_.make_work(n);
+    std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
+    actor_kernel_.forward(target ? actor_target_flat_.data() : actor_flat_.data(), w);
+    std::memcpy(a, w.act.back().data(), sizeof(float) * n);
+  }
+
+  void target_q_max(const float* x, const float* u, int n, float* q) override {
+    fill_critic_input(x, u, n, obs_, tw1_.act[0].data());
+    critic_forward(critic_target_flat_.data(), tw1_, tw2_);
+    const float* q1 = tw1_.act.back().data();
+    const float* q2 = tw2_.act.back().data();
+    for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
+  }
+
+  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
+                                        int n) override {
+    fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
+    critic_forward(critic_flat_.data(), cw1_, cw2_);
+    const float* q1 = cw1_.act.back().data();
+    const float* q2 = cw2_.act.back().data();
+    double loss = 0.0, q_sum = 0.0;
+    float* g1 = cw1_.grad.back().data();
+    float* g2 = cw2_.grad.back().data();
+    for (int i = 0; i < n; ++i) {
+      const float e1 = q1[i] - y[i], e2 = q2[i] - y[i];
+      loss += double{e1} * e1 + double{e2} * e2;
+      q_sum += q1[i];
+      g1[i] = 2.0f * e1 / n;
+      g2[i] = 2.0f * e2 / n;
+    }
+    critic_kernel_.backward(critic_flat_.data(), cw1_, critic_grad_.data());
+    critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_,
+                            critic_grad_.data() + critic_half_);
+    critic_adam_.step(critic_flat_.data(), critic_grad_.data());
+    return {loss / n, q_sum / n};
+  }
+
+  double actor_step(const float* x, int n, const ControlMap& map) override {
+    std::memcpy(aw_.act[0].data(), x, sizeof(float) * obs_ * n);
+    actor_kernel_.forward(actor_flat_.data(), aw_);
+    map.to_control(x, aw_.act.back().data(), n, u_pi_.data(), du_da_.data());
+    fill_critic_input(x, u_pi_.data(), n, obs_, cw1_.act[0].data());
+    critic_kernel_.forward(critic_flat_.data(), cw1_);
+    const float* q = cw1_.act.back().data();
+    double loss = 0.0;
+    float* gq = cw1_.grad.back().data();
+    for (int i = 0; i < n; ++i) {
+      loss += q[i];
+      gq[i] = 1.0f / n;
+    }
+    cw1_.input_grad = true;
+    critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);  // d Q1 / d [x, u] only
+    cw1_.input_grad = false;
+    const float* dxu = cw1_.grad[0].data();
+    float* ga = aw_.grad.back().data();
+    for (int i = 0; i < n; ++i) ga[i] = dxu[(obs_ + 1) * i + obs_] * du_da_[i];
+    actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
+    actor_adam_.step(actor_flat_.data(), actor_grad_.data());
+    return loss / n;
+  }
+
+  void polyak(double tau_d) override {
+    const float tau = static_cast<float>(tau_d), keep = 1.0f - tau;
+    auto mix = [&](FlatParams& target, FlatParams& online) {
+      float* t = target.data();
+      const float* o = online.data();
+      const int64_t n = target.size();
+      for (int64_t i = 0; i < n; ++i) t[i] = keep * t[i] + tau * o[i];
+    };
+    mix(actor_target_flat_, actor_flat_);
+    mix(critic_target_flat_, critic_flat_);
+  }
+
+  void zero_actor_output() override {
+    // The output layer's weight and bias are the actor's last parameters; the target too.
+    const auto params = m_.actor->parameters();
+    const int64_t last = params[params.size() - 1].numel() + params[params.size() - 2].numel();
+    for (FlatParams* f : {&actor_flat_, &actor_target_flat_})
+      std::fill(f->data() + f->size() - last, f->data() + f->size(), 0.0f);
+  }
+
+  void save(std::ostream& o) const override {
+    put_floats(o, actor_flat_.data(), actor_flat_.size());
+    put_floats(o, critic_flat_.data(), critic_flat_.size());
+    put_floats(o, actor_target_flat_.data(), actor_target_flat_.size());
+    put_floats(o, critic_target_flat_.data(), critic_target_flat_.size());
+    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
+      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
+      put(o, adam->t);
+    }
+  }
+
+  void load(std::istream& i, const std::string& path) override {
+    get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
+    get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
+    get_floats(i, actor_target_flat_.data(), actor_target_flat_.size(), path, "target actor");
+    get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");
+    for (FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
+      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
+      get(i, adam->t);
+    }
+  }
+
+  void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
+  void load_policy(const std::string& path) override {
+    load_module(m_.actor, path, "policy");
+    actor_flat_.rebind(*m_.actor);
+    for (auto& p : m_.actor->parameters()) p.set_requires_grad(false);
+  }
+  Td3Modules& modules() override { return m_; }
+  const char* path() const override { return "fast"; }
+
+  FlatParams& actor_target_params() { return actor_target_flat_; }
+  FlatParams& critic_target_params() { return critic_target_flat_; }
+
+ private:
+  void critic_forward(const float* params, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
+    // Both critics read the same [x, u] rows.
+    std::memcpy(w2.act[0].data(), w1.act[0].data(), sizeof(float) * w1.act[0].size());
+    critic_kernel_.forward(params, w1);
+    critic_kernel_.forward(params + critic_half_, w2);
+  }
+
+  Td3Modules m_;
+  int obs_;
+  FlatParams actor_flat_, critic_flat_, actor_target_flat_, critic_target_flat_;
+  MlpKernel actor_kernel_, critic_kernel_;
+  int64_t critic_half_ = 0;  // parameters of one critic; q2 starts there in the flat buffer
+  FlatAdam actor_adam_, critic_adam_;
+  MlpKernel::Work aw_, aw1_, cw1_, cw2_, tw1_, tw2_, act_w_;
+  std::vector<float> u_pi_, du_da_, critic_grad_, actor_grad_;
+};
+
+}  // namespace
+
+bool fast_path_applies(const Td3Modules& m) {
+  return m.actor->net->plain_relu_widths() && m.critic->q1->plain_relu_widths() &&
+         m.critic->q2->plain_relu_widths() &&
+         *m.critic->q1->plain_relu_widths() == *m.critic->q2->plain_relu_widths();
+}
+
+std::unique_ptr<Td3Nets> make_fast_td3_nets(Td3Modules m, const Td3NetsOptions& o) {
+  if (!fast_path_applies(m)) return nullptr;
+  const auto actor_hidden = *m.actor->net->plain_relu_widths();
+  const auto critic_hidden = *m.critic->q1->plain_relu_widths();
+  return std::make_unique<FastTd3Nets>(std::move(m), o, actor_hidden, critic_hidden);
+}
+
+FlatParams* fast_actor_target_params(Td3Nets& nets) {
+  auto* f = dynamic_cast<FastTd3Nets*>(&nets);
+  return f ? &f->actor_target_params() : nullptr;
+}
+FlatParams* fast_critic_target_params(Td3Nets& nets) {
+  auto* f = dynamic_cast<FastTd3Nets*>(&nets);
+  return f ? &f->critic_target_params() : nullptr;
+}
+
+}  // namespace valverl
