@@ -34,14 +34,14 @@ struct EvalConfig {
   int every = 25;          // episodes between evaluations (and after the last one)
   int episodes = 10;
   uint64_t seed = 1000;    // fixed: not derived from the run's seed
-  std::string schedule = "random";
+  std::string schedule = "random";  // a schedule spec, checked against `env:`
 
   template <class V>
   void visit(V& v) {
     v("every", every, "training episodes between evaluations", Range{1, 1e9});
     v("episodes", episodes, "episodes per evaluation", Range{1, 1e6});
     v("seed", seed, "evaluation seed (the same for every agent and seed)");
-    v("schedule", schedule, "reference schedule of the evaluation", OneOf{"random", "5s", "2.5s"});
+    v("schedule", schedule, "reference schedule of the evaluation (docs/schedules.md)");
   }
 };
 
@@ -68,6 +68,7 @@ struct ExperimentConfig {
   }
   void validate(const YamlReader& r) const {
     if (!agent || !agent.IsMap()) r.fail("agent", "is missing: an `agent:` mapping with a `type` is required");
+    make_schedule(eval.schedule, env.schedule_context(r.file(), r.key_path("eval.schedule")));
   }
 };
 

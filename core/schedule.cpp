@@ -65,6 +65,9 @@ YAML::Node prepare(const ScheduleContext& ctx, const char* argument_key) {
 std::unique_ptr<Schedule> make_schedule(const std::string& spec, ScheduleContext ctx) {
   // name[:argument][,key=value]...
   const std::string text = trim(spec);
+  // A YAML flow mapping given as text (the command line's way to write the mapping form).
+  if (!text.empty() && text[0] == '{')
+    return make_schedule(parse_yaml(text, ctx.file + ": key '" + ctx.key + "'"), ctx);
   const std::size_t name_end = text.find_first_of(":,");
   ctx.type = trim(text.substr(0, name_end));
   ctx.argument.clear();

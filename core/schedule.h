@@ -5,7 +5,7 @@
 //   random                  one uniform reference per episode (training, section II-C)
 //   steps:1.5s              a new uniform reference every 1.5 s
 //   sine:4s,low=0.3         name:argument, then key=value pairs, any key of the schedule
-//   {type: sine, period_s: 4, low: 0.3}    the same as a YAML mapping
+//   {type: sine, period_s: 4, low: 0.3}    the same as a YAML mapping (or as its text)
 //
 // and built from the registry (one VALVERL_REGISTER line per schedule, envs/schedules/);
 // docs/schedules.md lists them with their keys. The env drives it:

@@ -14,13 +14,20 @@ constexpr uint64_t kReferenceStream = 1, kPlantStream = 2, kNoiseStream = 3;
 ValveEnv::ValveEnv(const EnvConfig& config, const ValveParams& valve,
                    std::unique_ptr<ValveBackend> backend)
     : config_(config), valve_(valve), range_(valve.control_range()), backend_(std::move(backend)) {
-  const double hold = config_.hold_s();
-  steps_per_reference_ =
-      hold > 0.0 ? static_cast<int>(std::lround(hold / backend_->period_s())) : config_.episode_steps;
+  ScheduleContext ctx = config_.schedule_context("env config", "schedule");
+  ctx.period_s = backend_->period_s();
+  schedule_ = make_schedule(config_.schedule, ctx);
 }
 
-double ValveEnv::next_reference() {
-  return reference_rng_.uniform(config_.reference_min, config_.reference_max);
+ScheduleContext EnvConfig::schedule_context(const std::string& file, const std::string& key) const {
+  ScheduleContext ctx;
+  ctx.period_s = 0.05;
+  ctx.episode_steps = episode_steps;
+  ctx.reference_min = reference_min;
+  ctx.reference_max = reference_max;
+  ctx.file = file;
+  ctx.key = key;
+  return ctx;
 }
 
 void ValveEnv::settle(double pwm) {
@@ -52,7 +59,7 @@ Observation ValveEnv::reset(std::optional<uint64_t> seed) {
   }
   t_ = 0;
   clamp_count_ = 0;
-  reference_ = next_reference();
+  reference_ = schedule_->reference(0, reference_rng_);
   observed_angle_ = sensor_angle_ + config_.noise.output_std * noise_rng_.normal();
   previous_observed_angle_ = observed_angle_;
   return {reference_, previous_observed_angle_, observed_angle_, previous_control_};
@@ -77,7 +84,7 @@ StepResult ValveEnv::step(double control) {
   previous_control_ = u;
   // The cost is that of the state reached under the reference it was aimed at.
   r.cost = std::abs(s.angle - reference_);
-  if (t_ % steps_per_reference_ == 0) reference_ = next_reference();
+  reference_ = schedule_->reference(t_, reference_rng_);
 
   r.observation = {reference_, previous_observed_angle_, observed_angle_, previous_control_};
   r.truncated = t_ >= config_.episode_steps;

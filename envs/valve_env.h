@@ -20,6 +20,7 @@
 #include "core/config.h"
 #include "core/random.h"
 #include "core/registry.h"
+#include "core/schedule.h"
 #include "envs/env.h"
 #include "envs/valve_backend.h"
 #include "envs/valve_params.h"
@@ -40,8 +41,9 @@ struct NoiseConfig {
 struct EnvConfig {
   std::string type = "valve";  // registered env: "valve" (simulator), "hardware" (bench)
   std::string valve = "valve1";  // embedded valve name or parameter-file path
-  // random: one reference per episode (training, section II-C); 5s / 2.5s: piecewise
-  // constant references changing every 5 s / 2.5 s (the tracking tests of section V-A).
+  // A registered schedule spec (core/schedule.h, docs/schedules.md): random (one reference
+  // per episode, training, section II-C), 5s / 2.5s (the tracking tests of section V-A),
+  // steps:1.5s, sine:4s, ...
   std::string schedule = "random";
   int episode_steps = 100;       // time limit; 100 steps = 5 s
   double reference_min = 0.1;    // references are uniform in [reference_min, reference_max]
@@ -54,13 +56,11 @@ struct EnvConfig {
   YAML::Node hardware;  // the bench's options (port, baud, ...), read by the hardware env
   std::string port;     // shorthand for hardware.port: env: {type: hardware, port: /dev/ttyACM0}
 
-  double hold_s() const { return schedule == "5s" ? 5.0 : schedule == "2.5s" ? 2.5 : 0.0; }
-
   template <class V>
   void visit(V& v) {
     v("type", type, "environment type (registered name)");
     v("valve", valve, "valve name (valve1, valve2, valve3) or parameter file");
-    v("schedule", schedule, "reference schedule", OneOf{"random", "5s", "2.5s"});
+    v("schedule", schedule, "reference schedule: name[:argument][,key=value] (docs/schedules.md)");
     v("episode_steps", episode_steps, "steps per episode (50 ms each)", Range{1, 1e7});
     v("reference_min", reference_min, "lowest reference angle", Range{0.0, 1.0});
     v("reference_max", reference_max, "highest reference angle", Range{0.0, 1.0});
@@ -73,7 +73,10 @@ struct EnvConfig {
   void validate(const YamlReader& r) const {
     if (reference_max < reference_min)
       r.fail("reference_max", "must be >= reference_min (" + std::to_string(reference_min) + ")");
+    make_schedule(schedule, schedule_context(r.file(), r.key_path("schedule")));
   }
+  // What the schedule is built for (the valves' 50 ms period).
+  ScheduleContext schedule_context(const std::string& file, const std::string& key) const;
 };
 
 class ValveEnv : public Env {
@@ -94,7 +97,6 @@ class ValveEnv : public Env {
   int64_t clamp_count() const { return clamp_count_; }
 
  private:
-  double next_reference();
   void settle(double pwm);
 
   EnvConfig config_;
@@ -105,7 +107,7 @@ class ValveEnv : public Env {
   Rng plant_rng_;      // the valve's own randomness
   Rng noise_rng_;      // injected noise
   int t_ = 0;
-  int steps_per_reference_ = 0;
+  std::unique_ptr<Schedule> schedule_;  // draws from reference_rng_
   double reference_ = 0.5;
   double sensor_angle_ = 1.0;
   double observed_angle_ = 1.0;

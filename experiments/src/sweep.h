@@ -22,6 +22,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "core/config.h"
+#include "core/schedule.h"
 
 namespace valverl {
 
@@ -37,12 +38,19 @@ struct SweepEvaluation {
   template <class V>
   void visit(V& v) {
     v("name", name, "scenario name");
-    v("schedule", schedule, "reference schedule", OneOf{"random", "5s", "2.5s"});
+    v("schedule", schedule, "reference schedule (docs/schedules.md)");
     v("episodes", episodes, "evaluation episodes", Range{1, 1e6});
     v("steps", steps, "steps per episode (0: schedule default)", Range{0, 1e7});
     v("output_noise", output_noise, "std of noise on the observed angle", Range{0.0, 1.0});
     v("control_noise", control_noise, "std of noise on the applied PWM", Range{0.0, 1.0});
     v("seed", seed, "evaluation seed", Range{0, 1e18});
+  }
+  void validate(const YamlReader& r) const {
+    ScheduleContext ctx;  // the valves' defaults; the evaluated env checks it again
+    ctx.episode_steps = steps > 0 ? steps : 400;
+    ctx.file = r.file();
+    ctx.key = r.key_path("schedule");
+    make_schedule(schedule, ctx);
   }
 };
 

@@ -147,6 +147,13 @@ TEST(Trainer, BadConfigsGiveClearErrors) {
   expect_config_error(env + "agent: {type: pirl, eta: 2}\n", "agent.eta");
   expect_config_error("env: {valve: valve1, initial: continue}\nagent: {type: td3}\n", "continue");
   expect_config_error(env + "agent: {type: td3}\nepisodes: many\n", "episodes");
+  // Schedules are checked through their registry, against the env's reference range.
+  expect_config_error("env: {valve: valve1, schedule: 'steps:1s,low=0.2'}\nagent: {type: td3}\n",
+                      "bad.yaml: key 'env.schedule.low': unknown key");
+  expect_config_error(env + "agent: {type: td3}\neval: {schedule: 'sine:4s,high=0.95'}\n",
+                      "bad.yaml: key 'eval.schedule.high': value 0.95 is above the reference range [0.1, 0.9]");
+  expect_config_error(env + "agent: {type: td3}\neval: {schedule: hold}\n",
+                      "bad.yaml: key 'eval.schedule': unknown schedule 'hold' (registered: ");
 }
 
 TEST(Trainer, ShippedConfigsLoad) {

@@ -34,7 +34,11 @@ TEST(Cli, BadInputsExitNonZeroWithClearMessages) {
   EXPECT_NE(o.text.find("valve 'valve9'"), std::string::npos) << o.text;
   o = run("eval --valve valve1 --schedule 3s --episodes 1");
   EXPECT_EQ(o.code, 2);
-  EXPECT_NE(o.text.find("key 'schedule': value '3s' is not one of {random, 5s, 2.5s}"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("command line: key 'schedule': unknown schedule '3s' (registered: 2.5s, 5s, "),
+            std::string::npos) << o.text;
+  o = run("eval --valve valve1 --schedule steps:0.12s --episodes 1");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("key 'schedule.period_s': value 0.12s is not a whole number"), std::string::npos) << o.text;
   o = run("eval --valve valve1 --controller lqr --episodes 1");
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.text.find("unknown guide 'lqr' (registered: "), std::string::npos) << o.text;
@@ -71,6 +75,24 @@ TEST(Cli, EvalJsonHasThePromisedKeysAndIsDeterministic) {
   for (const char* k : {"mse", "l2", "mean_cost"}) EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_GT(j["mse"].get<double>(), 0.0);
   EXPECT_EQ(run("eval --valve valve2 --schedule 2.5s --episodes 2 --seed 9 --json").text, a.text);
+}
+
+// Any registered schedule spec, not only the paper's three names.
+TEST(Cli, EvalTakesAnyScheduleSpec) {
+  const Output a = run("eval --valve valve1 --schedule steps:1.5s --episodes 1 --seed 3 --json");
+  ASSERT_EQ(a.code, 0) << a.text;
+  const auto j = nlohmann::json::parse(a.text);
+  EXPECT_EQ(j["schedule"], "steps:1.5s");
+  EXPECT_EQ(j["steps"], 400);
+  const Output s = run("eval --valve valve1 --schedule sine:4s,low=0.3,high=0.7 --episodes 1 --json");
+  ASSERT_EQ(s.code, 0) << s.text;
+  // steps:5s is the old 5s, bit for bit.
+  auto five = nlohmann::json::parse(run("eval --valve valve1 --schedule 5s --episodes 1 --seed 3 --json").text);
+  auto steps = nlohmann::json::parse(run("eval --valve valve1 --schedule steps:5s --episodes 1 --seed 3 --json").text);
+  EXPECT_EQ(steps["schedule"], "steps:5s");
+  five.erase("schedule");
+  steps.erase("schedule");
+  EXPECT_EQ(five, steps);
 }
 
 TEST(Cli, IdentifyAndHysteresisJsonKeys) {

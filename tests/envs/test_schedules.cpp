@@ -319,6 +319,7 @@ TEST(Schedules, StringAndMappingSpecsAgree) {
   EXPECT_EQ(episode("sine:3s,low=0.3,high=0.7", context()), from_mapping);
   EXPECT_EQ(episode(" sine : 3000ms , low = 0.3 , high=0.7", context()), from_mapping);
   EXPECT_EQ(episode("sine,period_s=3,low=0.3,high=0.7", context()), from_mapping);
+  EXPECT_EQ(episode("{type: sine, period_s: 3, low: 0.3, high: 0.7}", context()), from_mapping);
   Rng rng2;
   EXPECT_EQ(episode(*make_schedule(YAML::Load("sine:3s,low=0.3,high=0.7"), context()), rng2, 400),
             from_mapping);  // a YAML scalar is a string spec

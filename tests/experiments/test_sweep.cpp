@@ -79,6 +79,15 @@ TEST(Sweep, BadSweepsAreClearErrors) {
   EXPECT_THROW(expand_sweep(load_sweep(s3), s3, d.string(), {}), ConfigError);
   const std::string s4 = write(d / "s4.yaml", "controllers: {types: [pi], valves: [valve1]}\ngrdi: {}\n");
   EXPECT_THROW(load_sweep(s4), ConfigError);
+  const std::string s5 = write(d / "s5.yaml",
+      "controllers: {types: [pi], valves: [valve1]}\nevaluations: [{name: e, schedule: 'steps:0.07s'}]\n");
+  try {
+    expand_sweep(load_sweep(s5), s5, d.string(), {});
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'evaluations[0].schedule.period_s': value 0.07s"), std::string::npos)
+        << e.what();
+  }
 }
 
 std::string controller_sweep(const fs::path& d) {
