@@ -8,6 +8,7 @@
 //   for each case: EnvConfig c; c.valve = "valve1"; c.schedule = schedule;
 //     c.episode_steps = steps; auto env = make_env(c, "dump");
 //     for e in 0..2: x = env->reset(e == 0 ? seed : nullopt); print {e, 0, x.reference};
+//       (x.reference was the Observation struct's field then, x[kReference] now)
 //       step with control 0.3 until truncated; print {e, t, reference} whenever it changes
 //
 // (printf "%.17g"), and are hard-coded here. Three episodes per case: the second and third
@@ -112,8 +113,9 @@ TEST(ScheduleCompatibility, RandomAnd5sAnd2_5sDrawTheReferencesTheyAlwaysDrew) {
     };
     for (int e = 0; e < 3; ++e) {
       const Observation x = env->reset(e == 0 ? std::optional<uint64_t>(k.seed) : std::nullopt);
-      check(e, 0, x.reference);
-      for (int t = 1; t <= k.episode_steps; ++t) check(e, t, env->step(0.3).observation.reference);
+      check(e, 0, x[valve_obs::kReference]);
+      for (int t = 1; t <= k.episode_steps; ++t)
+        check(e, t, env->step(0.3).observation[valve_obs::kReference]);
     }
     EXPECT_EQ(next, k.changes.size());
   }
