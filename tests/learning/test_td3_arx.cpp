@@ -1,0 +1,57 @@
+// Learning quality (ctest label "learning"): TD3 with the paper's settings, read from
+// experiments/td3_arx_valve1.yaml and run through the trainer on a small budget, beats the
+// paper's PI on the ARX model of valve 1 that PI was designed on (section III-A).
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include "agents/guides/guide.h"
+#include "agents/runtime.h"
+#include "core/run_log.h"
+#include "core/trainer.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Learning, Td3BeatsThePapersPiOnTheValve1ArxModel) {
+  use_single_thread();
+  const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/td3_arx_valve1.yaml";
+  YAML::Node root = load_yaml_file(file);
+  // The paper's agent and task; only the budget is cut (2500 episodes take minutes; the 100 here,
+  // ~10 s).
+  apply_overrides(root, {"episodes=100", "eval.every=25", "checkpoint_every=0"});
+  const ExperimentConfig c = load_experiment(root, file);
+
+  // The bar: the paper's PI (its published gains, which the env publishes) on the same
+  // evaluation episodes: same references, same starts, same sensor noise.
+  auto env = make_experiment_env(c, file, c.eval.schedule);
+  const auto pi = make_guide({YAML::Load("{type: pi, gains: preset}"), file, "guide", env->spec()});
+  const double pi_mse =
+      evaluate(
+          *env, [&](const Observation& x) { return pi->control(x); }, c.eval.episodes, c.eval.seed)
+          .mse;
+
+  const fs::path dir = fs::temp_directory_path() / "valverl_learn_td3_arx";
+  fs::remove_all(dir);
+  TrainOptions o;
+  o.out_dir = dir.string();
+  o.progress = 0;
+  const auto start = std::chrono::steady_clock::now();
+  const TrainResult r = train(c, file, o);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_FALSE(r.diverged) << r.message;
+  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
+  std::printf("TD3 on arx(valve1), eval mse per evaluation:");
+  for (double m : mse) std::printf(" %.5f", m);
+  std::printf("\nthe paper's PI: %.5f; %d episodes trained in %.1f s\n", pi_mse, r.episodes,
+              seconds);
+  EXPECT_LT(r.final_eval.mse, pi_mse);
+  EXPECT_LT(mse.back(), 0.2 * mse.front());  // it learned, from its untrained start
+}
+
+}  // namespace
+}  // namespace valverl
