@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -47,9 +48,11 @@ std::vector<uint64_t> parse_seeds(const std::string& s) {
   return out;
 }
 
-// The guide's MSE on the evaluation references, for comparison with the trained agent.
+// The guide's MSE on the evaluation references, for comparison with the trained agent; NaN
+// if the experiment names no guide and the env publishes no PI gains (e.g. a custom ARX model).
 double guide_eval_mse(const ExperimentConfig& c, const std::string& file) {
   auto env = make_experiment_env(c, file, c.eval.schedule);
+  if ((!c.guide || c.guide.IsNull()) && !env->spec().has_meta("pi.r0")) return std::nan("");
   auto guide = make_guide({c.guide, file, "guide", env->spec()});
   return evaluate(*env, [&](const Observation& x) { return guide->control(x); }, c.eval.episodes, c.eval.seed).mse;
 }
