@@ -11,6 +11,7 @@
 
 #include "core/random.h"
 #include "core/run_log.h"
+#include "core/schedule.h"
 
 namespace valverl {
 
@@ -118,7 +119,18 @@ ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file
     throw ConfigError(file + ": key 'env.initial': value 'continue' is not supported for training "
                       "(each episode starts from its own seed, so that resuming is exact); use random or rest");
   // Build env, agent (and guide) once so that their sections are checked here, at the edge.
-  resolved_experiment(c, file);
+  const YAML::Node resolved = resolved_experiment(c, file);
+  // The evaluation's schedule, for the env's period, episode length and reference range.
+  const EnvSpec spec = make_experiment_env(c, file)->spec();
+  ScheduleContext sc;
+  sc.period_s = spec.period_s;
+  sc.episode_steps = spec.max_episode_steps;
+  const YAML::Node env = resolved["env"];
+  if (env["reference_min"]) sc.reference_min = env["reference_min"].as<double>();
+  if (env["reference_max"]) sc.reference_max = env["reference_max"].as<double>();
+  sc.file = file;
+  sc.key = "eval.schedule";
+  make_schedule(c.eval.schedule, sc);
   return c;
 }
 
