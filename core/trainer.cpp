@@ -120,6 +120,7 @@ ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file
                       "(each episode starts from its own seed, so that resuming is exact); use random or rest");
   // Build env, agent (and guide) once so that their sections are checked here, at the edge.
   const YAML::Node resolved = resolved_experiment(c, file);
+  if (c.eval.schedule.empty()) return c;  // the env's own schedule
   // The evaluation's schedule, for the env's period, episode length and reference range.
   const EnvSpec spec = make_experiment_env(c, file)->spec();
   ScheduleContext sc;

@@ -33,14 +33,15 @@ struct EvalConfig {
   int every = 25;          // episodes between evaluations (and after the last one)
   int episodes = 10;
   uint64_t seed = 1000;    // fixed: not derived from the run's seed
-  std::string schedule = "random";  // a schedule spec (core/schedule.h), checked against `env:`
+  // A schedule spec (core/schedule.h), checked against `env:`; empty: the env's own.
+  std::string schedule;
 
   template <class V>
   void visit(V& v) {
     v("every", every, "training episodes between evaluations", Range{1, 1e9});
     v("episodes", episodes, "episodes per evaluation", Range{1, 1e6});
     v("seed", seed, "evaluation seed (the same for every agent and seed)");
-    v("schedule", schedule, "reference schedule of the evaluation (docs/schedules.md)");
+    v("schedule", schedule, "reference schedule of the evaluation (docs/schedules.md; empty: the env's)");
   }
 };
 

@@ -41,7 +41,7 @@ struct Reference {
 
 Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& file, bool oracle) {
   EnvConfig env = read_valve_env_config(c.env, file);
-  env.schedule = c.eval.schedule;
+  if (!c.eval.schedule.empty()) env.schedule = c.eval.schedule;
   Reference out;
   const ValveParams valve = load_valve(env.valve);
   {
