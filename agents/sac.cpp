@@ -5,18 +5,12 @@
 #include <cmath>
 #include <sstream>
 
+#include "agents/guided.h"
+#include "agents/serialize.h"
+
 namespace valverl {
 
 namespace {
-
-template <class T>
-void put(std::ostream& o, const T& v) {
-  o.write(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-template <class T>
-void get(std::istream& i, T& v) {
-  i.read(reinterpret_cast<char*>(&v), sizeof(T));
-}
 
 torch::Tensor rows(const float* p, int n, int cols) {
   return torch::from_blob(const_cast<float*>(p), {n, cols}, torch::kFloat32);
@@ -28,7 +22,10 @@ std::shared_ptr<Network> network(const SacConfig& c, const AgentContext& ctx, bo
   const bool use_own = own && !own.IsNull();
   const std::string key =
       ctx.key + "." + (use_own ? (actor ? "actor_network" : "critic_network") : "network");
-  return make_network({use_own ? own : c.network, ctx.file, key, in, out});
+  YAML::Node shorthand(YAML::NodeType::Map);  // a new node: assigning into c's would alias it
+  if (!c.hidden.empty()) shorthand["hidden"] = c.hidden;
+  const bool shared = c.network && !c.network.IsNull();
+  return make_network({use_own ? own : (shared ? c.network : shorthand), ctx.file, key, in, out});
 }
 
 void polyak(Network& target, Network& online, double tau) {
@@ -57,12 +54,12 @@ std::unique_ptr<torch::optim::Adam> adam(std::vector<torch::Tensor> params, doub
 
 }  // namespace
 
-SacAgent::SacAgent(const SacConfig& c, const AgentContext& ctx, std::unique_ptr<ControlMap> map,
+SacAgent::SacAgent(const SacConfig& c, const AgentContext& ctx, std::shared_ptr<ControlMap> map,
                    TargetMix mix)
     : c_(c),
       spec_(ctx.spec),
       obs_(ctx.spec.observation_size()),
-      map_(map ? std::move(map) : std::make_unique<SpanMap>(ctx.spec.control)),
+      map_(map ? std::move(map) : std::make_shared<SpanMap>(ctx.spec.control)),
       mix_(std::move(mix)),
       rng_(Rng(ctx.seed).split(0x5ac)),
       buffer_(c.buffer_size, obs_),
@@ -129,7 +126,7 @@ double SacAgent::act(const Observation& x, bool explore) {
 
 void SacAgent::observe(const Transition& t) {
   buffer_.add(t);
-  ++env_steps_;
+  map_->on_env_step(++env_steps_);
 }
 
 torch::Tensor SacAgent::critic_target(const BatchView& b) {
@@ -232,13 +229,21 @@ void SacAgent::save_checkpoint(const std::string& path) const {
 }
 
 void SacAgent::load_checkpoint(const std::string& path) {
-  torch::serialize::InputArchive ar;
-  ar.load_from(path);
-  for (auto [key, m] : modules()) load_nested(ar, key, *m);
-  for (auto [key, opt] : optimizers()) load_nested(ar, key, *opt);
-  ar.read("log_alpha", log_alpha_);
   torch::Tensor state;
-  ar.read("state", state);
+  try {
+    torch::serialize::InputArchive ar;
+    ar.load_from(path);
+    for (auto [key, m] : modules()) load_nested(ar, key, *m);
+    for (auto [key, opt] : optimizers()) load_nested(ar, key, *opt);
+    ar.read("log_alpha", log_alpha_);
+    ar.read("state", state);
+  } catch (const c10::Error& e) {
+    const std::string what = e.what();
+    throw ConfigError(path +
+                      ": cannot be read as a valverl SAC checkpoint: it is damaged, or from "
+                      "another agent, version or network shape (" +
+                      what.substr(0, what.find('\n')) + ")");
+  }
   std::istringstream i(
       std::string(reinterpret_cast<const char*>(state.data_ptr<uint8_t>()), state.numel()));
   Rng::State st;
@@ -247,20 +252,12 @@ void SacAgent::load_checkpoint(const std::string& path) {
   for (int64_t* k : {&env_steps_, &gradient_steps_}) get(i, *k);
   for (double* v : {&last_actor_loss_, &last_q_mean_}) get(i, *v);
   buffer_.load(i);
-  if (!i) throw std::runtime_error("checkpoint " + path + " is truncated");
+  if (!i) throw ConfigError(path + ": the checkpoint is truncated or damaged");
+  map_->on_env_step(env_steps_);
 }
 
-void SacAgent::save_policy(const std::string& path) const {
-  torch::serialize::OutputArchive ar;
-  actor_->save(ar);
-  ar.save_to(path);
-}
-
-void SacAgent::load_policy(const std::string& path) {
-  torch::serialize::InputArchive ar;
-  ar.load_from(path);
-  actor_->load(ar);
-}
+void SacAgent::save_policy(const std::string& path) const { torch::save(actor_, path); }
+void SacAgent::load_policy(const std::string& path) { load_module(actor_, path, "SAC policy"); }
 
 std::string SacAgent::describe() const {
   return fmt::format("sac(actor={}, critic={}, map={}, U=[{}, {}])", actor_->describe(),
@@ -270,6 +267,7 @@ std::string SacAgent::describe() const {
 YAML::Node SacAgent::resolved_config() const {
   YAML::Node n = to_yaml(c_);
   n.remove("network");  // resolved into both sides
+  n.remove("hidden");
   n["actor_network"] = actor_->resolved_config();
   n["critic_network"] = q1_->resolved_config();
   return n;
@@ -278,5 +276,12 @@ YAML::Node SacAgent::resolved_config() const {
 VALVERL_REGISTER(AgentRegistry, "sac", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
   return std::make_unique<SacAgent>(read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx);
 });
+VALVERL_REGISTER(BaseLearnerRegistry, "sac",
+                 [](const AgentContext& ctx, std::shared_ptr<ControlMap> map,
+                    TargetMix mix) -> std::unique_ptr<Agent> {
+                   return std::make_unique<SacAgent>(
+                       read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx, std::move(map),
+                       std::move(mix));
+                 });
 
 }  // namespace valverl

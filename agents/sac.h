@@ -16,7 +16,6 @@
 
 #include <torch/torch.h>
 
-#include <functional>
 #include <memory>
 
 #include "agents/control_map.h"
@@ -30,9 +29,11 @@ namespace valverl {
 
 struct SacConfig {
   std::string type = "sac";
-  // Networks (agents/networks/): `network` for actor and critics alike, `actor_network` or
-  // `critic_network` replace it for one side. Default: the paper's mlp, 2 x 64 ReLU.
+  // Networks (agents/networks/), as TD3's: `network` for actor and critics alike,
+  // `actor_network` or `critic_network` replace it for one side, `hidden` is shorthand for
+  // {type: mlp, hidden: [...]}. Default: the paper's mlp, 2 x 64 ReLU.
   YAML::Node network, actor_network, critic_network;
+  std::vector<int> hidden;
   double actor_lr = 3e-4;
   double critic_lr = 3e-4;
   double alpha_lr = 3e-4;
@@ -54,6 +55,7 @@ struct SacConfig {
       "network of actor and critics (agents/networks/; default mlp 2 x 64 ReLU)");
     v("actor_network", actor_network, "the actor's network, if not `network`");
     v("critic_network", critic_network, "each critic's network, if not `network`");
+    v("hidden", hidden, "shorthand: hidden widths of an mlp network", Range{1, 4096});
     v("actor_lr", actor_lr, "Adam learning rate of the actor", Range{0.0, 1.0});
     v("critic_lr", critic_lr, "Adam learning rate of the critics", Range{0.0, 1.0});
     v("alpha_lr", alpha_lr, "Adam learning rate of log alpha", Range{0.0, 1.0});
@@ -71,18 +73,17 @@ struct SacConfig {
   }
   void validate(const YamlReader& r) const {
     if (gamma >= 1.0) r.fail("gamma", "must be < 1 (the paper uses 0.99)");
+    if (!hidden.empty() && network && !network.IsNull())
+      r.fail("hidden", "give either `hidden` or `network`, not both");
   }
 };
 
-// PAG's critic-target hook: for n next observations (n x observation_size floats), writes
-// lambda(x') in [0, 1] and the guide's control u_g(x').
-using TargetMix = std::function<void(const float* next_x, int n, float* lambda, float* u_guide)>;
-
 class SacAgent : public Agent {
  public:
-  // ctx gives the spec, seed, file and key; `map` defaults to SpanMap(ctx.spec.control).
+  // ctx gives the spec, seed, file and key; `map` defaults to SpanMap(ctx.spec.control);
+  // `mix` is PAG's target mixing (agents/control_map.h), none if empty.
   SacAgent(const SacConfig& config, const AgentContext& ctx,
-           std::unique_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
+           std::shared_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
 
   double act(const Observation& x, bool explore) override;
   void observe(const Transition& t) override;
@@ -126,7 +127,7 @@ class SacAgent : public Agent {
   SacConfig c_;
   EnvSpec spec_;
   int obs_;
-  std::unique_ptr<ControlMap> map_;
+  std::shared_ptr<ControlMap> map_;
   TargetMix mix_;
   Rng rng_;  // exploration, policy noise, batch sampling
   std::shared_ptr<Network> actor_, q1_, q2_, q1_target_, q2_target_;

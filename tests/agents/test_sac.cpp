@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <fstream>
 
 #include "agents/sac.h"
 #include "core/run_log.h"
@@ -180,6 +181,18 @@ TEST(Sac, ConfigErrorsNameTheKey) {
                       {"agent.network.type", "unknown network 'lstm'", "mlp"});
 }
 
+TEST(Sac, HiddenIsShorthandForAnMlp) {
+  expect_config_error("{type: sac, hidden: [8], network: {hidden: [8]}}",
+                      {"agent.hidden", "either `hidden` or `network`"});
+  SacConfig c = small();
+  c.network = YAML::Node();
+  c.hidden = {12, 10};
+  const YAML::Node n = make(c, 1)->resolved_config();
+  EXPECT_EQ(n["actor_network"]["hidden"].as<std::vector<int>>(), (std::vector<int>{12, 10}));
+  EXPECT_EQ(n["critic_network"]["hidden"].as<std::vector<int>>(), (std::vector<int>{12, 10}));
+  EXPECT_FALSE(n["hidden"]);
+}
+
 TEST(Sac, ResolvedConfigNamesBothNetworks) {
   auto a = make(small(), 1);
   const YAML::Node n = a->resolved_config();
@@ -228,6 +241,41 @@ TEST(Sac, TinyTrainingRunOnValve1) {
   auto env = make_experiment_env(c, "tiny.yaml", c.eval.schedule);
   EXPECT_DOUBLE_EQ(evaluate(*env, load_policy(dir.string()), c.eval.episodes, c.eval.seed).mse,
                    column(dir, "tables/eval/mse").back());
+}
+
+TEST(Sac, DamagedFilesNameThemselves) {
+  const fs::path bad = fs::temp_directory_path() / "valverl_test_sac_damaged.bin";
+  {
+    std::ofstream o(bad, std::ios::trunc);
+    o << "not a checkpoint";
+  }
+  auto a = make(small(), 1);
+  for (bool policy : {false, true}) {
+    try {
+      policy ? a->load_policy(bad.string()) : a->load_checkpoint(bad.string());
+      FAIL() << "no error";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(bad.string()), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("damaged"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// SAC as PAG's base learner (agents/guided.h): one registration line, then the guided agent
+// trains through the trainer.
+TEST(Sac, IsABaseLearnerForPag) {
+  const std::string yaml =
+      "name: tiny_pag_sac\nseed: 3\nepisodes: 2\ncheckpoint_every: 2\n"
+      "env: {valve: valve1, episode_steps: 50}\n"
+      "agent: {type: pag, base: sac, hidden: [16, 16], batch_size: 32, learning_starts: 60, "
+      "buffer_size: 5000}\nguide: {type: pi}\neval: {every: 2, episodes: 1, seed: 7}\n";
+  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "tiny.yaml"), "tiny.yaml");
+  const fs::path dir = fs::temp_directory_path() / "valverl_test_pag_sac";
+  const TrainResult r = run(c, dir);
+  ASSERT_FALSE(r.diverged) << r.message;
+  EXPECT_EQ(r.episodes, 2);
+  EXPECT_TRUE(std::isfinite(column(dir, "tables/train/critic_loss").back()));
+  EXPECT_NE(load_agent(dir.string())->describe().find("sac("), std::string::npos);
 }
 
 TEST(Sac, ResumedRunEqualsUninterruptedRun) {

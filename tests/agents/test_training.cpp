@@ -18,8 +18,7 @@ std::string tiny_yaml(const std::string& agent, int episodes = 4) {
   if (agent == "guide") {
     a = "agent: {type: guide}\nguide: {type: pi}\n";
   } else {
-    const std::string net = agent == "sac" ? "network: {hidden: [16, 16]}" : "hidden: [16, 16]";
-    a = "agent: {type: " + agent + ", " + net + ", batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
+    a = "agent: {type: " + agent + ", hidden: [16, 16], batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
     if (agent == "pirl") a += "guide: {type: pi, gains: preset}\n";
   }
   return "name: tiny_" + agent + "\nseed: 3\nepisodes: " + std::to_string(episodes) +
@@ -137,7 +136,9 @@ void expect_config_error(const std::string& yaml, const std::string& needle) {
 
 TEST(Trainer, BadConfigsGiveClearErrors) {
   const std::string env = "env: {valve: valve1}\n";
-  expect_config_error(env + "agent: {type: ppo}\n", "unknown agent 'ppo' (registered: guide, pirl, sac, td3)");
+  std::string registered;
+  for (const auto& n : AgentRegistry::instance().names()) registered += (registered.empty() ? "" : ", ") + n;
+  expect_config_error(env + "agent: {type: nope}\n", "unknown agent 'nope' (registered: " + registered + ")");
   expect_config_error(env + "agent: {type: pirl}\nguide: {type: lqr}\n", "unknown guide 'lqr'");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "agent.gamma");
   expect_config_error(env + "agent: {type: td3, gamma: abc}\n", "not a number");
@@ -149,6 +150,13 @@ TEST(Trainer, BadConfigsGiveClearErrors) {
   expect_config_error(env + "agent: {type: pirl, eta: 2}\n", "agent.eta");
   expect_config_error("env: {valve: valve1, initial: continue}\nagent: {type: td3}\n", "continue");
   expect_config_error(env + "agent: {type: td3}\nepisodes: many\n", "episodes");
+  // Schedules are checked through their registry, against the env's reference range.
+  expect_config_error("env: {valve: valve1, schedule: 'steps:1s,low=0.2'}\nagent: {type: td3}\n",
+                      "bad.yaml: key 'env.schedule.low': unknown key");
+  expect_config_error(env + "agent: {type: td3}\neval: {schedule: 'sine:4s,high=0.95'}\n",
+                      "bad.yaml: key 'eval.schedule.high': value 0.95 is above the reference range [0.1, 0.9]");
+  expect_config_error(env + "agent: {type: td3}\neval: {schedule: hold}\n",
+                      "bad.yaml: key 'eval.schedule': unknown schedule 'hold' (registered: ");
 }
 
 TEST(Trainer, ShippedConfigsLoad) {
