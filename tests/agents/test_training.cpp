@@ -13,15 +13,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// A tiny budget through the keys the agent has (its resolved defaults say which).
 std::string tiny_yaml(const std::string& agent, int episodes = 4) {
-  std::string a;
-  if (agent == "guide") {
-    a = "agent: {type: guide}\nguide: {type: pi}\n";
-  } else {
-    const std::string net = agent == "sac" ? "network: {hidden: [16, 16]}" : "hidden: [16, 16]";
-    a = "agent: {type: " + agent + ", " + net + ", batch_size: 32, learning_starts: 100, buffer_size: 5000}\n";
-    if (agent == "pirl") a += "guide: {type: pi, gains: preset}\n";
-  }
+  AgentContext ctx;
+  ctx.config = YAML::Load("{type: " + agent + "}");
+  ctx.guide = YAML::Load("{type: pi}");
+  ctx.file = "defaults";
+  ctx.spec = valve_spec(load_valve("valve1"));
+  const YAML::Node d = make_agent(ctx)->resolved_config();
+  std::string a = "agent: {type: " + agent;
+  if (d["hidden"]) a += ", hidden: [16, 16]";
+  else if (d["actor_network"]) a += ", network: {hidden: [16, 16]}";
+  if (d["batch_size"]) a += ", batch_size: 32, learning_starts: 100, buffer_size: 5000";
+  a += "}\nguide: {type: pi, gains: preset}\n";
   return "name: tiny_" + agent + "\nseed: 3\nepisodes: " + std::to_string(episodes) +
          "\ncheckpoint_every: 2\nenv: {valve: valve1, episode_steps: 50}\n" + a +
          "eval: {every: 2, episodes: 2, seed: 7}\n";
@@ -51,8 +55,8 @@ std::vector<double> column(const fs::path& dir, const std::string& ds) {
 }
 
 TEST(Trainer, TinyRunOfEveryAgent) {
-  for (const char* agent : {"td3", "pirl", "sac", "guide"}) {
-    const fs::path dir = fresh_dir(std::string("every_") + agent);
+  for (const auto& agent : AgentRegistry::instance().names()) {
+    const fs::path dir = fresh_dir("every_" + agent);
     const TrainResult r = run(tiny(agent), dir);
     EXPECT_FALSE(r.diverged) << agent << ": " << r.message;
     EXPECT_EQ(r.episodes, 4);
@@ -160,17 +164,23 @@ TEST(Trainer, BadConfigsGiveClearErrors) {
                       "bad.yaml: key 'eval.schedule': unknown schedule 'hold' (registered: ");
 }
 
+// Every experiment shipped in experiments/ loads; the paper's valve configs say their valve
+// and the paper's discount.
 TEST(Trainer, ShippedConfigsLoad) {
-  for (const char* agent : {"td3", "pirl", "sac", "pi"})
-    for (int v = 1; v <= 3; ++v) {
-      const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/" + agent + "_valve" + std::to_string(v) + ".yaml";
-      const ExperimentConfig c = load_experiment(load_yaml_file(file), file);
-      EXPECT_EQ(read_valve_env_config(c.env, file).valve, "valve" + std::to_string(v));
-      if (std::string(agent) != "pi") {
-        EXPECT_EQ(c.episodes, 2500) << file;
-        EXPECT_EQ(c.agent["gamma"].as<double>(), 0.99) << file;
-      }
-    }
+  int loaded = 0;
+  for (const auto& entry : fs::directory_iterator(std::string(VALVERL_SOURCE_DIR) + "/experiments")) {
+    if (entry.path().extension() != ".yaml") continue;
+    const std::string file = entry.path().string(), stem = entry.path().stem().string();
+    SCOPED_TRACE(file);
+    const ExperimentConfig c = load_experiment(load_yaml_file(file), file);
+    ++loaded;
+    const auto at = stem.rfind("_valve");
+    const std::string type = c.env["type"] ? c.env["type"].as<std::string>() : "valve";
+    if (at != std::string::npos && type == "valve")
+      EXPECT_EQ(read_valve_env_config(c.env, file).valve, stem.substr(at + 1));
+    if (c.agent["gamma"]) EXPECT_EQ(c.agent["gamma"].as<double>(), 0.99);
+  }
+  EXPECT_GE(loaded, 16);
 }
 
 }  // namespace

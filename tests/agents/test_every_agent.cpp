@@ -1,0 +1,111 @@
+// Tests driven by the registries (STYLE.md, 14): every registered agent trains a tiny budget
+// on every embedded valve and on the ARX family, and its saved policy, reloaded, acts as the
+// trained agent did; every registered guide drives every env. A new agent, guide or valve is
+// tested the moment it registers.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "agents/guides/guide.h"
+#include "core/agent.h"
+#include "core/run_log.h"
+#include "core/trainer.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The env sections every agent is tried on: each embedded valve, and the ARX preset of each.
+std::vector<std::string> env_sections() {
+  std::vector<std::string> out;
+  for (const auto& v : embedded_valve_names()) {
+    out.push_back("{type: valve, valve: " + v + ", episode_steps: 30}");
+    out.push_back("{type: arx, preset: " + v + ", episode_steps: 30}");
+  }
+  return out;
+}
+
+// The agent's defaults, so that the tiny budget is set only through keys the agent has.
+YAML::Node defaults_of(const std::string& agent, const EnvSpec& spec) {
+  AgentContext ctx;
+  ctx.config = YAML::Load("{type: " + agent + "}");
+  ctx.guide = YAML::Load("{type: pi}");
+  ctx.file = "defaults";
+  ctx.spec = spec;
+  return make_agent(ctx)->resolved_config();
+}
+
+std::string tiny_agent(const std::string& agent, const YAML::Node& defaults) {
+  std::string a = "{type: " + agent;
+  if (defaults["hidden"])
+    a += ", hidden: [8, 8]";
+  else if (defaults["actor_network"])
+    a += ", network: {hidden: [8, 8]}";
+  for (const auto& [key, value] : std::vector<std::pair<const char*, const char*>>{
+           {"batch_size", "16"}, {"learning_starts", "40"}, {"buffer_size", "1000"}})
+    if (defaults[key]) a += std::string(", ") + key + ": " + value;
+  return a + "}";
+}
+
+TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
+  const auto agents = AgentRegistry::instance().names();
+  ASSERT_GE(agents.size(), 4u);  // td3, pirl, pag, sac, guide at least
+  for (const auto& env : env_sections()) {
+    const auto spec = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"})->spec();
+    for (const auto& agent : agents) {
+      SCOPED_TRACE(agent + " on " + env);
+      const std::string yaml =
+          "name: every\nseed: 1\nepisodes: 3\ncheckpoint_every: 0\nenv: " + env +
+          "\nagent: " + tiny_agent(agent, defaults_of(agent, spec)) +
+          "\nguide: {type: pi}\neval: {every: 3, episodes: 2, seed: 9}\n";
+      const ExperimentConfig c = load_experiment(parse_yaml(yaml, "every.yaml"), "every.yaml");
+      const fs::path dir = fs::temp_directory_path() / ("valverl_every_" + agent);
+      fs::remove_all(dir);
+      TrainOptions o;
+      o.out_dir = dir.string();
+      o.progress = 0;
+      const TrainResult r = train(c, "every.yaml", o);
+      ASSERT_FALSE(r.diverged) << r.message;
+      ASSERT_EQ(r.episodes, 3);
+      // The reloaded policy scores exactly what the trained agent scored at its last evaluation.
+      const PolicyFn policy = load_policy(dir.string());
+      auto eval_env = make_experiment_env(c, "every.yaml", c.eval.schedule);
+      const double mse = evaluate(*eval_env, policy, c.eval.episodes, c.eval.seed).mse;
+      EXPECT_EQ(mse, read_column((dir / "run.h5").string(), "tables/eval/mse").back());
+      fs::remove_all(dir);
+    }
+  }
+}
+
+TEST(EveryGuide, DrivesEveryEnvWithinUAndItsBatchFormAgrees) {
+  for (const auto& env : env_sections()) {
+    auto e = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"});
+    const EnvSpec& spec = e->spec();
+    for (const auto& name : GuideRegistry::instance().names()) {
+      SCOPED_TRACE(name + " on " + env);
+      const auto guide =
+          make_guide({YAML::Load("{type: " + name + "}"), "every.yaml", "guide", spec});
+      Observation x = e->reset(3);
+      std::vector<float> rows;
+      std::vector<double> scalar;
+      for (int t = 0; t < 30; ++t) {
+        const double u = guide->control(x);
+        EXPECT_TRUE(spec.control.contains(u)) << u;
+        rows.insert(rows.end(), x.begin(), x.end());
+        scalar.push_back(u);
+        const StepResult s = e->step(u);
+        if (s.truncated || s.terminated) break;
+        x = s.observation;
+      }
+      std::vector<float> batch(scalar.size());
+      guide->control_batch(rows.data(), static_cast<int>(scalar.size()), spec.observation_size(),
+                           batch.data());
+      for (std::size_t i = 0; i < scalar.size(); ++i) EXPECT_NEAR(batch[i], scalar[i], 1e-5) << i;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace valverl
