@@ -132,7 +132,7 @@ VALVERL_REGISTER(AgentRegistry, "pag", [](const AgentContext& ctx) -> std::uniqu
   const auto c = read_config<PagConfig>(own, ctx.file, ctx.key);
   rest["type"] = c.base;
   AgentContext base_ctx = ctx;
-  base_ctx.config = rest;
+  base_ctx.config.reset(rest);  // rebinds: `=` would write into the experiment's own node
   auto guide = guide_for(ctx);
   auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control,
                                          ctx.spec.observation_size());
