@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include "agents/fast/mlp_kernel.h"
 #include "agents/guided.h"
@@ -385,6 +386,40 @@ TEST(Td3, FastAndAutogradPathsAgreeAfter200Updates) {
     EXPECT_LT(rel, 1e-3);
   }
   std::printf("fast vs autograd after 200 updates: worst relative loss difference %.3g\n", worst_loss);
+}
+
+// A damaged file is named in a plain error, not a LibTorch trace or "-1 values".
+TEST(Td3, DamagedPolicyAndCheckpointFilesGetAPlainMessage) {
+  const ValveParams valve = load_valve("valve1");
+  Td3Agent a(small_config(), spec_of(valve), 4);
+  Rng rng(3);
+  feed(a, rng, 30, nullptr);
+  const fs::path policy = fs::temp_directory_path() / "valverl_damaged_policy.pt";
+  const fs::path ckpt = fs::temp_directory_path() / "valverl_damaged_ckpt.bin";
+  {
+    std::ofstream o(policy, std::ios::binary);
+    o << "this is not a policy";
+  }
+  a.save_checkpoint(ckpt.string());
+  fs::resize_file(ckpt, fs::file_size(ckpt) / 3);  // truncated mid-write
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no ConfigError");
+  };
+  const std::string p = message([&] { a.load_policy(policy.string()); });
+  EXPECT_NE(p.find(policy.string()), std::string::npos) << p;
+  EXPECT_NE(p.find("damaged"), std::string::npos) << p;
+  EXPECT_EQ(p.find("frame #"), std::string::npos) << p;  // no C++ stack trace
+  const std::string c = message([&] { a.load_checkpoint(ckpt.string()); });
+  EXPECT_NE(c.find(ckpt.string()), std::string::npos) << c;
+  EXPECT_NE(c.find("truncated"), std::string::npos) << c;
+  EXPECT_EQ(c.find("-1 values"), std::string::npos) << c;
+  fs::remove(policy);
+  fs::remove(ckpt);
 }
 
 TEST(Td3, ExplorationStaysInURandomBeforeLearningStarts) {
