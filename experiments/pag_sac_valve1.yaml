@@ -27,7 +27,7 @@ agent:
   buffer_size: 250000   # the whole 2500 x 100-step budget
   learning_starts: 1000 # as TD3 here (SAC's reference uses 5000 on 1M-step budgets)
   updates_per_step: 1
-  initial_alpha: 1.0
+  initial_alpha: 0.01   # as sac_valveN.yaml: the costs are 0.01-0.1 a step
   autotune: true
   target_entropy: -1.0  # -|A|
 guide:
