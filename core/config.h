@@ -136,11 +136,17 @@ class YamlEmitter {
   }
 };
 
-// One line of documentation per field: key path, default value, constraint, doc.
+// One line of documentation per field: key path, default value, constraint, doc. Nested
+// config structs become dotted keys (`noise.output_std`); a YAML::Node field is a section
+// parsed elsewhere (a plug-in's own mapping), documented by the plug-in.
 class DocCollector {
  public:
   struct Row {
-    std::string key, default_value, allowed, doc;
+    std::string key;            // dotted path from the documented struct
+    std::string default_value;  // YAML flow text of the default ("" for a section)
+    std::string allowed;        // "[0, 1]", "{a, b}", "{true, false}" or "" (anything)
+    std::string doc;
+    bool section = false;  // a YAML::Node field: a mapping some plug-in reads
   };
   explicit DocCollector(std::string prefix = "") : prefix_(std::move(prefix)) {}
   std::vector<Row> rows;
@@ -160,22 +166,41 @@ class DocCollector {
 
  private:
   template <class T>
-  void add(const char* key, const T& value, const char* doc, const std::string& allowed) {
+  void add(const char* key, const T& value, const char* doc, std::string allowed) {
     const std::string path = prefix_.empty() ? key : prefix_ + "." + key;
     if constexpr (is_config_struct<T>::value) {
       DocCollector child(path);
       const_cast<T&>(value).visit(child);
       rows.insert(rows.end(), child.rows.begin(), child.rows.end());
+    } else if constexpr (std::is_same_v<T, YAML::Node>) {
+      rows.push_back({path, "", allowed, doc, true});
     } else {
+      if constexpr (std::is_same_v<T, bool>) {
+        if (allowed.empty()) allowed = "{true, false}";
+      }
       YamlEmitter e;
       e("v", value, "");
+      if constexpr (std::is_same_v<T, std::vector<double>>) {
+        YAML::Node seq(YAML::NodeType::Sequence);  // 0.78, not 0.78000000000000003
+        for (double x : value) seq.push_back(shortest_repr(x));
+        e.node["v"] = seq;
+      }
       YAML::Emitter out;
       out << YAML::Flow << e.node["v"];
-      rows.push_back({path, out.c_str(), allowed, doc});
+      rows.push_back({path, out.c_str(), allowed, doc, false});
     }
   }
   std::string prefix_;
 };
+
+// The documentation of a config struct's fields, with `value`'s fields as the defaults;
+// `prefix` goes before every key (`hardware` gives `hardware.port`).
+template <class T>
+std::vector<DocCollector::Row> document_config(T value, const std::string& prefix = "") {
+  DocCollector d(prefix);
+  value.visit(d);
+  return d.rows;
+}
 
 // ---- loading entry points ---------------------------------------------------------------
 

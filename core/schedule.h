@@ -76,12 +76,31 @@ std::unique_ptr<Schedule> make_schedule(const YAML::Node& spec, ScheduleContext 
 template <class T>
 T read_schedule_config(const ScheduleContext& ctx, T initial = T{});
 
+// A schedule's documentation for the registry (`valverl config --describe schedule`): the
+// keys of T with its defaults for the valves' context (ScheduleContext{}), and which key the
+// spec's argument sets. Registered as VALVERL_REGISTER(ScheduleRegistry, name, factory,
+// document_schedule<T>).
+template <class T>
+PluginDoc document_schedule();
+
 // ---- details ------------------------------------------------------------------------------
 
 namespace schedule_detail {
 // The context's mapping with the argument stored under `argument_key`, durations in seconds.
 YAML::Node prepare(const ScheduleContext& ctx, const char* argument_key);
 }  // namespace schedule_detail
+
+template <class T>
+PluginDoc document_schedule() {
+  PluginDoc d;
+  if constexpr (std::is_constructible_v<T, const ScheduleContext&>)
+    d.keys = document_config(T(ScheduleContext{}));
+  else
+    d.keys = document_config(T{});
+  if (T::kArgument)
+    d.note = std::string("the spec's argument (name:ARG) sets `") + T::kArgument + "`";
+  return d;
+}
 
 template <class T>
 T read_schedule_config(const ScheduleContext& ctx, T initial) {

@@ -98,5 +98,41 @@ TEST(Config, ShortestReprRoundTrips) {
   EXPECT_EQ(shortest_repr(0.1), "0.1");
 }
 
+struct WithSection {
+  Outer outer;
+  YAML::Node plugin;
+  template <class V>
+  void visit(V& v) {
+    v("outer", outer, "nested");
+    v("plugin", plugin, "a plug-in's own mapping");
+  }
+};
+
+// The documentation `valverl config --describe` prints: one row per key, nested structs as
+// dotted keys, the defaults as YAML, the constraint, a YAML::Node field as a section.
+TEST(Config, DocCollectorDocumentsEveryKey) {
+  Outer changed;
+  changed.count = 7;
+  const auto rows = document_config(changed, "top");
+  ASSERT_EQ(rows.size(), 5u);
+  EXPECT_EQ(rows[0].key, "top.count");
+  EXPECT_EQ(rows[0].default_value, "7");
+  EXPECT_EQ(rows[0].allowed, "[1, 100]");
+  EXPECT_EQ(rows[0].doc, "a count");
+  EXPECT_EQ(rows[1].default_value, "false");
+  EXPECT_EQ(rows[1].allowed, "{true, false}");
+  EXPECT_EQ(rows[2].default_value, "[0.1, 0.2]");
+  EXPECT_EQ(rows[3].key, "top.inner.gain");
+  EXPECT_EQ(rows[3].default_value, "1.5");
+  EXPECT_EQ(rows[4].key, "top.inner.mode");
+  EXPECT_EQ(rows[4].allowed, "{fast, slow}");
+  EXPECT_FALSE(rows[4].section);
+  const auto with = document_config(WithSection{});
+  ASSERT_EQ(with.size(), 6u);
+  EXPECT_EQ(with[5].key, "plugin");
+  EXPECT_TRUE(with[5].section);
+  EXPECT_EQ(with[5].default_value, "");
+}
+
 }  // namespace
 }  // namespace valverl
