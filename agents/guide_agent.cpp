@@ -11,6 +11,8 @@ namespace valverl {
 namespace {
 
 struct GuideAgentConfig {
+  static constexpr const char* kDocNote =
+      "the controller is the experiment's `guide:` section (see guide.*)";
   std::string type = "guide";
   template <class V>
   void visit(V& v) {
@@ -54,9 +56,10 @@ std::unique_ptr<Guide> guide_for(const AgentContext& ctx) {
 
 }  // namespace
 
-VALVERL_REGISTER(AgentRegistry, "guide", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  read_config<GuideAgentConfig>(ctx.config, ctx.file, ctx.key);
-  return std::make_unique<GuideAgent>(guide_for(ctx));
-});
+VALVERL_REGISTER_CONFIG(AgentRegistry, "guide", GuideAgentConfig,
+                        [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+                          read_config<GuideAgentConfig>(ctx.config, ctx.file, ctx.key);
+                          return std::make_unique<GuideAgent>(guide_for(ctx));
+                        });
 
 }  // namespace valverl

@@ -49,6 +49,9 @@ namespace {
 
 // PAG's own keys; every other key of the section is the base learner's.
 struct PagConfig {
+  static constexpr const char* kDocNote =
+      "every other key of the section goes to the base learner named by `base` (see base.*); "
+      "the guide is the experiment's `guide:` section (see guide.*)";
   std::string type = "pag";
   std::string base = "td3";
   double phi = 0.5;  // reference grid: 0.5, 0.7, 0.9 (the paper's eta)
@@ -69,6 +72,9 @@ struct PagConfig {
 
 // PI-RL (section IV): TD3's keys and eta, flat in one mapping, as the paper runs it.
 struct PiRlConfig {
+  static constexpr const char* kDocNote =
+      "td3's keys with PI-RL's defaults, and eta; the guide is the experiment's `guide:` "
+      "section (see guide.*)";
   Td3Config td3;
   double eta = 0.5;  // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)
   PiRlConfig() {
@@ -120,38 +126,42 @@ TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
 
 }  // namespace
 
-VALVERL_REGISTER(AgentRegistry, "pag", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  // PAG's keys are read here; the rest of the section goes to the base learner.
-  YAML::Node own(YAML::NodeType::Map), rest(YAML::NodeType::Map);
-  const PagConfig defaults;
-  const auto own_keys = to_yaml(defaults);
-  for (const auto& kv : ctx.config) {
-    const std::string k = kv.first.Scalar();
-    (own_keys[k] ? own : rest)[k] = kv.second;
-  }
-  const auto c = read_config<PagConfig>(own, ctx.file, ctx.key);
-  rest["type"] = c.base;
-  AgentContext base_ctx = ctx;
-  base_ctx.config.reset(rest);  // rebinds: `=` would write into the experiment's own node
-  auto guide = guide_for(ctx);
-  auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control,
-                                         ctx.spec.observation_size());
-  auto base = BaseLearnerRegistry::instance().create(
-      c.base, ctx.file + ": key '" + ctx.key + ".base'", base_ctx, map,
-      mixing(guide, c.target_mixing, ctx.spec.observation_size()));
-  YAML::Node resolved = base->resolved_config();
-  for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
-  return std::make_unique<GuidedAgent>(std::move(base), map, resolved);
-});
+VALVERL_REGISTER_CONFIG(AgentRegistry, "pag", PagConfig,
+                        [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+                          // PAG's keys are read here; the rest of the section goes to the base
+                          // learner.
+                          YAML::Node own(YAML::NodeType::Map), rest(YAML::NodeType::Map);
+                          const PagConfig defaults;
+                          const auto own_keys = to_yaml(defaults);
+                          for (const auto& kv : ctx.config) {
+                            const std::string k = kv.first.Scalar();
+                            (own_keys[k] ? own : rest)[k] = kv.second;
+                          }
+                          const auto c = read_config<PagConfig>(own, ctx.file, ctx.key);
+                          rest["type"] = c.base;
+                          AgentContext base_ctx = ctx;
+                          base_ctx.config.reset(
+                              rest);  // rebinds: `=` would write into the experiment's own node
+                          auto guide = guide_for(ctx);
+                          auto map = std::make_shared<GuidedMap>(
+                              guide, c.phi, c.beta, ctx.spec.control, ctx.spec.observation_size());
+                          auto base = BaseLearnerRegistry::instance().create(
+                              c.base, ctx.file + ": key '" + ctx.key + ".base'", base_ctx, map,
+                              mixing(guide, c.target_mixing, ctx.spec.observation_size()));
+                          YAML::Node resolved = base->resolved_config();
+                          for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
+                          return std::make_unique<GuidedAgent>(std::move(base), map, resolved);
+                        });
 
-VALVERL_REGISTER(AgentRegistry, "pirl", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
-  BetaSchedule fixed;
-  fixed.initial = 0.0;  // the paper applies the whole perturbation from the start
-  auto map = std::make_shared<GuidedMap>(guide_for(ctx), c.eta, fixed, ctx.spec.control,
-                                         ctx.spec.observation_size());
-  auto base = std::make_unique<Td3Agent>(c.td3, ctx.spec, ctx.seed, map, ctx.file);
-  return std::make_unique<GuidedAgent>(std::move(base), map, to_yaml(c));
-});
+VALVERL_REGISTER_CONFIG(
+    AgentRegistry, "pirl", PiRlConfig, [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+      const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
+      BetaSchedule fixed;
+      fixed.initial = 0.0;  // the paper applies the whole perturbation from the start
+      auto map = std::make_shared<GuidedMap>(guide_for(ctx), c.eta, fixed, ctx.spec.control,
+                                             ctx.spec.observation_size());
+      auto base = std::make_unique<Td3Agent>(c.td3, ctx.spec, ctx.seed, map, ctx.file);
+      return std::make_unique<GuidedAgent>(std::move(base), map, to_yaml(c));
+    });
 
 }  // namespace valverl

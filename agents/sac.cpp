@@ -273,15 +273,17 @@ YAML::Node SacAgent::resolved_config() const {
   return n;
 }
 
-VALVERL_REGISTER(AgentRegistry, "sac", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  return std::make_unique<SacAgent>(read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx);
-});
-VALVERL_REGISTER(BaseLearnerRegistry, "sac",
-                 [](const AgentContext& ctx, std::shared_ptr<ControlMap> map,
-                    TargetMix mix) -> std::unique_ptr<Agent> {
-                   return std::make_unique<SacAgent>(
-                       read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx, std::move(map),
-                       std::move(mix));
-                 });
+VALVERL_REGISTER_CONFIG(AgentRegistry, "sac", SacConfig,
+                        [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+                          return std::make_unique<SacAgent>(
+                              read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx);
+                        });
+VALVERL_REGISTER_CONFIG(BaseLearnerRegistry, "sac", SacConfig,
+                        [](const AgentContext& ctx, std::shared_ptr<ControlMap> map,
+                           TargetMix mix) -> std::unique_ptr<Agent> {
+                          return std::make_unique<SacAgent>(
+                              read_config<SacConfig>(ctx.config, ctx.file, ctx.key), ctx,
+                              std::move(map), std::move(mix));
+                        });
 
 }  // namespace valverl

@@ -226,18 +226,20 @@ std::string Td3Agent::describe() const {
                      m.critic->q1->describe(), nets_->path(), map_->describe());
 }
 
-VALVERL_REGISTER(AgentRegistry, "td3", [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-  return std::make_unique<Td3Agent>(read_config<Td3Config>(ctx.config, ctx.file, ctx.key), ctx.spec,
-                                    ctx.seed, nullptr, ctx.file);
-});
-VALVERL_REGISTER(BaseLearnerRegistry, "td3",
-                 [](const AgentContext& ctx, std::shared_ptr<ControlMap> map,
-                    TargetMix mix) -> std::unique_ptr<Agent> {
-                   auto a = std::make_unique<Td3Agent>(
-                       read_config<Td3Config>(ctx.config, ctx.file, ctx.key), ctx.spec, ctx.seed,
-                       std::move(map), ctx.file);
-                   a->set_target_mix(std::move(mix));
-                   return a;
-                 });
+VALVERL_REGISTER_CONFIG(AgentRegistry, "td3", Td3Config,
+                        [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
+                          return std::make_unique<Td3Agent>(
+                              read_config<Td3Config>(ctx.config, ctx.file, ctx.key), ctx.spec,
+                              ctx.seed, nullptr, ctx.file);
+                        });
+VALVERL_REGISTER_CONFIG(BaseLearnerRegistry, "td3", Td3Config,
+                        [](const AgentContext& ctx, std::shared_ptr<ControlMap> map,
+                           TargetMix mix) -> std::unique_ptr<Agent> {
+                          auto a = std::make_unique<Td3Agent>(
+                              read_config<Td3Config>(ctx.config, ctx.file, ctx.key), ctx.spec,
+                              ctx.seed, std::move(map), ctx.file);
+                          a->set_target_mix(std::move(mix));
+                          return a;
+                        });
 
 }  // namespace valverl

@@ -36,6 +36,13 @@ ArxEnvConfig preset_config(const std::string& preset, const std::string& file,
   c.pi_r1 = valve.paper.r1;
   return c;
 }
+
+// What an empty `env: {type: arx}` gets: the default preset's values.
+PluginDoc arx_doc() {
+  return {document_config(preset_config("valve1", "", "")),
+          "the defaults are those of preset valve1; another preset replaces the model, U, the "
+          "sensor noise and the PI gains with that valve's, and keys given override them"};
+}
 }  // namespace
 
 void ArxEnvConfig::validate(const YamlReader& r) const {
@@ -167,8 +174,11 @@ StepResult ArxEnv::step(double control) {
   return r;
 }
 
-VALVERL_REGISTER(EnvRegistry, "arx", [](const EnvContext& ctx) -> std::unique_ptr<Env> {
-  return std::make_unique<ArxEnv>(read_arx_env_config(ctx.config, ctx.file, ctx.key));
-});
+VALVERL_REGISTER(
+    EnvRegistry, "arx",
+    [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+      return std::make_unique<ArxEnv>(read_arx_env_config(ctx.config, ctx.file, ctx.key));
+    },
+    arx_doc);
 
 }  // namespace valverl

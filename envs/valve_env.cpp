@@ -123,10 +123,12 @@ EnvConfig read_valve_env_config(const YAML::Node& env, const std::string& file) 
   return read_config<EnvConfig>(env, file, "env");
 }
 
-VALVERL_REGISTER(EnvRegistry, "valve", [](const EnvContext& ctx) -> std::unique_ptr<Env> {
-  const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
-  const ValveParams valve = load_valve(c.valve);
-  return std::make_unique<ValveEnv>(c, valve, std::make_unique<SimulatedValve>(valve));
-});
+VALVERL_REGISTER_CONFIG(EnvRegistry, "valve", EnvConfig,
+                        [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+                          const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
+                          const ValveParams valve = load_valve(c.valve);
+                          return std::make_unique<ValveEnv>(
+                              c, valve, std::make_unique<SimulatedValve>(valve));
+                        });
 
 }  // namespace valverl

@@ -320,16 +320,33 @@ void SerialValve::rest() {
   if (w.status != LinkStatus::kOk) link_.reset();
 }
 
+namespace {
+// The valve task's keys, with the bench's options in place of the opaque `hardware` section.
+PluginDoc hardware_doc() {
+  EnvConfig env;
+  env.type = "hardware";
+  PluginDoc d;
+  for (auto& row : document_config(env)) {
+    if (row.key != "hardware") {
+      d.keys.push_back(row);
+      continue;
+    }
+    for (auto& h : document_config(HardwareConfig{}, "hardware")) d.keys.push_back(h);
+  }
+  return d;
+}
+}  // namespace
+
 // `env: {type: hardware, valve: valve1, hardware: {port: /dev/ttyACM0}}`
-VALVERL_REGISTER(EnvRegistry, "hardware",
-                 [](const EnvContext& ctx) -> std::unique_ptr<Env> {
-                   const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
-                   HardwareConfig h =
-                       read_config<HardwareConfig>(c.hardware, ctx.file, ctx.key + ".hardware");
-                   if (!c.port.empty()) h.port = c.port;  // the flat form of the YAML
-                   const ValveParams valve = load_valve(c.valve);
-                   return std::make_unique<ValveEnv>(c, valve,
-                                                     std::make_unique<SerialValve>(h, valve));
-                 });
+VALVERL_REGISTER(
+    EnvRegistry, "hardware",
+    [](const EnvContext& ctx) -> std::unique_ptr<Env> {
+      const auto c = read_config<EnvConfig>(ctx.config, ctx.file, ctx.key);
+      HardwareConfig h = read_config<HardwareConfig>(c.hardware, ctx.file, ctx.key + ".hardware");
+      if (!c.port.empty()) h.port = c.port;  // the flat form of the YAML
+      const ValveParams valve = load_valve(c.valve);
+      return std::make_unique<ValveEnv>(c, valve, std::make_unique<SerialValve>(h, valve));
+    },
+    hardware_doc);
 
 }  // namespace valverl

@@ -1,11 +1,13 @@
 // A guide controller (section IV): a fixed controller that PI-RL perturbs.
 //
 // A guide is a pure function of the observation x (laid out as the env's spec names it:
-// [alpha_ref, alpha_{t-1}, alpha_t, u_{t-1}] for the valves). That is what PAG needs: the critic's Bellman target evaluates the guide at
-// stored next observations x' of any past transition, so a guide may not keep state
-// between calls. The PI's velocity form satisfies it (its memory u_{t-1} is in x).
+// [alpha_ref, alpha_{t-1}, alpha_t, u_{t-1}] for the valves). That is what PAG needs: the critic's
+// Bellman target evaluates the guide at stored next observations x' of any past transition, so a
+// guide may not keep state between calls. The PI's velocity form satisfies it (its memory u_{t-1}
+// is in x).
 //
-// Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER line.
+// Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER_CONFIG line
+// (core/registry.h), which also documents its keys for `valverl config --describe`.
 #pragma once
 
 #include <memory>

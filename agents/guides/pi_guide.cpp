@@ -41,11 +41,13 @@ std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   return GuideRegistry::instance().create(type, ctx.file + ": key '" + ctx.key + ".type'", ctx);
 }
 
-VALVERL_REGISTER(GuideRegistry, "pi", [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
-  const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
-  const std::string who = ctx.file + ": guide '" + c.type + "'";
-  return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
-                                   PiLayout::from(ctx.spec, who));
-});
+VALVERL_REGISTER_CONFIG(GuideRegistry, "pi", PiGuideConfig,
+                        [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
+                          const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
+                          const std::string who = ctx.file + ": guide '" + c.type + "'";
+                          return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.spec, who),
+                                                           ctx.spec.control,
+                                                           PiLayout::from(ctx.spec, who));
+                        });
 
 }  // namespace valverl

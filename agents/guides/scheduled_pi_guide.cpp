@@ -70,11 +70,14 @@ class ScheduledPiGuide : public Guide {
 
 }  // namespace
 
-VALVERL_REGISTER(GuideRegistry, "scheduled_pi", [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
-  const auto c = read_config<ScheduledPiConfig>(ctx.config, ctx.file, ctx.key);
-  const std::string who = ctx.file + ": guide 'scheduled_pi'";
-  return std::make_unique<ScheduledPiGuide>(c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
-                                            PiLayout::from(ctx.spec, who));
-});
+VALVERL_REGISTER_CONFIG(GuideRegistry, "scheduled_pi", ScheduledPiConfig,
+                        [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
+                          const auto c =
+                              read_config<ScheduledPiConfig>(ctx.config, ctx.file, ctx.key);
+                          const std::string who = ctx.file + ": guide 'scheduled_pi'";
+                          return std::make_unique<ScheduledPiGuide>(
+                              c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
+                              PiLayout::from(ctx.spec, who));
+                        });
 
 }  // namespace valverl

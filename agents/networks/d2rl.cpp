@@ -56,10 +56,11 @@ class D2rl : public Network {
 
 }  // namespace
 
-VALVERL_REGISTER(NetworkRegistry, "d2rl",
-                 [](const NetworkContext& ctx) -> std::unique_ptr<Network> {
-                   return std::make_unique<D2rl>(
-                       read_config<D2rlConfig>(ctx.config, ctx.file, ctx.key), ctx.in, ctx.out);
-                 });
+VALVERL_REGISTER_CONFIG(NetworkRegistry, "d2rl", D2rlConfig,
+                        [](const NetworkContext& ctx) -> std::unique_ptr<Network> {
+                          return std::make_unique<D2rl>(
+                              read_config<D2rlConfig>(ctx.config, ctx.file, ctx.key), ctx.in,
+                              ctx.out);
+                        });
 
 }  // namespace valverl

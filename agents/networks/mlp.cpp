@@ -75,9 +75,11 @@ class Mlp : public Network {
 
 }  // namespace
 
-VALVERL_REGISTER(NetworkRegistry, "mlp", [](const NetworkContext& ctx) -> std::unique_ptr<Network> {
-  return std::make_unique<Mlp>(read_config<MlpConfig>(ctx.config, ctx.file, ctx.key), ctx.in,
-                               ctx.out);
-});
+VALVERL_REGISTER_CONFIG(NetworkRegistry, "mlp", MlpConfig,
+                        [](const NetworkContext& ctx) -> std::unique_ptr<Network> {
+                          return std::make_unique<Mlp>(
+                              read_config<MlpConfig>(ctx.config, ctx.file, ctx.key), ctx.in,
+                              ctx.out);
+                        });
 
 }  // namespace valverl

@@ -9,7 +9,7 @@
 // (tanh) or splitting the outputs (a Gaussian's mean and log-std) is the agent's business.
 //
 // Adding an architecture: one source file in agents/networks/ with a config struct, a
-// Network subclass and one VALVERL_REGISTER(NetworkRegistry, ...) line (d2rl.cpp is an
+// Network subclass and one VALVERL_REGISTER_CONFIG(NetworkRegistry, ...) line (d2rl.cpp is an
 // example). The tests build every registered network (tests/agents/test_networks.cpp).
 #pragma once
 

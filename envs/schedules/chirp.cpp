@@ -70,9 +70,11 @@ class Chirp : public Schedule {
 
 }  // namespace
 
-VALVERL_REGISTER(ScheduleRegistry, "chirp",
-                 [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
-                   return std::make_unique<Chirp>(read_schedule_config(ctx, ChirpConfig(ctx)), ctx);
-                 });
+VALVERL_REGISTER(
+    ScheduleRegistry, "chirp",
+    [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
+      return std::make_unique<Chirp>(read_schedule_config(ctx, ChirpConfig(ctx)), ctx);
+    },
+    document_schedule<ChirpConfig>);
 
 }  // namespace valverl

@@ -117,10 +117,11 @@ class CsvTrajectory : public Schedule {
 
 }  // namespace
 
-VALVERL_REGISTER(ScheduleRegistry, "csv",
-                 [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
-                   return std::make_unique<CsvTrajectory>(read_schedule_config<CsvConfig>(ctx),
-                                                          ctx);
-                 });
+VALVERL_REGISTER(
+    ScheduleRegistry, "csv",
+    [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
+      return std::make_unique<CsvTrajectory>(read_schedule_config<CsvConfig>(ctx), ctx);
+    },
+    document_schedule<CsvConfig>);
 
 }  // namespace valverl

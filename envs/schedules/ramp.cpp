@@ -73,9 +73,11 @@ class Ramp : public Schedule {
 
 }  // namespace
 
-VALVERL_REGISTER(ScheduleRegistry, "ramp",
-                 [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
-                   return std::make_unique<Ramp>(read_schedule_config(ctx, RampConfig(ctx)), ctx);
-                 });
+VALVERL_REGISTER(
+    ScheduleRegistry, "ramp",
+    [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
+      return std::make_unique<Ramp>(read_schedule_config(ctx, RampConfig(ctx)), ctx);
+    },
+    document_schedule<RampConfig>);
 
 }  // namespace valverl

@@ -65,9 +65,11 @@ class Sine : public Schedule {
 
 }  // namespace
 
-VALVERL_REGISTER(ScheduleRegistry, "sine",
-                 [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
-                   return std::make_unique<Sine>(read_schedule_config(ctx, SineConfig(ctx)), ctx);
-                 });
+VALVERL_REGISTER(
+    ScheduleRegistry, "sine",
+    [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
+      return std::make_unique<Sine>(read_schedule_config(ctx, SineConfig(ctx)), ctx);
+    },
+    document_schedule<SineConfig>);
 
 }  // namespace valverl

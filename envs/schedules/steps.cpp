@@ -91,16 +91,25 @@ ScheduleRegistry::Factory alias_of_steps(double period_s) {
   };
 }
 
+PluginDocFn alias_doc(double period_s) {
+  return [period_s] {
+    return PluginDoc{{}, "steps:" + num(period_s) + "s, under its old name: no argument, no keys"};
+  };
+}
+
 }  // namespace
 
-VALVERL_REGISTER(ScheduleRegistry, "random",
-                 [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
-                   read_schedule_config<RandomConfig>(ctx);
-                   return std::make_unique<HeldUniform>(ctx, ctx.episode_steps, 0.0);
-                 });
-VALVERL_REGISTER(ScheduleRegistry, "steps",
-                 [](const ScheduleContext& ctx) { return make_steps(ctx, {}); });
-VALVERL_REGISTER(ScheduleRegistry, "5s", alias_of_steps(5.0));
-VALVERL_REGISTER(ScheduleRegistry, "2.5s", alias_of_steps(2.5));
+VALVERL_REGISTER(
+    ScheduleRegistry, "random",
+    [](const ScheduleContext& ctx) -> std::unique_ptr<Schedule> {
+      read_schedule_config<RandomConfig>(ctx);
+      return std::make_unique<HeldUniform>(ctx, ctx.episode_steps, 0.0);
+    },
+    document_schedule<RandomConfig>);
+VALVERL_REGISTER(
+    ScheduleRegistry, "steps", [](const ScheduleContext& ctx) { return make_steps(ctx, {}); },
+    document_schedule<StepsConfig>);
+VALVERL_REGISTER(ScheduleRegistry, "5s", alias_of_steps(5.0), alias_doc(5.0));
+VALVERL_REGISTER(ScheduleRegistry, "2.5s", alias_of_steps(2.5), alias_doc(2.5));
 
 }  // namespace valverl
