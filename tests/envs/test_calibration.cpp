@@ -1,5 +1,6 @@
 // The calibration targets of issue 2 on the simulated family (envs/valves/*.yaml), measured
-// with the same procedures the CLI and the bench use (envs/procedures.h).
+// with the same procedures the CLI and the bench use (envs/procedures.h) and judged by the
+// acceptance rule `valverl calibrate` applies (envs/calibration.h).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "envs/calibration.h"
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
@@ -15,61 +17,38 @@
 namespace valverl {
 namespace {
 
-constexpr double kTolA = 0.04;        // |a - a_paper|, mean over 5 seeds
-constexpr double kTolB = 0.05;        // |b - b_paper|
-constexpr double kTolClosing = 0.05;  // |closing PWM - PWM_MAX|
-constexpr double kMinGap = 0.03;      // the hysteresis must be visible, not sensor noise (0.003)
-// "For a given PWM input, the resulting angles vary significantly between each trial"
-// (section II-B): mean over the free levels of the std over the 5 repeats, 3x the sensor noise.
-constexpr double kMinSpread = 0.01;
-constexpr double kMinGapAsymmetry = 0.15;  // |gap_low - gap_high| / (gap_low + gap_high)
-constexpr int kSeeds = 5;
-
-StaircaseConfig staircase_for(const ValveParams& v) {
-  StaircaseConfig c;
-  c.pwm_max = std::min(1.0, v.paper.pwm_max + 0.10);  // above PWM_MAX, to see where it closes
-  return c;
+std::string failures(const CalibrationVerdict& v) {
+  std::string s;
+  for (const auto& f : v.failures) s += "\n  " + f;
+  return s;
 }
 
+// The evaluation `valverl calibrate --valve NAME` reports (CalibrationSetup's defaults: ARX over
+// seeds 1..5, one staircase of 5 repeats from seed 101 up to PWM_MAX + 0.10), judged by the
+// rule the command applies.
 class CalibrationTest : public ::testing::TestWithParam<std::string> {
  protected:
   ValveParams valve_ = load_valve(GetParam());
 };
 
 TEST_P(CalibrationTest, IdentificationRecoversThePapersArxModel) {
-  double a = 0, b1 = 0, b2 = 0;
-  for (int seed = 1; seed <= kSeeds; ++seed) {
-    SimulatedValve sim(valve_);
-    Rng rng(seed);
-    const ArxModel m = run_identification(sim, rng, IdentificationConfig{}).model;
-    a += m.a / kSeeds;
-    b1 += m.b1 / kSeeds;
-    b2 += m.b2 / kSeeds;
-  }
-  EXPECT_NEAR(a, valve_.paper.a, kTolA);
-  EXPECT_NEAR(b1, valve_.paper.b1, kTolB);
-  EXPECT_NEAR(b2, valve_.paper.b2, kTolB);
+  CalibrationSetup setup;
+  setup.staircase_repeats = 0;
+  const CalibrationEvaluation e = evaluate_calibration(valve_, setup);
+  ASSERT_EQ(e.models.size(), 5u);
+  const CalibrationVerdict v = judge_calibration(e, valve_.paper);
+  EXPECT_TRUE(v.arx) << failures(v);
   // The latency's signature in the paper's models: the older command weighs more.
-  EXPECT_GT(std::abs(b2), std::abs(b1));
+  EXPECT_GT(std::abs(e.b2), std::abs(e.b1));
 }
 
 TEST_P(CalibrationTest, StaircaseClosesAtPwmMaxWithAsymmetricHysteresisAndSpread) {
-  SimulatedValve sim(valve_);
-  Rng rng(101);
-  const StaircaseResult s = run_staircase(sim, rng, staircase_for(valve_));
-  ASSERT_FALSE(std::isnan(s.closing_pwm)) << "the plate never reached the stop";
-  EXPECT_NEAR(s.closing_pwm, valve_.paper.pwm_max, kTolClosing + 1e-9);
-  // Up branch above the down branch (the plate lags its equilibrium in both directions).
-  EXPECT_GT(s.max_gap, kMinGap);
-  EXPECT_GT(s.gap_low, 0.0);
-  EXPECT_GT(s.gap_high, 0.0);
-  // Asymmetric: the two ends of the loop differ (the plate lingers longer at the driven stop
-  // than at rest) or its width changes along the range. Valve 2's width is nearly uniform and
-  // valve 3's lags can tie, so either signature counts; each valve shows at least one.
-  ASSERT_FALSE(std::isnan(s.stop_lag) || std::isnan(s.rest_lag));
-  EXPECT_TRUE(s.stop_lag > s.rest_lag || std::abs(s.gap_asymmetry) > kMinGapAsymmetry)
-      << "stop lag " << s.stop_lag << " rest lag " << s.rest_lag << " gap asymmetry " << s.gap_asymmetry;
-  EXPECT_GT(s.spread_mean_std, kMinSpread);
+  const CalibrationEvaluation e = evaluate_calibration(valve_, CalibrationSetup{});
+  const CalibrationVerdict v = judge_calibration(e, valve_.paper);
+  EXPECT_TRUE(v.closing) << failures(v);
+  EXPECT_TRUE(v.hysteresis) << failures(v);
+  EXPECT_TRUE(v.spread) << failures(v);
+  EXPECT_TRUE(v.ok()) << failures(v);
 }
 
 // Without latency the identified model loses |b2| > |b1|: the latency term is what produces
@@ -84,6 +63,117 @@ TEST_P(CalibrationTest, LatencyIsWhatMakesB2Dominate) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Valves, CalibrationTest, ::testing::Values("valve1", "valve2", "valve3"));
+
+// ---- the calibration library: rule, objective, optimiser ------------------------------------
+
+// An evaluation that meets every target of `paper` by a margin.
+CalibrationEvaluation on_target(const PaperValues& paper) {
+  CalibrationEvaluation e;
+  e.models.resize(5);
+  e.a = paper.a;
+  e.b1 = paper.b1;
+  e.b2 = paper.b2;
+  StaircaseResult& s = e.staircase;
+  s.closing_pwm = paper.pwm_max;
+  s.closing_crossing = paper.pwm_max - kCalibrationClosingAim;
+  s.max_gap = 2 * kCalibrationMinGap;
+  s.gap_low = s.gap_high = kCalibrationMinGap;
+  s.stop_lag = 0.1;
+  s.rest_lag = 0.05;
+  s.spread_mean_std = 2 * kCalibrationMinSpread;
+  return e;
+}
+
+TEST(CalibrationRule, EachTargetAtItsToleranceAndJustBeyond) {
+  const PaperValues paper = load_valve("valve1").paper;
+  EXPECT_TRUE(judge_calibration(on_target(paper), paper).ok());
+  auto judged = [&](auto change) {
+    CalibrationEvaluation e = on_target(paper);
+    change(e);
+    return judge_calibration(e, paper);
+  };
+  EXPECT_TRUE(judged([&](auto& e) { e.a = paper.a + 0.99 * kCalibrationTolA; }).arx);
+  EXPECT_FALSE(judged([&](auto& e) { e.a = paper.a - 1.01 * kCalibrationTolA; }).arx);
+  EXPECT_FALSE(judged([&](auto& e) { e.b2 = paper.b2 + 1.01 * kCalibrationTolB; }).arx);
+  EXPECT_FALSE(judged([](auto& e) { e.models.clear(); }).arx);
+  EXPECT_TRUE(judged([&](auto& e) {
+                e.staircase.closing_pwm = paper.pwm_max + kCalibrationTolClosing;
+              }).closing);
+  EXPECT_FALSE(judged([&](auto& e) {
+                 e.staircase.closing_pwm = paper.pwm_max + 2 * kCalibrationTolClosing;
+               }).closing);
+  EXPECT_FALSE(judged([](auto& e) { e.staircase.closing_pwm = NAN; }).closing);
+  EXPECT_FALSE(judged([](auto& e) { e.staircase.max_gap = 0.5 * kCalibrationMinGap; }).hysteresis);
+  EXPECT_FALSE(judged([](auto& e) { e.staircase.gap_low = 0.0; }).hysteresis);
+  // Symmetric ends and a uniform width: no asymmetry; a width that changes restores it.
+  const auto tie = judged([](auto& e) { e.staircase.rest_lag = e.staircase.stop_lag; });
+  EXPECT_FALSE(tie.hysteresis);
+  EXPECT_FALSE(tie.ok());
+  EXPECT_EQ(tie.failures.size(), 1u);
+  EXPECT_TRUE(judged([](auto& e) {
+                e.staircase.rest_lag = e.staircase.stop_lag;
+                e.staircase.gap_asymmetry = 2 * kCalibrationMinGapAsymmetry;
+              }).hysteresis);
+  EXPECT_FALSE(judged([](auto& e) { e.staircase.stop_lag = NAN; }).hysteresis);
+  EXPECT_FALSE(judged([](auto& e) { e.staircase.spread_mean_std = 0.0; }).spread);
+}
+
+TEST(CalibrationObjective, ZeroOnTargetOnePerToleranceOff) {
+  const PaperValues paper = load_valve("valve2").paper;
+  CalibrationEvaluation e = on_target(paper);
+  EXPECT_NEAR(calibration_objective(e, paper, true), 0.0, 1e-18);
+  e.a += kCalibrationTolA;
+  EXPECT_NEAR(calibration_objective(e, paper, true), 1.0, 1e-9);
+  e.staircase.closing_crossing += kCalibrationTolClosing;
+  EXPECT_NEAR(calibration_objective(e, paper, true), 2.0, 1e-9);
+  EXPECT_NEAR(calibration_objective(e, paper, false), 1.0, 1e-9);
+  e.staircase.closing_crossing = NAN;  // never reached the stop
+  EXPECT_NEAR(calibration_objective(e, paper, true), 101.0, 1e-9);
+  e.b1 = NAN;
+  EXPECT_EQ(calibration_objective(e, paper, true), 1e9);
+}
+
+TEST(CalibrationSearch, NelderMeadFindsTheMinimumInsideAndOnTheBox) {
+  // A shifted, badly scaled quadratic: the minimum (0.3, -0.2) inside the box, then outside.
+  auto f = [](const std::vector<double>& x) {
+    return (x[0] - 0.3) * (x[0] - 0.3) + 10 * (x[1] + 0.2) * (x[1] + 0.2);
+  };
+  int evals = 0, progress_calls = 0;
+  auto x = nelder_mead(
+      f, {1.0, 1.0}, {0.1, 0.1}, {-2, -2}, {2, 2}, 400, 1e-12,
+      [&](int, double) { ++progress_calls; }, &evals);
+  EXPECT_NEAR(x[0], 0.3, 1e-4);
+  EXPECT_NEAR(x[1], -0.2, 1e-4);
+  EXPECT_LE(evals, 400 + 2);  // the last iteration may finish its shrink or expansion
+  EXPECT_GT(progress_calls, 0);
+  x = nelder_mead(f, {1.0, 1.0}, {0.1, 0.1}, {0.5, 0.0}, {2, 2}, 400, 1e-12, {}, nullptr);
+  EXPECT_NEAR(x[0], 0.5, 1e-4);  // clamped to the box
+  EXPECT_NEAR(x[1], 0.0, 1e-4);
+}
+
+TEST(CalibrationSearch, ImprovesTheObjectiveAndNamesUnknownParameters) {
+  // A valve knocked off its calibration: a short search on a cheap setup must recover some J.
+  ValveParams v = load_valve("valve1");
+  v.plant.viscous = calibration_free_parameters().at("viscous").hi;
+  CalibrationSearch s;
+  s.free = {"viscous"};
+  s.seeds = 2;
+  s.staircase_repeats = 3;
+  s.max_evals = 12;
+  const CalibrationSearchResult r = search_calibration(v, s);
+  EXPECT_LT(r.objective_after, r.objective_before);
+  EXPECT_LT(r.valve.plant.viscous, v.plant.viscous);
+  EXPECT_EQ(r.best.size(), 1u);
+  s.free = {"viscosity"};
+  try {
+    search_calibration(v, s);
+    ADD_FAILURE() << "an unknown parameter was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown parameter 'viscosity' (known: "),
+              std::string::npos)
+        << e.what();
+  }
+}
 
 // ---- the procedures themselves ---------------------------------------------------------------
 
