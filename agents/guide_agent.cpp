@@ -3,8 +3,8 @@
 
 #include <fstream>
 
-#include "core/agent.h"
 #include "agents/guides/guide.h"
+#include "core/agent.h"
 
 namespace valverl {
 

@@ -18,11 +18,11 @@ namespace valverl {
 // A sampled batch: views into storage owned by the caller (see ReplayBuffer::Batch).
 struct BatchView {
   int n = 0;
-  int obs_size = 0;            // observation entries per row
-  float* x = nullptr;          // n x obs_size
-  float* u = nullptr;          // n
-  float* cost = nullptr;       // n
-  float* next_x = nullptr;     // n x obs_size
+  int obs_size = 0;               // observation entries per row
+  float* x = nullptr;             // n x obs_size
+  float* u = nullptr;             // n
+  float* cost = nullptr;          // n
+  float* next_x = nullptr;        // n x obs_size
   float* not_terminal = nullptr;  // n: 0 for a true terminal, 1 otherwise (incl. truncated)
 };
 
@@ -38,7 +38,13 @@ class ReplayBuffer {
   // Owns the arrays of one batch; allocate once, sample into it every step.
   struct Batch {
     Batch(int n, int obs_size)
-        : x(obs_size * n), u(n), cost(n), next_x(obs_size * n), not_terminal(n), n_(n), obs_(obs_size) {}
+        : x(obs_size * n),
+          u(n),
+          cost(n),
+          next_x(obs_size * n),
+          not_terminal(n),
+          n_(n),
+          obs_(obs_size) {}
     BatchView view() {
       return {n_, obs_, x.data(), u.data(), cost.data(), next_x.data(), not_terminal.data()};
     }

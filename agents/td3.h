@@ -15,7 +15,6 @@
 // LibTorch autograd for any other network, or either one when the config says so.
 #pragma once
 
-#include <functional>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -30,7 +29,6 @@
 namespace valverl {
 
 class Td3Nets;
-class FlatParams;
 
 struct Td3Config {
   std::string type = "td3";

@@ -62,8 +62,9 @@ struct is_config_struct {
 template <class T, class = void>
 struct has_validate : std::false_type {};
 template <class T>
-struct has_validate<T, std::void_t<decltype(std::declval<const T&>().validate(
-                           std::declval<const YamlReader&>()))>> : std::true_type {};
+struct has_validate<
+    T, std::void_t<decltype(std::declval<const T&>().validate(std::declval<const YamlReader&>()))>>
+    : std::true_type {};
 
 std::string format_range(const Range& r);
 // The shortest text that reads back as the same double.
@@ -96,7 +97,9 @@ class YamlReader {
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;
 
   const std::string& file() const { return file_; }
-  std::string key_path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+  std::string key_path(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
 
  private:
   template <class T>
@@ -217,7 +220,8 @@ template <class T>
 T read_config(const YAML::Node& node, const std::string& file, const std::string& path = "") {
   T value{};
   if (node && !node.IsNull() && !node.IsMap()) {
-    throw ConfigError(file + ": " + (path.empty() ? std::string("top level") : "key '" + path + "'") +
+    throw ConfigError(file + ": " +
+                      (path.empty() ? std::string("top level") : "key '" + path + "'") +
                       ": expected a mapping");
   }
   YamlReader reader(node, file, path);
@@ -251,11 +255,11 @@ void YamlReader::read(const char* key, T& value, const char* doc, const Range* r
 }
 
 template <class T>
-void YamlReader::convert(const std::string& key, const YAML::Node& n, T& value,
-                         const Range* range, const OneOf* one_of) {
+void YamlReader::convert(const std::string& key, const YAML::Node& n, T& value, const Range* range,
+                         const OneOf* one_of) {
   auto scalar_text = [&]() -> std::string {
-    if (!n.IsScalar()) fail(key, "expected a single value, got a " +
-                                     std::string(n.IsMap() ? "mapping" : "list"));
+    if (!n.IsScalar())
+      fail(key, "expected a single value, got a " + std::string(n.IsMap() ? "mapping" : "list"));
     return n.Scalar();
   };
   if constexpr (is_config_struct<T>::value) {
@@ -269,7 +273,8 @@ void YamlReader::convert(const std::string& key, const YAML::Node& n, T& value,
   } else if constexpr (std::is_same_v<T, bool>) {
     const std::string s = scalar_text();
     bool b;
-    if (!YAML::convert<bool>::decode(n, b)) fail(key, "value '" + s + "' is not a boolean (true/false)");
+    if (!YAML::convert<bool>::decode(n, b))
+      fail(key, "value '" + s + "' is not a boolean (true/false)");
     value = b;
   } else if constexpr (std::is_integral_v<T>) {
     const std::string s = scalar_text();
@@ -305,7 +310,8 @@ void YamlReader::convert(const std::string& key, const YAML::Node& n, T& value,
       if (!ok) fail(key, "value '" + s + "' is not one of " + format_one_of(*one_of));
     }
     value = s;
-  } else if constexpr (std::is_same_v<T, std::vector<double>> || std::is_same_v<T, std::vector<int>>) {
+  } else if constexpr (std::is_same_v<T, std::vector<double>> ||
+                       std::is_same_v<T, std::vector<int>>) {
     if (!n.IsSequence()) fail(key, "expected a list of numbers");
     T out;
     for (std::size_t i = 0; i < n.size(); ++i) {

@@ -35,9 +35,12 @@ EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t see
     out.steps += steps;
     out.clamp_count += clamps;
     if (log) {
-      log->end_episode({{"episode", double(ep)}, {"steps", double(steps)},
-                        {"cost_sum", ep_cost}, {"mse", ep_sq / steps},
-                        {"l2", std::sqrt(ep_sq)}, {"clamp_count", double(clamps)}});
+      log->end_episode({{"episode", double(ep)},
+                        {"steps", double(steps)},
+                        {"cost_sum", ep_cost},
+                        {"mse", ep_sq / steps},
+                        {"l2", std::sqrt(ep_sq)},
+                        {"clamp_count", double(clamps)}});
     }
   }
   out.episodes = episodes;

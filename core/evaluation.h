@@ -10,8 +10,8 @@
 #include <functional>
 #include <string>
 
-#include "core/run_log.h"
 #include "core/env.h"
+#include "core/run_log.h"
 
 namespace valverl {
 

@@ -105,7 +105,7 @@ Registry<Base, Args...>& Registry<Base, Args...>::instance() {
 
 #define VALVERL_CONCAT_INNER(a, b) a##b
 #define VALVERL_CONCAT(a, b) VALVERL_CONCAT_INNER(a, b)
-#define VALVERL_REGISTER(RegistryType, name, ...)                                      \
+#define VALVERL_REGISTER(RegistryType, name, ...)                                    \
   static const bool VALVERL_CONCAT(valverl_registered_, __LINE__) [[maybe_unused]] = \
       RegistryType::instance().add(name, __VA_ARGS__)
 // The same, documented by config struct ConfigType (see document_plugin).

@@ -21,7 +21,6 @@ namespace {
 
 constexpr const char* kStateFile = "trainer_state.yaml";
 
-
 void write_text_atomic(const fs::path& path, const std::string& text) {
   const fs::path tmp = path.string() + ".tmp";
   {
@@ -85,7 +84,8 @@ void checkpoint(Agent& agent, const fs::path& dir, TrainerState& s) {
 std::string format_duration(double s) {
   if (!std::isfinite(s) || s < 0) return "?";
   const int t = static_cast<int>(s);
-  return t >= 3600 ? fmt::format("{}h{:02d}m", t / 3600, t / 60 % 60) : fmt::format("{}m{:02d}s", t / 60, t % 60);
+  return t >= 3600 ? fmt::format("{}h{:02d}m", t / 3600, t / 60 % 60)
+                   : fmt::format("{}m{:02d}s", t / 60, t % 60);
 }
 
 }  // namespace
@@ -116,8 +116,10 @@ ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file
   auto c = read_config<ExperimentConfig>(root, file);
   const YAML::Node initial = c.env ? c.env["initial"] : YAML::Node();
   if (initial && initial.IsScalar() && initial.Scalar() == "continue")
-    throw ConfigError(file + ": key 'env.initial': value 'continue' is not supported for training "
-                      "(each episode starts from its own seed, so that resuming is exact); use random or rest");
+    throw ConfigError(
+        file +
+        ": key 'env.initial': value 'continue' is not supported for training "
+        "(each episode starts from its own seed, so that resuming is exact); use random or rest");
   // Build env, agent (and guide) once so that their sections are checked here, at the edge.
   const YAML::Node resolved = resolved_experiment(c, file);
   if (c.eval.schedule.empty()) return c;  // the env's own schedule
@@ -161,14 +163,17 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   if (opt.resume && fs::exists(dir / kStateFile)) {
     state = load_state(dir);
     agent->load_checkpoint((dir / state.agent_file).string());
-    std::fprintf(stderr, "train: resuming %s from its checkpoint after episode %d\n", dir.c_str(), state.episode);
+    std::fprintf(stderr, "train: resuming %s from its checkpoint after episode %d\n", dir.c_str(),
+                 state.episode);
     log = std::make_unique<RunLog>(RunLog::open_append(log_path.string()));
     // Rows logged after the checkpoint are dropped: they are about to be recomputed.
     log->truncate("train", state.train_rows);
     log->truncate("eval", state.eval_rows);
   } else {
-    if (opt.resume) std::fprintf(stderr, "train: no checkpoint in %s, starting afresh\n", dir.c_str());
-    log = std::make_unique<RunLog>(RunLog::create(log_path.string(), {resolved_text, c.seed, opt.command}));
+    if (opt.resume)
+      std::fprintf(stderr, "train: no checkpoint in %s, starting afresh\n", dir.c_str());
+    log = std::make_unique<RunLog>(
+        RunLog::create(log_path.string(), {resolved_text, c.seed, opt.command}));
     write_text_atomic(dir / "config.yaml", resolved_text);
   }
   log->set_attribute("agent", agent->describe());
@@ -186,8 +191,11 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
     // but a reused backend would carry its plate state over from the last evaluation.
     auto eval_env = make_experiment_env(c, file, c.eval.schedule);
     const EvalResult e = evaluate(*eval_env, greedy, c.eval.episodes, c.eval.seed);
-    log->append_row("eval", {{"episode", double(episode)}, {"env_steps", double(state.env_steps)},
-                             {"mse", e.mse}, {"l2", e.l2}, {"mean_cost", e.mean_cost}});
+    log->append_row("eval", {{"episode", double(episode)},
+                             {"env_steps", double(state.env_steps)},
+                             {"mse", e.mse},
+                             {"l2", e.l2},
+                             {"mean_cost", e.mean_cost}});
     ++state.eval_rows;
     last_eval_mse = e.mse;
     result.final_eval = e;
@@ -250,13 +258,16 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
       recent_cost = std::isfinite(recent_cost) ? 0.9 * recent_cost + 0.1 * cost_sum : cost_sum;
       if (state.episode % c.eval.every == 0 || state.episode == c.episodes) run_eval(state.episode);
       log->flush();
-      if (c.checkpoint_every > 0 && state.episode % c.checkpoint_every == 0 && state.episode < c.episodes)
+      if (c.checkpoint_every > 0 && state.episode % c.checkpoint_every == 0 &&
+          state.episode < c.episodes)
         checkpoint(*agent, dir, state);
       if (bar) {
         const double dt = state.wall_s - wall_before;
         const double rate = dt > 0 ? (state.env_steps - steps_before) / dt : 0.0;
-        const double eta = done_this_call ? dt / done_this_call * (c.episodes - state.episode) : NAN;
-        std::fprintf(stderr, "\r%s: episode %d/%d  %.0f steps/s  cost %.3f  eval mse %.5f  ETA %s   ",
+        const double eta =
+            done_this_call ? dt / done_this_call * (c.episodes - state.episode) : NAN;
+        std::fprintf(stderr,
+                     "\r%s: episode %d/%d  %.0f steps/s  cost %.3f  eval mse %.5f  ETA %s   ",
                      c.name.c_str(), state.episode, c.episodes, rate, recent_cost, last_eval_mse,
                      format_duration(eta).c_str());
         std::fflush(stderr);
@@ -264,9 +275,10 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
     }
   } catch (const DivergenceError& e) {
     result.diverged = true;
-    result.message = fmt::format("diverged in training episode {} ({}); the log up to the last "
-                                 "completed episode is kept in {}", state.episode + 1, e.what(),
-                                 log_path.string());
+    result.message = fmt::format(
+        "diverged in training episode {} ({}); the log up to the last "
+        "completed episode is kept in {}",
+        state.episode + 1, e.what(), log_path.string());
     log->set_attribute("diverged", result.message);
     log->flush();
   }
@@ -296,7 +308,8 @@ std::shared_ptr<Agent> load_agent(const std::string& run_dir) {
       make_experiment_agent(c, cfg.string(), make_experiment_env(c, cfg.string())->spec());
   const fs::path policy = dir / "policy.pt";
   if (!fs::exists(policy))
-    throw ConfigError(run_dir + ": no policy.pt (the run has not finished; `valverl train --resume` it)");
+    throw ConfigError(run_dir +
+                      ": no policy.pt (the run has not finished; `valverl train --resume` it)");
   agent->load_policy(policy.string());
   return agent;
 }

@@ -16,11 +16,11 @@
 // checkpoint-<episode>.bin: written to a temporary name, then renamed).
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <cstdint>
 #include <memory>
 #include <string>
-
-#include <yaml-cpp/yaml.h>
 
 #include "core/agent.h"
 #include "core/config.h"
@@ -30,9 +30,9 @@ namespace valverl {
 
 // The periodic deterministic evaluation: the same references for every agent and seed.
 struct EvalConfig {
-  int every = 25;          // episodes between evaluations (and after the last one)
+  int every = 25;  // episodes between evaluations (and after the last one)
   int episodes = 10;
-  uint64_t seed = 1000;    // fixed: not derived from the run's seed
+  uint64_t seed = 1000;  // fixed: not derived from the run's seed
   // A schedule spec (core/schedule.h), checked against `env:`; empty: the env's own.
   std::string schedule;
 
@@ -41,7 +41,8 @@ struct EvalConfig {
     v("every", every, "training episodes between evaluations", Range{1, 1e9});
     v("episodes", episodes, "episodes per evaluation", Range{1, 1e6});
     v("seed", seed, "evaluation seed (the same for every agent and seed)");
-    v("schedule", schedule, "reference schedule of the evaluation (docs/schedules.md; empty: the env's)");
+    v("schedule", schedule,
+      "reference schedule of the evaluation (docs/schedules.md; empty: the env's)");
   }
 };
 
@@ -60,14 +61,16 @@ struct ExperimentConfig {
     v("name", name, "experiment name");
     v("seed", seed, "seed of the run (networks, exploration, training references)");
     v("episodes", episodes, "training budget in episodes", Range{0, 1e9});
-    v("checkpoint_every", checkpoint_every, "episodes between checkpoints (0: only at the end)", Range{0, 1e9});
+    v("checkpoint_every", checkpoint_every, "episodes between checkpoints (0: only at the end)",
+      Range{0, 1e9});
     v("env", env, "the training task: type and its keys");
     v("agent", agent, "the agent: type and hyperparameters");
     v("guide", guide, "the guide controller (pirl, guide)");
     v("eval", eval, "periodic deterministic evaluation");
   }
   void validate(const YamlReader& r) const {
-    if (!agent || !agent.IsMap()) r.fail("agent", "is missing: an `agent:` mapping with a `type` is required");
+    if (!agent || !agent.IsMap())
+      r.fail("agent", "is missing: an `agent:` mapping with a `type` is required");
   }
 };
 
@@ -80,21 +83,22 @@ YAML::Node resolved_experiment(const ExperimentConfig& c, const std::string& fil
 struct TrainOptions {
   std::string out_dir;
   bool resume = false;
-  std::string command;       // recorded in the run file
-  int progress = -1;         // 1: progress bar, 0: quiet, -1: bar if stderr is a terminal
-  int stop_after = -1;       // stop after this many episodes of this call (tests: interruption)
+  std::string command;  // recorded in the run file
+  int progress = -1;    // 1: progress bar, 0: quiet, -1: bar if stderr is a terminal
+  int stop_after = -1;  // stop after this many episodes of this call (tests: interruption)
 };
 
 struct TrainResult {
-  int episodes = 0;          // completed training episodes (all calls)
+  int episodes = 0;  // completed training episodes (all calls)
   int64_t env_steps = 0;
   EvalResult final_eval;
   bool diverged = false;
-  std::string message;       // why it stopped, if not at the budget
+  std::string message;  // why it stopped, if not at the budget
   double wall_s = 0.0;
 };
 
-TrainResult train(const ExperimentConfig& config, const std::string& file, const TrainOptions& options);
+TrainResult train(const ExperimentConfig& config, const std::string& file,
+                  const TrainOptions& options);
 
 // The env an experiment trains on (`eval_schedule`: evaluation's reference schedule instead
 // of the env's own, if not empty).

@@ -11,17 +11,17 @@
 //   applied PWM clamp_U(clamp_U(u) + N(0, s_ctl)); a commanded u outside U is counted
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
 
-#include <yaml-cpp/yaml.h>
-
 #include "core/config.h"
+#include "core/env.h"
 #include "core/random.h"
 #include "core/registry.h"
-#include "core/env.h"
 #include "core/schedule.h"
 #include "envs/valve_backend.h"
 #include "envs/valve_params.h"
@@ -40,14 +40,14 @@ struct NoiseConfig {
 };
 
 struct EnvConfig {
-  std::string type = "valve";  // registered env: "valve" (simulator), "hardware" (bench)
+  std::string type = "valve";    // registered env: "valve" (simulator), "hardware" (bench)
   std::string valve = "valve1";  // embedded valve name or parameter-file path
   // A registered schedule spec (core/schedule.h, docs/schedules.md): random (one reference
   // per episode, training, section II-C), 5s / 2.5s (the tracking tests of section V-A),
   // steps:1.5s, sine:4s, ...
   std::string schedule = "random";
-  int episode_steps = 100;       // time limit; 100 steps = 5 s
-  double reference_min = 0.1;    // references are uniform in [reference_min, reference_max]
+  int episode_steps = 100;     // time limit; 100 steps = 5 s
+  double reference_min = 0.1;  // references are uniform in [reference_min, reference_max]
   double reference_max = 0.9;
   // How an episode starts: rest (PWM 0 for settle_steps), random (a random PWM in U for
   // settle_steps: a random start angle), continue (where the last episode left the plate).
@@ -92,7 +92,8 @@ inline const std::vector<std::string>& valve_observation_names() {
 
 class ValveEnv : public Env {
  public:
-  ValveEnv(const EnvConfig& config, const ValveParams& valve, std::unique_ptr<ValveBackend> backend);
+  ValveEnv(const EnvConfig& config, const ValveParams& valve,
+           std::unique_ptr<ValveBackend> backend);
 
   Observation reset(std::optional<uint64_t> seed = std::nullopt) override;
   StepResult step(double control) override;

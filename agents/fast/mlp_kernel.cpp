@@ -10,8 +10,7 @@
 // Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh).
 extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n,
                        const int* k, const float* alpha, const float* a, const int* lda,
-                       const float* b, const int* ldb, const float* beta, float* c,
-                       const int* ldc);
+                       const float* b, const int* ldb, const float* beta, float* c, const int* ldc);
 
 namespace valverl {
 
@@ -44,7 +43,8 @@ void relu_mask(float* dz, const float* y, int total) {
   const __m128 zero = _mm_setzero_ps();
   int i = 0;
   for (; i + 4 <= total; i += 4)
-    _mm_storeu_ps(dz + i, _mm_and_ps(_mm_loadu_ps(dz + i), _mm_cmpgt_ps(_mm_loadu_ps(y + i), zero)));
+    _mm_storeu_ps(dz + i,
+                  _mm_and_ps(_mm_loadu_ps(dz + i), _mm_cmpgt_ps(_mm_loadu_ps(y + i), zero)));
   for (; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
 }
 // Dot product and axpy for the single-output layers (Q and the actor's output), where an
@@ -65,7 +65,8 @@ float dot(const float* a, const float* b, int n) {
 void axpy(float alpha, const float* x, float* y, int n) {
   const __m128 a = _mm_set1_ps(alpha);
   int k = 0;
-  for (; k + 4 <= n; k += 4) _mm_storeu_ps(y + k, _mm_add_ps(_mm_loadu_ps(y + k), _mm_mul_ps(a, _mm_loadu_ps(x + k))));
+  for (; k + 4 <= n; k += 4)
+    _mm_storeu_ps(y + k, _mm_add_ps(_mm_loadu_ps(y + k), _mm_mul_ps(a, _mm_loadu_ps(x + k))));
   for (; k < n; ++k) y[k] += alpha * x[k];
 }
 #else
@@ -196,8 +197,7 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
         for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
     }
     // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for.
-    if (l > 0 || w.input_grad)
-      gemm_rm(false, false, n, in, out, dz, wt, 0.0f, w.grad[l].data());
+    if (l > 0 || w.input_grad) gemm_rm(false, false, n, in, out, dz, wt, 0.0f, w.grad[l].data());
   }
 }
 
@@ -210,8 +210,10 @@ FlatAdam::FlatAdam(int64_t n, double lr, double beta1, double beta2, double eps)
 void FlatAdam::step(float* p, const float* g) {
   ++t;
   const float b1 = static_cast<float>(beta1_), b2 = static_cast<float>(beta2_);
-  const float step_size = static_cast<float>(lr_ / (1.0 - std::pow(beta1_, static_cast<double>(t))));
-  const float inv_bc2 = static_cast<float>(1.0 / std::sqrt(1.0 - std::pow(beta2_, static_cast<double>(t))));
+  const float step_size =
+      static_cast<float>(lr_ / (1.0 - std::pow(beta1_, static_cast<double>(t))));
+  const float inv_bc2 =
+      static_cast<float>(1.0 / std::sqrt(1.0 - std::pow(beta2_, static_cast<double>(t))));
   const float eps = static_cast<float>(eps_);
   const int64_t n = static_cast<int64_t>(m.size());
   float* mm = m.data();
@@ -226,7 +228,8 @@ void FlatAdam::step(float* p, const float* g) {
   for (; i + 4 <= n; i += 4) {
     const __m128 gi = _mm_loadu_ps(g + i);
     const __m128 mi = _mm_add_ps(_mm_mul_ps(vb1, _mm_loadu_ps(mm + i)), _mm_mul_ps(c1, gi));
-    const __m128 vi = _mm_add_ps(_mm_mul_ps(vb2, _mm_loadu_ps(vv + i)), _mm_mul_ps(c2, _mm_mul_ps(gi, gi)));
+    const __m128 vi =
+        _mm_add_ps(_mm_mul_ps(vb2, _mm_loadu_ps(vv + i)), _mm_mul_ps(c2, _mm_mul_ps(gi, gi)));
     _mm_storeu_ps(mm + i, mi);
     _mm_storeu_ps(vv + i, vi);
     const __m128 denom = _mm_add_ps(_mm_mul_ps(_mm_sqrt_ps(vi), vbc), ve);

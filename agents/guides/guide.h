@@ -10,10 +10,10 @@
 // (core/registry.h), which also documents its keys for `valverl config --describe`.
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <memory>
 #include <string>
-
-#include <yaml-cpp/yaml.h>
 
 #include "core/env.h"
 #include "core/registry.h"

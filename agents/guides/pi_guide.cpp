@@ -33,11 +33,14 @@ void PiGuide::control_batch(const float* x, int n, int observation_size, float* 
   }
 }
 
-std::string PiGuide::describe() const { return fmt::format("pi(r0={:.4f}, r1={:.4f})", g_.r0, g_.r1); }
+std::string PiGuide::describe() const {
+  return fmt::format("pi(r0={:.4f}, r1={:.4f})", g_.r0, g_.r1);
+}
 
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   std::string type = "pi";
-  if (ctx.config && ctx.config.IsMap() && ctx.config["type"]) type = ctx.config["type"].as<std::string>();
+  if (ctx.config && ctx.config.IsMap() && ctx.config["type"])
+    type = ctx.config["type"].as<std::string>();
   return GuideRegistry::instance().create(type, ctx.file + ": key '" + ctx.key + ".type'", ctx);
 }
 

@@ -18,7 +18,7 @@ struct PiGuideConfig {
   std::string gains = "preset";
   double r0 = 0.0;
   double r1 = 0.0;
-  double zeta = 1.0;        // damping ratio for `design`
+  double zeta = 1.0;         // damping ratio for `design`
   double rise_time_s = 0.8;  // 10-90 % rise time for `design`
 
   template <class V>

@@ -53,12 +53,13 @@ class ScheduledPiGuide : public Guide {
     return (1 - w) * s[k - 1] + w * s[k];
   }
   double control(const Observation& x) const override {
-    const double du = g_.r0 * x[at_.angle] + g_.r1 * x[at_.previous_angle] -
-                      (g_.r0 + g_.r1) * x[at_.reference];
+    const double du =
+        g_.r0 * x[at_.angle] + g_.r1 * x[at_.previous_angle] - (g_.r0 + g_.r1) * x[at_.reference];
     return range_.clamp(x[at_.previous_control] - scale(x[at_.angle]) * du);
   }
   std::string describe() const override {
-    return fmt::format("scheduled_pi(r0={:.4f}, r1={:.4f}, {} breakpoints)", g_.r0, g_.r1, c_.angles.size());
+    return fmt::format("scheduled_pi(r0={:.4f}, r1={:.4f}, {} breakpoints)", g_.r0, g_.r1,
+                       c_.angles.size());
   }
 
  private:
