@@ -146,9 +146,19 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
   if (refs.empty()) return ReturnType::kOk;
   const auto timeout = [&] { return SerialLink::Clock::now() + Ms(config_.sample_timeout_ms); };
   uint8_t seq;
-  link_->send_stop(seq);  // host mode (the last episode may have left the policy running)
-  const uint16_t u_settle = proto::pwm_units(valve_.control_range().clamp(settle_pwm));
   AckWait w;
+  // Each command waits for the sample acknowledging it before the next goes out, as the
+  // host-run bench does: what the board does then follows its ticks, not the host's speed
+  // (a stop and a settle PWM sent back to back reach the board wherever the host's
+  // scheduling puts the second).
+  auto stop = [&] {
+    if (link_->send_stop(seq).status != LinkStatus::kOk) return false;
+    w = link_->wait_ack(seq, timeout());
+    return w.status == AckStatus::kAcked;
+  };
+  if (!stop())  // host mode (the last episode may have left the policy running)
+    return fail("no sample acknowledging the stop before the episode");
+  const uint16_t u_settle = proto::pwm_units(valve_.control_range().clamp(settle_pwm));
   for (int k = 0; k < std::max(1, settle_steps); ++k) {
     if (link_->send_pwm(u_settle, seq).status != LinkStatus::kOk) return fail("cannot send");
     w = link_->wait_ack(seq, timeout());
@@ -195,7 +205,7 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
     if (link_->send_reference({ref_at(k + 1), s.tick + 1}, seq).status != LinkStatus::kOk)
       return fail("cannot send a reference");
   }
-  link_->send_stop(seq);
+  if (!stop()) return fail("no sample acknowledging the stop after the episode");
   return ReturnType::kOk;
 }
 

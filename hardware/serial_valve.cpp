@@ -151,40 +151,63 @@ LinkStatus SerialLink::next_frame(proto::Frame& f, Clock::time_point deadline, I
   }
 }
 
+bool SerialLink::take_info(const proto::Frame& f, proto::InfoPayload& info) {
+  if (f.type != proto::kInfo) return false;
+  if (f.len >= 1 && f.payload[0] != proto::kVersion) {
+    info.version = f.payload[0];
+    return true;  // the caller reports the mismatch
+  }
+  const proto::Error e = proto::parse_info(f, info);
+  if (e == proto::kOk) return true;
+  decoder_.reject(e);
+  return false;
+}
+
 LinkStatus SerialLink::next_info(proto::InfoPayload& info, Clock::time_point deadline) {
   proto::Frame f;
   for (;;) {
     const LinkStatus s = next_frame(f, deadline);
     if (s != LinkStatus::kOk) return s;
-    if (f.type != proto::kInfo) continue;  // samples keep coming every tick
-    if (f.len >= 1 && f.payload[0] != proto::kVersion) {
-      info.version = f.payload[0];
-      return LinkStatus::kOk;  // the caller reports the mismatch
-    }
-    const proto::Error e = proto::parse_info(f, info);
-    if (e == proto::kOk) return LinkStatus::kOk;
-    decoder_.reject(e);
+    if (take_info(f, info)) return LinkStatus::kOk;  // samples keep coming every tick
   }
 }
 
 proto::InfoPayload SerialLink::handshake() {
   const auto deadline = Clock::now() + Ms(config_.boot_timeout_ms);
+  // The Mega resets when the port opens and its bootloader runs ~1-2 s, deaf to pings: while
+  // the board says nothing, ping every 250 ms. Once it sends samples its firmware runs and
+  // hears a ping, so one is repeated only after kRepingTicks of the board's own ticks pass
+  // unanswered (line noise ate it). Counted in ticks, not on the host's clock: a host (or an
+  // emulated board) slowed by load does not ping twice, so the board sees the same bytes at
+  // the same ticks whatever the machine's load.
+  constexpr uint32_t kRepingTicks = 5;
   proto::InfoPayload info;
   for (;;) {
     const IoResult w = send_ping();
     if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
       throw BackendError("bench " + config_.port + ": cannot write: " + w.describe());
-    // The Mega resets when the port opens and its bootloader runs ~1-2 s: ping repeatedly.
-    const auto retry = std::min(deadline, Clock::now() + Ms(250));
-    const LinkStatus s = next_info(info, retry);
-    if (s == LinkStatus::kOk) break;
-    if (s != LinkStatus::kTimeout)
-      throw BackendError("bench " + config_.port + ": link lost during handshake (" +
-                         link_status_name(s) + ")");
-    if (Clock::now() >= deadline)
-      throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
-                         std::to_string(config_.boot_timeout_ms) +
-                         " ms (wrong port or baud rate, firmware not flashed?)");
+    const auto silent_retry = std::min(deadline, Clock::now() + Ms(250));
+    bool heard = false, answered = false;
+    uint32_t first_tick = 0;
+    for (;;) {
+      proto::Frame f;
+      const LinkStatus s = next_frame(f, heard ? deadline : silent_retry);
+      if (s == LinkStatus::kTimeout && !heard && Clock::now() < deadline) break;  // ping again
+      if (s == LinkStatus::kTimeout || (s == LinkStatus::kOk && Clock::now() >= deadline))
+        throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
+                           std::to_string(config_.boot_timeout_ms) +
+                           " ms (wrong port or baud rate, firmware not flashed?)");
+      if (s != LinkStatus::kOk)
+        throw BackendError("bench " + config_.port + ": link lost during handshake (" +
+                           link_status_name(s) + ")");
+      if ((answered = take_info(f, info))) break;
+      proto::SamplePayload sample;
+      if (f.type != proto::kSample || proto::parse_sample(f, sample) != proto::kOk) continue;
+      if (!heard) first_tick = sample.tick;
+      heard = true;
+      if (sample.tick - first_tick >= kRepingTicks) break;  // ping again
+    }
+    if (answered) break;
   }
   if (info.version != proto::kVersion)
     throw BackendError("bench " + config_.port + ": firmware speaks protocol version " +

@@ -116,6 +116,8 @@ class SerialLink {
 
  private:
   IoResult write_frame(const uint8_t* buf, uint8_t n);
+  // An info frame (a version mismatch included) into `info`; false for any other frame.
+  bool take_info(const proto::Frame& f, proto::InfoPayload& info);
   uint8_t next_seq() { return ++seq_; }
 
   HardwareConfig config_;

@@ -128,12 +128,11 @@ struct Sim {
   // The host got a frame it reacts to and has not spoken since: simulated time stands still.
   std::atomic<bool> awaiting_host{false};
   // Under delayed_mutex:
-  bool answer_due = false;             // the host's last frame was a request not yet answered
-  uint64_t requests = 0, answers = 0;  // the host's requests so far, and their answers
-  bool command_pending = false;        // a host command no sample has acknowledged yet
-  avr_cycle_count_t react_end = 0;     // the cycle the host got the frame it reacts to
-  uint8_t command_seq = 0;             // that command's sequence number
-  double free_until_s = -1.0;          // "run MS": no lockstep waits until then
+  bool answer_due = false;          // the host's last frame was a request not yet answered
+  bool command_pending = false;     // a host command no sample has acknowledged yet
+  avr_cycle_count_t react_end = 0;  // the cycle the host got the frame it reacts to
+  uint8_t command_seq = 0;          // that command's sequence number
+  double free_until_s = -1.0;       // "run MS": no lockstep waits until then
   uint64_t inferences = 0, infer_min = 0, infer_max = 0, infer_sum = 0;
   avr_cycle_count_t infer_start = 0;
   uint64_t lockstep_waits = 0, lockstep_timeouts = 0;
@@ -204,17 +203,13 @@ void on_host_byte(avr_irq_t*, uint32_t value, void*) {
     g.awaiting_host = false;
     // The host is synchronous: it waits for what its last frame asked for, the answer to a
     // request or the sample acknowledging a command. A later frame means it no longer waits
-    // for the earlier one (a ping repeated after its wall-clock retry time, say).
-    // The firmware answers requests in order, so the host's last request is answered by the
-    // answer that makes the counts equal (a ping repeated before the first answer was read
-    // has two answers on the way, and the host waits for the second one's).
+    // for the earlier one. It takes the first answer that comes (a repeated ping has two on
+    // the way, and the host goes on with the first).
     if (valverl::proto::expects_answer(f.type)) {
-      ++g.requests;
       g.answer_due = true;
       g.command_pending = false;
     } else if (acknowledged_by_samples(f.type)) {
       g.answer_due = false;
-      g.answers = g.requests;  // it no longer waits for any answer
       g.command_seq = f.seq;
       g.command_pending = true;
     }
@@ -236,10 +231,8 @@ void host_got(const valverl::proto::Frame& f) {
                  f.payload[0] | f.payload[1] << 8 | f.payload[2] << 16 |
                      static_cast<uint32_t>(f.payload[3]) << 24);
   if (!sample) {
-    const bool awaited = g.answer_due && g.answers + 1 == g.requests;
-    if (g.answers < g.requests) ++g.answers;
-    if (awaited) g.answer_due = false;
-    if (!awaited) return;  // an answer the host no longer waits for: it does not react to it
+    if (!g.answer_due) return;  // an answer the host no longer waits for: it does not react to it
+    g.answer_due = false;
   }
   if (g.command_pending && sample && f.len >= 14 && f.payload[13] == g.command_seq)
     g.command_pending = false;  // payload[13]: ack_seq
