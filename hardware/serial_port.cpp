@@ -6,6 +6,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 
 namespace valverl {
@@ -135,10 +136,17 @@ IoResult SerialPort::write(const uint8_t* data, size_t n, std::chrono::milliseco
 }
 
 IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadline) {
-  bool polled_readable = false;
+  // poll() waits in slices, with a read() after each: a wakeup the tty layer loses then costs
+  // one slice, not the rest of the deadline. Under heavy load the emulated bench saw a sample
+  // wait in the pty for 10 s (its give-up time) while the host waited for it in poll().
+  constexpr int kPollSliceMs = 20;
+  bool polled_readable = false, slice_expired = false;
   for (;;) {
     const ssize_t k = ::read(fd_, buf, capacity);
-    if (k > 0) return {LinkStatus::kOk, static_cast<size_t>(k), 0};
+    if (k > 0) {
+      if (slice_expired) ++late_wakeups_;
+      return {LinkStatus::kOk, static_cast<size_t>(k), 0};
+    }
     if (k < 0 && errno == EINTR) continue;
     if (k < 0 && errno != EAGAIN) return from_errno(errno);
     // A raw tty with VMIN = 0 returns 0 when it has no data, so 0 is only end-of-file
@@ -147,9 +155,9 @@ IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadl
     pollfd p{fd_, POLLIN, 0};
     const int ms = remaining_ms(deadline);
     if (ms == 0) return {LinkStatus::kTimeout, 0, 0};
-    const int rc = ::poll(&p, 1, ms);
+    const int rc = ::poll(&p, 1, std::min(ms, kPollSliceMs));
     if (rc < 0 && errno != EINTR) return from_errno(errno);
-    if (rc == 0) return {LinkStatus::kTimeout, 0, 0};
+    slice_expired = rc == 0;
     // POLLHUP without POLLIN: nothing left to read, the other end closed.
     if (rc > 0 && (p.revents & (POLLHUP | POLLERR | POLLNVAL)) && !(p.revents & POLLIN))
       return {LinkStatus::kDisconnected, 0, EIO};

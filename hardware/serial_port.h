@@ -56,10 +56,14 @@ class SerialPort {
   void discard_input();
 
   const std::string& device() const { return device_; }
+  // Reads that found data right after a poll() slice had expired without waking: the tty
+  // layer dropped a wakeup (seen on a pty under heavy load), and the slice recovered it.
+  uint64_t late_wakeups() const { return late_wakeups_; }
 
  private:
   std::string device_;
   int fd_ = -1;
+  uint64_t late_wakeups_ = 0;
 };
 
 }  // namespace valverl

@@ -45,23 +45,23 @@ IoResult SerialLink::send_pwm(uint16_t pwm, uint8_t& seq) {
 }
 IoResult SerialLink::send_range(const proto::RangePayload& r) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_range(next_seq(), r, buf));
+  return write_frame(buf, proto::encode_range(next_request(), r, buf));
 }
 IoResult SerialLink::send_calibration(const proto::CalibrationPayload& c) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_calibration(next_seq(), c, buf));
+  return write_frame(buf, proto::encode_calibration(next_request(), c, buf));
 }
 IoResult SerialLink::send_pi(const proto::PiPayload& g) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_pi(next_seq(), g, buf));
+  return write_frame(buf, proto::encode_pi(next_request(), g, buf));
 }
 IoResult SerialLink::send_ping() {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_ping(next_seq(), buf));
+  return write_frame(buf, proto::encode_ping(next_request(), buf));
 }
 IoResult SerialLink::send_eval(const proto::EvalPayload& e) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_eval(next_seq(), e, buf));
+  return write_frame(buf, proto::encode_eval(next_request(), e, buf));
 }
 IoResult SerialLink::send_stop(uint8_t& seq) {
   uint8_t buf[proto::kMaxFrame];
@@ -83,15 +83,15 @@ IoResult SerialLink::send_reference(const proto::ReferencePayload& r, uint8_t& s
 }
 IoResult SerialLink::send_model_begin(uint16_t size, uint16_t crc) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_begin(next_seq(), size, crc, buf));
+  return write_frame(buf, proto::encode_model_begin(next_request(), size, crc, buf));
 }
 IoResult SerialLink::send_model_chunk(uint16_t offset, const uint8_t* data, uint8_t n) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_chunk(next_seq(), offset, data, n, buf));
+  return write_frame(buf, proto::encode_model_chunk(next_request(), offset, data, n, buf));
 }
 IoResult SerialLink::send_model_commit() {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_commit(next_seq(), buf));
+  return write_frame(buf, proto::encode_model_commit(next_request(), buf));
 }
 
 AckWait SerialLink::wait_ack(uint8_t seq, Clock::time_point deadline, const SampleCheck& check) {
@@ -130,7 +130,9 @@ AckWait SerialLink::wait_ack(uint8_t seq, Clock::time_point deadline, const Samp
 LinkStatus SerialLink::next_of_type(uint8_t type, proto::Frame& f, Clock::time_point deadline) {
   for (;;) {
     const LinkStatus s = next_frame(f, deadline);
-    if (s != LinkStatus::kOk || f.type == type) return s;
+    if (s != LinkStatus::kOk) return s;
+    // An answer counts only with the seq of the last request (a late one answers another).
+    if (f.type == type && (!proto::is_answer(type) || f.seq == request_seq_)) return s;
   }
 }
 
@@ -155,8 +157,9 @@ bool SerialLink::take_info(const proto::Frame& f, proto::InfoPayload& info) {
   if (f.type != proto::kInfo) return false;
   if (f.len >= 1 && f.payload[0] != proto::kVersion) {
     info.version = f.payload[0];
-    return true;  // the caller reports the mismatch
+    return true;  // the caller reports the mismatch (an older firmware's seq means nothing)
   }
+  if (f.seq != request_seq_) return false;  // the answer to an earlier request
   const proto::Error e = proto::parse_info(f, info);
   if (e == proto::kOk) return true;
   decoder_.reject(e);
@@ -243,7 +246,10 @@ SerialValve::~SerialValve() {
 std::string SerialValve::describe() const { return "bench " + valve_.name + " on " + config_.port; }
 
 void SerialValve::connect() {
-  if (!link_) link_ = std::make_unique<SerialLink>(config_);
+  if (!link_) {
+    link_ = std::make_unique<SerialLink>(config_);
+    wakeups_seen_ = 0;
+  }
   try {
     info_ = link_->handshake();
   } catch (...) {
@@ -329,6 +335,8 @@ ReturnType SerialValve::wait_sample(uint8_t seq, const char* what, proto::Sample
     return true;
   });
   stats_.stale += w.stale;
+  stats_.late_wakeups += link_->late_wakeups() - wakeups_seen_;
+  wakeups_seen_ = link_->late_wakeups();
   if (w.status == AckStatus::kAborted) return fail(why);
   if (too_many_errors()) return fail(why);
   if (w.status == AckStatus::kTimeout)

@@ -113,18 +113,22 @@ class SerialLink {
   proto::Decoder& decoder() { return decoder_; }
   const HardwareConfig& config() const { return config_; }
   std::string error_summary() const;  // "bad CRC 2, bad length 1, ..."
+  uint64_t late_wakeups() const { return port_.late_wakeups(); }
 
  private:
   IoResult write_frame(const uint8_t* buf, uint8_t n);
   // An info frame (a version mismatch included) into `info`; false for any other frame.
   bool take_info(const proto::Frame& f, proto::InfoPayload& info);
   uint8_t next_seq() { return ++seq_; }
+  // A request's seq, which its answer carries back (protocol.h).
+  uint8_t next_request() { return request_seq_ = next_seq(); }
 
   HardwareConfig config_;
   SerialPort port_;
   proto::Decoder decoder_;
   uint8_t seq_ = 0;
-  uint8_t rx_[256];  // bytes read but not yet given to the decoder
+  uint8_t request_seq_ = 0;  // the last request's seq
+  uint8_t rx_[256];          // bytes read but not yet given to the decoder
   size_t rx_len_ = 0, rx_pos_ = 0;
 };
 
@@ -137,6 +141,7 @@ struct LinkStats {
   uint64_t missed = 0;          // ticks skipped between returned samples
   uint64_t episode_missed = 0;  // this episode's missed ticks
   uint32_t episode_errors = 0;  // this episode's corrupted or rejected frames
+  uint64_t late_wakeups = 0;    // reads that poll() did not wake for (SerialPort::late_wakeups)
 };
 
 class SerialValve : public ValveBackend {
@@ -175,7 +180,8 @@ class SerialValve : public ValveBackend {
   proto::InfoPayload info_;
   proto::SamplePayload last_;
   bool have_last_ = false;
-  bool failed_ = false;  // a fault ended the episode: the next one handshakes again
+  bool failed_ = false;        // a fault ended the episode: the next one handshakes again
+  uint64_t wakeups_seen_ = 0;  // link_->late_wakeups() already counted in stats_
   std::string error_;
   SerialLink::Clock::time_point last_time_{};
   uint16_t commanded_ = 0;  // last PWM sent, 1/10000

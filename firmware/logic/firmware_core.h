@@ -177,7 +177,7 @@ class FirmwareCore {
       eval_pending_ = false;
       const proto::PolicyOutPayload o = infer(eval_input_);
       uint8_t buf[proto::kMaxFrame];
-      transmit(buf, proto::encode_policy_out(tx_seq_++, o, buf));
+      transmit(buf, proto::encode_policy_out(answer_seq_, o, buf));
     }
     if (ticks_since_command_ < 255) ++ticks_since_command_;
     if (ticks_since_command_ >= proto::kWatchdogTicks && !tripped_) {
@@ -309,6 +309,7 @@ class FirmwareCore {
 
   void on_frame(const proto::Frame& f) {
     proto::Error e = proto::kErrUnknownType;
+    if (proto::expects_answer(f.type)) answer_seq_ = f.seq;  // what its answer carries
     const bool onboard = mode_ == proto::kModeOnboard;
     switch (f.type) {
       case proto::kCmdPwm: {
@@ -504,7 +505,7 @@ class FirmwareCore {
     a.status = status;
     a.next = cursor_;
     uint8_t buf[proto::kMaxFrame];
-    transmit(buf, proto::encode_model_ack(tx_seq_++, a, buf));
+    transmit(buf, proto::encode_model_ack(answer_seq_, a, buf));
   }
 
   void store() {
@@ -531,7 +532,7 @@ class FirmwareCore {
     i.pi_configured = pi_configured(settings_.pi) ? 1 : 0;
     i.last_cycles = last_cycles_;
     uint8_t buf[proto::kMaxFrame];
-    transmit(buf, proto::encode_info(tx_seq_++, i, buf));
+    transmit(buf, proto::encode_info(answer_seq_, i, buf));
   }
 
   void transmit(const uint8_t* buf, uint8_t n) {
@@ -553,7 +554,8 @@ class FirmwareCore {
   uint16_t raw_ = 0, angle_ = 0;
   uint8_t ticks_since_command_ = proto::kWatchdogTicks;
   uint8_t ack_seq_ = 0;
-  uint8_t tx_seq_ = 0;
+  uint8_t tx_seq_ = 0;      // samples' frame counter
+  uint8_t answer_seq_ = 0;  // seq of the last request: the frame seq of its answer
   uint32_t tick_ = 0;
   uint32_t rx_errors_seen_ = 0;
   // On-board mode.

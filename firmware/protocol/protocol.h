@@ -5,9 +5,11 @@
 // Frame:  0xA5 | len | type | seq | payload[len] | crc_lo | crc_hi
 //   len  payload bytes (0..kMaxPayload); a larger len is rejected at once, so garbage that
 //        happens to contain 0xA5 rarely swallows the bytes after it
-//   seq  the sender's frame counter (mod 256); a sample frame also echoes the seq of the
-//        last PWM command the firmware applied (ack_seq), which is how the host knows
-//        which sample followed its command
+//   seq  the sender's frame counter (mod 256); an answer (info, policy out, model ack)
+//        carries the seq of the request it answers, so a late answer to an earlier request
+//        (a repeated ping's) is never taken for the answer to the next; a sample frame
+//        echoes the seq of the last command the firmware applied in its payload (ack_seq),
+//        which is how the host knows which sample followed its command
 //   crc  CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over len, type, seq and payload
 // Multi-byte fields are little-endian (the AVR's and x86's order).
 //
@@ -23,7 +25,8 @@ namespace valverl {
 namespace proto {
 
 constexpr uint8_t kStart = 0xA5;
-constexpr uint8_t kVersion = 2;  // bumped on any incompatible change (2: on-board control)
+// Bumped on any incompatible change (2: on-board control; 3: answers carry their request's seq).
+constexpr uint8_t kVersion = 3;
 constexpr uint8_t kMaxPayload = 24;
 constexpr uint8_t kHeaderSize = 4;  // start, len, type, seq
 constexpr uint8_t kMaxFrame = kHeaderSize + kMaxPayload + 2;

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hardware/bench_build.h"
@@ -53,21 +54,39 @@ struct TraceEvent {
 class Emulator {
  public:
   struct Options {
-    std::string valve = "valve1";
-    double speed = 10.0;
-    bool blank_eeprom = false;
+    std::string valve;
+    double speed;  // simulated seconds per wall second (paced mode)
+    bool blank_eeprom;
     std::string trace;  // file for the emulator's event trace
     std::vector<std::string> extra;
     // Hold simulated time until the host answers each sample (--lockstep-ms 500, less than
     // the tests' 2000 ms sample timeout: a sample lost on the line costs one wait, not the
     // link): the tests then do not depend on how fast a loaded CI machine schedules the host.
     // (Speed-paced mode only: in virtual time the emulator always waits for the host.)
-    bool lockstep = true;
-    bool virtual_time = true;  // --virtual: the default; false: paced to `speed`
-    std::string model;         // a model file in the flash's model region (as avrdude writes)
-    bool boot = true;          // the bootloader's SPM service (uploads work)
-    bool no_pi = false;        // the EEPROM holds no fallback PI
-    std::string elf;           // another firmware ELF (the Arduino sketch's); empty: the CMake one
+    bool lockstep;
+    bool virtual_time;  // --virtual: the default; false: paced to `speed`
+    std::string model;  // a model file in the flash's model region (as avrdude writes)
+    bool boot;          // the bootloader's SPM service (uploads work)
+    bool no_pi;         // the EEPROM holds no fallback PI
+    std::string elf;    // another firmware ELF (the Arduino sketch's); empty: the CMake one
+
+    // The fields in order, the later ones optional: a constructor rather than aggregate
+    // initialisation, so that leaving the tail out is not a missing-initialiser warning.
+    Options(std::string valve_ = "valve1", double speed_ = 10.0, bool blank_eeprom_ = false,
+            std::string trace_ = "", std::vector<std::string> extra_ = {}, bool lockstep_ = true,
+            bool virtual_time_ = true, std::string model_ = "", bool boot_ = true,
+            bool no_pi_ = false, std::string elf_ = "")
+        : valve(std::move(valve_)),
+          speed(speed_),
+          blank_eeprom(blank_eeprom_),
+          trace(std::move(trace_)),
+          extra(std::move(extra_)),
+          lockstep(lockstep_),
+          virtual_time(virtual_time_),
+          model(std::move(model_)),
+          boot(boot_),
+          no_pi(no_pi_),
+          elf(std::move(elf_)) {}
   };
 
   explicit Emulator(const Options& o) {

@@ -269,8 +269,14 @@ TEST(FilOnboard, OnboardTrackingMatchesTheHostRunPolicy) {
   EvalResult host_run, on_board;
   {
     Emulator emu({"valve1", 1.0, false, "", {"--seed", "5"}, true, true, exported()});
-    ValveEnv env(c, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+    auto backend = std::make_unique<SerialValve>(config_for(emu), valve);
+    const SerialValve& sv = *backend;
+    ValveEnv env(c, valve, std::move(backend));
     host_run = evaluate(env, load_policy(run), episodes, 3);
+    std::printf("[ measured ] host-run: %llu samples, %llu stale, %llu reads poll() did not wake\n",
+                static_cast<unsigned long long>(sv.stats().samples),
+                static_cast<unsigned long long>(sv.stats().stale),
+                static_cast<unsigned long long>(sv.stats().late_wakeups));
   }
   uint8_t flags = 0;
   std::string emu_out;

@@ -15,6 +15,7 @@ struct RecordingHal : fw::Hal {
   std::vector<uint16_t> pwm_writes;
   std::vector<SamplePayload> samples;
   std::vector<InfoPayload> infos;
+  std::vector<uint8_t> answer_seqs;  // the frame seq of every answer
   std::vector<uint8_t> eeprom = std::vector<uint8_t>(fw::kEepromSize, 0xFF);
   Decoder out;
   bool tx_full = false;
@@ -33,6 +34,7 @@ struct RecordingHal : fw::Hal {
         InfoPayload info;
         PolicyOutPayload o;
         ModelAckPayload a;
+        if (is_answer(f.type)) answer_seqs.push_back(f.seq);
         if (parse_sample(f, s) == kOk)
           samples.push_back(s);
         else if (parse_info(f, info) == kOk)
@@ -220,6 +222,20 @@ TEST_F(FirmwareCoreTest, WatchdogResetIsReportedUntilAPing) {
   ASSERT_EQ(hal.infos.size(), 1u);
   EXPECT_TRUE(hal.infos[0].flags & kFlagWatchdogReset);  // told once, in the answer
   EXPECT_FALSE(tick().flags & kFlagWatchdogReset);
+}
+
+// The host tells the answer to its last request from a late one by the seq (protocol v3).
+TEST_F(FirmwareCoreTest, AnAnswerCarriesTheSeqOfItsRequest) {
+  const fw::Settings s = valve_settings();
+  boot(&s);
+  feed(encode_ping(41, buf));
+  feed(encode_ping(42, buf));
+  command(100);  // a command between requests does not change what answers carry
+  tick();
+  feed(encode_range(200, RangePayload{0, 8000}, buf));
+  feed(encode_eval(7, EvalPayload{1000, 2000, 2000, 0}, buf));
+  tick();  // the evaluation is answered at the tick
+  EXPECT_EQ(hal.answer_seqs, (std::vector<uint8_t>{41, 42, 200, 7}));
 }
 
 TEST_F(FirmwareCoreTest, RejectedFramesRaiseTheRxFlagOnce) {

@@ -22,11 +22,14 @@ namespace {
 using namespace proto;
 
 // A board double: answers pings with `info` and each PWM command with one sample; `corrupt`
-// extra frames with a wrong CRC are sent before each sample; `tick_of(n)` numbers the n-th.
+// extra frames with a wrong CRC are sent before each sample; `tick_of(n)` numbers the n-th;
+// `late_answer` sends, before each ping's answer, a stale one (another request's seq, the
+// range of another valve), as a board answering an earlier, repeated ping would.
 class FakeBoard {
  public:
   InfoPayload info;
   int corrupt = 0;
+  bool late_answer = false;
   std::function<uint32_t(uint32_t)> tick_of = [](uint32_t n) { return n; };
 
   FakeBoard() {
@@ -69,7 +72,12 @@ class FakeBoard {
         while (d.next(f)) {
           uint8_t out[kMaxFrame];
           if (f.type == kCmdPing) {
-            send(out, encode_info(++seq, info, out));
+            if (late_answer) {
+              InfoPayload stale = info;
+              stale.pwm_max = 5000;
+              send(out, encode_info(static_cast<uint8_t>(f.seq - 1), stale, out));
+            }
+            send(out, encode_info(f.seq, info, out));  // an answer carries its request's seq
           } else if (f.type == kCmdPwm) {
             SamplePayload s;
             s.tick = tick_of(n++);
@@ -118,6 +126,16 @@ TEST(SerialValveFaults, AnotherProtocolVersionIsRefused) {
   EXPECT_NE(e.find("firmware speaks protocol version " + std::to_string(kVersion + 1)),
             std::string::npos)
       << e;
+}
+
+// The answer to an earlier request (a repeated ping's) is not the answer to the last one:
+// without the seq check the stale info's range (another valve's) would refuse the board.
+TEST(SerialValveFaults, ALateAnswerIsNotTakenForTheAnswerToTheLastRequest) {
+  FakeBoard board;
+  board.late_answer = true;
+  board.start();
+  SerialValve v(config_for(board), load_valve("valve1"));
+  EXPECT_EQ(v.firmware_info().pwm_max, 8000);
 }
 
 TEST(SerialValveFaults, AnotherRangeIsRefused) {

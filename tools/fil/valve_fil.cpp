@@ -129,6 +129,7 @@ struct Sim {
   std::atomic<bool> awaiting_host{false};
   // Under delayed_mutex:
   bool answer_due = false;          // the host's last frame was a request not yet answered
+  uint8_t request_seq = 0;          // that request's seq, which its answer carries
   bool command_pending = false;     // a host command no sample has acknowledged yet
   avr_cycle_count_t react_end = 0;  // the cycle the host got the frame it reacts to
   uint8_t command_seq = 0;          // that command's sequence number
@@ -203,10 +204,12 @@ void on_host_byte(avr_irq_t*, uint32_t value, void*) {
     g.awaiting_host = false;
     // The host is synchronous: it waits for what its last frame asked for, the answer to a
     // request or the sample acknowledging a command. A later frame means it no longer waits
-    // for the earlier one. It takes the first answer that comes (a repeated ping has two on
-    // the way, and the host goes on with the first).
+    // for the earlier one. It takes only the answer to its last request, which carries that
+    // request's seq (a repeated ping has two answers on the way; the host waits for the
+    // second).
     if (valverl::proto::expects_answer(f.type)) {
       g.answer_due = true;
+      g.request_seq = f.seq;
       g.command_pending = false;
     } else if (acknowledged_by_samples(f.type)) {
       g.answer_due = false;
@@ -231,7 +234,8 @@ void host_got(const valverl::proto::Frame& f) {
                  f.payload[0] | f.payload[1] << 8 | f.payload[2] << 16 |
                      static_cast<uint32_t>(f.payload[3]) << 24);
   if (!sample) {
-    if (!g.answer_due) return;  // an answer the host no longer waits for: it does not react to it
+    // An answer the host no longer waits for: it does not react to it.
+    if (!g.answer_due || f.seq != g.request_seq) return;
     g.answer_due = false;
   }
   if (g.command_pending && sample && f.len >= 14 && f.payload[13] == g.command_seq)
