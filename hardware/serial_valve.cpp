@@ -185,6 +185,9 @@ proto::InfoPayload SerialLink::handshake() {
   // the same ticks whatever the machine's load.
   constexpr uint32_t kRepingTicks = 5;
   proto::InfoPayload info;
+  // The firmware reports a watchdog reset once, in its first answer to a ping: after a
+  // repeated ping that is an earlier ping's answer, so the flag is kept from any of them.
+  uint8_t reset_seen = 0;
   for (;;) {
     const IoResult w = send_ping();
     if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
@@ -203,6 +206,9 @@ proto::InfoPayload SerialLink::handshake() {
       if (s != LinkStatus::kOk)
         throw BackendError("bench " + config_.port + ": link lost during handshake (" +
                            link_status_name(s) + ")");
+      proto::InfoPayload any;
+      if (f.type == proto::kInfo && proto::parse_info(f, any) == proto::kOk)
+        reset_seen |= any.flags & proto::kFlagWatchdogReset;
       if ((answered = take_info(f, info))) break;
       proto::SamplePayload sample;
       if (f.type != proto::kSample || proto::parse_sample(f, sample) != proto::kOk) continue;
@@ -216,6 +222,7 @@ proto::InfoPayload SerialLink::handshake() {
     throw BackendError("bench " + config_.port + ": firmware speaks protocol version " +
                        std::to_string(info.version) + ", this host version " +
                        std::to_string(proto::kVersion) + ": flash firmware/ of this build");
+  info.flags |= reset_seen;
   return info;
 }
 

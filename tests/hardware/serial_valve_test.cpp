@@ -75,6 +75,7 @@ class FakeBoard {
             if (late_answer) {
               InfoPayload stale = info;
               stale.pwm_max = 5000;
+              stale.flags |= kFlagWatchdogReset;  // told once, in the first answer
               send(out, encode_info(static_cast<uint8_t>(f.seq - 1), stale, out));
             }
             send(out, encode_info(f.seq, info, out));  // an answer carries its request's seq
@@ -129,13 +130,16 @@ TEST(SerialValveFaults, AnotherProtocolVersionIsRefused) {
 }
 
 // The answer to an earlier request (a repeated ping's) is not the answer to the last one:
-// without the seq check the stale info's range (another valve's) would refuse the board.
+// without the seq check the stale info's range (another valve's) would refuse the board. Its
+// watchdog-reset flag still counts.
 TEST(SerialValveFaults, ALateAnswerIsNotTakenForTheAnswerToTheLastRequest) {
   FakeBoard board;
   board.late_answer = true;
   board.start();
   SerialValve v(config_for(board), load_valve("valve1"));
   EXPECT_EQ(v.firmware_info().pwm_max, 8000);
+  // A watchdog reset the board reported only in the earlier answer is not lost.
+  EXPECT_TRUE(v.firmware_info().flags & kFlagWatchdogReset);
 }
 
 TEST(SerialValveFaults, AnotherRangeIsRefused) {
