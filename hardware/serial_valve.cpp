@@ -1,5 +1,6 @@
 #include "hardware/serial_valve.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -311,7 +312,8 @@ ReturnType SerialValve::fail(const std::string& why, bool disconnected) {
 }
 
 ReturnType SerialValve::wait_sample(uint8_t seq, const char* what, proto::SamplePayload& out) {
-  const auto deadline = SerialLink::Clock::now() + Ms(config_.sample_timeout_ms);
+  const auto waited_from = SerialLink::Clock::now();
+  const auto deadline = waited_from + Ms(config_.sample_timeout_ms);
   std::string why;
   auto too_many_errors = [&] {
     const uint32_t errors = link_->decoder().frame_errors() - errors_at_episode_start_;
@@ -342,6 +344,9 @@ ReturnType SerialValve::wait_sample(uint8_t seq, const char* what, proto::Sample
     return true;
   });
   stats_.stale += w.stale;
+  stats_.max_wait_ms = std::max(
+      stats_.max_wait_ms,
+      std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - waited_from).count());
   stats_.late_wakeups += link_->late_wakeups() - wakeups_seen_;
   wakeups_seen_ = link_->late_wakeups();
   if (w.status == AckStatus::kAborted) return fail(why);
@@ -400,6 +405,10 @@ ReturnType SerialValve::write_read(double pwm, Rng&, ValveSample& out) {
   }
   // The task already clamps to U; this clamp is the host's own guarantee.
   const uint16_t u = proto::pwm_units(valve_.control_range().clamp(std::isfinite(pwm) ? pwm : 0.0));
+  if (have_last_)
+    stats_.max_host_ms = std::max(
+        stats_.max_host_ms,
+        std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - last_time_).count());
   uint8_t seq;
   const IoResult w = link_->send_pwm(u, seq);
   if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)

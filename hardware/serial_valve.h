@@ -142,6 +142,8 @@ struct LinkStats {
   uint64_t episode_missed = 0;  // this episode's missed ticks
   uint32_t episode_errors = 0;  // this episode's corrupted or rejected frames
   uint64_t late_wakeups = 0;    // reads that poll() did not wake for (SerialPort::late_wakeups)
+  double max_wait_ms = 0.0;     // longest wall-clock wait for an acknowledged sample
+  double max_host_ms = 0.0;     // longest from a sample to the host's next command (its own time)
 };
 
 class SerialValve : public ValveBackend {

@@ -273,10 +273,13 @@ TEST(FilOnboard, OnboardTrackingMatchesTheHostRunPolicy) {
     const SerialValve& sv = *backend;
     ValveEnv env(c, valve, std::move(backend));
     host_run = evaluate(env, load_policy(run), episodes, 3);
-    std::printf("[ measured ] host-run: %llu samples, %llu stale, %llu reads poll() did not wake\n",
-                static_cast<unsigned long long>(sv.stats().samples),
-                static_cast<unsigned long long>(sv.stats().stale),
-                static_cast<unsigned long long>(sv.stats().late_wakeups));
+    std::printf(
+        "[ measured ] host-run: %llu samples, %llu stale, %llu reads poll() did not wake; "
+        "longest wait for a sample %.0f ms, longest host step %.0f ms (wall)\n",
+        static_cast<unsigned long long>(sv.stats().samples),
+        static_cast<unsigned long long>(sv.stats().stale),
+        static_cast<unsigned long long>(sv.stats().late_wakeups), sv.stats().max_wait_ms,
+        sv.stats().max_host_ms);
   }
   uint8_t flags = 0;
   std::string emu_out;

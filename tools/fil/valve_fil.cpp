@@ -328,16 +328,23 @@ void lockstep_wait() {
   // has read everything and still says nothing within W is given up. A "run MS" on standard
   // input (a host silent on purpose) ends the wait here, at the frame it last got.
   const auto long_until = start + std::chrono::seconds(60);
+  const auto window = until - start;
+  auto idle_since = start;  // virtual time: since when the host has had nothing unread
   for (;;) {
     avr_raise_irq(g.uart_xon, 1);
     poll_control(sim_time(g.avr));
     if (!g.awaiting_host || g_stop) break;
     const auto now = Clock::now();
-    // Not given up while bytes are still on their way either way (the host has not read the
-    // frame, or uart_pty's thread has not yet taken the host's answer from the pty).
-    if (now >= until &&
-        !(g.opt.virtual_time && (host_has_unread() || link_backlog()) && now < long_until))
-      break;
+    if (!g.opt.virtual_time) {
+      if (now >= until) break;
+    } else {
+      // Not given up while bytes are still on their way either way (the host has not read
+      // the frame, or uart_pty's thread has not yet taken the host's answer from the pty),
+      // nor until the host has had nothing to read for the whole window: a host that read
+      // its sample late (descheduled, or a wakeup the pty lost) still gets its full time.
+      if (host_has_unread() || link_backlog()) idle_since = now;
+      if (now - idle_since >= window || now >= long_until) break;
+    }
     std::this_thread::sleep_for(std::chrono::microseconds(50));
   }
   if (g.awaiting_host && !g_stop) {
