@@ -202,6 +202,7 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
     out.steps.push_back(r);
     ++k;
     expected = s.tick + 1;
+    if (k == n) break;  // the stop follows (a reference sent now would race it to the board)
     if (link_->send_reference({ref_at(k + 1), s.tick + 1}, seq).status != LinkStatus::kOk)
       return fail("cannot send a reference");
   }
