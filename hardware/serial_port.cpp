@@ -136,9 +136,10 @@ IoResult SerialPort::write(const uint8_t* data, size_t n, std::chrono::milliseco
 }
 
 IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadline) {
-  // poll() waits in slices, with a read() after each: a wakeup the tty layer loses then costs
-  // one slice, not the rest of the deadline. Under heavy load the emulated bench saw a sample
-  // wait in the pty for 10 s (its give-up time) while the host waited for it in poll().
+  // poll() waits in slices, with a read() after each: a wakeup the tty layer might lose then
+  // costs one slice, not the rest of the deadline. A lost wakeup was one suspect when, under
+  // heavy load, an emulated bench's host got its sample 10 s late; late_wakeups() counts the
+  // reads a slice recovered (none in the loaded runs since: the bytes had not arrived).
   constexpr int kPollSliceMs = 20;
   bool polled_readable = false, slice_expired = false;
   for (;;) {

@@ -56,8 +56,8 @@ class SerialPort {
   void discard_input();
 
   const std::string& device() const { return device_; }
-  // Reads that found data right after a poll() slice had expired without waking: the tty
-  // layer dropped a wakeup (seen on a pty under heavy load), and the slice recovered it.
+  // Reads that found data right after a poll() slice had expired without waking: a wakeup
+  // the tty layer dropped, recovered by the slice (read()).
   uint64_t late_wakeups() const { return late_wakeups_; }
 
  private:

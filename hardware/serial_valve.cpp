@@ -189,6 +189,11 @@ proto::InfoPayload SerialLink::handshake() {
   // The firmware reports a watchdog reset once, in its first answer to a ping: after a
   // repeated ping that is an earlier ping's answer, so the flag is kept from any of them.
   uint8_t reset_seen = 0;
+  auto no_answer = [&] {
+    throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
+                       std::to_string(config_.boot_timeout_ms) +
+                       " ms (wrong port or baud rate, firmware not flashed?)");
+  };
   for (;;) {
     const IoResult w = send_ping();
     if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
@@ -200,10 +205,7 @@ proto::InfoPayload SerialLink::handshake() {
       proto::Frame f;
       const LinkStatus s = next_frame(f, heard ? deadline : silent_retry);
       if (s == LinkStatus::kTimeout && !heard && Clock::now() < deadline) break;  // ping again
-      if (s == LinkStatus::kTimeout || (s == LinkStatus::kOk && Clock::now() >= deadline))
-        throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
-                           std::to_string(config_.boot_timeout_ms) +
-                           " ms (wrong port or baud rate, firmware not flashed?)");
+      if (s == LinkStatus::kTimeout) no_answer();
       if (s != LinkStatus::kOk)
         throw BackendError("bench " + config_.port + ": link lost during handshake (" +
                            link_status_name(s) + ")");
@@ -215,6 +217,7 @@ proto::InfoPayload SerialLink::handshake() {
       if (f.type != proto::kSample || proto::parse_sample(f, sample) != proto::kOk) continue;
       if (!heard) first_tick = sample.tick;
       heard = true;
+      if (Clock::now() >= deadline) no_answer();            // it ticks, but never answers
       if (sample.tick - first_tick >= kRepingTicks) break;  // ping again
     }
     if (answered) break;

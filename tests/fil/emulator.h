@@ -101,7 +101,7 @@ class Emulator {
     if (o.virtual_time) {
       args.push_back("--virtual");
       args.push_back("--lockstep-ms");
-      args.push_back("10000");
+      args.push_back("60000");  // bytes were seen held 16 s in the pty under load (valve_fil)
     } else if (o.lockstep) {
       args.push_back("--lockstep-ms");
       args.push_back("500");

@@ -42,16 +42,16 @@ std::string temp_path(const std::string& name) {
 }
 
 // The host's own timeouts are wall time: generous, for an emulator on a loaded machine.
-const std::string kLoadedTimeouts = "sample_timeout_ms: 30000, boot_timeout_ms: 30000";
+const std::string kLoadedTimeouts = "sample_timeout_ms: 60000, boot_timeout_ms: 60000";
 
 HardwareConfig config_for(const Emulator& emu) {
   HardwareConfig h;
   h.port = emu.pty();
   // A safety net only: in virtual time the emulator waits for the host, so the host never
-  // waits long, and a lost sample is given up by the emulator after 10 s of wall time. The
+  // waits long, and a lost sample is given up by the emulator after 60 s of wall time. The
   // timeout's own test sets 200.
-  h.sample_timeout_ms = 30000;
-  h.boot_timeout_ms = 30000;  // the emulator starting on a loaded machine
+  h.sample_timeout_ms = 60000;
+  h.boot_timeout_ms = 60000;  // the emulator starting on a loaded machine
   return h;
 }
 

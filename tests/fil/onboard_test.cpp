@@ -94,8 +94,8 @@ void logged_observations(const PolicyFn& host, int episodes, std::vector<Observa
 HardwareConfig config_for(const Emulator& emu) {
   HardwareConfig h;
   h.port = emu.pty();
-  h.sample_timeout_ms = 30000;  // a safety net: in virtual time the emulator waits for the host
-  h.boot_timeout_ms = 30000;    // the emulator starting on a loaded machine
+  h.sample_timeout_ms = 60000;  // a safety net: in virtual time the emulator waits for the host
+  h.boot_timeout_ms = 60000;    // the emulator starting on a loaded machine
   return h;
 }
 

@@ -324,26 +324,36 @@ void lockstep_wait() {
   // from this (now waiting) thread: raise it here so the bytes reach on_host_byte's decoder,
   // whose queue takes them all and feeds the UART at line rate later.
   // In virtual time a host that has not yet read what the board sent is slow, not silent (a
-  // loaded machine): it is waited for as long as it takes (up to a minute); only a host that
-  // has read everything and still says nothing within W is given up. A "run MS" on standard
-  // input (a host silent on purpose) ends the wait here, at the frame it last got.
-  const auto long_until = start + std::chrono::seconds(60);
+  // loaded machine): it is waited for as long as it takes (up to a minute, or the window if
+  // longer); only a host that has had nothing to read for a whole window W and still says
+  // nothing is given up. A "run MS" on standard input (a host silent on purpose) ends the
+  // wait here, at the frame it last got. The window wants to be long (60 s by default):
+  // under load, traced with host-side timestamps, a host read 12 of a sample's 29 bytes and
+  // got the other 17 only 16 s later, while this emulator saw nothing unread (its FIFO
+  // empty, nothing in the slave's read buffer); the hosts of two tests stalled at the same
+  // moments and a real-time monitor saw no pause of the machine, so the bytes were probably
+  // held in the kernel between the pty master and the slave's buffer. Only time in which the
+  // emulator itself ran counts: each step of this loop adds at most kStep.
+  constexpr auto kStep = std::chrono::milliseconds(20);
   const auto window = until - start;
-  auto idle_since = start;  // virtual time: since when the host has had nothing unread
+  Clock::duration idle{0}, ran{0};
+  auto last = start;
   for (;;) {
     avr_raise_irq(g.uart_xon, 1);
     poll_control(sim_time(g.avr));
     if (!g.awaiting_host || g_stop) break;
     const auto now = Clock::now();
+    const auto step = std::min<Clock::duration>(now - last, kStep);
+    last = now;
     if (!g.opt.virtual_time) {
       if (now >= until) break;
     } else {
-      // Not given up while bytes are still on their way either way (the host has not read
-      // the frame, or uart_pty's thread has not yet taken the host's answer from the pty),
-      // nor until the host has had nothing to read for the whole window: a host that read
-      // its sample late (descheduled, or a wakeup the pty lost) still gets its full time.
-      if (host_has_unread() || link_backlog()) idle_since = now;
-      if (now - idle_since >= window || now >= long_until) break;
+      // Bytes still on their way either way (the host has not read the frame, or uart_pty's
+      // thread has not yet taken the host's answer from the pty) restart the window.
+      idle = host_has_unread() || link_backlog() ? Clock::duration{0} : idle + step;
+      ran += step;
+      if (idle >= window || ran >= std::max<Clock::duration>(window, std::chrono::seconds(60)))
+        break;
     }
     std::this_thread::sleep_for(std::chrono::microseconds(50));
   }
@@ -546,7 +556,7 @@ Options parse(int argc, char** argv) {
   }
   if (o.elf.empty()) usage("--elf is required");
   if (o.speed < 0.0) usage("--speed must be >= 0");
-  if (o.virtual_time && o.lockstep_ms <= 0.0) o.lockstep_ms = 3000.0;
+  if (o.virtual_time && o.lockstep_ms <= 0.0) o.lockstep_ms = 60000.0;  // see lockstep_wait
   return o;
 }
 
