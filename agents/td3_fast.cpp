@@ -1,6 +1,10 @@
 // TD3's fast path: the modules' parameters live in one flat buffer per network and the
 // hand-written kernels (agents/fast/mlp_kernel.h) train them. The arithmetic and its order
 // are those of the TD3 agent before the autograd path existed, so runs reproduce bit for bit.
+//
+// Every call goes through lockstep::kernel (core/lockstep.h): alone it runs at once; with
+// `valverl train --seeds --batched` the calls of all seeds run in one pass, seed by seed, so
+// each seed's weights stay in cache through its forward, backward and Adam.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -13,6 +17,7 @@
 #include "agents/fast/simd.h"
 #include "agents/serialize.h"
 #include "agents/td3_nets.h"
+#include "core/lockstep.h"
 
 namespace valverl {
 
@@ -66,9 +71,10 @@ class FastTd3Nets : public Td3Nets {
     du_da_.resize(n);
     critic_grad_.resize(critic_flat_.size());
     actor_grad_.resize(actor_flat_.size());
+    lockstep::mark_batched();
   }
 
-  void actor(const float* x, int n, bool target, float* a) override {
+  void actor_now(const float* x, int n, bool target, float* a) {
     MlpKernel::Work& w = n == 1 ? act_w_ : (target ? aw1_ : aw_);
     if (w.n != n) w = actor_kernel_.make_work(n);
     std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
@@ -76,7 +82,7 @@ class FastTd3Nets : public Td3Nets {
     std::memcpy(a, w.act.back().data(), sizeof(float) * n);
   }
 
-  void target_q_max(const float* x, const float* u, int n, float* q) override {
+  void target_q_max_now(const float* x, const float* u, int n, float* q) {
     fill_critic_input(x, u, n, obs_, tw1_.act[0].data());
     critic_forward(critic_target_flat_.data(), tw1_, tw2_);
     const float* q1 = tw1_.act.back().data();
@@ -84,8 +90,7 @@ class FastTd3Nets : public Td3Nets {
     for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
   }
 
-  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
-                                        int n) override {
+  std::pair<double, double> critic_step_now(const float* x, const float* u, const float* y, int n) {
     fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
     critic_forward(critic_flat_.data(), cw1_, cw2_);
     const float* q1 = cw1_.act.back().data();
@@ -107,7 +112,7 @@ class FastTd3Nets : public Td3Nets {
     return {loss / n, q_sum / n};
   }
 
-  double actor_step(const float* x, int n, const ControlMap& map) override {
+  double actor_step_now(const float* x, int n, const ControlMap& map) {
     std::memcpy(aw_.act[0].data(), x, sizeof(float) * obs_ * n);
     actor_kernel_.forward(actor_flat_.data(), aw_);
     map.to_control(x, aw_.act.back().data(), n, u_pi_.data(), du_da_.data());
@@ -131,7 +136,7 @@ class FastTd3Nets : public Td3Nets {
     return loss / n;
   }
 
-  void polyak(double tau_d) override {
+  void polyak_now(double tau_d) {
     const float tau = static_cast<float>(tau_d), keep = 1.0f - tau;
     // keep t + tau o element by element: the same bits on every vector width.
     auto mix = [&](FlatParams& target, FlatParams& online) {
@@ -139,6 +144,28 @@ class FastTd3Nets : public Td3Nets {
     };
     mix(actor_target_flat_, actor_flat_);
     mix(critic_target_flat_, critic_flat_);
+  }
+
+  // ---- Td3Nets: each call one lockstep kernel (core/lockstep.h) -----------------------
+  void actor(const float* x, int n, bool target, float* a) override {
+    lockstep::kernel([&] { actor_now(x, n, target, a); });
+  }
+  void target_q_max(const float* x, const float* u, int n, float* q) override {
+    lockstep::kernel([&] { target_q_max_now(x, u, n, q); });
+  }
+  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
+                                        int n) override {
+    std::pair<double, double> r;
+    lockstep::kernel([&] { r = critic_step_now(x, u, y, n); });
+    return r;
+  }
+  double actor_step(const float* x, int n, const ControlMap& map) override {
+    double r = 0.0;
+    lockstep::kernel([&] { r = actor_step_now(x, n, map); });
+    return r;
+  }
+  void polyak(double tau) override {
+    lockstep::kernel([&] { polyak_now(tau); });
   }
 
   void zero_actor_output() override {

@@ -10,12 +10,14 @@
 #include <cstdio>
 #include <ctime>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <vector>
 
 #include "agents/runtime.h"
 #include "agents/td3.h"
 #include "core/agent.h"
+#include "core/lockstep.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
 
@@ -122,57 +124,78 @@ struct BenchResult {
 };
 
 // One agent on one env: `starts` random steps, then `steps` measured steps of one env step
-// and one gradient step each.
-BenchResult measure(const cxxopts::ParseResult& r, const std::string& backend) {
+// and one gradient step each. With `seeds` > 0, that many agents (seeds seed, seed + 1, ...)
+// each on its own env, in lockstep in this thread (core/lockstep.h: their networks' calls
+// in one pass), the rates then counting seed-steps (steps summed over the seeds). The
+// random steps make no network calls, so every seed has done its own before the clock
+// starts.
+BenchResult measure(const cxxopts::ParseResult& r, const std::string& backend, int seeds) {
   using Clock = std::chrono::steady_clock;
   const std::string agent_type = r["agent"].as<std::string>();
   const int64_t steps = r["steps"].as<int64_t>(), starts = r["learning-starts"].as<int64_t>();
-  EnvConfig ec;
-  ec.valve = r["valve"].as<std::string>();
-  auto env = make_env(ec, "--valve");
-  AgentContext ctx;
-  ctx.config = YAML::Node(YAML::NodeType::Map);
-  ctx.config["type"] = agent_type;
-  ctx.config["batch_size"] = r["batch"].as<int>();
-  ctx.config["learning_starts"] = starts;
-  ctx.config["buffer_size"] = std::max<int64_t>(steps + starts, 1);
-  if (!backend.empty()) {
-    ctx.config["backend"] = backend;
-    ctx.config["kernels"] = r["kernels"].as<std::string>();
-    ctx.config["hidden"] = parse_widths(r["hidden"].as<std::string>());
-  }
-  if (agent_type == "pirl" || agent_type == "pag") ctx.guide = YAML::Load("{type: pi}");
-  ctx.file = "--agent";
-  ctx.spec = env->spec();
-  ctx.seed = r["seed"].as<uint64_t>();
-  auto agent = make_agent(ctx);
-
-  Observation x = env->reset(ctx.seed);
-  Clock::time_point t0;
-  double cpu0 = 0.0, episode_cost = 0.0;
   BenchResult out;
-  for (int64_t step = 0; step < steps + starts; ++step) {
-    if (step == starts) {
-      t0 = Clock::now();
-      cpu0 = thread_cpu_s();
+  std::vector<double> recent(std::max(seeds, 1), 0.0);
+  Clock::time_point t0;
+  double cpu0 = 0.0;
+  auto one = [&](int k) {
+    EnvConfig ec;
+    ec.valve = r["valve"].as<std::string>();
+    auto env = make_env(ec, "--valve");
+    AgentContext ctx;
+    ctx.config = YAML::Node(YAML::NodeType::Map);
+    ctx.config["type"] = agent_type;
+    ctx.config["batch_size"] = r["batch"].as<int>();
+    ctx.config["learning_starts"] = starts;
+    ctx.config["buffer_size"] = std::max<int64_t>(steps + starts, 1);
+    if (!backend.empty()) {
+      ctx.config["backend"] = backend;
+      ctx.config["kernels"] = r["kernels"].as<std::string>();
+      ctx.config["hidden"] = parse_widths(r["hidden"].as<std::string>());
     }
-    const double u = agent->act(x, true);
-    const StepResult st = env->step(u);
-    agent->observe({x, st.info.control, st.cost, st.observation, st.terminated, st.truncated});
-    agent->update();
-    episode_cost += st.cost;
-    x = st.observation;
-    if (st.terminated || st.truncated) {
-      out.recent_cost = 0.9 * out.recent_cost + 0.1 * episode_cost;
-      episode_cost = 0.0;
-      x = env->reset();
+    if (agent_type == "pirl" || agent_type == "pag") ctx.guide = YAML::Load("{type: pi}");
+    ctx.file = "--agent";
+    ctx.spec = env->spec();
+    ctx.seed = r["seed"].as<uint64_t>() + k;
+    auto agent = make_agent(ctx);
+    Observation x = env->reset(ctx.seed);
+    double episode_cost = 0.0;
+    for (int64_t step = 0; step < steps + starts; ++step) {
+      if (step == starts) {  // in lockstep: the last seed to get here starts the clock
+        t0 = Clock::now();
+        cpu0 = thread_cpu_s();
+      }
+      const double u = agent->act(x, true);
+      const StepResult st = env->step(u);
+      agent->observe({x, st.info.control, st.cost, st.observation, st.terminated, st.truncated});
+      agent->update();
+      episode_cost += st.cost;
+      x = st.observation;
+      if (st.terminated || st.truncated) {
+        recent[k] = 0.9 * recent[k] + 0.1 * episode_cost;
+        episode_cost = 0.0;
+        x = env->reset();
+      }
     }
+    if (k == 0) out.describe = agent->describe();
+  };
+  if (seeds == 0) {
+    one(0);
+  } else {
+    const int marks = lockstep::batched_marks();
+    std::vector<std::function<void()>> bodies;
+    for (int k = 0; k < seeds; ++k) bodies.push_back([&, k] { one(k); });
+    for (const auto& e : lockstep::run(std::move(bodies)))
+      if (e) std::rethrow_exception(e);
+    if (lockstep::batched_marks() == marks)
+      throw ConfigError("--seeds: agent '" + agent_type +
+                        "' does not train on the fast TD3 networks, the only ones that batch");
   }
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   out.cpu_seconds = thread_cpu_s() - cpu0;
-  out.steps_per_s = steps / out.seconds;
-  out.steps_per_cpu_s = steps / out.cpu_seconds;
-  out.describe = agent->describe();
+  const double total = static_cast<double>(std::max(seeds, 1)) * steps;
+  out.steps_per_s = total / out.seconds;
+  out.steps_per_cpu_s = total / out.cpu_seconds;
+  out.recent_cost = recent[0];
   out.backend = backend.empty() ? "default" : backend;
   return out;
 }
@@ -199,6 +222,10 @@ int run_bench(int argc, char** argv) {
       "batch", "Batch size", cxxopts::value<int>()->default_value("256"))(
       "valve", "Valve", cxxopts::value<std::string>()->default_value("valve1"))(
       "seed", "Seed", cxxopts::value<uint64_t>()->default_value("0"))(
+      "seeds",
+      "Train N seeds at once in lockstep in this process (train --seeds --batched); rates are "
+      "seed-steps",
+      cxxopts::value<int>()->default_value("0"))(
       "json", "Print one JSON object (an array with --backend both)");
   options.parse_positional({"what"});
   cxxopts::ParseResult r;
@@ -227,7 +254,9 @@ int run_bench(int argc, char** argv) {
 
   const std::string load_before = load_average();
   std::vector<BenchResult> results;
-  for (const auto& backend : backends) results.push_back(measure(r, backend));
+  const int seeds = r["seeds"].as<int>();
+  if (seeds < 0 || seeds > 1000) throw ConfigError("--seeds: must be in [0, 1000]");
+  for (const auto& backend : backends) results.push_back(measure(r, backend, seeds));
   const std::string load_after = load_average();
   // The floor: TD3-based agents only (their shapes are known here).
   double flop = 0.0, peak = 0.0;
@@ -250,6 +279,7 @@ int run_bench(int argc, char** argv) {
            {"learning_starts", r["learning-starts"].as<int64_t>()},
            {"batch", r["batch"].as<int>()},
            {"threads", 1},
+           {"seeds", seeds},
            {"seconds", m.seconds},
            {"steps_per_s", m.steps_per_s},
            {"cpu_seconds", m.cpu_seconds},
@@ -271,6 +301,7 @@ int run_bench(int argc, char** argv) {
               agent_type.c_str(), r["batch"].as<int>(),
               static_cast<long long>(r["steps"].as<int64_t>()),
               static_cast<long long>(r["learning-starts"].as<int64_t>()));
+  if (seeds > 0) std::printf("seeds: %d in lockstep (rates: seed-steps)\n", seeds);
   std::printf("blas: %s\n", blas_in_use().c_str());
   if (has_backend) std::printf("kernels: %s\n", kern.c_str());
   std::printf("peak_rss_mb: %.1f\n", peak_rss_mb());

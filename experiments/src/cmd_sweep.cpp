@@ -216,6 +216,9 @@ int run_sweep(int argc, char** argv) {
     }
     std::vector<Job> jobs;
     std::vector<const SweepJob*> chosen;
+    // batch_seeds: a batch's pending train jobs, run as one process (its Job's id is the
+    // batch's), in manifest order.
+    std::map<std::string, std::vector<const SweepJob*>> batches;
     for (const auto& j : m.jobs) {
       if (j.kind != phase || !mine.count(j.group)) continue;
       if (fs::exists(j.done)) {
@@ -225,6 +228,10 @@ int run_sweep(int argc, char** argv) {
       if (!j.after.empty() && !fs::exists(by_id.at(j.after)->done)) {
         ++skipped;  // its training failed
         --pending[j.kind];
+        continue;
+      }
+      if (!j.batch.empty()) {
+        batches[j.batch].push_back(&j);
         continue;
       }
       Job job{j.id, {exe}, j.log};
@@ -246,10 +253,45 @@ int run_sweep(int argc, char** argv) {
       jobs.push_back(job);
       chosen.push_back(&j);
     }
+    for (const auto& [batch, members] : batches) {
+      const SweepJob& first = *members.front();
+      std::string seeds;
+      bool resume = false;
+      for (const SweepJob* j : members) {
+        seeds += (seeds.empty() ? "" : ",") + j->tags["seed"].dump();
+        resume = resume || has_checkpoint(j->args[5]);
+      }
+      Job job{batch, {exe}, m.dir + "/logs/" + batch + "__seeds.log"};
+      for (const auto& a : first.batch_args) job.argv.push_back(a == "{seeds}" ? seeds : a);
+      if (resume) job.argv.push_back("--resume");
+      jobs.push_back(job);
+    }
+    // A batch's members are done when their run finished (policy.pt), whatever the others did.
+    auto finish_batch = [&](const Job& job, const JobResult& res) {
+      for (const SweepJob* j : batches.at(job.id)) {
+        busy_s[j->kind] += res.wall_s / batches.at(job.id).size();
+        ++finished[j->kind];
+        --pending[j->kind];
+        if (fs::exists(j->args[5] + "/policy.pt")) {
+          ++done;
+          std::ofstream(j->done) << "done\n";
+        } else if (pool_interrupted() && res.exit_code == 130) {
+          ++interrupted;
+        } else {
+          ++failed;
+          failures.push_back(j->id + " (batch exit " + std::to_string(res.exit_code) + ", log " +
+                             job.log_path + ")");
+          std::fprintf(stderr, "%sFAILED %s: batch exit %d, see %s\n", who.c_str(), j->id.c_str(),
+                       res.exit_code, job.log_path.c_str());
+        }
+      }
+      progress();
+    };
     PoolCallbacks cb;
     cb.started = [&](const Job&) { ++running; };
     cb.finished = [&](const Job& job, const JobResult& res) {
       --running;
+      if (batches.count(job.id)) return finish_batch(job, res);
       const std::string& kind = by_id.at(job.id)->kind;
       busy_s[kind] += res.wall_s;
       ++finished[kind];

@@ -1,20 +1,26 @@
 // valverl train CONFIG.yaml: trains the agent an experiment file describes (agents/trainer.h).
 // With --seeds, runs one worker process per seed (fork/exec of this binary, each single
-// threaded), at most --jobs at a time, one run directory per seed.
+// threaded), at most --jobs at a time, one run directory per seed. With --seeds --batched,
+// trains the seeds in this process in lockstep (core/lockstep.h): each seed's trainer,
+// replay, random streams, env and run directory as alone, its networks' calls in one pass
+// over all seeds; each seed's run equals its single run bit for bit.
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <map>
 
 #include "agents/runtime.h"
 #include "core/agent.h"
 #include "core/evaluation.h"
+#include "core/lockstep.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "experiments/src/cli_common.h"
@@ -48,13 +54,98 @@ std::vector<uint64_t> parse_seeds(const std::string& s) {
   return out;
 }
 
+// Seed s's run directory: OUT/seed_s, or OUT with {seed} replaced (what the sweep names runs).
+fs::path seed_dir(const std::string& out, uint64_t s) {
+  const std::string key = "{seed}";
+  const auto at = out.find(key);
+  if (at == std::string::npos) return fs::path(out) / fmt::format("seed_{}", s);
+  return out.substr(0, at) + std::to_string(s) + out.substr(at + key.size());
+}
+
+// A seed's final evaluation MSE from its run file, or "-".
+std::string final_mse_text(const fs::path& run_dir) {
+  try {
+    const auto col = read_column((run_dir / "run.h5").string(), "tables/eval/mse");
+    if (!col.empty()) return fmt::format("{:.6f}", col.back());
+  } catch (const std::exception&) {
+  }
+  return "-";
+}
+
+// --seeds --batched: every seed's train() on its own lockstep fiber in this process.
+int run_batched(int argc, char** argv, const cxxopts::ParseResult& r) {
+  const auto seeds = parse_seeds(r["seeds"].as<std::string>());
+  if (!r.count("out"))
+    throw ConfigError("--seeds needs --out DIR (one run directory per seed under it)");
+  if (!r.count("config")) throw ConfigError("missing CONFIG.yaml (see valverl train --help)");
+  const std::string out = r["out"].as<std::string>();
+  const std::string file = r["config"].as<std::string>();
+  std::vector<ExperimentConfig> configs;
+  std::vector<TrainOptions> options;
+  for (const uint64_t s : seeds) {
+    YAML::Node root = load_yaml_file(file);
+    if (r.count("set")) apply_overrides(root, r["set"].as<std::vector<std::string>>());
+    root["seed"] = s;
+    if (r.count("episodes")) root["episodes"] = r["episodes"].as<int>();
+    // load_experiment builds the agent once: one whose networks batch marks itself.
+    const int marks = lockstep::batched_marks();
+    configs.push_back(load_experiment(root, file));
+    if (lockstep::batched_marks() == marks)
+      throw ConfigError(
+          file + ": --batched: agent '" + configs.back().agent["type"].as<std::string>() +
+          "' does not train on the fast TD3 networks (agents/td3_fast.cpp), the only ones whose "
+          "calls batch over seeds: td3, pirl and pag over td3 with plain ReLU MLP networks and "
+          "backend auto or fast do. Drop --batched to run the seeds as worker processes");
+    TrainOptions o;
+    o.out_dir = seed_dir(out, s).string();
+    o.resume = r.count("resume") > 0;
+    o.command = command_line(argc, argv);
+    o.progress = 0;
+    options.push_back(o);
+  }
+  std::vector<TrainResult> results(seeds.size());
+  std::vector<std::function<void()>> bodies;
+  for (std::size_t k = 0; k < seeds.size(); ++k)
+    bodies.push_back([&, k] { results[k] = train(configs[k], file, options[k]); });
+  std::fprintf(stderr, "train: %zu seeds in lockstep in one process\n", seeds.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto errors = lockstep::run(std::move(bodies));
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  int worst = 0;
+  int64_t steps = 0;
+  std::printf("%-6s %-6s %s\n", "seed", "exit", "final eval mse");
+  for (std::size_t k = 0; k < seeds.size(); ++k) {
+    int code = 0;
+    if (errors[k]) {
+      code = 1;
+      try {
+        std::rethrow_exception(errors[k]);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "valverl train: seed %llu: %s\n",
+                     static_cast<unsigned long long>(seeds[k]), e.what());
+      }
+    } else if (results[k].diverged) {
+      code = 4;
+      std::fprintf(stderr, "valverl train: seed %llu: %s\n",
+                   static_cast<unsigned long long>(seeds[k]), results[k].message.c_str());
+    }
+    steps += results[k].env_steps;
+    std::printf("%-6llu %-6d %s\n", static_cast<unsigned long long>(seeds[k]), code,
+                final_mse_text(options[k].out_dir).c_str());
+    worst = std::max(worst, code);
+  }
+  std::printf("%zu seeds, %lld env steps in %.1f s: %.0f seed-steps/s\n", seeds.size(),
+              static_cast<long long>(steps), wall, steps / wall);
+  return worst;
+}
+
 int run_seeds(int argc, char** argv, const cxxopts::ParseResult& r) {
   const auto seeds = parse_seeds(r["seeds"].as<std::string>());
   const int jobs = std::max(1, r["jobs"].as<int>());
   if (!r.count("out"))
     throw ConfigError("--seeds needs --out DIR (one run directory per seed under it)");
   const fs::path out = r["out"].as<std::string>();
-  fs::create_directories(out);
+  if (out.string().find("{seed}") == std::string::npos) fs::create_directories(out);
   // The worker's arguments: ours minus --seeds/--jobs/--out, plus --seed S --out DIR/seed_S.
   std::vector<std::string> base;
   for (int i = 0; i < argc; ++i) {
@@ -79,7 +170,7 @@ int run_seeds(int argc, char** argv, const cxxopts::ParseResult& r) {
       std::vector<std::string> args = {"valverl", "train"};
       args.insert(args.end(), base.begin() + 1, base.end());
       args.insert(args.end(), {"--seed", std::to_string(s), "--out",
-                               (out / fmt::format("seed_{}", s)).string(), "--quiet"});
+                               seed_dir(out.string(), s).string(), "--quiet"});
       std::vector<char*> cargs;
       for (auto& a : args) cargs.push_back(a.data());
       cargs.push_back(nullptr);
@@ -106,14 +197,8 @@ int run_seeds(int argc, char** argv, const cxxopts::ParseResult& r) {
   int worst = 0;
   std::printf("%-6s %-6s %s\n", "seed", "exit", "final eval mse");
   for (const auto& [s, code] : status) {
-    const fs::path h5 = out / fmt::format("seed_{}", s) / "run.h5";
-    std::string mse = "-";
-    try {
-      const auto col = read_column(h5.string(), "tables/eval/mse");
-      if (!col.empty()) mse = fmt::format("{:.6f}", col.back());
-    } catch (const std::exception&) {
-    }
-    std::printf("%-6llu %-6d %s\n", static_cast<unsigned long long>(s), code, mse.c_str());
+    std::printf("%-6llu %-6d %s\n", static_cast<unsigned long long>(s), code,
+                final_mse_text(seed_dir(out.string(), s)).c_str());
     worst = std::max(worst, code);
   }
   return worst;
@@ -132,14 +217,19 @@ int run_train(int argc, char** argv) {
                                      cxxopts::value<std::vector<std::string>>())(
       "resume", "Continue the run in --out from its last checkpoint")(
       "seeds", "Train several seeds, e.g. 0-4 or 0,3,5, in worker processes",
-      cxxopts::value<std::string>())("jobs", "Worker processes at a time with --seeds",
-                                     cxxopts::value<int>()->default_value("2"))("quiet",
-                                                                                "No progress bar");
+      cxxopts::value<std::string>())(
+      "batched",
+      "With --seeds: all seeds in this process, their networks' calls in one pass (TD3/PI-RL "
+      "fast path)")("jobs", "Worker processes at a time with --seeds",
+                    cxxopts::value<int>()->default_value("2"))("quiet", "No progress bar");
   options.parse_positional({"config"});
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
   use_single_thread();
-  if (r.count("seeds")) return run_seeds(argc, argv, r);
+  if (r.count("batched") && !r.count("seeds"))
+    throw ConfigError("--batched: needs --seeds (e.g. --seeds 0-4 --batched)");
+  if (r.count("seeds"))
+    return r.count("batched") ? run_batched(argc, argv, r) : run_seeds(argc, argv, r);
 
   YAML::Node root;
   std::string file;

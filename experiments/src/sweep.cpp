@@ -178,6 +178,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
             id += "__" + k + "=" + v;
             grid[k] = v;
           }
+          const std::string batch = id;  // the runs that differ only in their seed
           id += "__seed" + std::to_string(seed);
           const std::string run_dir = m.dir + "/runs/" + id;
           SweepJob train;
@@ -188,6 +189,14 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           if (overrides.episodes >= 0)
             train.args.insert(train.args.end(), {"--episodes", std::to_string(overrides.episodes)});
           for (const auto& kv : sets) train.args.insert(train.args.end(), {"--set", kv});
+          if (s.batch_seeds) {
+            train.batch = batch;
+            train.batch_args = train.args;
+            train.batch_args[2] = "--seeds";
+            train.batch_args[3] = "{seeds}";
+            train.batch_args[5] = m.dir + "/runs/" + batch + "__seed{seed}";
+            train.batch_args.insert(train.batch_args.begin() + 6, "--batched");
+          }
           train.done = run_dir + "/DONE";
           train.log = m.dir + "/logs/" + id + ".log";
           train.tags = {{"experiment", exp.stem().string()},
@@ -237,6 +246,11 @@ nlohmann::json Manifest::to_json() const {
                          {"after", job.after},
                          {"log", job.log},
                          {"tags", job.tags}});
+  for (std::size_t k = 0; k < jobs.size(); ++k)
+    if (!jobs[k].batch.empty()) {
+      j["jobs"][k]["batch"] = jobs[k].batch;
+      j["jobs"][k]["batch_args"] = jobs[k].batch_args;
+    }
   return j;
 }
 

@@ -13,6 +13,8 @@
 //     - {name: track5s, schedule: 5s, episodes: 10, seed: 1000}
 //     - {name: out_noise_0.2, schedule: 5s, output_noise: 0.2}
 //   controllers: {types: [pi, oracle], valves: [valve1, valve2, valve3]}  # evaluated too
+//   batch_seeds: false                    # true: the runs that differ only in their seed
+//                                         # train in one `train --seeds --batched` process
 //
 // A run's id is <experiment>[__<variant>][__<key>=<value>]*__seed<N>, and a variant's runs
 // are named <experiment name>__<variant> (what `curves` and `stats` group them by); an evaluation's
@@ -78,6 +80,7 @@ struct SweepConfig {
   std::vector<std::string> set;
   YAML::Node evaluations;
   SweepControllers controllers;
+  bool batch_seeds = false;
 
   template <class V>
   void visit(V& v) {
@@ -91,6 +94,9 @@ struct SweepConfig {
     v("set", set, "overrides applied to every training run (key=value)");
     v("evaluations", evaluations, "evaluation scenarios of every trained policy and controller");
     v("controllers", controllers, "non-learning controllers to evaluate");
+    v("batch_seeds", batch_seeds,
+      "train the runs that differ only in their seed in one --batched process (TD3, PI-RL and "
+      "PAG over TD3 on the fast path; others fail with the reason in the log)");
   }
 };
 
@@ -103,6 +109,11 @@ struct SweepJob {
   std::string after;              // id of the job that must be done first ("" = none)
   std::string log;
   nlohmann::json tags;  // agent, valve, seed, scenario, noise, grid values: for statistics
+  // batch_seeds: the train jobs with the same `batch` run as one process with `batch_args`,
+  // in which "{seeds}" becomes the list of those not done yet; each keeps its own run
+  // directory, id and done file.
+  std::string batch;
+  std::vector<std::string> batch_args;
 };
 
 struct Manifest {

@@ -194,6 +194,38 @@ int interrupted_runs(const fs::path& out) {
   return n;
 }
 
+// batch_seeds: a variant's seeds train in one `train --seeds --batched` process, each into
+// its own run directory with its own done file, and equal the runs of an unbatched sweep.
+TEST(Sweep, BatchSeedsTrainsTheSeedsInOneProcessAndEqualsTheUnbatchedSweep) {
+  const fs::path d = scratch("batch_seeds");
+  write_file(d / "td3.yaml",
+             "name: td3\nenv: {valve: valve1, episode_steps: 50}\n"
+             "agent: {type: td3, hidden: [16, 16], learning_starts: 100, batch_size: 32, "
+             "buffer_size: 5000}\neval: {every: 2, episodes: 1, seed: 7}\n");
+  const std::string body =
+      "experiments: [td3.yaml]\nseeds: [0, 1, 2]\n"
+      "evaluations: [{name: e, schedule: 5s, episodes: 1}]\n";
+  const std::string batched = write_file(d / "b.yaml", "name: b\nbatch_seeds: true\n" + body);
+  const std::string plain = write_file(d / "p.yaml", "name: p\n" + body);
+  std::string text;
+  ASSERT_EQ(run("sweep " + batched + " --out " + (d / "b").string() + " --episodes 4", &text), 0)
+      << text;
+  EXPECT_NE(text.find("6 done now"), std::string::npos) << text;  // 3 runs, 3 evaluations
+  std::ifstream log(d / "b" / "logs" / "td3__seeds.log");
+  const std::string t((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(t.find("3 seeds in lockstep"), std::string::npos) << t;
+  ASSERT_EQ(run("sweep " + plain + " --out " + (d / "p").string() + " --episodes 4", &text), 0)
+      << text;
+  for (int seed = 0; seed < 3; ++seed) {
+    const std::string id = "td3__seed" + std::to_string(seed);
+    EXPECT_TRUE(fs::exists(d / "b" / "runs" / id / "DONE"));
+    EXPECT_TRUE(fs::exists(d / "b" / "evals" / (id + "__e.json")));
+    EXPECT_EQ(read_column((d / "b" / "runs" / id / "run.h5").string(), "tables/eval/mse"),
+              read_column((d / "p" / "runs" / id / "run.h5").string(), "tables/eval/mse"))
+        << id;
+  }
+}
+
 TEST(Sweep, CtrlCStopsTheSweepWithoutFailuresAndTheSameCommandResumes) {
   BackgroundSweep b = start_training_sweep("interrupted");
   ASSERT_GT(b.pid, 0) << "no checkpoint within 30 s";
