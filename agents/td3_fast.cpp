@@ -31,6 +31,25 @@ void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu
   }
 }
 
+// A network's weights as the native forward reads them (MlpKernel::pack: W^T per layer),
+// packed again before the next forward after anything changed the weights (an optimiser
+// step, Polyak, a load): once per change instead of once per forward. Empty on blas.
+struct PackedWeights {
+  std::vector<float> wt;
+  bool stale = true;
+  // `copies` networks of `kernel` one after the other (the twin critics), `stride` apart.
+  const float* get(const MlpKernel& kernel, const float* params, int copies, int64_t stride) {
+    if (kernel.packed_size() == 0) return nullptr;
+    if (stale) {
+      wt.resize(static_cast<std::size_t>(copies * kernel.packed_size()));
+      for (int c = 0; c < copies; ++c)
+        kernel.pack(params + c * stride, wt.data() + c * kernel.packed_size());
+      stale = false;
+    }
+    return wt.data();
+  }
+};
+
 class FastTd3Nets : public Td3Nets {
  public:
   FastTd3Nets(Td3Modules m, const Td3NetsOptions& o, const std::vector<int>& actor_hidden,
@@ -78,13 +97,14 @@ class FastTd3Nets : public Td3Nets {
     MlpKernel::Work& w = n == 1 ? act_w_ : (target ? aw1_ : aw_);
     if (w.n != n) w = actor_kernel_.make_work(n);
     std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
-    actor_kernel_.forward(target ? actor_target_flat_.data() : actor_flat_.data(), w);
+    const float* params = target ? actor_target_flat_.data() : actor_flat_.data();
+    actor_kernel_.forward(params, w, actor_packed(target));
     std::memcpy(a, w.act.back().data(), sizeof(float) * n);
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
     fill_critic_input(x, u, n, obs_, tw1_.act[0].data());
-    critic_forward(critic_target_flat_.data(), tw1_, tw2_);
+    critic_forward(critic_target_flat_.data(), critic_packed(true), tw1_, tw2_);
     const float* q1 = tw1_.act.back().data();
     const float* q2 = tw2_.act.back().data();
     for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
@@ -92,7 +112,7 @@ class FastTd3Nets : public Td3Nets {
 
   std::pair<double, double> critic_step_now(const float* x, const float* u, const float* y, int n) {
     fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
-    critic_forward(critic_flat_.data(), cw1_, cw2_);
+    critic_forward(critic_flat_.data(), critic_packed(false), cw1_, cw2_);
     const float* q1 = cw1_.act.back().data();
     const float* q2 = cw2_.act.back().data();
     double loss = 0.0, q_sum = 0.0;
@@ -109,15 +129,16 @@ class FastTd3Nets : public Td3Nets {
     critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_,
                             critic_grad_.data() + critic_half_);
     critic_adam_.step(critic_flat_.data(), critic_grad_.data());
+    critic_packed_.stale = true;
     return {loss / n, q_sum / n};
   }
 
   double actor_step_now(const float* x, int n, const ControlMap& map) {
     std::memcpy(aw_.act[0].data(), x, sizeof(float) * obs_ * n);
-    actor_kernel_.forward(actor_flat_.data(), aw_);
+    actor_kernel_.forward(actor_flat_.data(), aw_, actor_packed(false));
     map.to_control(x, aw_.act.back().data(), n, u_pi_.data(), du_da_.data());
     fill_critic_input(x, u_pi_.data(), n, obs_, cw1_.act[0].data());
-    critic_kernel_.forward(critic_flat_.data(), cw1_);
+    critic_kernel_.forward(critic_flat_.data(), cw1_, critic_packed(false));
     const float* q = cw1_.act.back().data();
     double loss = 0.0;
     float* gq = cw1_.grad.back().data();
@@ -125,14 +146,17 @@ class FastTd3Nets : public Td3Nets {
       loss += q[i];
       gq[i] = 1.0f / n;
     }
+    // d Q1 / d u only: the input gradient's last column (all of them on blas).
     cw1_.input_grad = true;
-    critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);  // d Q1 / d [x, u] only
+    cw1_.input_grad_from = obs_;
+    critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);
     cw1_.input_grad = false;
     const float* dxu = cw1_.grad[0].data();
     float* ga = aw_.grad.back().data();
     for (int i = 0; i < n; ++i) ga[i] = dxu[(obs_ + 1) * i + obs_] * du_da_[i];
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
+    actor_packed_.stale = true;
     return loss / n;
   }
 
@@ -144,6 +168,7 @@ class FastTd3Nets : public Td3Nets {
     };
     mix(actor_target_flat_, actor_flat_);
     mix(critic_target_flat_, critic_flat_);
+    actor_target_packed_.stale = critic_target_packed_.stale = true;
   }
 
   // ---- Td3Nets: each call one lockstep kernel (core/lockstep.h) -----------------------
@@ -174,6 +199,7 @@ class FastTd3Nets : public Td3Nets {
     const int64_t last = params[params.size() - 1].numel() + params[params.size() - 2].numel();
     for (FlatParams* f : {&actor_flat_, &actor_target_flat_})
       std::fill(f->data() + f->size() - last, f->data() + f->size(), 0.0f);
+    weights_changed();
   }
 
   void save(std::ostream& o) const override {
@@ -198,6 +224,7 @@ class FastTd3Nets : public Td3Nets {
       get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
       get(i, adam->t);
     }
+    weights_changed();
   }
 
   void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
@@ -205,19 +232,43 @@ class FastTd3Nets : public Td3Nets {
     load_module(m_.actor, path, "policy");
     actor_flat_.rebind(*m_.actor);
     for (auto& p : m_.actor->parameters()) p.set_requires_grad(false);
+    weights_changed();
   }
   Td3Modules& modules() override { return m_; }
   const char* path() const override { return "fast"; }
 
-  FlatParams& actor_target_params() { return actor_target_flat_; }
-  FlatParams& critic_target_params() { return critic_target_flat_; }
+  // For tests that write known weights: the packed copies follow at the next forward.
+  FlatParams& actor_target_params() {
+    weights_changed();
+    return actor_target_flat_;
+  }
+  FlatParams& critic_target_params() {
+    weights_changed();
+    return critic_target_flat_;
+  }
 
  private:
-  void critic_forward(const float* params, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
+  void critic_forward(const float* params, const float* packed, MlpKernel::Work& w1,
+                      MlpKernel::Work& w2) const {
     // Both critics read the same [x, u] rows.
     std::memcpy(w2.act[0].data(), w1.act[0].data(), sizeof(float) * w1.act[0].size());
-    critic_kernel_.forward(params, w1);
-    critic_kernel_.forward(params + critic_half_, w2);
+    critic_kernel_.forward(params, w1, packed);
+    critic_kernel_.forward(params + critic_half_, w2,
+                           packed ? packed + critic_kernel_.packed_size() : nullptr);
+  }
+  const float* actor_packed(bool target) {
+    return target ? actor_target_packed_.get(actor_kernel_, actor_target_flat_.data(), 1, 0)
+                  : actor_packed_.get(actor_kernel_, actor_flat_.data(), 1, 0);
+  }
+  const float* critic_packed(bool target) {
+    return target ? critic_target_packed_.get(critic_kernel_, critic_target_flat_.data(), 2,
+                                              critic_half_)
+                  : critic_packed_.get(critic_kernel_, critic_flat_.data(), 2, critic_half_);
+  }
+  void weights_changed() {
+    for (PackedWeights* p :
+         {&actor_packed_, &critic_packed_, &actor_target_packed_, &critic_target_packed_})
+      p->stale = true;
   }
 
   Td3Modules m_;
@@ -227,6 +278,7 @@ class FastTd3Nets : public Td3Nets {
   int64_t critic_half_ = 0;  // parameters of one critic; q2 starts there in the flat buffer
   FlatAdam actor_adam_, critic_adam_;
   MlpKernel::Work aw_, aw1_, cw1_, cw2_, tw1_, tw2_, act_w_;
+  PackedWeights actor_packed_, critic_packed_, actor_target_packed_, critic_target_packed_;
   std::vector<float> u_pi_, du_da_, critic_grad_, actor_grad_;
 };
 

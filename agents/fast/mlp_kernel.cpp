@@ -120,6 +120,9 @@ MlpKernel::MlpKernel(int in, const std::vector<int>& hidden, int out, bool tanh_
     num_params_ += int64_t{sizes_[l]} * sizes_[l + 1];
     bias_offset_.push_back(num_params_);
     num_params_ += sizes_[l + 1];
+    const bool transposed = gemm_ == Gemm::native && sizes_[l + 1] > 1;
+    packed_offset_.push_back(transposed ? packed_size_ : -1);
+    if (transposed) packed_size_ += int64_t{sizes_[l]} * sizes_[l + 1];
   }
 }
 
@@ -137,8 +140,8 @@ MlpKernel::Work MlpKernel::make_work(int n) const {
   return w;
 }
 
-void MlpKernel::forward(const float* params, Work& w) const {
-  if (gemm_ == Gemm::native) return forward_native(params, w);
+void MlpKernel::forward(const float* params, Work& w, const float* packed) const {
+  if (gemm_ == Gemm::native) return forward_native(params, w, packed);
   const int n = w.n;
   const int layers = static_cast<int>(sizes_.size()) - 1;
   for (int l = 0; l < layers; ++l) {
@@ -217,7 +220,15 @@ void transpose(const float* src, int rows, int cols, float* dst) {
 }
 }  // namespace
 
-void MlpKernel::forward_native(const float* params, Work& w) const {
+int64_t MlpKernel::packed_size() const { return packed_size_; }
+
+void MlpKernel::pack(const float* params, float* packed) const {
+  for (std::size_t l = 0; l + 1 < sizes_.size(); ++l)
+    if (packed_offset_[l] >= 0)
+      transpose(params + weight_offset_[l], sizes_[l + 1], sizes_[l], packed + packed_offset_[l]);
+}
+
+void MlpKernel::forward_native(const float* params, Work& w, const float* packed) const {
   const simd::Kernels& k = simd::kernels();
   const int n = w.n;
   const int layers = static_cast<int>(sizes_.size()) - 1;
@@ -236,8 +247,9 @@ void MlpKernel::forward_native(const float* params, Work& w) const {
     } else {
       // y = x W^T + b, ReLU'd, in one pass: W^T (in x out) puts a row of outputs in a few
       // vector registers, and the activations never leave them before bias and ReLU.
-      transpose(wt, out, in, w.scratch.data());
-      k.gemm(n, out, in, x, in, 1, w.scratch.data(), out, y, out, b, hidden);
+      const float* w_t = packed ? packed + packed_offset_[l] : w.scratch.data();
+      if (!packed) transpose(wt, out, in, w.scratch.data());
+      k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
     }
     if (!hidden && tanh_output_)
       for (int i = 0; i < n * out; ++i) y[i] = std::tanh(y[i]);
@@ -270,15 +282,26 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
       float* dw = param_grad + weight_offset_[l];
       if (out == 1) {
         k.gemm(1, in, n, dz, 0, 1, x, in, dw, in, nullptr, false);  // dw = dz^T x
+      } else if (in >= out) {
+        // dW (out x in) = dz^T x straight into place: rows of x are the vectors. The same
+        // products and sums over the batch, in the same order, as the transposed form below.
+        k.gemm(out, in, n, dz, 1, out, x, in, dw, in, nullptr, false);
       } else {
-        // dW^T (in x out) = x^T dz: the batch is the inner dimension, rows of dz vectors.
+        // dW^T (in x out) = x^T dz: the batch is the inner dimension, rows of dz vectors (a
+        // narrow input, e.g. the first layer's, would leave dW's rows too short for them).
         k.gemm(in, out, n, x, 1, in, dz, out, w.scratch.data(), out, nullptr, false);
         transpose(w.scratch.data(), in, out, dw);
       }
     }
-    // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for.
-    if (l > 0 || w.input_grad)
+    // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for, and
+    // on the first layer only its columns from input_grad_from on.
+    if (l > 0) {
       k.gemm(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, nullptr, false);
+    } else if (w.input_grad) {
+      const int from = std::clamp(w.input_grad_from, 0, in);
+      k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,
+             false);
+    }
   }
 }
 

@@ -47,10 +47,20 @@ class MlpKernel {
     std::vector<std::vector<float>> grad;  // d loss / d act[l]
     std::vector<float> scratch;            // native: a transposed weight or weight gradient
     bool input_grad = false;               // compute grad[0] in backward()
+    // Native: grad[0]'s columns from this one on only (TD3's actor step needs d Q / d u,
+    // the critic input's last column); blas computes them all.
+    int input_grad_from = 0;
   };
   Work make_work(int n) const;
-  // Writes the output to w.act.back(); reads the input from w.act[0].
-  void forward(const float* params, Work& w) const;
+  // Native: the forward's products read the weights transposed (W^T, in x out, for every
+  // layer with more than one output). pack() writes them to a buffer of packed_size()
+  // floats; a caller that keeps one up to date with its weights passes it to forward(), which
+  // otherwise transposes into w.scratch on each call. 0 and nothing on blas.
+  int64_t packed_size() const;
+  void pack(const float* params, float* packed) const;
+  // Writes the output to w.act.back(); reads the input from w.act[0]; `packed`: pack() of
+  // `params`, or null.
+  void forward(const float* params, Work& w, const float* packed = nullptr) const;
   // d loss / d output in w.grad.back(); adds nothing, *overwrites* param_grad (if not null);
   // leaves d loss / d input in w.grad[0] if w.input_grad.
   void backward(const float* params, Work& w, float* param_grad) const;
@@ -59,11 +69,13 @@ class MlpKernel {
   Gemm gemm() const { return gemm_; }
 
  private:
-  void forward_native(const float* params, Work& w) const;
+  void forward_native(const float* params, Work& w, const float* packed) const;
   void backward_native(const float* params, Work& w, float* param_grad) const;
 
   std::vector<int> sizes_;
   std::vector<int64_t> weight_offset_, bias_offset_;
+  std::vector<int64_t> packed_offset_;  // layer l's W^T in pack()'s buffer (-1: out == 1)
+  int64_t packed_size_ = 0;
   int64_t num_params_ = 0;
   bool tanh_output_;
   Gemm gemm_;

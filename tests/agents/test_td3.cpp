@@ -73,10 +73,47 @@ TEST(MlpKernel, MatchesAutogradTanhOutput) { check_kernel_against_autograd(true)
 // + 8 columns on AVX-512) as well as the small ones.
 TEST(MlpKernel, NativeMatchesAutograd) {
   for (bool tanh_output : {false, true})
-    for (const auto& hidden : {std::vector<int>{6, 4}, std::vector<int>{40, 64}}) {
+    for (const auto& hidden :
+         {std::vector<int>{6, 4}, std::vector<int>{40, 64}, std::vector<int>{64, 40}}) {
       SCOPED_TRACE(::testing::Message() << "tanh " << tanh_output << " width " << hidden[0]);
       check_kernel_against_autograd(tanh_output, Gemm::native, hidden);
     }
+}
+
+// What the native fast path saves: forward on weights packed once (MlpKernel::pack) and the
+// input gradient of the last column only give the same bits as transposing on every call and
+// computing every column.
+TEST(MlpKernel, NativePackedWeightsAndOneInputColumnGiveTheSameBits) {
+  torch::manual_seed(5);
+  const int in = 5, n = 37;
+  const std::vector<int> hidden = {64, 64};
+  YAML::Node section(YAML::NodeType::Map);
+  section["hidden"] = hidden;
+  auto net = make_network({section, "test", "network", in, 1});
+  FlatParams flat(*net);
+  MlpKernel kernel(in, hidden, 1, false, Gemm::native);
+  ASSERT_GT(kernel.packed_size(), 0);
+  std::vector<float> packed(kernel.packed_size());
+  kernel.pack(flat.data(), packed.data());
+  Rng rng(2);
+  const auto x = random_floats(rng, n * in, -1.0, 1.0);
+  const auto upstream = random_floats(rng, n, -1.0, 1.0);
+  std::vector<float> g_all(flat.size()), g_one(flat.size());
+  auto all = kernel.make_work(n), one = kernel.make_work(n);
+  for (auto* w : {&all, &one}) {
+    std::copy(x.begin(), x.end(), w->act[0].begin());
+    w->input_grad = true;
+  }
+  one.input_grad_from = in - 1;
+  kernel.forward(flat.data(), all);
+  kernel.forward(flat.data(), one, packed.data());
+  EXPECT_EQ(all.act.back(), one.act.back());
+  for (auto* w : {&all, &one}) std::copy(upstream.begin(), upstream.end(), w->grad.back().begin());
+  kernel.backward(flat.data(), all, g_all.data());
+  kernel.backward(flat.data(), one, g_one.data());
+  EXPECT_EQ(g_all, g_one);
+  for (int i = 0; i < n; ++i) EXPECT_EQ(all.grad[0][i * in + in - 1], one.grad[0][i * in + in - 1]);
+  EXPECT_EQ(MlpKernel(in, hidden, 1, false, Gemm::blas).packed_size(), 0);
 }
 
 TEST(FlatAdam, MatchesTorchAdam) {
