@@ -3,7 +3,13 @@
 // multiply and an add on its own, or the ISAs would round differently.
 #include "agents/fast/simd.h"
 
+// The vector compilations are x86's; elsewhere the plain C++ one is all there is.
+#if defined(__x86_64__) || defined(__i386__)
+#define VALVERL_SIMD_X86 1
 #include <immintrin.h>
+#else
+#define VALVERL_SIMD_X86 0
+#endif
 
 #include <cstdlib>
 #include <cstring>
@@ -32,6 +38,7 @@ struct V {
 #include "agents/fast/simd_impl.inc"
 }  // namespace plain
 
+#if VALVERL_SIMD_X86
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
 namespace avx2 {
@@ -88,6 +95,7 @@ struct V {
 }  // namespace avx512
 #pragma GCC diagnostic pop
 #pragma GCC pop_options
+#endif  // VALVERL_SIMD_X86
 
 const char* isa_name(Isa isa) {
   switch (isa) {
@@ -102,6 +110,7 @@ const char* isa_name(Isa isa) {
 
 namespace {
 bool cpu_runs(Isa isa) {
+#if VALVERL_SIMD_X86
   __builtin_cpu_init();
   switch (isa) {
     case Isa::avx512:
@@ -111,6 +120,9 @@ bool cpu_runs(Isa isa) {
     default:
       return true;
   }
+#else
+  return isa == Isa::plain;
+#endif
 }
 }  // namespace
 
@@ -134,6 +146,7 @@ Isa best_isa() {
 const Kernels& kernels(Isa isa) {
   if (!cpu_runs(isa))
     throw std::runtime_error(std::string("simd::kernels: this CPU lacks ") + isa_name(isa));
+#if VALVERL_SIMD_X86
   switch (isa) {
     case Isa::avx512:
       return avx512::table;
@@ -142,6 +155,9 @@ const Kernels& kernels(Isa isa) {
     default:
       return plain::table;
   }
+#else
+  return plain::table;
+#endif
 }
 
 const Kernels& kernels() {
