@@ -80,11 +80,8 @@ class FastTd3Nets : public Td3Nets {
       for (auto& p : mod->parameters()) p.set_requires_grad(false);  // trained by the kernels
     const int n = o.batch_size;
     aw_ = actor_kernel_.make_work(n);
-    aw1_ = actor_kernel_.make_work(n);
     cw1_ = critic_kernel_.make_work(n);
     cw2_ = critic_kernel_.make_work(n);
-    tw1_ = critic_kernel_.make_work(n);
-    tw2_ = critic_kernel_.make_work(n);
     act_w_ = actor_kernel_.make_work(1);
     u_pi_.resize(n);
     du_da_.resize(n);
@@ -94,7 +91,7 @@ class FastTd3Nets : public Td3Nets {
   }
 
   void actor_now(const float* x, int n, bool target, float* a) {
-    MlpKernel::Work& w = n == 1 ? act_w_ : (target ? aw1_ : aw_);
+    MlpKernel::Work& w = n == 1 ? act_w_ : aw_;
     if (w.n != n) w = actor_kernel_.make_work(n);
     std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
     const float* params = target ? actor_target_flat_.data() : actor_flat_.data();
@@ -103,10 +100,10 @@ class FastTd3Nets : public Td3Nets {
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
-    fill_critic_input(x, u, n, obs_, tw1_.act[0].data());
-    critic_forward(critic_target_flat_.data(), critic_packed(true), tw1_, tw2_);
-    const float* q1 = tw1_.act.back().data();
-    const float* q2 = tw2_.act.back().data();
+    fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
+    critic_forward(critic_target_flat_.data(), critic_packed(true), cw1_, cw2_);
+    const float* q1 = cw1_.act.back().data();
+    const float* q2 = cw2_.act.back().data();
     for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
   }
 
@@ -277,7 +274,10 @@ class FastTd3Nets : public Td3Nets {
   MlpKernel actor_kernel_, critic_kernel_;
   int64_t critic_half_ = 0;  // parameters of one critic; q2 starts there in the flat buffer
   FlatAdam actor_adam_, critic_adam_;
-  MlpKernel::Work aw_, aw1_, cw1_, cw2_, tw1_, tw2_, act_w_;
+  // One set of activation buffers per shape, shared by the online and the target networks
+  // (no call leaves anything in them that another reads): a step touches 0.8 MB of them
+  // instead of 1.2 MB (2 x 64 networks, batch 256).
+  MlpKernel::Work aw_, cw1_, cw2_, act_w_;
   PackedWeights actor_packed_, critic_packed_, actor_target_packed_, critic_target_packed_;
   std::vector<float> u_pi_, du_da_, critic_grad_, actor_grad_;
 };
