@@ -325,12 +325,25 @@ void FlatAdam::step(float* p, const float* g) {
   // The first n - n % 4 elements as vectors (the widest the CPU has: the same bits as the
   // SSE loop this replaced), the rest in the scalar order of before.
   int64_t i = n - n % 4;
+#if defined(__SSE2__)
+  // Denormals flushed to zero, read as zero, in this loop only. The moments of a dead ReLU
+  // unit's weights (g = 0) decay by b1 each step until they stick at the smallest denormals
+  // (0.9 x 1 ulp rounds back to 1 ulp), and every operation on a denormal costs a microcode
+  // assist: Adam was 11 % of a native TD3 step (perf). The parameters do not change: an
+  // update step_size m / (sqrt(v) inv_bc2 + eps) with |m| < 1.2e-38 is below half an ulp of
+  // any |p| > 1e-29; the moments do (their denormals become 0).
+  const unsigned csr = _mm_getcsr();
+  _mm_setcsr(csr | 0x8040);  // FTZ | DAZ
+#endif
   simd::kernels().adam(i, p, g, mm, vv, b1, b2, step_size, inv_bc2, eps);
   for (; i < n; ++i) {
     mm[i] = b1 * mm[i] + (1.0f - b1) * g[i];
     vv[i] = b2 * vv[i] + (1.0f - b2) * g[i] * g[i];
     p[i] -= step_size * mm[i] / (std::sqrt(vv[i]) * inv_bc2 + eps);
   }
+#if defined(__SSE2__)
+  _mm_setcsr(csr);
+#endif
 }
 
 }  // namespace valverl
