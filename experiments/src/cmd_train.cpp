@@ -134,8 +134,11 @@ int run_batched(int argc, char** argv, const cxxopts::ParseResult& r) {
                 final_mse_text(options[k].out_dir).c_str());
     worst = std::max(worst, code);
   }
-  std::printf("%zu seeds, %lld env steps in %.1f s: %.0f seed-steps/s\n", seeds.size(),
-              static_cast<long long>(steps), wall, steps / wall);
+  if (r.count("resume"))  // the runs' steps include those before the checkpoints
+    std::printf("%zu seeds, resumed, in %.1f s\n", seeds.size(), wall);
+  else
+    std::printf("%zu seeds, %lld env steps in %.1f s: %.0f seed-steps/s\n", seeds.size(),
+                static_cast<long long>(steps), wall, steps / wall);
   return worst;
 }
 

@@ -130,6 +130,33 @@ TEST(BatchedSeeds, EachSeedEqualsItsSingleRunBitForBit) {
   EXPECT_GE(batched_agents, 3);  // td3 and pirl, on both kernels, at least
 }
 
+// Stopped after 3 of 6 episodes and resumed, in lockstep both times: the uninterrupted runs.
+TEST(BatchedSeeds, ResumedBatchEqualsUninterruptedBatch) {
+  const std::string yaml = tiny_yaml("pirl", "");
+  const fs::path root = testing::scratch_dir("batched", "resume");
+  const std::vector<uint64_t> seeds = {0, 1};
+  auto batch = [&](const std::string& name, bool resume, int stop_after) {
+    std::vector<std::function<void()>> bodies;
+    for (uint64_t s : seeds)
+      bodies.push_back([&, s] {
+        TrainOptions o = options(root / (name + std::to_string(s)));
+        o.resume = resume;
+        o.stop_after = stop_after;
+        train(with_seed(yaml, s), "tiny.yaml", o);
+      });
+    for (const auto& e : lockstep::run(std::move(bodies))) EXPECT_FALSE(e);
+  };
+  batch("full_", false, -1);
+  batch("cut_", false, 3);
+  EXPECT_EQ(column(root / "cut_0", "tables/train/cost").size(), 3u);
+  batch("cut_", true, -1);
+  for (uint64_t s : seeds)
+    for (const char* ds : {"tables/train/cost", "tables/eval/mse"})
+      EXPECT_EQ(column(root / ("full_" + std::to_string(s)), ds),
+                column(root / ("cut_" + std::to_string(s)), ds))
+          << "seed " << s << " " << ds;
+}
+
 TEST(BatchedSeeds, CliWritesOneRunDirectoryPerSeedAndRefusesAgentsThatDoNotBatch) {
   const fs::path d = testing::scratch_dir("batched", "cli");
   const auto td3 = testing::write_file(d / "td3.yaml", tiny_yaml("td3", ""));
