@@ -90,6 +90,84 @@ class FastTd3Nets : public Td3Nets {
     lockstep::mark_batched();
   }
 
+  // ---- Td3Nets: each call one lockstep kernel (core/lockstep.h) -----------------------
+  void actor(const float* x, int n, bool target, float* a) override {
+    lockstep::kernel([&] { actor_now(x, n, target, a); });
+  }
+  void target_q_max(const float* x, const float* u, int n, float* q) override {
+    lockstep::kernel([&] { target_q_max_now(x, u, n, q); });
+  }
+  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
+                                        int n) override {
+    std::pair<double, double> r;
+    lockstep::kernel([&] { r = critic_step_now(x, u, y, n); });
+    return r;
+  }
+  double actor_step(const float* x, int n, const ControlMap& map) override {
+    double r = 0.0;
+    lockstep::kernel([&] { r = actor_step_now(x, n, map); });
+    return r;
+  }
+  void polyak(double tau) override {
+    lockstep::kernel([&] { polyak_now(tau); });
+  }
+
+  void zero_actor_output() override {
+    // The output layer's weight and bias are the actor's last parameters; the target too.
+    const auto params = m_.actor->parameters();
+    const int64_t last = params[params.size() - 1].numel() + params[params.size() - 2].numel();
+    for (FlatParams* f : {&actor_flat_, &actor_target_flat_})
+      std::fill(f->data() + f->size() - last, f->data() + f->size(), 0.0f);
+    weights_changed();
+  }
+
+  void save(std::ostream& o) const override {
+    put_floats(o, actor_flat_.data(), actor_flat_.size());
+    put_floats(o, critic_flat_.data(), critic_flat_.size());
+    put_floats(o, actor_target_flat_.data(), actor_target_flat_.size());
+    put_floats(o, critic_target_flat_.data(), critic_target_flat_.size());
+    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
+      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
+      put(o, adam->t);
+    }
+  }
+
+  void load(std::istream& i, const std::string& path) override {
+    get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
+    get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
+    get_floats(i, actor_target_flat_.data(), actor_target_flat_.size(), path, "target actor");
+    get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");
+    for (FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
+      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
+      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
+      get(i, adam->t);
+    }
+    weights_changed();
+  }
+
+  void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
+  void load_policy(const std::string& path) override {
+    load_module(m_.actor, path, "policy");
+    actor_flat_.rebind(*m_.actor);
+    for (auto& p : m_.actor->parameters()) p.set_requires_grad(false);
+    weights_changed();
+  }
+  Td3Modules& modules() override { return m_; }
+  const char* path() const override { return "fast"; }
+
+  // For tests that write known weights: the packed copies follow at the next forward.
+  FlatParams& actor_target_params() {
+    weights_changed();
+    return actor_target_flat_;
+  }
+  FlatParams& critic_target_params() {
+    weights_changed();
+    return critic_target_flat_;
+  }
+
+ private:
+  // ---- the arithmetic of each call (the public ones run it as a lockstep kernel) --------
   void actor_now(const float* x, int n, bool target, float* a) {
     MlpKernel::Work& w = n == 1 ? act_w_ : aw_;
     if (w.n != n) w = actor_kernel_.make_work(n);
@@ -168,83 +246,6 @@ class FastTd3Nets : public Td3Nets {
     actor_target_packed_.stale = critic_target_packed_.stale = true;
   }
 
-  // ---- Td3Nets: each call one lockstep kernel (core/lockstep.h) -----------------------
-  void actor(const float* x, int n, bool target, float* a) override {
-    lockstep::kernel([&] { actor_now(x, n, target, a); });
-  }
-  void target_q_max(const float* x, const float* u, int n, float* q) override {
-    lockstep::kernel([&] { target_q_max_now(x, u, n, q); });
-  }
-  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
-                                        int n) override {
-    std::pair<double, double> r;
-    lockstep::kernel([&] { r = critic_step_now(x, u, y, n); });
-    return r;
-  }
-  double actor_step(const float* x, int n, const ControlMap& map) override {
-    double r = 0.0;
-    lockstep::kernel([&] { r = actor_step_now(x, n, map); });
-    return r;
-  }
-  void polyak(double tau) override {
-    lockstep::kernel([&] { polyak_now(tau); });
-  }
-
-  void zero_actor_output() override {
-    // The output layer's weight and bias are the actor's last parameters; the target too.
-    const auto params = m_.actor->parameters();
-    const int64_t last = params[params.size() - 1].numel() + params[params.size() - 2].numel();
-    for (FlatParams* f : {&actor_flat_, &actor_target_flat_})
-      std::fill(f->data() + f->size() - last, f->data() + f->size(), 0.0f);
-    weights_changed();
-  }
-
-  void save(std::ostream& o) const override {
-    put_floats(o, actor_flat_.data(), actor_flat_.size());
-    put_floats(o, critic_flat_.data(), critic_flat_.size());
-    put_floats(o, actor_target_flat_.data(), actor_target_flat_.size());
-    put_floats(o, critic_target_flat_.data(), critic_target_flat_.size());
-    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
-      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
-      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
-      put(o, adam->t);
-    }
-  }
-
-  void load(std::istream& i, const std::string& path) override {
-    get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
-    get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
-    get_floats(i, actor_target_flat_.data(), actor_target_flat_.size(), path, "target actor");
-    get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");
-    for (FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
-      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
-      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
-      get(i, adam->t);
-    }
-    weights_changed();
-  }
-
-  void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
-  void load_policy(const std::string& path) override {
-    load_module(m_.actor, path, "policy");
-    actor_flat_.rebind(*m_.actor);
-    for (auto& p : m_.actor->parameters()) p.set_requires_grad(false);
-    weights_changed();
-  }
-  Td3Modules& modules() override { return m_; }
-  const char* path() const override { return "fast"; }
-
-  // For tests that write known weights: the packed copies follow at the next forward.
-  FlatParams& actor_target_params() {
-    weights_changed();
-    return actor_target_flat_;
-  }
-  FlatParams& critic_target_params() {
-    weights_changed();
-    return critic_target_flat_;
-  }
-
- private:
   void critic_forward(const float* params, const float* packed, MlpKernel::Work& w1,
                       MlpKernel::Work& w2) const {
     // Both critics read the same [x, u] rows.

@@ -7,8 +7,11 @@
 # the peer, and two TD3 runs at once (one per core). The machine is shared, so every rate is
 # given per CPU second as well as per wall second, with the load average; the floor is the
 # rate if the matrix products ran at the SGEMM peak that `valverl bench train` measures.
+# Then TD3 native with SEEDS (default "1 5 15") seeds batched in one process (`bench train
+# --seeds N`, STEPS/2 steps per seed; rates in seed-steps); SEEDS="" skips them.
 set -euo pipefail
 STEPS=${1:-20000}
+SEEDS=${SEEDS-1 5 15}
 HERE=$(cd "$(dirname "$0")" && pwd)
 VALVERL=${2:-${VALVERL:-$HERE/../build/experiments/valverl}}
 PEER=${PEER:-$HERE/../../shared/peers/td3_reference.py}
@@ -17,8 +20,8 @@ export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 OUT=$(mktemp -d /tmp/compare_td3.XXXXXX)
 
 field() { grep -E "^$1:" "$2" | head -1 | awk '{print $2}'; }
-bench() {  # NAME AGENT KERNELS
-  "$VALVERL" bench train --agent "$2" --kernels "$3" --steps "$STEPS" > "$OUT/$1.txt"
+bench() {  # NAME AGENT KERNELS [MORE ARGS]
+  "$VALVERL" bench train --agent "$2" --kernels "$3" --steps "$STEPS" "${@:4}" > "$OUT/$1.txt"
 }
 echo "machine: $(getconf _NPROCESSORS_ONLN) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2-)"
 echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg)"
@@ -32,6 +35,10 @@ bench pirl_blas pirl blas
 bench pirl_native pirl native
 # Two at once: one TD3 run per core.
 bench two_a td3 native & bench two_b td3 native & wait
+for s in $SEEDS; do
+  "$VALVERL" bench train --agent td3 --kernels native --steps $((STEPS / 2)) --seeds "$s" \
+    > "$OUT/seeds_$s.txt"
+done
 echo "load at end: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 peer_cpu=$(awk '{print $1 + $2}' "$OUT/peer.time")
@@ -51,8 +58,12 @@ row() {  # LABEL WALL CPU
 for r in td3_blas td3_native pirl_blas pirl_native two_a two_b; do
   row "valverl $r" "$(field steps_per_s "$OUT/$r.txt")" "$(field steps_per_cpu_s "$OUT/$r.txt")"
 done
+for s in $SEEDS; do
+  row "valverl ${s} seeds batched" "$(field steps_per_s "$OUT/seeds_$s.txt")" \
+    "$(field steps_per_cpu_s "$OUT/seeds_$s.txt")"
+done
 row "peer (torch)" "$peer_rate" "$peer_cpu_rate"
 printf "pirl / td3 per CPU second: blas %.2f, native %.2f\n" \
   "$(echo "$(field steps_per_cpu_s "$OUT/pirl_blas.txt") / $(field steps_per_cpu_s "$OUT/td3_blas.txt")" | bc -l)" \
   "$(echo "$(field steps_per_cpu_s "$OUT/pirl_native.txt") / $(field steps_per_cpu_s "$OUT/td3_native.txt")" | bc -l)"
-echo "(x peer: per CPU second; raw outputs in $OUT)"
+echo "(x peer: per CPU second; batched rows: seed-steps summed over the seeds; raw outputs in $OUT)"
