@@ -6,7 +6,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
+#include "agents/serialize.h"
 #include "agents/td3.h"
 
 namespace valverl {
@@ -21,8 +23,9 @@ double BetaSchedule::at(int64_t env_steps) const {
 double TrustRegion::next(double open, double mse, double guide_mse) const {
   // Strictly: an evaluation equal to the guide's (an actor that has not moved yet) is no
   // evidence, so S(U) holds.
-  if (mse < ratio * guide_mse) return std::min(1.0, open + step);
-  if (mse > ratio * guide_mse) return std::max(0.0, open - step);
+  const bool additive = step > 0.0;
+  if (mse < ratio * guide_mse) return std::min(1.0, additive ? open + step : open * growth);
+  if (mse > ratio * guide_mse) return std::max(floor, additive ? open - step : open * shrink);
   return open;
 }
 
@@ -58,6 +61,57 @@ std::string GuidedMap::describe() const {
 }
 
 namespace {
+
+// The acting-state record (GuidedActingState), written with put/get: the payload, then its
+// version and a magic number last, so that it is found from the end of a checkpoint whose
+// first part is the base learner's. A new version appends fields and bumps kStateVersion.
+constexpr uint64_t kStateMagic = 0x4554415453444755ull;  // "UGDSTATE"
+constexpr uint32_t kStateVersion = 1;
+constexpr std::streamoff kStateBytes = 2 * sizeof(double) + sizeof(uint32_t) + sizeof(uint64_t);
+
+void put_acting_state(std::ostream& o, const GuidedActingState& s) {
+  put(o, s.beta);
+  put(o, s.open);
+  put(o, kStateVersion);
+  put(o, kStateMagic);
+}
+
+// The record at the end of `path`; none if the file does not end with one (a file written
+// before the record existed); ConfigError naming the file if it is unreadable or damaged.
+std::optional<GuidedActingState> get_acting_state(const std::string& path) {
+  std::ifstream i(path, std::ios::binary);
+  if (!i) throw ConfigError(path + ": cannot be read");
+  i.seekg(0, std::ios::end);
+  if (i.tellg() < kStateBytes) return std::nullopt;
+  i.seekg(-kStateBytes, std::ios::end);
+  GuidedActingState s;
+  uint32_t version = 0;
+  uint64_t magic = 0;
+  get(i, s.beta);
+  get(i, s.open);
+  get(i, version);
+  get(i, magic);
+  if (!i) throw ConfigError(path + ": the guided acting state cannot be read (damaged file)");
+  if (magic != kStateMagic) return std::nullopt;
+  if (version != kStateVersion)
+    throw ConfigError(fmt::format(
+        "{}: guided acting state of version {}, this valverl reads version {}: written by "
+        "another version of valverl",
+        path, version, kStateVersion));
+  if (!(s.beta >= 0.0 && s.beta <= 1.0 && s.open >= 0.0 && s.open <= 1.0))
+    throw ConfigError(path + ": the guided acting state holds beta or an open fraction " +
+                      "outside [0, 1]: the file is damaged");
+  return s;
+}
+
+// At the end of `path` (a checkpoint), or as the whole file (a policy's companion).
+void write_acting_state(const std::string& path, const GuidedActingState& s,
+                        std::ios::openmode mode) {
+  std::ofstream o(path, std::ios::binary | mode);
+  put_acting_state(o, s);
+  o.close();
+  if (!o) throw ConfigError(path + ": the guided acting state cannot be written");
+}
 
 // PAG's own keys; every other key of the section is the base learner's.
 struct PagConfig {
@@ -120,8 +174,16 @@ struct PiRlConfig {
   }
   void validate(const YamlReader& r) const {
     td3.validate(r);
-    if (trust_region.step > 0.0 && beta.initial > 0.0)
-      r.fail("trust_region", "drives beta itself: give beta.initial 0 or trust_region.step 0");
+    const TrustRegion& t = trust_region;
+    if (t.enabled() && beta.initial > 0.0)
+      r.fail("trust_region",
+             "drives beta itself: give beta.initial 0 or turn the trust region off");
+    if (t.step > 0.0 && t.growth > 1.0)
+      r.fail("trust_region", "one rule: an additive step or a multiplicative growth, not both");
+    if (t.growth > 1.0 && !(t.shrink < 1.0 && t.initial > 0.0))
+      r.fail("trust_region",
+             "the multiplicative rule needs initial > 0 (0 x growth stays 0) and shrink < 1");
+    if (t.floor > t.initial) r.fail("trust_region.floor", "must be at most trust_region.initial");
   }
 };
 
@@ -134,59 +196,66 @@ class GuidedAgent : public Agent {
         map_(std::move(map)),
         resolved_(std::move(resolved)),
         trust_(trust),
-        open_(trust.initial) {
-    if (trust_.step > 0.0) map_->hold_beta(1.0 - open_);
+        open_(trust.enabled() ? trust.initial : 0.0) {
+    if (trust_.enabled()) map_->hold_beta(1.0 - open_);
   }
   double act(const Observation& x, bool explore) override { return base_->act(x, explore); }
   void observe(const Transition& t) override { base_->observe(t); }
   UpdateStats update() override { return base_->update(); }
   void on_evaluation(const EvalSummary& e) override {
     base_->on_evaluation(e);
-    if (trust_.step <= 0.0 || std::isnan(e.guide_mse)) return;
+    if (!trust_.enabled() || std::isnan(e.guide_mse)) return;
     open_ = trust_.next(open_, e.mse, e.guide_mse);
     map_->hold_beta(1.0 - open_);
   }
-  // The trust region's open fraction rides after the base learner's record.
+  // The acting state rides after the base learner's record.
   void save_checkpoint(const std::string& p) const override {
     base_->save_checkpoint(p);
-    if (trust_.step <= 0.0) return;
-    std::ofstream o(p, std::ios::binary | std::ios::app);
-    o.write(reinterpret_cast<const char*>(&open_), sizeof open_);
-    if (!o) throw std::runtime_error("error writing checkpoint " + p);
+    write_acting_state(p, {map_->beta(), open_}, std::ios::app);
   }
   void load_checkpoint(const std::string& p) override {
-    base_->load_checkpoint(p);
-    if (trust_.step <= 0.0) return;
-    std::ifstream i(p, std::ios::binary);
-    i.seekg(-static_cast<std::streamoff>(sizeof open_), std::ios::end);
-    i.read(reinterpret_cast<char*>(&open_), sizeof open_);
-    if (!i) throw ConfigError(p + ": the checkpoint is truncated or damaged");
+    base_->load_checkpoint(p);  // restores a scheduled beta from the env steps
+    const auto s = get_acting_state(p);
+    if (!s) {
+      if (!trust_.enabled()) return;  // checkpoints from before the record: nothing else to restore
+      throw ConfigError(p + ": no guided acting state at its end: the checkpoint was written " +
+                        "before valverl recorded the trust region's state this way (retrain " +
+                        "the run)");
+    }
+    if (!trust_.enabled()) return;
+    open_ = s->open;
     map_->hold_beta(1.0 - open_);
   }
-  // The base learner's policy file, and beside it the acting beta: without it a reloaded PAG
+  // The base learner's policy file, and beside it the acting state: without it a reloaded PAG
   // policy would act as the guide alone (beta back at its start).
   void save_policy(const std::string& p) const override {
     base_->save_policy(p);
     const std::string state = acting_state_path(p);
-    std::ofstream out(state);
-    out << fmt::format("# the guided map's acting state for {}\nbeta: {:.17g}\n",
-                       fs::path(p).filename().string(), map_->beta());
-    out.close();
-    if (!out) throw ConfigError(state + ": cannot be written (the policy beside it needs it)");
+    write_acting_state(state, {map_->beta(), open_}, std::ios::trunc);
   }
   void load_policy(const std::string& p) override {
     base_->load_policy(p);
     const std::string state = acting_state_path(p);
-    if (!fs::exists(state)) {
-      if (map_->beta_is_constant()) return;  // nothing to restore (pirl files before the state)
-      throw ConfigError(state + ": missing; a PAG policy whose beta follows a schedule needs it " +
-                        "(valverl saves it with every guided policy; retrain runs made before it)");
+    if (fs::exists(state)) {
+      const auto s = get_acting_state(state);
+      if (!s) throw ConfigError(state + ": not a guided acting-state file (damaged)");
+      map_->restore_beta(s->beta);
+      open_ = s->open;
+      return;
     }
-    const YAML::Node n = load_yaml_file(state);
-    const double beta = n["beta"] ? n["beta"].as<double>(-1.0) : -1.0;
-    if (!(beta >= 0.0 && beta <= 1.0))
-      throw ConfigError(state + ": key 'beta' must be a number in [0, 1]");
-    map_->restore_beta(beta);
+    const std::string legacy = p + ".guided.yaml";  // policies saved before the record
+    if (fs::exists(legacy)) {
+      const YAML::Node n = load_yaml_file(legacy);
+      const double beta = n["beta"] ? n["beta"].as<double>(-1.0) : -1.0;
+      if (!(beta >= 0.0 && beta <= 1.0))
+        throw ConfigError(legacy + ": key 'beta' must be a number in [0, 1]");
+      map_->restore_beta(beta);
+      return;
+    }
+    if (map_->beta_is_constant()) return;  // nothing to restore (pirl files before the state)
+    throw ConfigError(state + ": missing; a guided policy whose beta follows a schedule or a " +
+                      "trust region needs it (valverl saves it with every guided policy; " +
+                      "retrain runs made before it)");
   }
   std::string describe() const override { return base_->describe(); }
   YAML::Node resolved_config() const override { return resolved_; }
@@ -194,9 +263,7 @@ class GuidedAgent : public Agent {
   const GuidedMap& map() const { return *map_; }
 
  private:
-  static std::string acting_state_path(const std::string& policy) {
-    return policy + ".guided.yaml";
-  }
+  static std::string acting_state_path(const std::string& policy) { return policy + ".guided"; }
   std::unique_ptr<Agent> base_;
   std::shared_ptr<GuidedMap> map_;
   YAML::Node resolved_;

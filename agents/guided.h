@@ -17,8 +17,9 @@
 //   critic_warmup   N critic-only gradient steps before the first actor step, acting as the
 //                   guide plus exploration noise meanwhile (residual RL, Silver et al. 2018)
 //   beta            PAG's ramp of S(U), as above
-//   trust_region    S(U) opens by `step` after each evaluation below `ratio` x the guide's
-//                   MSE and closes by `step` after one above it (acting: (1 - beta) = open)
+//   trust_region    S(U) opens after each evaluation below `ratio` x the guide's MSE and
+//                   closes after one above it (acting: (1 - beta) = open): by `step`, or by
+//                   the factors `growth` / `shrink` down to a `floor` that keeps it testable
 //   q_filter        act as the guide wherever max Q'(x, guide + xi) >= max Q'(x, guide)
 //                   (costs: the perturbation must lower the pessimistic cost-to-go)
 //   target_mixing   PAG's confidence-mixed critic target, as above
@@ -52,22 +53,55 @@ struct BetaSchedule {
 };
 
 // S(U) opened by the evaluations (the trainer's on_evaluation): open = 1 - beta.
+//
+// Two rules. Additive (`step`): open +- step, clamped to [floor, 1]. Multiplicative (`growth`
+// > 1): open x growth after a good evaluation, x shrink after a bad one, in [floor, 1]: the
+// radius update of trust-region methods (Nocedal & Wright, Numerical Optimization, 2nd ed.
+// 2006, Alg. 4.1: x2 on a successful step, x1/4 on a poor one), whose radius never reaches
+// zero, and PPO's adaptive KL coefficient (Schulman et al. 2017, sec. 4: x2 / x1/2). Why a
+// floor: a closed region (open 0) acts exactly as the guide, so every evaluation equals the
+// guide's, which is no evidence either way and the region never reopens (issue 12's
+// ablation: 11 of 15 runs ended as the PI). At floor > 0 each evaluation still measures, at
+// a small and safe scale, whether the actor's perturbation helps, and the region reopens as
+// soon as it does.
 struct TrustRegion {
-  double step = 0.0;      // 0: off
+  double step = 0.0;      // additive rule; 0: off
+  double growth = 1.0;    // multiplicative rule; 1: off
+  double shrink = 0.5;    // multiplicative rule: the factor after a bad evaluation
+  double floor = 0.0;     // lowest open fraction (0: the region can close for good)
   double initial = 0.25;  // open fraction at the start: room to show an improvement
   double ratio = 1.0;     // an evaluation below ratio x the guide's MSE widens S(U)
 
   template <class V>
   void visit(V& v) {
-    v("step", step, "open fraction added (removed) per good (bad) evaluation; 0: off",
+    v("step", step,
+      "additive rule: open fraction added (removed) per good (bad) evaluation; 0: off",
+      Range{0.0, 1.0});
+    v("growth", growth,
+      "multiplicative rule: factor on the open fraction after a good evaluation (1: off; "
+      "trust-region methods use 2)",
+      Range{1.0, 1e3});
+    v("shrink", shrink, "multiplicative rule: factor on the open fraction after a bad evaluation",
+      Range{0.0, 1.0});
+    v("floor", floor,
+      "lowest open fraction: above 0 the evaluations keep testing the actor, so S(U) reopens",
       Range{0.0, 1.0});
     v("initial", initial, "open fraction of S(U) at the start", Range{0.0, 1.0});
     v("ratio", ratio,
       "an evaluation MSE below ratio x the guide's widens S(U), above it narrows, equal holds",
       Range{0.0, 1e6});
   }
+  bool enabled() const { return step > 0.0 || growth > 1.0; }
   // The open fraction after an evaluation.
   double next(double open, double mse, double guide_mse) const;
+};
+
+// What a guided agent needs beyond its base learner's networks to act as it did: the acting
+// beta and the trust region's open fraction. One versioned record (agents/guided.cpp), at the
+// end of every guided checkpoint and in the policy's companion file `POLICY.guided`.
+struct GuidedActingState {
+  double beta = 0.0;
+  double open = 0.0;  // the trust region's open fraction (0 when it is off)
 };
 
 // The guided control map (agents/control_map.h).
@@ -79,8 +113,13 @@ class GuidedMap : public ControlMap {
   double to_control(const Observation& x, double a) const override;
   double search_half_width() const override { return h_; }
   std::string describe() const override;
+  // beta changes only where the ramp steps (every `every_steps`): pow only there.
   void on_env_step(int64_t env_steps) override {
-    if (!held_) beta_ = schedule_.at(env_steps);
+    if (held_) return;
+    const int64_t k = env_steps / schedule_.every_steps;
+    if (k == ramp_k_) return;
+    ramp_k_ = k;
+    beta_ = schedule_.at(env_steps);
   }
   double beta() const { return beta_; }
   // Sets beta and stops following the schedule (the trust region drives it).
@@ -89,7 +128,10 @@ class GuidedMap : public ControlMap {
     beta_ = beta;
   }
   // A loaded policy acts with the beta it was saved with, not the schedule's start.
-  void restore_beta(double beta) { beta_ = beta; }
+  void restore_beta(double beta) {
+    beta_ = beta;
+    ramp_k_ = -1;  // a later env step recomputes it from the schedule
+  }
   bool beta_is_constant() const {
     return !held_ && (schedule_.initial == schedule_.min || schedule_.decay == 1.0);
   }
@@ -101,6 +143,7 @@ class GuidedMap : public ControlMap {
   BetaSchedule schedule_;
   double beta_;
   bool held_ = false;
+  int64_t ramp_k_ = 0;  // the ramp's step index beta_ was computed for
   ControlRange range_;
   int obs_;
   double h_;  // phi |U| / 2

@@ -373,7 +373,7 @@ TEST(PiRl, TrustRegionOpensOnGoodEvaluationsAndClosesOnBadOnes) {
   EXPECT_EQ(loaded->act(x, false), agent->act(x, false));
   EXPECT_NE(loaded->act(x, false), guide->control(x));
   fs::remove(pol);
-  fs::remove(pol.string() + ".guided.yaml");
+  fs::remove(pol.string() + ".guided");
 }
 
 TEST(PiRl, TrustRegionAndBetaRampAreExclusive) {
