@@ -1,5 +1,6 @@
 #include "hardware/serial_valve.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -45,23 +46,23 @@ IoResult SerialLink::send_pwm(uint16_t pwm, uint8_t& seq) {
 }
 IoResult SerialLink::send_range(const proto::RangePayload& r) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_range(next_seq(), r, buf));
+  return write_frame(buf, proto::encode_range(next_request(), r, buf));
 }
 IoResult SerialLink::send_calibration(const proto::CalibrationPayload& c) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_calibration(next_seq(), c, buf));
+  return write_frame(buf, proto::encode_calibration(next_request(), c, buf));
 }
 IoResult SerialLink::send_pi(const proto::PiPayload& g) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_pi(next_seq(), g, buf));
+  return write_frame(buf, proto::encode_pi(next_request(), g, buf));
 }
 IoResult SerialLink::send_ping() {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_ping(next_seq(), buf));
+  return write_frame(buf, proto::encode_ping(next_request(), buf));
 }
 IoResult SerialLink::send_eval(const proto::EvalPayload& e) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_eval(next_seq(), e, buf));
+  return write_frame(buf, proto::encode_eval(next_request(), e, buf));
 }
 IoResult SerialLink::send_stop(uint8_t& seq) {
   uint8_t buf[proto::kMaxFrame];
@@ -83,15 +84,15 @@ IoResult SerialLink::send_reference(const proto::ReferencePayload& r, uint8_t& s
 }
 IoResult SerialLink::send_model_begin(uint16_t size, uint16_t crc) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_begin(next_seq(), size, crc, buf));
+  return write_frame(buf, proto::encode_model_begin(next_request(), size, crc, buf));
 }
 IoResult SerialLink::send_model_chunk(uint16_t offset, const uint8_t* data, uint8_t n) {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_chunk(next_seq(), offset, data, n, buf));
+  return write_frame(buf, proto::encode_model_chunk(next_request(), offset, data, n, buf));
 }
 IoResult SerialLink::send_model_commit() {
   uint8_t buf[proto::kMaxFrame];
-  return write_frame(buf, proto::encode_model_commit(next_seq(), buf));
+  return write_frame(buf, proto::encode_model_commit(next_request(), buf));
 }
 
 AckWait SerialLink::wait_ack(uint8_t seq, Clock::time_point deadline, const SampleCheck& check) {
@@ -130,7 +131,9 @@ AckWait SerialLink::wait_ack(uint8_t seq, Clock::time_point deadline, const Samp
 LinkStatus SerialLink::next_of_type(uint8_t type, proto::Frame& f, Clock::time_point deadline) {
   for (;;) {
     const LinkStatus s = next_frame(f, deadline);
-    if (s != LinkStatus::kOk || f.type == type) return s;
+    if (s != LinkStatus::kOk) return s;
+    // An answer counts only with the seq of the last request (a late one answers another).
+    if (f.type == type && (!proto::is_answer(type) || f.seq == request_seq_)) return s;
   }
 }
 
@@ -151,45 +154,76 @@ LinkStatus SerialLink::next_frame(proto::Frame& f, Clock::time_point deadline, I
   }
 }
 
+bool SerialLink::take_info(const proto::Frame& f, proto::InfoPayload& info) {
+  if (f.type != proto::kInfo) return false;
+  if (f.len >= 1 && f.payload[0] != proto::kVersion) {
+    info.version = f.payload[0];
+    return true;  // the caller reports the mismatch (an older firmware's seq means nothing)
+  }
+  if (f.seq != request_seq_) return false;  // the answer to an earlier request
+  const proto::Error e = proto::parse_info(f, info);
+  if (e == proto::kOk) return true;
+  decoder_.reject(e);
+  return false;
+}
+
 LinkStatus SerialLink::next_info(proto::InfoPayload& info, Clock::time_point deadline) {
   proto::Frame f;
   for (;;) {
     const LinkStatus s = next_frame(f, deadline);
     if (s != LinkStatus::kOk) return s;
-    if (f.type != proto::kInfo) continue;  // samples keep coming every tick
-    if (f.len >= 1 && f.payload[0] != proto::kVersion) {
-      info.version = f.payload[0];
-      return LinkStatus::kOk;  // the caller reports the mismatch
-    }
-    const proto::Error e = proto::parse_info(f, info);
-    if (e == proto::kOk) return LinkStatus::kOk;
-    decoder_.reject(e);
+    if (take_info(f, info)) return LinkStatus::kOk;  // samples keep coming every tick
   }
 }
 
 proto::InfoPayload SerialLink::handshake() {
   const auto deadline = Clock::now() + Ms(config_.boot_timeout_ms);
+  // The Mega resets when the port opens and its bootloader runs ~1-2 s, deaf to pings: while
+  // the board says nothing, ping every 250 ms. Once it sends samples its firmware runs and
+  // hears a ping, so one is repeated only after kRepingTicks of the board's own ticks pass
+  // unanswered (line noise ate it). Counted in ticks, not on the host's clock: a host (or an
+  // emulated board) slowed by load does not ping twice, so the board sees the same bytes at
+  // the same ticks whatever the machine's load.
+  constexpr uint32_t kRepingTicks = 5;
   proto::InfoPayload info;
+  // The firmware reports a watchdog reset once, in its first answer to a ping: after a
+  // repeated ping that is an earlier ping's answer, so the flag is kept from any of them.
+  uint8_t reset_seen = 0;
   for (;;) {
     const IoResult w = send_ping();
     if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
       throw BackendError("bench " + config_.port + ": cannot write: " + w.describe());
-    // The Mega resets when the port opens and its bootloader runs ~1-2 s: ping repeatedly.
-    const auto retry = std::min(deadline, Clock::now() + Ms(250));
-    const LinkStatus s = next_info(info, retry);
-    if (s == LinkStatus::kOk) break;
-    if (s != LinkStatus::kTimeout)
-      throw BackendError("bench " + config_.port + ": link lost during handshake (" +
-                         link_status_name(s) + ")");
-    if (Clock::now() >= deadline)
-      throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
-                         std::to_string(config_.boot_timeout_ms) +
-                         " ms (wrong port or baud rate, firmware not flashed?)");
+    const auto silent_retry = std::min(deadline, Clock::now() + Ms(250));
+    bool heard = false, answered = false;
+    uint32_t first_tick = 0;
+    for (;;) {
+      proto::Frame f;
+      const LinkStatus s = next_frame(f, heard ? deadline : silent_retry);
+      if (s == LinkStatus::kTimeout && !heard && Clock::now() < deadline) break;  // ping again
+      if (s == LinkStatus::kTimeout || (s == LinkStatus::kOk && Clock::now() >= deadline))
+        throw BackendError("bench " + config_.port + ": no answer from the firmware within " +
+                           std::to_string(config_.boot_timeout_ms) +
+                           " ms (wrong port or baud rate, firmware not flashed?)");
+      if (s != LinkStatus::kOk)
+        throw BackendError("bench " + config_.port + ": link lost during handshake (" +
+                           link_status_name(s) + ")");
+      proto::InfoPayload any;
+      if (f.type == proto::kInfo && proto::parse_info(f, any) == proto::kOk)
+        reset_seen |= any.flags & proto::kFlagWatchdogReset;
+      if ((answered = take_info(f, info))) break;
+      proto::SamplePayload sample;
+      if (f.type != proto::kSample || proto::parse_sample(f, sample) != proto::kOk) continue;
+      if (!heard) first_tick = sample.tick;
+      heard = true;
+      if (sample.tick - first_tick >= kRepingTicks) break;  // ping again
+    }
+    if (answered) break;
   }
   if (info.version != proto::kVersion)
     throw BackendError("bench " + config_.port + ": firmware speaks protocol version " +
                        std::to_string(info.version) + ", this host version " +
                        std::to_string(proto::kVersion) + ": flash firmware/ of this build");
+  info.flags |= reset_seen;
   return info;
 }
 
@@ -220,7 +254,10 @@ SerialValve::~SerialValve() {
 std::string SerialValve::describe() const { return "bench " + valve_.name + " on " + config_.port; }
 
 void SerialValve::connect() {
-  if (!link_) link_ = std::make_unique<SerialLink>(config_);
+  if (!link_) {
+    link_ = std::make_unique<SerialLink>(config_);
+    wakeups_seen_ = 0;
+  }
   try {
     info_ = link_->handshake();
   } catch (...) {
@@ -275,7 +312,8 @@ ReturnType SerialValve::fail(const std::string& why, bool disconnected) {
 }
 
 ReturnType SerialValve::wait_sample(uint8_t seq, const char* what, proto::SamplePayload& out) {
-  const auto deadline = SerialLink::Clock::now() + Ms(config_.sample_timeout_ms);
+  const auto waited_from = SerialLink::Clock::now();
+  const auto deadline = waited_from + Ms(config_.sample_timeout_ms);
   std::string why;
   auto too_many_errors = [&] {
     const uint32_t errors = link_->decoder().frame_errors() - errors_at_episode_start_;
@@ -306,6 +344,11 @@ ReturnType SerialValve::wait_sample(uint8_t seq, const char* what, proto::Sample
     return true;
   });
   stats_.stale += w.stale;
+  stats_.max_wait_ms = std::max(
+      stats_.max_wait_ms,
+      std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - waited_from).count());
+  stats_.late_wakeups += link_->late_wakeups() - wakeups_seen_;
+  wakeups_seen_ = link_->late_wakeups();
   if (w.status == AckStatus::kAborted) return fail(why);
   if (too_many_errors()) return fail(why);
   if (w.status == AckStatus::kTimeout)
@@ -362,6 +405,10 @@ ReturnType SerialValve::write_read(double pwm, Rng&, ValveSample& out) {
   }
   // The task already clamps to U; this clamp is the host's own guarantee.
   const uint16_t u = proto::pwm_units(valve_.control_range().clamp(std::isfinite(pwm) ? pwm : 0.0));
+  if (have_last_)
+    stats_.max_host_ms = std::max(
+        stats_.max_host_ms,
+        std::chrono::duration<double, std::milli>(SerialLink::Clock::now() - last_time_).count());
   uint8_t seq;
   const IoResult w = link_->send_pwm(u, seq);
   if (w.status == LinkStatus::kDisconnected || w.status == LinkStatus::kError)
