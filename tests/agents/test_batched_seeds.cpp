@@ -12,30 +12,15 @@
 #include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "tests/common/run_cli.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
 
 namespace fs = std::filesystem;
 
-// A tiny budget of `agent` (the keys its resolved defaults have), as in test_training.cpp.
 std::string tiny_yaml(const std::string& agent, const std::string& extra) {
-  AgentContext ctx;
-  ctx.config = YAML::Load("{type: " + agent + "}");
-  ctx.guide = YAML::Load("{type: pi}");
-  ctx.file = "defaults";
-  ctx.spec = valve_spec(load_valve("valve1"));
-  const YAML::Node d = make_agent(ctx)->resolved_config();
-  std::string a = "agent: {type: " + agent + extra;
-  if (d["hidden"])
-    a += ", hidden: [16, 16]";
-  else if (d["actor_network"])
-    a += ", network: {hidden: [16, 16]}";
-  if (d["batch_size"]) a += ", batch_size: 32, learning_starts: 100, buffer_size: 5000";
-  a += "}\nguide: {type: pi, gains: preset}\n";
-  return "name: tiny_" + agent + "\nseed: 0\nepisodes: 6\ncheckpoint_every: 2\n" +
-         "env: {valve: valve1, episode_steps: 50}\n" + a +
-         "eval: {every: 2, episodes: 2, seed: 7}\n";
+  return testing::tiny_yaml(agent, /*episodes=*/6, /*seed=*/0, extra);
 }
 
 ExperimentConfig with_seed(const std::string& yaml, uint64_t seed) {

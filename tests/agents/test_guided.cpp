@@ -14,6 +14,7 @@
 #include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -216,13 +217,7 @@ TEST(GuidedActingState, ResumedRunsEqualUninterruptedRuns) {
     const fs::path full = fs::temp_directory_path() / "valverl_guided_full";
     const fs::path part = fs::temp_directory_path() / "valverl_guided_part";
     auto run = [&](const fs::path& dir, bool resume, int stop_after) {
-      if (!resume) fs::remove_all(dir);
-      TrainOptions o;
-      o.out_dir = dir.string();
-      o.progress = 0;
-      o.resume = resume;
-      o.stop_after = stop_after;
-      return train(c, "resume.yaml", o);
+      return testing::train_run(c, "resume.yaml", dir, resume, stop_after);
     };
     ASSERT_FALSE(run(full, false, -1).diverged);
     EXPECT_EQ(run(part, false, 3).episodes, 3);

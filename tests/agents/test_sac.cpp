@@ -10,6 +10,7 @@
 #include "agents/sac.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -215,13 +216,7 @@ ExperimentConfig tiny_sac(int episodes) {
 
 TrainResult run(const ExperimentConfig& c, const fs::path& dir, bool resume = false,
                 int stop_after = -1) {
-  if (!resume) fs::remove_all(dir);
-  TrainOptions o;
-  o.out_dir = dir.string();
-  o.progress = 0;
-  o.resume = resume;
-  o.stop_after = stop_after;
-  return train(c, "tiny.yaml", o);
+  return testing::train_run(c, "tiny.yaml", dir, resume, stop_after);
 }
 
 std::vector<double> column(const fs::path& dir, const std::string& name) {

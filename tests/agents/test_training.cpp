@@ -8,30 +8,15 @@
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/valve_env.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
 
 namespace fs = std::filesystem;
 
-// A tiny budget through the keys the agent has (its resolved defaults say which).
 std::string tiny_yaml(const std::string& agent, int episodes = 4) {
-  AgentContext ctx;
-  ctx.config = YAML::Load("{type: " + agent + "}");
-  ctx.guide = YAML::Load("{type: pi}");
-  ctx.file = "defaults";
-  ctx.spec = valve_spec(load_valve("valve1"));
-  const YAML::Node d = make_agent(ctx)->resolved_config();
-  std::string a = "agent: {type: " + agent;
-  if (d["hidden"])
-    a += ", hidden: [16, 16]";
-  else if (d["actor_network"])
-    a += ", network: {hidden: [16, 16]}";
-  if (d["batch_size"]) a += ", batch_size: 32, learning_starts: 100, buffer_size: 5000";
-  a += "}\nguide: {type: pi, gains: preset}\n";
-  return "name: tiny_" + agent + "\nseed: 3\nepisodes: " + std::to_string(episodes) +
-         "\ncheckpoint_every: 2\nenv: {valve: valve1, episode_steps: 50}\n" + a +
-         "eval: {every: 2, episodes: 2, seed: 7}\n";
+  return testing::tiny_yaml(agent, episodes, /*seed=*/3);
 }
 
 ExperimentConfig tiny(const std::string& agent, int episodes = 4) {
@@ -241,9 +226,9 @@ TEST(Curves, AggregatesRunsByAgentAndValve) {
   std::vector<std::string> args = {"curves", dir.string(), "--json", "--smooth", "1"};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
-  testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStdout();
   const int code = commands().at("curves").run(static_cast<int>(argv.size()), argv.data());
-  const auto j = nlohmann::json::parse(testing::internal::GetCapturedStdout());
+  const auto j = nlohmann::json::parse(::testing::internal::GetCapturedStdout());
   EXPECT_EQ(code, 0);
   ASSERT_EQ(j.size(), 2u);  // (valve1, guide), (valve1, pirl)
   const auto& pirl = j[1];
@@ -282,9 +267,9 @@ TEST(Curves, SafetyRatioAndCumulativeCostAgainstTheGuideOnTheSameReferences) {
   std::vector<std::string> args = {"curves", dir.string(), "--json"};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
-  testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStdout();
   ASSERT_EQ(commands().at("curves").run(static_cast<int>(argv.size()), argv.data()), 0);
-  const auto j = nlohmann::json::parse(testing::internal::GetCapturedStdout());
+  const auto j = nlohmann::json::parse(::testing::internal::GetCapturedStdout());
   ASSERT_EQ(j.size(), 2u);
   const auto& g = j[0]["safety"];
   EXPECT_EQ(g["worst_ratio_max"].get<double>(), 1.0);
