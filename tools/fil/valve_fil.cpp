@@ -61,6 +61,8 @@ extern "C" {
 #include <uart_pty.h>
 }
 
+#include <cxxopts.hpp>
+
 #include "core/random.h"
 #include "envs/valve_params.h"
 #include "envs/valve_plant.h"
@@ -494,68 +496,53 @@ void no_sleep(avr_t*, avr_cycle_count_t) {}
 
 void on_signal(int) { g_stop = true; }
 
-[[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "valve_fil: %s\n"
-               "usage: valve_fil --elf FILE [--valve NAME] [--speed X] [--duration S] [--seed N]\n"
-               "                 [--blank-eeprom] [--rest-mv MV] [--stop-mv MV] [--trace FILE]\n"
-               "                 [--garbage T:N]... [--hang-at T]\n"
-               "                 [--link-delay-ms D] [--lockstep-ms W] [--virtual]\n"
-               "                 [--boot FILE] [--model FILE] [--no-pi]\n",
-               why);
+[[noreturn]] void usage(const std::string& why, const std::string& help) {
+  std::fprintf(stderr, "valve_fil: %s\n%s", why.c_str(), help.c_str());
   std::exit(2);
 }
 
+// The options through cxxopts, as the valverl CLI parses its own: a malformed number is a
+// clear error and exit 2, not an uncaught std::stod exception.
 Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) usage(("missing value after " + a).c_str());
-      return argv[++i];
-    };
-    if (a == "--elf")
-      o.elf = value();
-    else if (a == "--valve")
-      o.valve = value();
-    else if (a == "--speed")
-      o.speed = std::stod(value());
-    else if (a == "--duration")
-      o.duration_s = std::stod(value());
-    else if (a == "--seed")
-      o.seed = std::stoull(value());
-    else if (a == "--blank-eeprom")
-      o.blank_eeprom = true;
-    else if (a == "--rest-mv")
-      o.rest_mv = std::stod(value());
-    else if (a == "--stop-mv")
-      o.stop_mv = std::stod(value());
-    else if (a == "--trace")
-      o.trace = value();
-    else if (a == "--hang-at")
-      o.hang_at_s = std::stod(value());
-    else if (a == "--lockstep-ms")
-      o.lockstep_ms = std::stod(value());
-    else if (a == "--link-delay-ms")
-      o.link_delay_ms = std::stod(value());
-    else if (a == "--virtual")
-      o.virtual_time = true;
-    else if (a == "--boot")
-      o.boot = value();
-    else if (a == "--model")
-      o.model = value();
-    else if (a == "--no-pi")
-      o.no_pi = true;
-    else if (a == "--garbage") {
-      const std::string v = value();
-      const auto colon = v.find(':');
-      if (colon == std::string::npos) usage("--garbage takes T:N (simulated seconds : bytes)");
-      o.garbage.emplace_back(std::stod(v.substr(0, colon)), std::stoi(v.substr(colon + 1)));
-    } else
-      usage(("unknown option " + a).c_str());
+  cxxopts::Options cli("valve_fil", "The bench without a bench: the firmware in simavr");
+  cli.add_options()("elf", "the firmware ELF (required)", cxxopts::value(o.elf))(
+      "valve", "the simulated valve", cxxopts::value(o.valve))(
+      "speed", "simulated seconds per wall second; 0: as fast as possible",
+      cxxopts::value(o.speed))(
+      "duration", "stop after this much simulated time [s]; 0: until killed",
+      cxxopts::value(o.duration_s))("seed", "the plant's random seed", cxxopts::value(o.seed))(
+      "blank-eeprom", "a freshly flashed board: no range, no calibration",
+      cxxopts::value(o.blank_eeprom))("rest-mv", "sensor output at rest [mV]",
+                                      cxxopts::value(o.rest_mv))(
+      "stop-mv", "sensor output at the driven stop [mV]", cxxopts::value(o.stop_mv))(
+      "trace", "file of \"t_s event value\" lines", cxxopts::value(o.trace))(
+      "garbage", "T:N: N bytes of line noise towards the host at simulated time T (repeatable)",
+      cxxopts::value<std::vector<std::string>>())(
+      "hang-at", "the firmware's tick stops at this simulated time [s]",
+      cxxopts::value(o.hang_at_s))("link-delay-ms", "extra delay of host-to-board bytes [ms]",
+                                   cxxopts::value(o.link_delay_ms))(
+      "lockstep-ms", "hold simulated time for the host up to this long [ms] (see lockstep_wait)",
+      cxxopts::value(o.lockstep_ms))("virtual", "virtual time throughout",
+                                     cxxopts::value(o.virtual_time))(
+      "boot", "the bootloader's SPM service ELF", cxxopts::value(o.boot))(
+      "model", "a model file for the model region", cxxopts::value(o.model))(
+      "no-pi", "the EEPROM holds no fallback PI", cxxopts::value(o.no_pi));
+  try {
+    const auto r = cli.parse(argc, argv);
+    if (!r.unmatched().empty()) usage("unexpected argument " + r.unmatched()[0], cli.help());
+    if (r.count("garbage"))
+      for (const std::string& v : r["garbage"].as<std::vector<std::string>>()) {
+        const auto colon = v.find(':');
+        if (colon == std::string::npos)
+          usage("--garbage takes T:N (simulated seconds : bytes), not " + v, cli.help());
+        o.garbage.emplace_back(std::stod(v.substr(0, colon)), std::stoi(v.substr(colon + 1)));
+      }
+  } catch (const std::exception& e) {  // cxxopts' parse errors and a malformed --garbage T:N
+    usage(e.what(), cli.help());
   }
-  if (o.elf.empty()) usage("--elf is required");
-  if (o.speed < 0.0) usage("--speed must be >= 0");
+  if (o.elf.empty()) usage("--elf is required", cli.help());
+  if (o.speed < 0.0) usage("--speed must be >= 0", cli.help());
   if (o.virtual_time && o.lockstep_ms <= 0.0) o.lockstep_ms = 60000.0;  // see lockstep_wait
   return o;
 }
