@@ -333,9 +333,10 @@ void lockstep_wait() {
   // under load, traced with host-side timestamps, a host read 12 of a sample's 29 bytes and
   // got the other 17 only 16 s later, while this emulator saw nothing unread (its FIFO
   // empty, nothing in the slave's read buffer); the hosts of two tests stalled at the same
-  // moments and a real-time monitor saw no pause of the machine, so the bytes were probably
-  // held in the kernel between the pty master and the slave's buffer. Only time in which the
-  // emulator itself ran counts: each step of this loop adds at most kStep.
+  // moments and a real-time monitor saw no pause of the machine in later 2-7 s holds, so
+  // the bytes were probably held in the kernel between the pty master and the slave's
+  // buffer. Only time in which the emulator itself ran counts: each step of this loop adds
+  // at most kStep.
   constexpr auto kStep = std::chrono::milliseconds(20);
   const auto window = until - start;
   Clock::duration idle{0}, ran{0};
