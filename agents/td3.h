@@ -40,10 +40,11 @@ struct Td3Config {
   std::vector<int> hidden;  // shorthand for network: {type: mlp, hidden: [...]}
   // auto: the fast kernels when every network is a plain ReLU MLP, autograd otherwise.
   std::string backend = "auto";
-  // The fast path's matrix products: blas (OpenBLAS sgemm; the numbers of every run so far)
-  // or native (agents/fast/simd.h: AVX-512/AVX2/C++ chosen at run time, the same numbers on
-  // every CPU, other numbers than blas by float rounding).
-  std::string kernels = "blas";
+  // The fast path's matrix products: native (agents/fast/simd.h: AVX-512/AVX2/C++ chosen at
+  // run time, the same bits on every CPU and whatever BLAS is installed) or blas (the
+  // installed sgemm_, whose bits follow the kernels OpenBLAS picks for the CPU it detects; the
+  // default of runs made before 2026-12-15).
+  std::string kernels = "native";
   double actor_lr = 1e-3;
   double critic_lr = 1e-3;
   double gamma = 0.99;  // section II-C

@@ -3,7 +3,7 @@
 #   benchmarks/compare_td3.sh [STEPS] [VALVERL_BINARY]
 # Same work on both sides: one env step and one gradient step per step after 1000 random
 # steps, batch 256, 2 x 64 ReLU networks, one thread. Measured: TD3 and PI-RL on the fast
-# path's two kernels (blas: OpenBLAS sgemm, the published numbers; native: agents/fast/simd.h),
+# path's two kernels (native: agents/fast/simd.h, the default; blas: the installed sgemm_),
 # the peer, and two TD3 runs at once (one per core). The machine is shared, so every rate is
 # given per CPU second as well as per wall second, with the load average; the floor is the
 # rate if the matrix products ran at the SGEMM peak that `valverl bench train` measures.

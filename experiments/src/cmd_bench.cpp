@@ -211,8 +211,8 @@ int run_bench(int argc, char** argv) {
       "backend",
       "td3/pirl arithmetic: auto, fast, autograd, or both (fast then autograd, same run)",
       cxxopts::value<std::string>()->default_value("auto"))(
-      "kernels", "td3/pirl fast path's products: blas or native (agents/fast/simd.h)",
-      cxxopts::value<std::string>()->default_value("blas"))(
+      "kernels", "td3/pirl fast path's products: native (agents/fast/simd.h) or blas",
+      cxxopts::value<std::string>()->default_value("native"))(
       "hidden", "td3/pirl hidden widths of actor and critics",
       cxxopts::value<std::string>()->default_value("64,64"))(
       "steps", "Measured steps (after learning_starts)",

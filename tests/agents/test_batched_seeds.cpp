@@ -76,12 +76,12 @@ TEST(Lockstep, CallsOfAllRunsRunInOnePassRoundByRound) {
 TEST(BatchedSeeds, EachSeedEqualsItsSingleRunBitForBit) {
   int batched_agents = 0;
   for (const auto& agent : AgentRegistry::instance().names())
-    for (const std::string extra : {"", ", kernels: native"}) {
+    for (const std::string extra : {"", ", kernels: blas"}) {
       if (!extra.empty() && agent != "td3" && agent != "pirl") continue;
       const std::string yaml = tiny_yaml(agent, extra);
       if (!batches(yaml)) continue;
       ++batched_agents;
-      const fs::path root = testing::scratch_dir("batched", agent + (extra.empty() ? "" : "_n"));
+      const fs::path root = testing::scratch_dir("batched", agent + (extra.empty() ? "" : "_blas"));
       const std::vector<uint64_t> seeds = {0, 1, 2};
       std::vector<ExperimentConfig> configs;
       for (uint64_t s : seeds) {
