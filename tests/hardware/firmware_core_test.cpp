@@ -1,66 +1,20 @@
 // The firmware's logic on the host: link watchdog, clamping, settings, flags. The register
-// layer is replaced by a recorder (the real one runs in the firmware-in-the-loop tests).
+// layer is replaced by a recorder (tests/common/recording_hal.h; the real one runs in the
+// firmware-in-the-loop tests).
 #include "firmware/logic/firmware_core.h"
 
 #include <gtest/gtest.h>
 
 #include <vector>
 
+#include "tests/common/recording_hal.h"
+
 namespace valverl {
 namespace {
 
 using namespace proto;
 
-struct RecordingHal : fw::Hal {
-  std::vector<uint16_t> pwm_writes;
-  std::vector<SamplePayload> samples;
-  std::vector<InfoPayload> infos;
-  std::vector<uint8_t> answer_seqs;  // the frame seq of every answer
-  std::vector<uint8_t> eeprom = std::vector<uint8_t>(fw::kEepromSize, 0xFF);
-  Decoder out;
-  bool tx_full = false;
-
-  uint16_t set_pwm(uint16_t pwm) override {
-    pwm_writes.push_back(pwm);
-    return pwm;
-  }
-  bool send(const uint8_t* data, uint8_t n) override {
-    if (tx_full) return false;
-    Frame f;
-    for (uint8_t i = 0; i < n; ++i) {
-      out.push(data[i]);
-      while (out.next(f)) {
-        SamplePayload s;
-        InfoPayload info;
-        PolicyOutPayload o;
-        ModelAckPayload a;
-        if (is_answer(f.type)) answer_seqs.push_back(f.seq);
-        if (parse_sample(f, s) == kOk)
-          samples.push_back(s);
-        else if (parse_info(f, info) == kOk)
-          infos.push_back(info);
-        else if (parse_policy_out(f, o) == kOk)
-          outs.push_back(o);
-        else if (parse_model_ack(f, a) == kOk)
-          acks.push_back(a);
-        else
-          ADD_FAILURE() << "firmware sent an unparsable frame";
-      }
-    }
-    return true;
-  }
-  void save(const uint8_t* ee, uint8_t n) override { eeprom.assign(ee, ee + n); }
-  std::vector<uint8_t> flash = std::vector<uint8_t>(fw::kModelCapacity, 0xFF);
-  int page_writes = 0;
-  fw::ModelMem model() override { return {{flash.data()}}; }
-  bool write_model_page(uint16_t offset, const uint8_t* page) override {
-    std::copy(page, page + fw::kModelPage, flash.begin() + offset);
-    ++page_writes;
-    return true;
-  }
-  std::vector<PolicyOutPayload> outs;
-  std::vector<ModelAckPayload> acks;
-};
+using testing::RecordingHal;
 
 class FirmwareCoreTest : public ::testing::Test {
  protected:

@@ -11,6 +11,7 @@
 
 #include "experiments/src/policy_export.h"
 #include "firmware/logic/firmware_core.h"
+#include "tests/common/recording_hal.h"
 
 namespace valverl {
 namespace {
@@ -88,42 +89,7 @@ TEST(PolicyFormat, FixedPointFollowsTheFloatPolicy) {
 
 // ---- on-board mode in the firmware's logic -----------------------------------------------
 
-struct Board : fw::Hal {
-  std::vector<uint16_t> pwm_writes;
-  std::vector<SamplePayload> samples;
-  std::vector<InfoPayload> infos;
-  std::vector<PolicyOutPayload> outs;
-  std::vector<ModelAckPayload> acks;
-  std::vector<uint8_t> flash = std::vector<uint8_t>(fw::kModelCapacity, 0xFF);
-  Decoder out;
-  uint16_t set_pwm(uint16_t pwm) override {
-    pwm_writes.push_back(pwm);
-    return pwm;
-  }
-  bool send(const uint8_t* data, uint8_t n) override {
-    Frame f;
-    for (uint8_t i = 0; i < n; ++i) {
-      out.push(data[i]);
-      while (out.next(f)) {
-        SamplePayload s;
-        InfoPayload info;
-        PolicyOutPayload o;
-        ModelAckPayload a;
-        if (parse_sample(f, s) == kOk) samples.push_back(s);
-        if (parse_info(f, info) == kOk) infos.push_back(info);
-        if (parse_policy_out(f, o) == kOk) outs.push_back(o);
-        if (parse_model_ack(f, a) == kOk) acks.push_back(a);
-      }
-    }
-    return true;
-  }
-  void save(const uint8_t*, uint8_t) override {}
-  fw::ModelMem model() override { return {{flash.data()}}; }
-  bool write_model_page(uint16_t offset, const uint8_t* page) override {
-    std::copy(page, page + fw::kModelPage, flash.begin() + offset);
-    return true;
-  }
-};
+using Board = testing::RecordingHal;
 
 class OnboardCore : public ::testing::Test {
  protected:
