@@ -11,10 +11,12 @@
 #define VALVERL_SIMD_X86 0
 #endif
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace valverl::simd {
 
@@ -34,6 +36,7 @@ struct V {
   static T fma(T a, T b, T c) { return __builtin_fmaf(a, b, c); }
   static T max0(T a) { return a > 0.0f ? a : 0.0f; }
   static T mask_gt0(T d, T y) { return y > 0.0f ? d : 0.0f; }
+  static constexpr bool kRowTree = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace plain
@@ -60,6 +63,7 @@ struct V {
   static T mask_gt0(T d, T y) {
     return _mm256_and_ps(d, _mm256_cmp_ps(y, _mm256_setzero_ps(), _CMP_GT_OQ));
   }
+  static constexpr bool kRowTree = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace avx2
@@ -75,7 +79,7 @@ namespace avx512 {
 // 4 x 64 tiles: a whole 64-wide row block in 16 accumulators (of 32 zmm registers).
 struct V {
   using T = __m512;
-  static constexpr int W = 16, R = 4, NV = 4;
+  static constexpr int W = 16, R = 6, NV = 4;
   static T zero() { return _mm512_setzero_ps(); }
   static T load(const float* p) { return _mm512_loadu_ps(p); }
   static void store(float* p, T v) { _mm512_storeu_ps(p, v); }
@@ -89,6 +93,30 @@ struct V {
   static T max0(T a) { return _mm512_max_ps(a, _mm512_setzero_ps()); }
   static T mask_gt0(T d, T y) {
     return _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(y, _mm512_setzero_ps(), _CMP_GT_OQ), d);
+  }
+  // dot_rows' tree (s[l] += s[l + h], h = 8, 4, 2, 1; then + bias) for 16 rows of 16 lanes
+  // (row r at s + 16 r), each level one add for all rows: the shuffles pair s[l] with
+  // s[l + h] of the same row, so every sum has the operands of the scalar tree.
+  static constexpr bool kRowTree = true;
+  static void row_tree16(const float* s, float bias, float* y) {
+    __m512 h8[8], h4[4], h2[2];
+    for (int p = 0; p < 8; ++p) {  // rows 2p, 2p + 1: 8 sums each, one per 256-bit half
+      const __m512 a = _mm512_load_ps(s + 32 * p), b = _mm512_load_ps(s + 32 * p + 16);
+      h8[p] = _mm512_add_ps(_mm512_shuffle_f32x4(a, b, _MM_SHUFFLE(1, 0, 1, 0)),
+                            _mm512_shuffle_f32x4(a, b, _MM_SHUFFLE(3, 2, 3, 2)));
+    }
+    for (int q = 0; q < 4; ++q)  // 128-bit lane i: row 4q + i's 4 sums
+      h4[q] =
+          _mm512_add_ps(_mm512_shuffle_f32x4(h8[2 * q], h8[2 * q + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                        _mm512_shuffle_f32x4(h8[2 * q], h8[2 * q + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+    for (int t = 0; t < 2; ++t)  // lane i: rows 8t + i, 8t + 4 + i, two sums each
+      h2[t] = _mm512_add_ps(_mm512_shuffle_ps(h4[2 * t], h4[2 * t + 1], _MM_SHUFFLE(1, 0, 1, 0)),
+                            _mm512_shuffle_ps(h4[2 * t], h4[2 * t + 1], _MM_SHUFFLE(3, 2, 3, 2)));
+    // Lane i: rows i, 4 + i, 8 + i, 12 + i; element 4 i + j is row 4 j + i.
+    const __m512 h1 = _mm512_add_ps(_mm512_shuffle_ps(h2[0], h2[1], _MM_SHUFFLE(2, 0, 2, 0)),
+                                    _mm512_shuffle_ps(h2[0], h2[1], _MM_SHUFFLE(3, 1, 3, 1)));
+    const __m512i rows = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
+    _mm512_storeu_ps(y, _mm512_add_ps(_mm512_permutexvar_ps(rows, h1), _mm512_set1_ps(bias)));
   }
 };
 #include "agents/fast/simd_impl.inc"

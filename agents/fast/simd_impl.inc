@@ -4,15 +4,17 @@
 // add, mul, fma, max0, mask_gt0, sqrt, div, sub. The scalar paths use the same operations in
 // the same order, so every ISA computes the same bits (simd.h).
 
-// One R x (NV W) block of C: the accumulators stay in registers over the whole k loop.
+// One R x (NV W) block of C: the accumulators stay in registers over the k loop. `resume`:
+// they start from C (a product split over k, see column_block) instead of zero; `last`:
+// bias and ReLU go on, else C keeps the partial sums.
 template <int R, int NV>
 inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int ldb, float* c,
-                 int ldc, const float* bias, bool relu) {
+                 int ldc, const float* bias, bool relu, bool resume, bool last) {
   typename V::T acc[R][NV];
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) acc[r][v] = V::zero();
+    for (int v = 0; v < NV; ++v) acc[r][v] = resume ? V::load(c + r * ldc + v * V::W) : V::zero();
   for (int kk = 0; kk < k; ++kk) {
     const float* bk = b + static_cast<int64_t>(kk) * ldb;
     typename V::T bv[NV];
@@ -30,19 +32,47 @@ inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int 
 #pragma GCC unroll 8
     for (int v = 0; v < NV; ++v) {
       typename V::T y = acc[r][v];
-      if (bias) y = V::add(y, V::load(bias + v * V::W));
-      if (relu) y = V::max0(y);
+      if (last && bias) y = V::add(y, V::load(bias + v * V::W));
+      if (last && relu) y = V::max0(y);
       V::store(c + r * ldc + v * V::W, y);
     }
 }
 
+// The last rows & (fewer than V::R) as one tile of that many rows: more chains of fused
+// multiply-adds in flight than row by row.
+template <int NV, int RR>
+inline void rest_rows(int rows, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                      float* c, int ldc, const float* bias, bool relu, bool resume, bool last) {
+  if constexpr (RR > 0) {
+    if (rows == RR)
+      tile<RR, NV>(k, a, a_rs, a_cs, b, ldb, c, ldc, bias, relu, resume, last);
+    else
+      rest_rows<NV, RR - 1>(rows, k, a, a_rs, a_cs, b, ldb, c, ldc, bias, relu, resume, last);
+  }
+}
+
+// Products over a long k (the weight gradients: k = the batch) in slices of kKSlice: one
+// slice of B (kKSlice x NV W) stays in L1 while every row tile reads it, where whole B
+// (256 x 64 floats, 64 KB) came from L2 once per row tile. The partial sums wait in C; each
+// element still sums k = 0, 1, ... in order, from zero, so the bits do not change.
+constexpr int kKSlice = 64;
+
 template <int NV>
-inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const float* b,
-                         int ldb, float* c, int ldc, const float* bias, bool relu) {
-  int i = 0;
-  for (; i + V::R <= m; i += V::R)
-    tile<V::R, NV>(k, a + i * a_rs, a_rs, a_cs, b, ldb, c + i * ldc, ldc, bias, relu);
-  for (; i < m; ++i) tile<1, NV>(k, a + i * a_rs, a_rs, a_cs, b, ldb, c + i * ldc, ldc, bias, relu);
+inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                         float* c, int ldc, const float* bias, bool relu) {
+  const int slice = k > 2 * kKSlice ? kKSlice : k;
+  for (int k0 = 0; k0 < k || k0 == 0; k0 += slice) {
+    const int kn = std::min(slice, k - k0);
+    const bool resume = k0 > 0, last = k0 + kn >= k;
+    const float* ak = a + static_cast<int64_t>(k0) * a_cs;
+    const float* bk = b + static_cast<int64_t>(k0) * ldb;
+    int i = 0;
+    for (; i + V::R <= m; i += V::R)
+      tile<V::R, NV>(kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, bias, relu, resume,
+                     last);
+    rest_rows<NV, V::R - 1>(m - i, kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, bias,
+                            relu, resume, last);
+  }
 }
 
 void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
@@ -80,22 +110,43 @@ void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* 
   }
 }
 
-void dot_rows(int n, int k, const float* x, const float* w, float bias, float* y) {
+// Row i's 16 lanes: lane l sums x[i, k] w[k] over k = l, l + 16, ... (fused, from zero).
+inline void dot_lanes(int k, const float* xi, const float* w, float* s) {
   constexpr int kLanes = 16, kVecs = kLanes / V::W;
-  for (int i = 0; i < n; ++i) {
-    const float* xi = x + static_cast<int64_t>(i) * k;
-    typename V::T acc[kVecs];
+  typename V::T acc[kVecs];
 #pragma GCC unroll 16
-    for (int v = 0; v < kVecs; ++v) acc[v] = V::zero();
-    int kk = 0;
-    for (; kk + kLanes <= k; kk += kLanes)
+  for (int v = 0; v < kVecs; ++v) acc[v] = V::zero();
+  int kk = 0;
+  for (; kk + kLanes <= k; kk += kLanes)
 #pragma GCC unroll 16
-      for (int v = 0; v < kVecs; ++v)
-        acc[v] = V::fma(V::load(xi + kk + v * V::W), V::load(w + kk + v * V::W), acc[v]);
+    for (int v = 0; v < kVecs; ++v)
+      acc[v] = V::fma(V::load(xi + kk + v * V::W), V::load(w + kk + v * V::W), acc[v]);
+#pragma GCC unroll 16
+  for (int v = 0; v < kVecs; ++v) V::store(s + v * V::W, acc[v]);
+  for (int t = 0; kk + t < k; ++t) s[t] = __builtin_fmaf(xi[kk + t], w[kk + t], s[t]);
+}
+
+// 16 rows at once where V has a 16-lane register and the tree across rows (V::row_tree16):
+// the lanes' fused chains of 16 rows overlap, and the tree's adds (the same pairs as below)
+// run 16 rows to an instruction instead of one.
+template <class VV>
+inline int dot_rows16(int n, int k, const float* x, const float* w, float bias, float* y) {
+  int i = 0;
+  if constexpr (VV::kRowTree) {
+    alignas(64) float s[16 * 16];
+    for (; i + 16 <= n; i += 16) {
+      for (int r = 0; r < 16; ++r) dot_lanes(k, x + static_cast<int64_t>(i + r) * k, w, s + 16 * r);
+      VV::row_tree16(s, bias, y + i);
+    }
+  }
+  return i;
+}
+
+void dot_rows(int n, int k, const float* x, const float* w, float bias, float* y) {
+  constexpr int kLanes = 16;
+  for (int i = dot_rows16<V>(n, k, x, w, bias, y); i < n; ++i) {
     float s[kLanes];
-#pragma GCC unroll 16
-    for (int v = 0; v < kVecs; ++v) V::store(s + v * V::W, acc[v]);
-    for (int t = 0; kk + t < k; ++t) s[t] = __builtin_fmaf(xi[kk + t], w[kk + t], s[t]);
+    dot_lanes(k, x + static_cast<int64_t>(i) * k, w, s);
     for (int h = kLanes / 2; h >= 1; h /= 2)
       for (int l = 0; l < h; ++l) s[l] = s[l] + s[l + h];
     y[i] = s[0] + bias;
@@ -103,27 +154,46 @@ void dot_rows(int n, int k, const float* x, const float* w, float bias, float* y
 }
 
 void relu_back(int n, int m, float* dz, const float* y, float* db) {
-  if (db)
-    for (int j = 0; j < m; ++j) db[j] = 0.0f;
-  for (int i = 0; i < n; ++i, dz += m, y += m) {
-    int j = 0;
-    for (; j + V::W <= m; j += V::W) {
-      const typename V::T d = V::mask_gt0(V::load(dz + j), V::load(y + j));
-      V::store(dz + j, d);
-      if (db) V::store(db + j, V::add(V::load(db + j), d));
+  int j = 0;
+  // Column blocks of NV vectors, the batch walked down each: db's sums stay in registers
+  // (summed in memory, each row's add waited for the last row's store: 5 flop per cycle).
+  // The same adds in the same order (i = 0, 1, ... from zero) as one pass row by row.
+  auto block = [&](auto nv) {
+    constexpr int NV = decltype(nv)::value;
+    typename V::T acc[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) acc[v] = V::zero();
+    float* d = dz + j;
+    const float* yy = y + j;
+    for (int i = 0; i < n; ++i, d += m, yy += m)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        const typename V::T dv = V::mask_gt0(V::load(d + v * V::W), V::load(yy + v * V::W));
+        V::store(d + v * V::W, dv);
+        acc[v] = V::add(acc[v], dv);
+      }
+    if (db)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) V::store(db + j + v * V::W, acc[v]);
+  };
+  for (; j + V::NV * V::W <= m; j += V::NV * V::W) block(std::integral_constant<int, V::NV>{});
+  for (; j + V::W <= m; j += V::W) block(std::integral_constant<int, 1>{});
+  for (; j < m; ++j) {
+    float s = 0.0f;
+    for (int i = 0; i < n; ++i) {
+      float& d = dz[static_cast<int64_t>(i) * m + j];
+      d = y[static_cast<int64_t>(i) * m + j] > 0.0f ? d : 0.0f;
+      s = s + d;
     }
-    for (; j < m; ++j) {
-      dz[j] = y[j] > 0.0f ? dz[j] : 0.0f;
-      if (db) db[j] = db[j] + dz[j];
-    }
+    if (db) db[j] = s;
   }
 }
 
 void adam(int64_t n, float* p, const float* g, float* m, float* v, float b1, float b2,
           float step_size, float inv_bc2, float eps) {
   const typename V::T vb1 = V::bcast(b1), vb2 = V::bcast(b2), c1 = V::bcast(1.0f - b1),
-                      c2 = V::bcast(1.0f - b2), vs = V::bcast(step_size),
-                      vbc = V::bcast(inv_bc2), ve = V::bcast(eps);
+                      c2 = V::bcast(1.0f - b2), vs = V::bcast(step_size), vbc = V::bcast(inv_bc2),
+                      ve = V::bcast(eps);
   int64_t i = 0;
   for (; i + V::W <= n; i += V::W) {
     const typename V::T gi = V::load(g + i);
