@@ -243,7 +243,19 @@ class FastTd3Nets : public Td3Nets {
     };
     mix(actor_target_flat_, actor_flat_);
     mix(critic_target_flat_, critic_flat_);
-    actor_target_packed_.stale = critic_target_packed_.stale = true;
+    // The targets' packed W^T take the same element-wise mix from the online ones' (packed
+    // now if stale: the next act and critic step read them anyway): the bits a pack of the
+    // mixed weights would give, without transposing them.
+    auto mix_packed = [&](PackedWeights& target, const float* online) {
+      if (target.stale || !online) {
+        target.stale = true;
+        return;
+      }
+      simd::kernels().polyak(static_cast<int64_t>(target.wt.size()), target.wt.data(), online, keep,
+                             tau);
+    };
+    mix_packed(actor_target_packed_, actor_packed(false));
+    mix_packed(critic_target_packed_, critic_packed(false));
   }
 
   void critic_forward(const float* params, const float* packed, MlpKernel::Work& w1,

@@ -215,8 +215,7 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
 namespace {
 // dst (cols x rows) = src (rows x cols)^T.
 void transpose(const float* src, int rows, int cols, float* dst) {
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) dst[c * rows + r] = src[r * cols + c];
+  simd::kernels().transpose(rows, cols, src, dst);
 }
 }  // namespace
 

@@ -36,7 +36,7 @@ struct V {
   static T fma(T a, T b, T c) { return __builtin_fmaf(a, b, c); }
   static T max0(T a) { return a > 0.0f ? a : 0.0f; }
   static T mask_gt0(T d, T y) { return y > 0.0f ? d : 0.0f; }
-  static constexpr bool kRowTree = false;
+  static constexpr bool kRowTree = false, kTranspose16 = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace plain
@@ -63,7 +63,7 @@ struct V {
   static T mask_gt0(T d, T y) {
     return _mm256_and_ps(d, _mm256_cmp_ps(y, _mm256_setzero_ps(), _CMP_GT_OQ));
   }
-  static constexpr bool kRowTree = false;
+  static constexpr bool kRowTree = false, kTranspose16 = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace avx2
@@ -72,9 +72,10 @@ struct V {
 #pragma GCC push_options
 #pragma GCC target("avx512f,avx2,fma")
 // GCC 12's avx512fintrin.h self-initialises its undefined vectors (`__m512 __Y = __Y`),
-// which -Wmaybe-uninitialized reports at every use of max and sqrt.
+// which -W(maybe-)uninitialized reports at every use of max, sqrt and the shuffles.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 namespace avx512 {
 // 4 x 64 tiles: a whole 64-wide row block in 16 accumulators (of 32 zmm registers).
 struct V {
@@ -97,7 +98,7 @@ struct V {
   // dot_rows' tree (s[l] += s[l + h], h = 8, 4, 2, 1; then + bias) for 16 rows of 16 lanes
   // (row r at s + 16 r), each level one add for all rows: the shuffles pair s[l] with
   // s[l + h] of the same row, so every sum has the operands of the scalar tree.
-  static constexpr bool kRowTree = true;
+  static constexpr bool kRowTree = true, kTranspose16 = true;
   static void row_tree16(const float* s, float bias, float* y) {
     __m512 h8[8], h4[4], h2[2];
     for (int p = 0; p < 8; ++p) {  // rows 2p, 2p + 1: 8 sums each, one per 256-bit half
@@ -117,6 +118,37 @@ struct V {
                                     _mm512_shuffle_ps(h2[0], h2[1], _MM_SHUFFLE(3, 1, 3, 1)));
     const __m512i rows = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
     _mm512_storeu_ps(y, _mm512_add_ps(_mm512_permutexvar_ps(rows, h1), _mm512_set1_ps(bias)));
+  }
+  // dst (16 x 16, row stride ldd) = src (16 x 16, row stride lds)^T in registers: 64
+  // shuffles for 256 floats, where element by element each one waits for a strided store.
+  static void transpose16(const float* src, int lds, float* dst, int ldd) {
+    __m512 r[16], t[16], u[16];
+    for (int i = 0; i < 16; ++i) r[i] = _mm512_loadu_ps(src + i * lds);
+    for (int i = 0; i < 8; ++i) {
+      t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+      t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+    }
+    // u[4 i + j], 128-bit lane l: column 4 l + j of rows 4 i .. 4 i + 3.
+    for (int i = 0; i < 4; ++i) {
+      u[4 * i] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+      u[4 * i + 1] = _mm512_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+      u[4 * i + 2] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+      u[4 * i + 3] = _mm512_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+    }
+    for (int j = 0; j < 4; ++j) {
+      __m512 a[2], b[2];  // a: columns j, 8 + j; b: 4 + j, 12 + j (rows 8 i .. 8 i + 7)
+      for (int i = 0; i < 2; ++i) {
+        a[i] = _mm512_shuffle_f32x4(u[8 * i + j], u[8 * i + 4 + j], _MM_SHUFFLE(2, 0, 2, 0));
+        b[i] = _mm512_shuffle_f32x4(u[8 * i + j], u[8 * i + 4 + j], _MM_SHUFFLE(3, 1, 3, 1));
+      }
+      _mm512_storeu_ps(dst + j * ldd, _mm512_shuffle_f32x4(a[0], a[1], _MM_SHUFFLE(2, 0, 2, 0)));
+      _mm512_storeu_ps(dst + (8 + j) * ldd,
+                       _mm512_shuffle_f32x4(a[0], a[1], _MM_SHUFFLE(3, 1, 3, 1)));
+      _mm512_storeu_ps(dst + (4 + j) * ldd,
+                       _mm512_shuffle_f32x4(b[0], b[1], _MM_SHUFFLE(2, 0, 2, 0)));
+      _mm512_storeu_ps(dst + (12 + j) * ldd,
+                       _mm512_shuffle_f32x4(b[0], b[1], _MM_SHUFFLE(3, 1, 3, 1)));
+    }
   }
 };
 #include "agents/fast/simd_impl.inc"

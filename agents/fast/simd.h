@@ -35,6 +35,8 @@ struct Kernels {
                float step_size, float inv_bc2, float eps);
   // t = keep t + tau o.
   void (*polyak)(int64_t n, float* t, const float* o, float keep, float tau);
+  // dst (cols x rows) = src (rows x cols)^T, both row-major.
+  void (*transpose)(int rows, int cols, const float* src, float* dst);
 };
 const Kernels& kernels(Isa isa);
 // The kernels of best_isa(), chosen once.

@@ -219,4 +219,24 @@ void polyak(int64_t n, float* t, const float* o, float keep, float tau) {
   for (; i < n; ++i) t[i] = keep * t[i] + tau * o[i];
 }
 
-const Kernels table{&gemm, &dot_rows, &relu_back, &adam, &polyak};
+// dst (cols x rows) = src (rows x cols)^T: 16 x 16 blocks in registers where V has them.
+template <class VV>
+inline void transpose_t(int rows, int cols, const float* src, float* dst) {
+  int r16 = 0, c16 = 0;
+  if constexpr (VV::kTranspose16) {
+    r16 = rows - rows % 16;
+    c16 = cols - cols % 16;
+    for (int r = 0; r < r16; r += 16)
+      for (int c = 0; c < c16; c += 16)
+        VV::transpose16(src + static_cast<int64_t>(r) * cols + c, cols,
+                        dst + static_cast<int64_t>(c) * rows + r, rows);
+  }
+  for (int r = 0; r < rows; ++r)
+    for (int c = r < r16 ? c16 : 0; c < cols; ++c)
+      dst[static_cast<int64_t>(c) * rows + r] = src[static_cast<int64_t>(r) * cols + c];
+}
+void transpose(int rows, int cols, const float* src, float* dst) {
+  transpose_t<V>(rows, cols, src, dst);
+}
+
+const Kernels table{&gemm, &dot_rows, &relu_back, &adam, &polyak, &transpose};
