@@ -265,9 +265,10 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
     const float* y = w.act[l + 1].data();
     const float* x = w.act[l].data();
     float* db = param_grad ? param_grad + bias_offset_[l] : nullptr;
-    if (l + 1 < layers) {
-      k.relu_back(n, out, dz, y, db);  // the ReLU's mask and the bias gradient in one pass
-    } else {
+    // Below the top layer, the ReLU's backward (its mask and this layer's bias gradient) was
+    // done by the layer above's input-gradient product (gemm_relu_back, below), while dz
+    // was in its registers.
+    if (l + 1 == layers) {
       if (tanh_output_)
         for (int i = 0; i < n * out; ++i) dz[i] *= 1.0f - y[i] * y[i];
       if (db) {
@@ -293,9 +294,12 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
       }
     }
     // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for, and
-    // on the first layer only its columns from input_grad_from on.
+    // on the first layer only its columns from input_grad_from on. Below the top layer the
+    // input is a ReLU's output: its backward (mask, layer l - 1's bias gradient) goes on dx
+    // in the same pass.
     if (l > 0) {
-      k.gemm(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, nullptr, false);
+      k.gemm_relu_back(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, x,
+                       param_grad ? param_grad + bias_offset_[l - 1] : nullptr);
     } else if (w.input_grad) {
       const int from = std::clamp(w.input_grad_from, 0, in);
       k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,

@@ -24,6 +24,10 @@ struct Kernels {
   // (k x n, row stride ldb). Then, if bias: C += bias[j]; if relu: C = max(C, 0).
   void (*gemm)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
                float* c, int ldc, const float* bias, bool relu);
+  // gemm (no bias, no ReLU), then relu_back(m, n, C, y, db) on it (y: m x n, row stride
+  // ldc): the backward of the ReLU before a product, fused into the product's last pass.
+  void (*gemm_relu_back)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
+                         int ldb, float* c, int ldc, const float* y, float* db);
   // y[i] = dot(x[i, :], w) + bias for n rows of length k (row stride k): the 16-lane order.
   void (*dot_rows)(int n, int k, const float* x, const float* w, float bias, float* y);
   // Backward of bias + ReLU, one pass: dz = y > 0 ? dz : 0 over n x m; if db, db[j] = sum_i

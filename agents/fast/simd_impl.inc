@@ -4,12 +4,32 @@
 // add, mul, fma, max0, mask_gt0, sqrt, div, sub. The scalar paths use the same operations in
 // the same order, so every ISA computes the same bits (simd.h).
 
+// What happens to an element of C after its last product: + bias[j], ReLU; then, with a
+// mask (the backward of a ReLU: its output y, row stride ldm), C = y > 0 ? C : 0 and, with
+// db, db[j] = sum_i C[i, j] (from zero, i in order): relu_back's arithmetic, done while C is
+// still in registers instead of one more pass over it.
+struct Epilogue {
+  const float* bias = nullptr;
+  bool relu = false;
+  const float* mask = nullptr;
+  int ldm = 0;
+  float* db = nullptr;
+  // The same, for the columns from j on.
+  Epilogue at(int j) const {
+    Epilogue e = *this;
+    if (bias) e.bias += j;
+    if (mask) e.mask += j;
+    if (db) e.db += j;
+    return e;
+  }
+};
+
 // One R x (NV W) block of C: the accumulators stay in registers over the k loop. `resume`:
 // they start from C (a product split over k, see column_block) instead of zero; `last`:
-// bias and ReLU go on, else C keeps the partial sums.
+// the epilogue goes on, else C keeps the partial sums.
 template <int R, int NV>
 inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int ldb, float* c,
-                 int ldc, const float* bias, bool relu, bool resume, bool last) {
+                 int ldc, const Epilogue& e, bool resume, bool last) {
   typename V::T acc[R][NV];
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
@@ -27,27 +47,44 @@ inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int 
       for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
     }
   }
+  if (last && e.mask) {
+    typename V::T db[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) db[v] = e.db ? V::load(e.db + v * V::W) : V::zero();
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        const typename V::T d = V::mask_gt0(acc[r][v], V::load(e.mask + r * e.ldm + v * V::W));
+        V::store(c + r * ldc + v * V::W, d);
+        db[v] = V::add(db[v], d);
+      }
+    if (e.db)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) V::store(e.db + v * V::W, db[v]);
+    return;
+  }
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 8
     for (int v = 0; v < NV; ++v) {
       typename V::T y = acc[r][v];
-      if (last && bias) y = V::add(y, V::load(bias + v * V::W));
-      if (last && relu) y = V::max0(y);
+      if (last && e.bias) y = V::add(y, V::load(e.bias + v * V::W));
+      if (last && e.relu) y = V::max0(y);
       V::store(c + r * ldc + v * V::W, y);
     }
 }
 
-// The last rows & (fewer than V::R) as one tile of that many rows: more chains of fused
+// The last rows (fewer than V::R) as one tile of that many rows: more chains of fused
 // multiply-adds in flight than row by row.
 template <int NV, int RR>
 inline void rest_rows(int rows, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-                      float* c, int ldc, const float* bias, bool relu, bool resume, bool last) {
+                      float* c, int ldc, const Epilogue& e, bool resume, bool last) {
   if constexpr (RR > 0) {
     if (rows == RR)
-      tile<RR, NV>(k, a, a_rs, a_cs, b, ldb, c, ldc, bias, relu, resume, last);
+      tile<RR, NV>(k, a, a_rs, a_cs, b, ldb, c, ldc, e, resume, last);
     else
-      rest_rows<NV, RR - 1>(rows, k, a, a_rs, a_cs, b, ldb, c, ldc, bias, relu, resume, last);
+      rest_rows<NV, RR - 1>(rows, k, a, a_rs, a_cs, b, ldb, c, ldc, e, resume, last);
   }
 }
 
@@ -59,7 +96,9 @@ constexpr int kKSlice = 64;
 
 template <int NV>
 inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-                         float* c, int ldc, const float* bias, bool relu) {
+                         float* c, int ldc, const Epilogue& e) {
+  if (e.db)  // the tiles add their rows to it, top to bottom
+    for (int j = 0; j < NV * V::W; ++j) e.db[j] = 0.0f;
   const int slice = k > 2 * kKSlice ? kKSlice : k;
   for (int k0 = 0; k0 < k || k0 == 0; k0 += slice) {
     const int kn = std::min(slice, k - k0);
@@ -67,29 +106,36 @@ inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const
     const float* ak = a + static_cast<int64_t>(k0) * a_cs;
     const float* bk = b + static_cast<int64_t>(k0) * ldb;
     int i = 0;
-    for (; i + V::R <= m; i += V::R)
-      tile<V::R, NV>(kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, bias, relu, resume,
-                     last);
-    rest_rows<NV, V::R - 1>(m - i, kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, bias,
-                            relu, resume, last);
+    Epilogue ei = e;
+    for (; i + V::R <= m; i += V::R) {
+      tile<V::R, NV>(kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei, resume, last);
+      if (ei.mask) ei.mask += V::R * e.ldm;
+    }
+    rest_rows<NV, V::R - 1>(m - i, kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei,
+                            resume, last);
   }
 }
 
-void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-          float* c, int ldc, const float* bias, bool relu) {
+void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                   float* c, int ldc, const Epilogue& e) {
   int j = 0;
   for (; j + V::NV * V::W <= n; j += V::NV * V::W)
-    column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, bias ? bias + j : nullptr,
-                        relu);
+    column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));
   for (; j + V::W <= n; j += V::W)
-    column_block<1>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, bias ? bias + j : nullptr, relu);
+    column_block<1>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));
   // Columns left over (fewer than W): scalar, eight rows at a time so that eight chains of
   // fused multiply-adds overlap; each element's order is the vector path's.
   for (; j < n; ++j) {
     int i = 0;
+    float db = 0.0f;
     auto finish = [&](float s, int row) {
-      if (bias) s = s + bias[j];
-      if (relu) s = s > 0.0f ? s : 0.0f;
+      if (e.mask) {
+        s = e.mask[static_cast<int64_t>(row) * e.ldm + j] > 0.0f ? s : 0.0f;
+        db = db + s;
+      } else {
+        if (e.bias) s = s + e.bias[j];
+        if (e.relu) s = s > 0.0f ? s : 0.0f;
+      }
       c[row * ldc + j] = s;
     };
     for (; i + 8 <= m; i += 8) {
@@ -107,7 +153,25 @@ void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* 
         s = __builtin_fmaf(a[i * a_rs + kk * a_cs], b[static_cast<int64_t>(kk) * ldb + j], s);
       finish(s, i);
     }
+    if (e.db) e.db[j] = db;
   }
+}
+
+void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+          float* c, int ldc, const float* bias, bool relu) {
+  Epilogue e;
+  e.bias = bias;
+  e.relu = relu;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+}
+
+void gemm_relu_back(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
+                    int ldb, float* c, int ldc, const float* y, float* db) {
+  Epilogue e;
+  e.mask = y;
+  e.ldm = ldc;
+  e.db = db;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
 }
 
 // Row i's 16 lanes: lane l sums x[i, k] w[k] over k = l, l + 16, ... (fused, from zero).
@@ -239,4 +303,4 @@ void transpose(int rows, int cols, const float* src, float* dst) {
   transpose_t<V>(rows, cols, src, dst);
 }
 
-const Kernels table{&gemm, &dot_rows, &relu_back, &adam, &polyak, &transpose};
+const Kernels table{&gemm, &gemm_relu_back, &dot_rows, &relu_back, &adam, &polyak, &transpose};

@@ -35,10 +35,12 @@ std::vector<Isa> vector_isas() {
 struct Shape {
   int m, n, k;
 };
-// The MLP's products (256 x 64 x 64, the transposed weight gradient, one row) and tails of
-// every kind: rows not a multiple of 4, columns not a multiple of 8 or 16.
-const Shape kShapes[] = {{256, 64, 64}, {5, 64, 256}, {1, 64, 256}, {256, 5, 64},
-                         {7, 100, 13},  {3, 3, 3},    {256, 1, 64}, {33, 40, 1}};
+// The MLP's products (256 x 64 x 64, the weight gradients, one row) and tails of every
+// kind: rows not a multiple of the tiles' 4 or 6, columns not a multiple of 8 or 16, k long
+// enough to be split in slices (> 128) with a short last slice.
+const Shape kShapes[] = {{256, 64, 64}, {5, 64, 256},  {1, 64, 256}, {256, 5, 64},
+                         {7, 100, 13},  {3, 3, 3},     {256, 1, 64}, {33, 40, 1},
+                         {64, 64, 256}, {37, 48, 300}, {16, 32, 129}};
 
 TEST(Simd, EveryIsaComputesTheSameBits) {
   Rng rng(11);
@@ -70,6 +72,23 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         vec.relu_back(s.m, s.n, dz1.data(), y.data(), db1.data());
         EXPECT_EQ(dz0, dz1);
         EXPECT_EQ(db0, db1);
+        // The fused form: the product, then relu_back on it, in one pass; every ISA's equals
+        // plain's unfused product and relu_back to the bit.
+        std::vector<float> f1(s.m * s.n), fdb1(s.n, 7.0f);
+        plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, nullptr, false);
+        plain.relu_back(s.m, s.n, c0.data(), y.data(), db0.data());
+        for (const simd::Kernels* k : {&plain, &vec}) {
+          k->gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n,
+                            y.data(), fdb1.data());
+          EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_relu_back " << s.m << "x" << s.n;
+          EXPECT_EQ(db0, fdb1);
+        }
+        // Transposes: exact copies, whatever the blocking.
+        std::vector<float> t0(s.m * s.n), t1(s.m * s.n);
+        vec.transpose(s.m, s.n, dz0.data(), t1.data());
+        for (int i = 0; i < s.m; ++i)
+          for (int j = 0; j < s.n; ++j) t0[j * s.m + i] = dz0[i * s.n + j];
+        EXPECT_EQ(t0, t1) << simd::isa_name(isa) << " transpose " << s.m << "x" << s.n;
       }
     for (int n : {1, 17, 9285}) {
       auto p0 = normals(rng, n), p1 = p0, m0 = normals(rng, n), m1 = m0;
