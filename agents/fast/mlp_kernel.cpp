@@ -136,7 +136,10 @@ MlpKernel::Work MlpKernel::make_work(int n) const {
   std::size_t largest = 0;
   for (std::size_t l = 0; l + 1 < sizes_.size(); ++l)
     largest = std::max(largest, static_cast<std::size_t>(sizes_[l]) * sizes_[l + 1]);
-  if (gemm_ == Gemm::native) w.scratch.assign(largest, 0.0f);
+  if (gemm_ == Gemm::native) {
+    w.scratch.assign(largest, 0.0f);
+    w.lanes.assign(static_cast<std::size_t>(n) * 16, 0.0f);
+  }
   return w;
 }
 
@@ -231,6 +234,7 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
   const simd::Kernels& k = simd::kernels();
   const int n = w.n;
   const int layers = static_cast<int>(sizes_.size()) - 1;
+  bool lanes_ready = false;
   for (int l = 0; l < layers; ++l) {
     const int in = sizes_[l], out = sizes_[l + 1];
     const bool hidden = l + 1 < layers;
@@ -239,16 +243,28 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
     const float* b = params + bias_offset_[l];
     float* y = w.act[l + 1].data();
     if (out == 1) {
-      // One output (Q, the actor's a): a dot product per row, 16 lanes wide.
-      k.dot_rows(n, in, x, wt, b[0], y);
+      // One output (Q, the actor's a): a dot product per row, 16 lanes wide; begun by the
+      // layer below if it was a product (its lanes in w.lanes).
+      if (lanes_ready)
+        k.lane_tree(n, w.lanes.data(), b[0], y);
+      else
+        k.dot_rows(n, in, x, wt, b[0], y);
+      lanes_ready = false;
       if (hidden)
         for (int i = 0; i < n; ++i) y[i] = y[i] > 0.0f ? y[i] : 0.0f;
     } else {
       // y = x W^T + b, ReLU'd, in one pass: W^T (in x out) puts a row of outputs in a few
-      // vector registers, and the activations never leave them before bias and ReLU.
+      // vector registers, and the activations never leave them before bias and ReLU. Before
+      // a one-output layer, its dot products start there too (not one more pass over y).
       const float* w_t = packed ? packed + packed_offset_[l] : w.scratch.data();
       if (!packed) transpose(wt, out, in, w.scratch.data());
-      k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
+      if (hidden && sizes_[l + 2] == 1) {
+        k.gemm_dot(n, out, in, x, in, 1, w_t, out, y, out, b, params + weight_offset_[l + 1],
+                   w.lanes.data());
+        lanes_ready = true;
+      } else {
+        k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
+      }
     }
     if (!hidden && tanh_output_)
       for (int i = 0; i < n * out; ++i) y[i] = std::tanh(y[i]);

@@ -46,6 +46,7 @@ class MlpKernel {
     std::vector<std::vector<float>> act;   // act[0] = input, act[l+1] = layer l's output
     std::vector<std::vector<float>> grad;  // d loss / d act[l]
     std::vector<float> scratch;            // native: a transposed weight or weight gradient
+    std::vector<float> lanes;              // native: n x 16 partial sums of a one-output layer
     bool input_grad = false;               // compute grad[0] in backward()
     // Native: grad[0]'s columns from this one on only (TD3's actor step needs d Q / d u,
     // the critic input's last column); blas computes them all.

@@ -102,7 +102,7 @@ struct V {
   static void row_tree16(const float* s, float bias, float* y) {
     __m512 h8[8], h4[4], h2[2];
     for (int p = 0; p < 8; ++p) {  // rows 2p, 2p + 1: 8 sums each, one per 256-bit half
-      const __m512 a = _mm512_load_ps(s + 32 * p), b = _mm512_load_ps(s + 32 * p + 16);
+      const __m512 a = _mm512_loadu_ps(s + 32 * p), b = _mm512_loadu_ps(s + 32 * p + 16);
       h8[p] = _mm512_add_ps(_mm512_shuffle_f32x4(a, b, _MM_SHUFFLE(1, 0, 1, 0)),
                             _mm512_shuffle_f32x4(a, b, _MM_SHUFFLE(3, 2, 3, 2)));
     }

@@ -28,8 +28,15 @@ struct Kernels {
   // ldc): the backward of the ReLU before a product, fused into the product's last pass.
   void (*gemm_relu_back)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
                          int ldb, float* c, int ldc, const float* y, float* db);
+  // gemm with bias and ReLU (a last hidden layer), and the one-output layer after it begun
+  // in the same pass: lanes (m x 16) = dot_rows' 16 lanes of each row of C with w (n), for
+  // lane_tree to finish.
+  void (*gemm_dot)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                   float* c, int ldc, const float* bias, const float* w, float* lanes);
   // y[i] = dot(x[i, :], w) + bias for n rows of length k (row stride k): the 16-lane order.
   void (*dot_rows)(int n, int k, const float* x, const float* w, float bias, float* y);
+  // dot_rows' last step: y[i] = the tree of lanes[16 i .. 16 i + 15], + bias.
+  void (*lane_tree)(int n, const float* lanes, float bias, float* y);
   // Backward of bias + ReLU, one pass: dz = y > 0 ? dz : 0 over n x m; if db, db[j] = sum_i
   // dz[i, j] (from zero, i in order).
   void (*relu_back)(int n, int m, float* dz, const float* y, float* db);

@@ -14,12 +14,20 @@ struct Epilogue {
   const float* mask = nullptr;
   int ldm = 0;
   float* db = nullptr;
+  // After bias and ReLU, with dot_w: the next layer's one-output dot product (dot_rows'
+  // lanes) goes on from C: lanes[i * 16 + c % 16] = fma(C[i, c], dot_w[c], that), c = col +
+  // the column in this block.
+  const float* dot_w = nullptr;
+  float* lanes = nullptr;
+  int col = 0;
   // The same, for the columns from j on.
   Epilogue at(int j) const {
     Epilogue e = *this;
     if (bias) e.bias += j;
     if (mask) e.mask += j;
     if (db) e.db += j;
+    if (dot_w) e.dot_w += j;
+    e.col += j;
     return e;
   }
 };
@@ -72,7 +80,24 @@ inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int 
       if (last && e.bias) y = V::add(y, V::load(e.bias + v * V::W));
       if (last && e.relu) y = V::max0(y);
       V::store(c + r * ldc + v * V::W, y);
+      acc[r][v] = y;
     }
+  if (!(last && e.dot_w)) return;
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    if constexpr (V::W == 16) {  // one vector holds the row's lanes: in a register across v
+      typename V::T lane = e.col == 0 ? V::zero() : V::load(e.lanes + r * 16);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) lane = V::fma(acc[r][v], V::load(e.dot_w + v * V::W), lane);
+      V::store(e.lanes + r * 16, lane);
+    } else {
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        float* lane = e.lanes + r * 16 + (e.col + v * V::W) % 16;
+        V::store(lane, V::fma(acc[r][v], V::load(e.dot_w + v * V::W), V::load(lane)));
+      }
+    }
+  }
 }
 
 // The last rows (fewer than V::R) as one tile of that many rows: more chains of fused
@@ -110,6 +135,7 @@ inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const
     for (; i + V::R <= m; i += V::R) {
       tile<V::R, NV>(kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei, resume, last);
       if (ei.mask) ei.mask += V::R * e.ldm;
+      if (ei.lanes) ei.lanes += V::R * 16;
     }
     rest_rows<NV, V::R - 1>(m - i, kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei,
                             resume, last);
@@ -137,6 +163,10 @@ void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, cons
         if (e.relu) s = s > 0.0f ? s : 0.0f;
       }
       c[row * ldc + j] = s;
+      if (e.dot_w) {
+        float& lane = e.lanes[row * 16 + (e.col + j) % 16];
+        lane = __builtin_fmaf(s, e.dot_w[j], lane);
+      }
     };
     for (; i + 8 <= m; i += 8) {
       float s[8] = {};
@@ -162,6 +192,17 @@ void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* 
   Epilogue e;
   e.bias = bias;
   e.relu = relu;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+}
+
+void gemm_dot(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+              float* c, int ldc, const float* bias, const float* w, float* lanes) {
+  for (int i = 0; i < m * 16; ++i) lanes[i] = 0.0f;
+  Epilogue e;
+  e.bias = bias;
+  e.relu = true;
+  e.dot_w = w;
+  e.lanes = lanes;
   gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
 }
 
@@ -197,7 +238,7 @@ template <class VV>
 inline int dot_rows16(int n, int k, const float* x, const float* w, float bias, float* y) {
   int i = 0;
   if constexpr (VV::kRowTree) {
-    alignas(64) float s[16 * 16];
+    float s[16 * 16];
     for (; i + 16 <= n; i += 16) {
       for (int r = 0; r < 16; ++r) dot_lanes(k, x + static_cast<int64_t>(i + r) * k, w, s + 16 * r);
       VV::row_tree16(s, bias, y + i);
@@ -206,15 +247,32 @@ inline int dot_rows16(int n, int k, const float* x, const float* w, float bias, 
   return i;
 }
 
+// The tree of one row's 16 lanes, + bias.
+inline float lane_tree1(const float* lanes, float bias) {
+  float s[16];
+  for (int l = 0; l < 16; ++l) s[l] = lanes[l];
+  for (int h = 8; h >= 1; h /= 2)
+    for (int l = 0; l < h; ++l) s[l] = s[l] + s[l + h];
+  return s[0] + bias;
+}
+
 void dot_rows(int n, int k, const float* x, const float* w, float bias, float* y) {
-  constexpr int kLanes = 16;
   for (int i = dot_rows16<V>(n, k, x, w, bias, y); i < n; ++i) {
-    float s[kLanes];
+    float s[16];
     dot_lanes(k, x + static_cast<int64_t>(i) * k, w, s);
-    for (int h = kLanes / 2; h >= 1; h /= 2)
-      for (int l = 0; l < h; ++l) s[l] = s[l] + s[l + h];
-    y[i] = s[0] + bias;
+    y[i] = lane_tree1(s, bias);
   }
+}
+
+template <class VV>
+inline void lane_tree_t(int n, const float* lanes, float bias, float* y) {
+  int i = 0;
+  if constexpr (VV::kRowTree)
+    for (; i + 16 <= n; i += 16) VV::row_tree16(lanes + 16 * i, bias, y + i);
+  for (; i < n; ++i) y[i] = lane_tree1(lanes + 16 * i, bias);
+}
+void lane_tree(int n, const float* lanes, float bias, float* y) {
+  lane_tree_t<V>(n, lanes, bias, y);
 }
 
 void relu_back(int n, int m, float* dz, const float* y, float* db) {
@@ -303,4 +361,5 @@ void transpose(int rows, int cols, const float* src, float* dst) {
   transpose_t<V>(rows, cols, src, dst);
 }
 
-const Kernels table{&gemm, &gemm_relu_back, &dot_rows, &relu_back, &adam, &polyak, &transpose};
+const Kernels table{&gemm,      &gemm_relu_back, &gemm_dot, &dot_rows, &lane_tree,
+                    &relu_back, &adam,           &polyak,   &transpose};

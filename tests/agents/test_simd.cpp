@@ -83,6 +83,20 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
           EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_relu_back " << s.m << "x" << s.n;
           EXPECT_EQ(db0, fdb1);
         }
+        // A last hidden layer and the one-output layer after it begun in its pass: equal to
+        // plain's product, then dot_rows on it.
+        const auto w2 = normals(rng, s.n);
+        std::vector<float> q0(s.m), q1(s.m), lanes(s.m * 16);
+        plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, bias.data(),
+                   true);
+        plain.dot_rows(s.m, s.n, c0.data(), w2.data(), -0.5f, q0.data());
+        for (const simd::Kernels* k : {&plain, &vec}) {
+          k->gemm_dot(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n, bias.data(),
+                      w2.data(), lanes.data());
+          k->lane_tree(s.m, lanes.data(), -0.5f, q1.data());
+          EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_dot " << s.m << "x" << s.n;
+          EXPECT_EQ(q0, q1) << simd::isa_name(isa) << " lane_tree " << s.m << "x" << s.n;
+        }
         // Transposes: exact copies, whatever the blocking.
         std::vector<float> t0(s.m * s.n), t1(s.m * s.n);
         vec.transpose(s.m, s.n, dz0.data(), t1.data());
