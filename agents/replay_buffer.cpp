@@ -41,8 +41,11 @@ void ReplayBuffer::add(const Transition& t) {
 void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
   for (int k = 0; k < b.n; ++k) {
     const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
-    std::memcpy(b.x + obs_ * k, &x_[obs_ * i], sizeof(float) * obs_);
-    std::memcpy(b.next_x + obs_ * k, &next_x_[obs_ * i], sizeof(float) * obs_);
+    // Element by element: a memcpy call per row of 4 floats cost more than the copy.
+    for (int j = 0; j < obs_; ++j) {
+      b.x[obs_ * k + j] = x_[obs_ * i + j];
+      b.next_x[obs_ * k + j] = next_x_[obs_ * i + j];
+    }
     b.u[k] = u_[i];
     b.cost[k] = cost_[i];
     b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;

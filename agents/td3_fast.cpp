@@ -23,11 +23,12 @@ namespace valverl {
 
 namespace {
 
-// Critic input rows [x, u]: the observation, then the control.
+// Critic input rows [x, u]: the observation, then the control. Element by element: a
+// memcpy call per row of 4 floats cost more than the copy (perf: memmove 1.6 % of a step).
 void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
-  for (int i = 0; i < n; ++i) {
-    std::memcpy(xu + (obs + 1) * i, x + obs * i, sizeof(float) * obs);
-    xu[(obs + 1) * i + obs] = u[i];
+  for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
+    for (int k = 0; k < obs; ++k) xu[k] = x[k];
+    xu[obs] = u[i];
   }
 }
 
@@ -178,10 +179,18 @@ class FastTd3Nets : public Td3Nets {
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
-    fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
-    critic_forward(critic_target_flat_.data(), critic_packed(true), cw1_, cw2_);
-    const float* q1 = cw1_.act.back().data();
-    const float* q2 = cw2_.act.back().data();
+    // Another n than the batch's (the Q-filter's one row): buffers of n rows, not the
+    // batch's 256 (each row's numbers are the same either way: rows do not mix).
+    MlpKernel::Work& w1 = n == cw1_.n ? cw1_ : cq1_;
+    MlpKernel::Work& w2 = n == cw1_.n ? cw2_ : cq2_;
+    if (w1.n != n) {
+      w1 = critic_kernel_.make_work(n);
+      w2 = critic_kernel_.make_work(n);
+    }
+    fill_critic_input(x, u, n, obs_, w1.act[0].data());
+    critic_forward(critic_target_flat_.data(), critic_packed(true), w1, w2);
+    const float* q1 = w1.act.back().data();
+    const float* q2 = w2.act.back().data();
     for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
   }
 
@@ -290,7 +299,7 @@ class FastTd3Nets : public Td3Nets {
   // One set of activation buffers per shape, shared by the online and the target networks
   // (no call leaves anything in them that another reads): a step touches 0.8 MB of them
   // instead of 1.2 MB (2 x 64 networks, batch 256).
-  MlpKernel::Work aw_, cw1_, cw2_, act_w_;
+  MlpKernel::Work aw_, cw1_, cw2_, act_w_, cq1_, cq2_;
   PackedWeights actor_packed_, critic_packed_, actor_target_packed_, critic_target_packed_;
   std::vector<float> u_pi_, du_da_, critic_grad_, actor_grad_;
 };
