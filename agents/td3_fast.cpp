@@ -179,11 +179,13 @@ class FastTd3Nets : public Td3Nets {
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
-    // Another n than the batch's (the Q-filter's one row): buffers of n rows, not the
-    // batch's 256 (each row's numbers are the same either way: rows do not mix).
-    MlpKernel::Work& w1 = n == cw1_.n ? cw1_ : cq1_;
-    MlpKernel::Work& w2 = n == cw1_.n ? cw2_ : cq2_;
-    if (w1.n != n) {
+    // Another n than the batch's (the Q-filter's one row): on native, buffers of n rows, not
+    // the batch's 256 (a row's numbers do not depend on the other rows there). On blas,
+    // sgemm may take another kernel for another shape: the batch's buffers, as before.
+    const bool own = n != cw1_.n && critic_kernel_.gemm() == Gemm::native;
+    MlpKernel::Work& w1 = own ? cq1_ : cw1_;
+    MlpKernel::Work& w2 = own ? cq2_ : cw2_;
+    if (own && w1.n != n) {
       w1 = critic_kernel_.make_work(n);
       w2 = critic_kernel_.make_work(n);
     }
