@@ -1,0 +1,122 @@
+// The native kernels (agents/fast/simd.h) on the shapes one TD3 step runs (batch 256, 2 x 64
+// networks, valve observation 4 + control): time per call and FLOP per CPU second, for the
+// instruction set this CPU picks (VALVERL_ISA=avx2|plain forces another).
+//   build/benchmarks/bench_kernels [--benchmark_repetitions=5]
+// What one step calls, per critic step: 6 forwards (target actor, 2 target critics, 2
+// critics; the hidden layer's product with its dot products), 2 critic backwards (dW, dx
+// with the ReLU's backward); per actor step (every second step) 2 forwards, 3 backward products.
+#include <benchmark/benchmark.h>
+
+#include <vector>
+
+#include "agents/fast/simd.h"
+#include "core/random.h"
+
+namespace {
+
+using valverl::Rng;
+namespace simd = valverl::simd;
+
+constexpr int kBatch = 256, kHidden = 64;
+
+std::vector<float> normals(int n, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<float> v(n);
+  for (auto& x : v) x = static_cast<float>(rng.normal());
+  return v;
+}
+
+void report(benchmark::State& state, double multiply_adds) {
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * multiply_adds * state.iterations() / 1e9,
+                                                 benchmark::Counter::kIsRate);
+}
+
+// y = relu(x W^T + b): the hidden layer's forward (in = 64), or the first layer's (in = 5).
+void Forward(benchmark::State& state) {
+  const int in = static_cast<int>(state.range(0));
+  const auto x = normals(kBatch * in, 1), wt = normals(in * kHidden, 2), b = normals(kHidden, 3);
+  std::vector<float> y(kBatch * kHidden);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.gemm(kBatch, kHidden, in, x.data(), in, 1, wt.data(), kHidden, y.data(), kHidden, b.data(),
+           true);
+    benchmark::DoNotOptimize(y.data());
+  }
+  report(state, 1.0 * kBatch * in * kHidden);
+}
+BENCHMARK(Forward)->Arg(64)->Arg(5);
+
+// The last hidden layer and the one-output layer after it (Q): gemm_dot + lane_tree.
+void ForwardWithOutput(benchmark::State& state) {
+  const auto x = normals(kBatch * kHidden, 1), wt = normals(kHidden * kHidden, 2),
+             b = normals(kHidden, 3), w2 = normals(kHidden, 4);
+  std::vector<float> y(kBatch * kHidden), lanes(kBatch * 16), q(kBatch);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.gemm_dot(kBatch, kHidden, kHidden, x.data(), kHidden, 1, wt.data(), kHidden, y.data(),
+               kHidden, b.data(), w2.data(), lanes.data());
+    k.lane_tree(kBatch, lanes.data(), 0.5f, q.data());
+    benchmark::DoNotOptimize(q.data());
+  }
+  report(state, 1.0 * kBatch * kHidden * (kHidden + 1));
+}
+BENCHMARK(ForwardWithOutput);
+
+// dW (64 x 64) = dz^T x over the batch: k = 256, in slices.
+void WeightGradient(benchmark::State& state) {
+  const auto dz = normals(kBatch * kHidden, 1), x = normals(kBatch * kHidden, 2);
+  std::vector<float> dw(kHidden * kHidden);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.gemm(kHidden, kHidden, kBatch, dz.data(), 1, kHidden, x.data(), kHidden, dw.data(), kHidden,
+           nullptr, false);
+    benchmark::DoNotOptimize(dw.data());
+  }
+  report(state, 1.0 * kBatch * kHidden * kHidden);
+}
+BENCHMARK(WeightGradient);
+
+// dx = dz W, then the ReLU's backward below it (mask, bias gradient) in the same pass.
+void InputGradient(benchmark::State& state) {
+  const auto dz = normals(kBatch * kHidden, 1), w = normals(kHidden * kHidden, 2),
+             y = normals(kBatch * kHidden, 3);
+  std::vector<float> dx(kBatch * kHidden), db(kHidden);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.gemm_relu_back(kBatch, kHidden, kHidden, dz.data(), kHidden, 1, w.data(), kHidden, dx.data(),
+                     kHidden, y.data(), db.data());
+    benchmark::DoNotOptimize(dx.data());
+  }
+  report(state, 1.0 * kBatch * kHidden * kHidden);
+}
+BENCHMARK(InputGradient);
+
+// Adam over both critics' parameters (2 x 4,673).
+void Adam(benchmark::State& state) {
+  const int n = 2 * 4673;
+  auto p = normals(n, 1), m = normals(n, 2), v = normals(n, 3);
+  for (auto& e : v) e = e * e;
+  const auto g = normals(n, 4);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.adam(n, p.data(), g.data(), m.data(), v.data(), 0.9f, 0.999f, 1e-3f, 1.0f, 1e-8f);
+    benchmark::DoNotOptimize(p.data());
+  }
+}
+BENCHMARK(Adam);
+
+// The packed copy of a hidden layer's weights (W^T).
+void Transpose(benchmark::State& state) {
+  const auto w = normals(kHidden * kHidden, 1);
+  std::vector<float> t(kHidden * kHidden);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.transpose(kHidden, kHidden, w.data(), t.data());
+    benchmark::DoNotOptimize(t.data());
+  }
+}
+BENCHMARK(Transpose);
+
+}  // namespace
+
+BENCHMARK_MAIN();
