@@ -124,8 +124,8 @@ inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const
                          float* c, int ldc, const Epilogue& e) {
   if (e.db)  // the tiles add their rows to it, top to bottom
     for (int j = 0; j < NV * V::W; ++j) e.db[j] = 0.0f;
-  const int slice = k > 2 * kKSlice ? kKSlice : k;
-  for (int k0 = 0; k0 < k || k0 == 0; k0 += slice) {
+  const int slice = k > 2 * kKSlice ? kKSlice : std::max(k, 1);
+  for (int k0 = 0; k0 < k || k0 == 0; k0 += slice) {  // k = 0: one pass, C = the epilogue of 0
     const int kn = std::min(slice, k - k0);
     const bool resume = k0 > 0, last = k0 + kn >= k;
     const float* ak = a + static_cast<int64_t>(k0) * a_cs;

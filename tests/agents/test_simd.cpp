@@ -37,10 +37,10 @@ struct Shape {
 };
 // The MLP's products (256 x 64 x 64, the weight gradients, one row) and tails of every
 // kind: rows not a multiple of the tiles' 4 or 6, columns not a multiple of 8 or 16, k long
-// enough to be split in slices (> 128) with a short last slice.
-const Shape kShapes[] = {{256, 64, 64}, {5, 64, 256},  {1, 64, 256}, {256, 5, 64},
-                         {7, 100, 13},  {3, 3, 3},     {256, 1, 64}, {33, 40, 1},
-                         {64, 64, 256}, {37, 48, 300}, {16, 32, 129}};
+// enough to be split in slices (> 128) with a short last slice, and k = 0.
+const Shape kShapes[] = {{256, 64, 64}, {5, 64, 256},  {1, 64, 256},  {256, 5, 64},
+                         {7, 100, 13},  {3, 3, 3},     {256, 1, 64},  {33, 40, 1},
+                         {64, 64, 256}, {37, 48, 300}, {16, 32, 129}, {4, 20, 0}};
 
 TEST(Simd, EveryIsaComputesTheSameBits) {
   Rng rng(11);
