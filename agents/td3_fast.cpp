@@ -23,11 +23,12 @@ namespace valverl {
 
 namespace {
 
-// Critic input rows [x, u]: the observation, then the control.
+// Critic input rows [x, u]: the observation, then the control. Element by element: a
+// memcpy call per row of 4 floats cost more than the copy (perf: memmove 1.6 % of a step).
 void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
-  for (int i = 0; i < n; ++i) {
-    std::memcpy(xu + (obs + 1) * i, x + obs * i, sizeof(float) * obs);
-    xu[(obs + 1) * i + obs] = u[i];
+  for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
+    for (int k = 0; k < obs; ++k) xu[k] = x[k];
+    xu[obs] = u[i];
   }
 }
 
@@ -178,10 +179,20 @@ class FastTd3Nets : public Td3Nets {
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
-    fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
-    critic_forward(critic_target_flat_.data(), critic_packed(true), cw1_, cw2_);
-    const float* q1 = cw1_.act.back().data();
-    const float* q2 = cw2_.act.back().data();
+    // Another n than the batch's (the Q-filter's one row): on native, buffers of n rows, not
+    // the batch's 256 (a row's numbers do not depend on the other rows there). On blas,
+    // sgemm may take another kernel for another shape: the batch's buffers, as before.
+    const bool own = n != cw1_.n && critic_kernel_.gemm() == Gemm::native;
+    MlpKernel::Work& w1 = own ? cq1_ : cw1_;
+    MlpKernel::Work& w2 = own ? cq2_ : cw2_;
+    if (own && w1.n != n) {
+      w1 = critic_kernel_.make_work(n);
+      w2 = critic_kernel_.make_work(n);
+    }
+    fill_critic_input(x, u, n, obs_, w1.act[0].data());
+    critic_forward(critic_target_flat_.data(), critic_packed(true), w1, w2);
+    const float* q1 = w1.act.back().data();
+    const float* q2 = w2.act.back().data();
     for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
   }
 
@@ -243,7 +254,19 @@ class FastTd3Nets : public Td3Nets {
     };
     mix(actor_target_flat_, actor_flat_);
     mix(critic_target_flat_, critic_flat_);
-    actor_target_packed_.stale = critic_target_packed_.stale = true;
+    // The targets' packed W^T take the same element-wise mix from the online ones' (packed
+    // now if stale: the next act and critic step read them anyway): the bits a pack of the
+    // mixed weights would give, without transposing them.
+    auto mix_packed = [&](PackedWeights& target, const float* online) {
+      if (target.stale || !online) {
+        target.stale = true;
+        return;
+      }
+      simd::kernels().polyak(static_cast<int64_t>(target.wt.size()), target.wt.data(), online, keep,
+                             tau);
+    };
+    mix_packed(actor_target_packed_, actor_packed(false));
+    mix_packed(critic_target_packed_, critic_packed(false));
   }
 
   void critic_forward(const float* params, const float* packed, MlpKernel::Work& w1,
@@ -278,7 +301,7 @@ class FastTd3Nets : public Td3Nets {
   // One set of activation buffers per shape, shared by the online and the target networks
   // (no call leaves anything in them that another reads): a step touches 0.8 MB of them
   // instead of 1.2 MB (2 x 64 networks, batch 256).
-  MlpKernel::Work aw_, cw1_, cw2_, act_w_;
+  MlpKernel::Work aw_, cw1_, cw2_, act_w_, cq1_, cq2_;
   PackedWeights actor_packed_, critic_packed_, actor_target_packed_, critic_target_packed_;
   std::vector<float> u_pi_, du_da_, critic_grad_, actor_grad_;
 };

@@ -136,7 +136,10 @@ MlpKernel::Work MlpKernel::make_work(int n) const {
   std::size_t largest = 0;
   for (std::size_t l = 0; l + 1 < sizes_.size(); ++l)
     largest = std::max(largest, static_cast<std::size_t>(sizes_[l]) * sizes_[l + 1]);
-  if (gemm_ == Gemm::native) w.scratch.assign(largest, 0.0f);
+  if (gemm_ == Gemm::native) {
+    w.scratch.assign(largest, 0.0f);
+    w.lanes.assign(static_cast<std::size_t>(n) * 16, 0.0f);
+  }
   return w;
 }
 
@@ -215,8 +218,7 @@ void MlpKernel::backward(const float* params, Work& w, float* param_grad) const 
 namespace {
 // dst (cols x rows) = src (rows x cols)^T.
 void transpose(const float* src, int rows, int cols, float* dst) {
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) dst[c * rows + r] = src[r * cols + c];
+  simd::kernels().transpose(rows, cols, src, dst);
 }
 }  // namespace
 
@@ -232,6 +234,7 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
   const simd::Kernels& k = simd::kernels();
   const int n = w.n;
   const int layers = static_cast<int>(sizes_.size()) - 1;
+  bool lanes_ready = false;
   for (int l = 0; l < layers; ++l) {
     const int in = sizes_[l], out = sizes_[l + 1];
     const bool hidden = l + 1 < layers;
@@ -240,16 +243,28 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
     const float* b = params + bias_offset_[l];
     float* y = w.act[l + 1].data();
     if (out == 1) {
-      // One output (Q, the actor's a): a dot product per row, 16 lanes wide.
-      k.dot_rows(n, in, x, wt, b[0], y);
+      // One output (Q, the actor's a): a dot product per row, 16 lanes wide; begun by the
+      // layer below if it was a product (its lanes in w.lanes).
+      if (lanes_ready)
+        k.lane_tree(n, w.lanes.data(), b[0], y);
+      else
+        k.dot_rows(n, in, x, wt, b[0], y);
+      lanes_ready = false;
       if (hidden)
         for (int i = 0; i < n; ++i) y[i] = y[i] > 0.0f ? y[i] : 0.0f;
     } else {
       // y = x W^T + b, ReLU'd, in one pass: W^T (in x out) puts a row of outputs in a few
-      // vector registers, and the activations never leave them before bias and ReLU.
+      // vector registers, and the activations never leave them before bias and ReLU. Before
+      // a one-output layer, its dot products start there too (not one more pass over y).
       const float* w_t = packed ? packed + packed_offset_[l] : w.scratch.data();
       if (!packed) transpose(wt, out, in, w.scratch.data());
-      k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
+      if (hidden && sizes_[l + 2] == 1) {
+        k.gemm_dot(n, out, in, x, in, 1, w_t, out, y, out, b, params + weight_offset_[l + 1],
+                   w.lanes.data());
+        lanes_ready = true;
+      } else {
+        k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
+      }
     }
     if (!hidden && tanh_output_)
       for (int i = 0; i < n * out; ++i) y[i] = std::tanh(y[i]);
@@ -266,9 +281,10 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
     const float* y = w.act[l + 1].data();
     const float* x = w.act[l].data();
     float* db = param_grad ? param_grad + bias_offset_[l] : nullptr;
-    if (l + 1 < layers) {
-      k.relu_back(n, out, dz, y, db);  // the ReLU's mask and the bias gradient in one pass
-    } else {
+    // Below the top layer, the ReLU's backward (its mask and this layer's bias gradient) was
+    // done by the layer above's input-gradient product (gemm_relu_back, below), while dz
+    // was in its registers.
+    if (l + 1 == layers) {
       if (tanh_output_)
         for (int i = 0; i < n * out; ++i) dz[i] *= 1.0f - y[i] * y[i];
       if (db) {
@@ -294,9 +310,12 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
       }
     }
     // dx (n x in) = dz (n x out) W (out x in); the input's gradient only if asked for, and
-    // on the first layer only its columns from input_grad_from on.
+    // on the first layer only its columns from input_grad_from on. Below the top layer the
+    // input is a ReLU's output: its backward (mask, layer l - 1's bias gradient) goes on dx
+    // in the same pass.
     if (l > 0) {
-      k.gemm(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, nullptr, false);
+      k.gemm_relu_back(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, x,
+                       param_grad ? param_grad + bias_offset_[l - 1] : nullptr);
     } else if (w.input_grad) {
       const int from = std::clamp(w.input_grad_from, 0, in);
       k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,

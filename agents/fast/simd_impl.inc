@@ -4,15 +4,45 @@
 // add, mul, fma, max0, mask_gt0, sqrt, div, sub. The scalar paths use the same operations in
 // the same order, so every ISA computes the same bits (simd.h).
 
-// One R x (NV W) block of C: the accumulators stay in registers over the whole k loop.
+// What happens to an element of C after its last product: + bias[j], ReLU; then, with a
+// mask (the backward of a ReLU: its output y, row stride ldm), C = y > 0 ? C : 0 and, with
+// db, db[j] = sum_i C[i, j] (from zero, i in order): relu_back's arithmetic, done while C is
+// still in registers instead of one more pass over it.
+struct Epilogue {
+  const float* bias = nullptr;
+  bool relu = false;
+  const float* mask = nullptr;
+  int ldm = 0;
+  float* db = nullptr;
+  // After bias and ReLU, with dot_w: the next layer's one-output dot product (dot_rows'
+  // lanes) goes on from C: lanes[i * 16 + c % 16] = fma(C[i, c], dot_w[c], that), c = col +
+  // the column in this block.
+  const float* dot_w = nullptr;
+  float* lanes = nullptr;
+  int col = 0;
+  // The same, for the columns from j on.
+  Epilogue at(int j) const {
+    Epilogue e = *this;
+    if (bias) e.bias += j;
+    if (mask) e.mask += j;
+    if (db) e.db += j;
+    if (dot_w) e.dot_w += j;
+    e.col += j;
+    return e;
+  }
+};
+
+// One R x (NV W) block of C: the accumulators stay in registers over the k loop. `resume`:
+// they start from C (a product split over k, see column_block) instead of zero; `last`:
+// the epilogue goes on, else C keeps the partial sums.
 template <int R, int NV>
 inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int ldb, float* c,
-                 int ldc, const float* bias, bool relu) {
+                 int ldc, const Epilogue& e, bool resume, bool last) {
   typename V::T acc[R][NV];
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) acc[r][v] = V::zero();
+    for (int v = 0; v < NV; ++v) acc[r][v] = resume ? V::load(c + r * ldc + v * V::W) : V::zero();
   for (int kk = 0; kk < k; ++kk) {
     const float* bk = b + static_cast<int64_t>(kk) * ldb;
     typename V::T bv[NV];
@@ -25,42 +55,118 @@ inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int 
       for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
     }
   }
+  if (last && e.mask) {
+    typename V::T db[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) db[v] = e.db ? V::load(e.db + v * V::W) : V::zero();
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        const typename V::T d = V::mask_gt0(acc[r][v], V::load(e.mask + r * e.ldm + v * V::W));
+        V::store(c + r * ldc + v * V::W, d);
+        db[v] = V::add(db[v], d);
+      }
+    if (e.db)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) V::store(e.db + v * V::W, db[v]);
+    return;
+  }
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 8
     for (int v = 0; v < NV; ++v) {
       typename V::T y = acc[r][v];
-      if (bias) y = V::add(y, V::load(bias + v * V::W));
-      if (relu) y = V::max0(y);
+      if (last && e.bias) y = V::add(y, V::load(e.bias + v * V::W));
+      if (last && e.relu) y = V::max0(y);
       V::store(c + r * ldc + v * V::W, y);
+      acc[r][v] = y;
     }
+  if (!(last && e.dot_w)) return;
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    if constexpr (V::W == 16) {  // one vector holds the row's lanes: in a register across v
+      typename V::T lane = e.col == 0 ? V::zero() : V::load(e.lanes + r * 16);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) lane = V::fma(acc[r][v], V::load(e.dot_w + v * V::W), lane);
+      V::store(e.lanes + r * 16, lane);
+    } else {
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        float* lane = e.lanes + r * 16 + (e.col + v * V::W) % 16;
+        V::store(lane, V::fma(acc[r][v], V::load(e.dot_w + v * V::W), V::load(lane)));
+      }
+    }
+  }
 }
+
+// The last rows (fewer than V::R) as one tile of that many rows: more chains of fused
+// multiply-adds in flight than row by row.
+template <int NV, int RR>
+inline void rest_rows(int rows, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                      float* c, int ldc, const Epilogue& e, bool resume, bool last) {
+  if constexpr (RR > 0) {
+    if (rows == RR)
+      tile<RR, NV>(k, a, a_rs, a_cs, b, ldb, c, ldc, e, resume, last);
+    else
+      rest_rows<NV, RR - 1>(rows, k, a, a_rs, a_cs, b, ldb, c, ldc, e, resume, last);
+  }
+}
+
+// Products over a long k (the weight gradients: k = the batch) in slices of kKSlice: one
+// slice of B (kKSlice x NV W) stays in L1 while every row tile reads it, where whole B
+// (256 x 64 floats, 64 KB) came from L2 once per row tile. The partial sums wait in C; each
+// element still sums k = 0, 1, ... in order, from zero, so the bits do not change.
+constexpr int kKSlice = 64;
 
 template <int NV>
-inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const float* b,
-                         int ldb, float* c, int ldc, const float* bias, bool relu) {
-  int i = 0;
-  for (; i + V::R <= m; i += V::R)
-    tile<V::R, NV>(k, a + i * a_rs, a_rs, a_cs, b, ldb, c + i * ldc, ldc, bias, relu);
-  for (; i < m; ++i) tile<1, NV>(k, a + i * a_rs, a_rs, a_cs, b, ldb, c + i * ldc, ldc, bias, relu);
+inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                         float* c, int ldc, const Epilogue& e) {
+  if (e.db)  // the tiles add their rows to it, top to bottom
+    for (int j = 0; j < NV * V::W; ++j) e.db[j] = 0.0f;
+  const int slice = k > 2 * kKSlice ? kKSlice : std::max(k, 1);
+  for (int k0 = 0; k0 < k || k0 == 0; k0 += slice) {  // k = 0: one pass, C = the epilogue of 0
+    const int kn = std::min(slice, k - k0);
+    const bool resume = k0 > 0, last = k0 + kn >= k;
+    const float* ak = a + static_cast<int64_t>(k0) * a_cs;
+    const float* bk = b + static_cast<int64_t>(k0) * ldb;
+    int i = 0;
+    Epilogue ei = e;
+    for (; i + V::R <= m; i += V::R) {
+      tile<V::R, NV>(kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei, resume, last);
+      if (ei.mask) ei.mask += V::R * e.ldm;
+      if (ei.lanes) ei.lanes += V::R * 16;
+    }
+    rest_rows<NV, V::R - 1>(m - i, kn, ak + i * a_rs, a_rs, a_cs, bk, ldb, c + i * ldc, ldc, ei,
+                            resume, last);
+  }
 }
 
-void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-          float* c, int ldc, const float* bias, bool relu) {
+void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+                   float* c, int ldc, const Epilogue& e) {
   int j = 0;
   for (; j + V::NV * V::W <= n; j += V::NV * V::W)
-    column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, bias ? bias + j : nullptr,
-                        relu);
+    column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));
   for (; j + V::W <= n; j += V::W)
-    column_block<1>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, bias ? bias + j : nullptr, relu);
+    column_block<1>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));
   // Columns left over (fewer than W): scalar, eight rows at a time so that eight chains of
   // fused multiply-adds overlap; each element's order is the vector path's.
   for (; j < n; ++j) {
     int i = 0;
+    float db = 0.0f;
     auto finish = [&](float s, int row) {
-      if (bias) s = s + bias[j];
-      if (relu) s = s > 0.0f ? s : 0.0f;
+      if (e.mask) {
+        s = e.mask[static_cast<int64_t>(row) * e.ldm + j] > 0.0f ? s : 0.0f;
+        db = db + s;
+      } else {
+        if (e.bias) s = s + e.bias[j];
+        if (e.relu) s = s > 0.0f ? s : 0.0f;
+      }
       c[row * ldc + j] = s;
+      if (e.dot_w) {
+        float& lane = e.lanes[row * 16 + (e.col + j) % 16];
+        lane = __builtin_fmaf(s, e.dot_w[j], lane);
+      }
     };
     for (; i + 8 <= m; i += 8) {
       float s[8] = {};
@@ -77,53 +183,139 @@ void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* 
         s = __builtin_fmaf(a[i * a_rs + kk * a_cs], b[static_cast<int64_t>(kk) * ldb + j], s);
       finish(s, i);
     }
+    if (e.db) e.db[j] = db;
   }
+}
+
+void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+          float* c, int ldc, const float* bias, bool relu) {
+  Epilogue e;
+  e.bias = bias;
+  e.relu = relu;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+}
+
+void gemm_dot(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
+              float* c, int ldc, const float* bias, const float* w, float* lanes) {
+  for (int i = 0; i < m * 16; ++i) lanes[i] = 0.0f;
+  Epilogue e;
+  e.bias = bias;
+  e.relu = true;
+  e.dot_w = w;
+  e.lanes = lanes;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+}
+
+void gemm_relu_back(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
+                    int ldb, float* c, int ldc, const float* y, float* db) {
+  Epilogue e;
+  e.mask = y;
+  e.ldm = ldc;
+  e.db = db;
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+}
+
+// Row i's 16 lanes: lane l sums x[i, k] w[k] over k = l, l + 16, ... (fused, from zero).
+inline void dot_lanes(int k, const float* xi, const float* w, float* s) {
+  constexpr int kLanes = 16, kVecs = kLanes / V::W;
+  typename V::T acc[kVecs];
+#pragma GCC unroll 16
+  for (int v = 0; v < kVecs; ++v) acc[v] = V::zero();
+  int kk = 0;
+  for (; kk + kLanes <= k; kk += kLanes)
+#pragma GCC unroll 16
+    for (int v = 0; v < kVecs; ++v)
+      acc[v] = V::fma(V::load(xi + kk + v * V::W), V::load(w + kk + v * V::W), acc[v]);
+#pragma GCC unroll 16
+  for (int v = 0; v < kVecs; ++v) V::store(s + v * V::W, acc[v]);
+  for (int t = 0; kk + t < k; ++t) s[t] = __builtin_fmaf(xi[kk + t], w[kk + t], s[t]);
+}
+
+// 16 rows at once where V has a 16-lane register and the tree across rows (V::row_tree16):
+// the lanes' fused chains of 16 rows overlap, and the tree's adds (the same pairs as below)
+// run 16 rows to an instruction instead of one.
+template <class VV>
+inline int dot_rows16(int n, int k, const float* x, const float* w, float bias, float* y) {
+  int i = 0;
+  if constexpr (VV::kRowTree) {
+    float s[16 * 16];
+    for (; i + 16 <= n; i += 16) {
+      for (int r = 0; r < 16; ++r) dot_lanes(k, x + static_cast<int64_t>(i + r) * k, w, s + 16 * r);
+      VV::row_tree16(s, bias, y + i);
+    }
+  }
+  return i;
+}
+
+// The tree of one row's 16 lanes, + bias.
+inline float lane_tree1(const float* lanes, float bias) {
+  float s[16];
+  for (int l = 0; l < 16; ++l) s[l] = lanes[l];
+  for (int h = 8; h >= 1; h /= 2)
+    for (int l = 0; l < h; ++l) s[l] = s[l] + s[l + h];
+  return s[0] + bias;
 }
 
 void dot_rows(int n, int k, const float* x, const float* w, float bias, float* y) {
-  constexpr int kLanes = 16, kVecs = kLanes / V::W;
-  for (int i = 0; i < n; ++i) {
-    const float* xi = x + static_cast<int64_t>(i) * k;
-    typename V::T acc[kVecs];
-#pragma GCC unroll 16
-    for (int v = 0; v < kVecs; ++v) acc[v] = V::zero();
-    int kk = 0;
-    for (; kk + kLanes <= k; kk += kLanes)
-#pragma GCC unroll 16
-      for (int v = 0; v < kVecs; ++v)
-        acc[v] = V::fma(V::load(xi + kk + v * V::W), V::load(w + kk + v * V::W), acc[v]);
-    float s[kLanes];
-#pragma GCC unroll 16
-    for (int v = 0; v < kVecs; ++v) V::store(s + v * V::W, acc[v]);
-    for (int t = 0; kk + t < k; ++t) s[t] = __builtin_fmaf(xi[kk + t], w[kk + t], s[t]);
-    for (int h = kLanes / 2; h >= 1; h /= 2)
-      for (int l = 0; l < h; ++l) s[l] = s[l] + s[l + h];
-    y[i] = s[0] + bias;
+  for (int i = dot_rows16<V>(n, k, x, w, bias, y); i < n; ++i) {
+    float s[16];
+    dot_lanes(k, x + static_cast<int64_t>(i) * k, w, s);
+    y[i] = lane_tree1(s, bias);
   }
 }
 
+template <class VV>
+inline void lane_tree_t(int n, const float* lanes, float bias, float* y) {
+  int i = 0;
+  if constexpr (VV::kRowTree)
+    for (; i + 16 <= n; i += 16) VV::row_tree16(lanes + 16 * i, bias, y + i);
+  for (; i < n; ++i) y[i] = lane_tree1(lanes + 16 * i, bias);
+}
+void lane_tree(int n, const float* lanes, float bias, float* y) {
+  lane_tree_t<V>(n, lanes, bias, y);
+}
+
 void relu_back(int n, int m, float* dz, const float* y, float* db) {
-  if (db)
-    for (int j = 0; j < m; ++j) db[j] = 0.0f;
-  for (int i = 0; i < n; ++i, dz += m, y += m) {
-    int j = 0;
-    for (; j + V::W <= m; j += V::W) {
-      const typename V::T d = V::mask_gt0(V::load(dz + j), V::load(y + j));
-      V::store(dz + j, d);
-      if (db) V::store(db + j, V::add(V::load(db + j), d));
+  int j = 0;
+  // Column blocks of NV vectors, the batch walked down each: db's sums stay in registers
+  // (summed in memory, each row's add waited for the last row's store: 5 flop per cycle).
+  // The same adds in the same order (i = 0, 1, ... from zero) as one pass row by row.
+  auto block = [&](auto nv) {
+    constexpr int NV = decltype(nv)::value;
+    typename V::T acc[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) acc[v] = V::zero();
+    float* d = dz + j;
+    const float* yy = y + j;
+    for (int i = 0; i < n; ++i, d += m, yy += m)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) {
+        const typename V::T dv = V::mask_gt0(V::load(d + v * V::W), V::load(yy + v * V::W));
+        V::store(d + v * V::W, dv);
+        acc[v] = V::add(acc[v], dv);
+      }
+    if (db)
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) V::store(db + j + v * V::W, acc[v]);
+  };
+  for (; j + V::NV * V::W <= m; j += V::NV * V::W) block(std::integral_constant<int, V::NV>{});
+  for (; j + V::W <= m; j += V::W) block(std::integral_constant<int, 1>{});
+  for (; j < m; ++j) {
+    float s = 0.0f;
+    for (int i = 0; i < n; ++i) {
+      float& d = dz[static_cast<int64_t>(i) * m + j];
+      d = y[static_cast<int64_t>(i) * m + j] > 0.0f ? d : 0.0f;
+      s = s + d;
     }
-    for (; j < m; ++j) {
-      dz[j] = y[j] > 0.0f ? dz[j] : 0.0f;
-      if (db) db[j] = db[j] + dz[j];
-    }
+    if (db) db[j] = s;
   }
 }
 
 void adam(int64_t n, float* p, const float* g, float* m, float* v, float b1, float b2,
           float step_size, float inv_bc2, float eps) {
   const typename V::T vb1 = V::bcast(b1), vb2 = V::bcast(b2), c1 = V::bcast(1.0f - b1),
-                      c2 = V::bcast(1.0f - b2), vs = V::bcast(step_size),
-                      vbc = V::bcast(inv_bc2), ve = V::bcast(eps);
+                      c2 = V::bcast(1.0f - b2), vs = V::bcast(step_size), vbc = V::bcast(inv_bc2),
+                      ve = V::bcast(eps);
   int64_t i = 0;
   for (; i + V::W <= n; i += V::W) {
     const typename V::T gi = V::load(g + i);
@@ -149,4 +341,25 @@ void polyak(int64_t n, float* t, const float* o, float keep, float tau) {
   for (; i < n; ++i) t[i] = keep * t[i] + tau * o[i];
 }
 
-const Kernels table{&gemm, &dot_rows, &relu_back, &adam, &polyak};
+// dst (cols x rows) = src (rows x cols)^T: 16 x 16 blocks in registers where V has them.
+template <class VV>
+inline void transpose_t(int rows, int cols, const float* src, float* dst) {
+  int r16 = 0, c16 = 0;
+  if constexpr (VV::kTranspose16) {
+    r16 = rows - rows % 16;
+    c16 = cols - cols % 16;
+    for (int r = 0; r < r16; r += 16)
+      for (int c = 0; c < c16; c += 16)
+        VV::transpose16(src + static_cast<int64_t>(r) * cols + c, cols,
+                        dst + static_cast<int64_t>(c) * rows + r, rows);
+  }
+  for (int r = 0; r < rows; ++r)
+    for (int c = r < r16 ? c16 : 0; c < cols; ++c)
+      dst[static_cast<int64_t>(c) * rows + r] = src[static_cast<int64_t>(r) * cols + c];
+}
+void transpose(int rows, int cols, const float* src, float* dst) {
+  transpose_t<V>(rows, cols, src, dst);
+}
+
+const Kernels table{&gemm,      &gemm_relu_back, &gemm_dot, &dot_rows, &lane_tree,
+                    &relu_back, &adam,           &polyak,   &transpose};
