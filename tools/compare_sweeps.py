@@ -1,0 +1,61 @@
+#!/usr/bin/python3
+"""Side-by-side table of several sweeps' `valverl stats DIR --no-oracle --json` (issue 12, item 6).
+
+    valverl stats runs/paper_500 --no-oracle --json > paper.json
+    valverl stats runs/tuned_comparison --no-oracle --json > tuned.json
+    /usr/bin/python3 tools/compare_sweeps.py paper=paper.json tuned=tuned.json
+
+One Markdown row per setting x agent x valve, every number read from the stats JSON (nothing is
+computed here but the formatting): final eval MSE on the runs' eval references with its 95 %
+bootstrap CI, the held-out tracking MSE (scenario `track5s`), the median episodes to the first
+evaluation below the PI, the cumulative training cost to episodes 50 / 100 / 500 with CIs (the
+PI's on the same training references in brackets), and the safety ratio (worst eval MSE / the
+guide's on the same references; max and median over seeds, runs above the bound).
+"""
+import json
+import sys
+
+AGENTS = {"td3": "TD3", "pirl": "PI-RL"}
+
+
+def ci(mean, lo, hi, fmt):
+    return f"{mean:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
+
+
+def rows(setting, d):
+    eff = {(r["agent"], r["valve"]): r for r in d["sample_efficiency"]}
+    track = {(r["agent"], r["valve"]): r for r in d["final"] if r["scenario"] == "track5s"}
+    cost = {(r["agent"], r["valve"]): r for r in d["cumulative_cost"]}
+    safe = {(r["agent"], r["valve"]): r for r in d["safety"]}
+    out = []
+    for agent in AGENTS:
+        for key in sorted(k for k in eff if k[0] == agent):
+            e, t, c, s = eff[key], track.get(key), cost[key], safe[key]
+            f = e["final_eval_mse"]
+            to = {p["episodes"]: p for p in c["to"]}
+            costs = " | ".join(
+                (ci(to[n]["mean"], *to[n]["ci"], ".0f") + f" ({to[n]['guide_mean']:.0f})")
+                if n in to and to[n]["measured"] else "not measured" for n in (50, 100, 500))
+            tr = ci(t["mean"], t["ci_lo"], t["ci_hi"], ".2e") if t else "–"
+            out.append(f"| {setting} | {AGENTS[agent]} | {key[1]} | "
+                       f"{ci(f['mean'], f['ci_lo'], f['ci_hi'], '.2e')} | {tr} | "
+                       f"{e['episodes_to_pi_median']:.0f} | {costs} | "
+                       f"{s['worst_ratio_max']:.1f} ({s['worst_ratio_median']:.1f}); "
+                       f"{s['runs_exceeding_bound']} of {len(s['runs'])} |")
+    return out
+
+
+def main():
+    print("| settings | agent | valve | final eval MSE [95 % CI] | tracking 5 s, held-out "
+          "references [95 % CI] | episodes to beat the PI (median) | cumulative training cost "
+          "to 50 [95 % CI] (PI) | to 100 | to 500 | worst eval MSE / PI's: max (median); runs "
+          "above 1.2× |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for arg in sys.argv[1:]:
+        setting, path = arg.split("=", 1)
+        for r in rows(setting, json.load(open(path))):
+            print(r)
+
+
+if __name__ == "__main__":
+    main()
