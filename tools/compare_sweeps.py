@@ -9,7 +9,8 @@ One Markdown row per setting x agent x valve, every number read from the stats J
 computed here but the formatting): final eval MSE on the runs' eval references with its 95 %
 bootstrap CI, the held-out tracking MSE (scenario `track5s`), the median episodes to the first
 evaluation below the PI, the cumulative training cost to episodes 50 / 100 / 500 with CIs (the
-PI's on the same training references in brackets), and the safety ratio (worst eval MSE / the
+PI's on the same training references in brackets), the episodes until the 10-episode mean
+training cost is no more than the PI's, and the safety ratio (worst eval MSE / the
 guide's on the same references; max and median over seeds, runs above the bound).
 """
 import json
@@ -37,9 +38,12 @@ def rows(setting, d):
                 (ci(to[n]["mean"], *to[n]["ci"], ".0f") + f" ({to[n]['guide_mean']:.0f})")
                 if n in to and to[n]["measured"] else "not measured" for n in (50, 100, 500))
             tr = ci(t["mean"], t["ci_lo"], t["ci_hi"], ".2e") if t else "–"
+            g = c["episodes_to_guide_cost"]
+            to_guide = ("–" if g["median"] is None else f"{g['median']:.0f}") + \
+                f"; {g['runs_never']} of {c['seeds']}"
             out.append(f"| {setting} | {AGENTS[agent]} | {key[1]} | "
                        f"{ci(f['mean'], f['ci_lo'], f['ci_hi'], '.2e')} | {tr} | "
-                       f"{e['episodes_to_pi_median']:.0f} | {costs} | "
+                       f"{e['episodes_to_pi_median']:.0f} | {costs} | {to_guide} | "
                        f"{s['worst_ratio_max']:.1f} ({s['worst_ratio_median']:.1f}); "
                        f"{s['runs_exceeding_bound']} of {len(s['runs'])} |")
     return out
@@ -48,9 +52,10 @@ def rows(setting, d):
 def main():
     print("| settings | agent | valve | final eval MSE [95 % CI] | tracking 5 s, held-out "
           "references [95 % CI] | episodes to beat the PI (median) | cumulative training cost "
-          "to 50 [95 % CI] (PI) | to 100 | to 500 | worst eval MSE / PI's: max (median); runs "
+          "to 50 [95 % CI] (PI) | to 100 | to 500 | episodes until the 10-episode mean training cost "
+          "≤ the PI's (median; runs never) | worst eval MSE / PI's: max (median); runs "
           "above 1.2× |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for arg in sys.argv[1:]:
         setting, path = arg.split("=", 1)
         for r in rows(setting, json.load(open(path))):
