@@ -13,11 +13,16 @@ namespace valverl {
 
 class Rng {
  public:
+  // Written to checkpoints byte for byte: the padding after has_spare is a named, zeroed
+  // member, so a checkpoint holds no uninitialised bytes (valgrind saw them in writev) and the
+  // same run writes the same file.
   struct State {
     std::array<uint64_t, 4> s{};
     double spare_normal = 0.0;
     bool has_spare = false;
+    uint8_t reserved[7] = {};
   };
+  static_assert(sizeof(State) == 48, "the checkpoint format holds the state as 48 bytes");
 
   explicit Rng(uint64_t seed = 0) { reseed(seed); }
 
