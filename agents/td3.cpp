@@ -219,8 +219,40 @@ void Td3Agent::load_checkpoint(const std::string& path) {
   map_->on_env_step(env_steps_);
 }
 
-void Td3Agent::save_policy(const std::string& path) const { nets_->save_policy(path); }
-void Td3Agent::load_policy(const std::string& path) { nets_->load_policy(path); }
+// A Q-filtered policy acts on its target critics too (q_filtered), so it carries them: the
+// networks' whole state beside the actor's file. Without them a reloaded policy filtered with
+// the fresh critics of a new agent (measured: 1.92e-3 against 1.31e-3 unfiltered on the 5 s
+// schedule, one valve-1 run).
+namespace {
+std::string critics_path(const std::string& policy) { return policy + ".critics"; }
+}  // namespace
+
+void Td3Agent::save_policy(const std::string& path) const {
+  nets_->save_policy(path);
+  if (!q_filter_) return;
+  const std::string critics = critics_path(path);
+  std::ofstream o(critics, std::ios::binary | std::ios::trunc);
+  if (!o) throw std::runtime_error("cannot write " + critics);
+  put(o, kCheckpointMagic);
+  nets_->save(o);
+  if (!o) throw std::runtime_error("error writing " + critics);
+}
+
+void Td3Agent::load_policy(const std::string& path) {
+  nets_->load_policy(path);
+  if (!q_filter_) return;
+  const std::string critics = critics_path(path);
+  std::ifstream i(critics, std::ios::binary);
+  if (!i)
+    throw ConfigError(critics + ": missing; a policy with agent.q_filter acts on its critics, " +
+                      "saved beside it since 2026-12-15 (retrain, or evaluate with " +
+                      "agent.q_filter: false for the actor alone)");
+  uint64_t magic = 0;
+  get(i, magic);
+  if (!i || magic != kCheckpointMagic)
+    throw ConfigError(critics + ": not a valverl critics file (damaged or from another version)");
+  nets_->load(i, critics);
+}
 
 YAML::Node Td3Agent::resolved_config() const {
   YAML::Node n = to_yaml(config_);

@@ -37,8 +37,9 @@ YAML::Node defaults_of(const std::string& agent, const EnvSpec& spec) {
   return make_agent(ctx)->resolved_config();
 }
 
-std::string tiny_agent(const std::string& agent, const YAML::Node& defaults) {
-  std::string a = "{type: " + agent;
+std::string tiny_agent(const std::string& agent, const YAML::Node& defaults,
+                       const std::string& extra = "") {
+  std::string a = "{type: " + agent + extra;
   if (defaults["hidden"])
     a += ", hidden: [8, 8]";
   else if (defaults["actor_network"])
@@ -59,28 +60,33 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
   ASSERT_GE(agents.size(), 4u);  // td3, pirl, pag, sac, guide at least
   for (const auto& env : env_sections()) {
     const auto spec = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"})->spec();
-    for (const auto& agent : agents) {
-      SCOPED_TRACE(agent + " on " + env);
-      const std::string yaml =
-          "name: every\nseed: 1\nepisodes: 3\ncheckpoint_every: 0\nenv: " + env +
-          "\nagent: " + tiny_agent(agent, defaults_of(agent, spec)) +
-          "\nguide: {type: pi}\neval: {every: 3, episodes: 2, seed: 9}\n";
-      const ExperimentConfig c = load_experiment(parse_yaml(yaml, "every.yaml"), "every.yaml");
-      const fs::path dir = fs::temp_directory_path() / ("valverl_every_" + agent);
-      fs::remove_all(dir);
-      TrainOptions o;
-      o.out_dir = dir.string();
-      o.progress = 0;
-      const TrainResult r = train(c, "every.yaml", o);
-      ASSERT_FALSE(r.diverged) << r.message;
-      ASSERT_EQ(r.episodes, 3);
-      // The reloaded policy scores exactly what the trained agent scored at its last evaluation.
-      const PolicyFn policy = load_policy(dir.string());
-      auto eval_env = make_experiment_env(c, "every.yaml", c.eval.schedule);
-      const double mse = evaluate(*eval_env, policy, c.eval.episodes, c.eval.seed).mse;
-      EXPECT_EQ(mse, read_column((dir / "run.h5").string(), "tables/eval/mse").back());
-      fs::remove_all(dir);
-    }
+    for (const auto& agent : agents)
+      // With the Q-filter on, the policy acts on its target critics too: they must come back
+      // with it (tau 1, so that they move from the initial weights a fresh agent would have).
+      for (const std::string extra : {"", ", q_filter: true, tau: 1"}) {
+        const YAML::Node defaults = defaults_of(agent, spec);
+        if (!extra.empty() && !defaults["q_filter"]) continue;
+        SCOPED_TRACE(agent + extra + " on " + env);
+        const std::string yaml =
+            "name: every\nseed: 1\nepisodes: 3\ncheckpoint_every: 0\nenv: " + env +
+            "\nagent: " + tiny_agent(agent, defaults, extra) +
+            "\nguide: {type: pi}\neval: {every: 3, episodes: 2, seed: 9}\n";
+        const ExperimentConfig c = load_experiment(parse_yaml(yaml, "every.yaml"), "every.yaml");
+        const fs::path dir = fs::temp_directory_path() / ("valverl_every_" + agent);
+        fs::remove_all(dir);
+        TrainOptions o;
+        o.out_dir = dir.string();
+        o.progress = 0;
+        const TrainResult r = train(c, "every.yaml", o);
+        ASSERT_FALSE(r.diverged) << r.message;
+        ASSERT_EQ(r.episodes, 3);
+        // The reloaded policy scores exactly what the trained agent scored at its last evaluation.
+        const PolicyFn policy = load_policy(dir.string());
+        auto eval_env = make_experiment_env(c, "every.yaml", c.eval.schedule);
+        const double mse = evaluate(*eval_env, policy, c.eval.episodes, c.eval.seed).mse;
+        EXPECT_EQ(mse, read_column((dir / "run.h5").string(), "tables/eval/mse").back());
+        fs::remove_all(dir);
+      }
   }
 }
 
