@@ -11,6 +11,7 @@
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/valve_params.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -73,11 +74,7 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
             "\nguide: {type: pi}\neval: {every: 3, episodes: 2, seed: 9}\n";
         const ExperimentConfig c = load_experiment(parse_yaml(yaml, "every.yaml"), "every.yaml");
         const fs::path dir = fs::temp_directory_path() / ("valverl_every_" + agent);
-        fs::remove_all(dir);
-        TrainOptions o;
-        o.out_dir = dir.string();
-        o.progress = 0;
-        const TrainResult r = train(c, "every.yaml", o);
+        const TrainResult r = testing::train_run(c, "every.yaml", dir);
         ASSERT_FALSE(r.diverged) << r.message;
         ASSERT_EQ(r.episodes, 3);
         // The reloaded policy scores exactly what the trained agent scored at its last evaluation.

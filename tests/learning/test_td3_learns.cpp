@@ -12,6 +12,7 @@
 #include "core/random.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -98,11 +99,7 @@ ExperimentConfig task(const std::string& agent_yaml) {
 TEST(Learning, Td3SolvesLinearTrackingWithinBudget) {
   const ExperimentConfig c = task("agent: {type: td3, learning_starts: 500}\n");
   const fs::path dir = fs::temp_directory_path() / "valverl_learn_td3";
-  fs::remove_all(dir);
-  TrainOptions o;
-  o.out_dir = dir.string();
-  o.progress = 0;
-  const TrainResult r = train(c, "learn.yaml", o);
+  const TrainResult r = testing::train_run(c, "learn.yaml", dir);
   ASSERT_FALSE(r.diverged) << r.message;
   const double constant = constant_policy_mse(c, 0.4);
   const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
@@ -120,11 +117,7 @@ TEST(Learning, PiRlImprovesOnAWeakGuide) {
   const std::string guide = "guide: {type: pi, gains: manual, r0: 0.3, r1: -0.25}\n";
   const ExperimentConfig c = task("agent: {type: pirl, learning_starts: 500}\n" + guide);
   const fs::path dir = fs::temp_directory_path() / "valverl_learn_pirl";
-  fs::remove_all(dir);
-  TrainOptions o;
-  o.out_dir = dir.string();
-  o.progress = 0;
-  const TrainResult r = train(c, "learn.yaml", o);
+  const TrainResult r = testing::train_run(c, "learn.yaml", dir);
   ASSERT_FALSE(r.diverged) << r.message;
   const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
   std::printf("PI-RL eval mse per evaluation (first = the guide):");
