@@ -24,8 +24,9 @@ struct Kernels {
   // (k x n, row stride ldb). Then, if bias: C += bias[j]; if relu: C = max(C, 0).
   void (*gemm)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
                float* c, int ldc, const float* bias, bool relu);
-  // gemm (no bias, no ReLU), then relu_back(m, n, C, y, db) on it (y: m x n, row stride
-  // ldc): the backward of the ReLU before a product, fused into the product's last pass.
+  // gemm (no bias, no ReLU), then the backward of the ReLU before the product on C, in the
+  // product's last pass: C = y > 0 ? C : 0 (y: m x n, row stride ldc) and, if db, db[j] =
+  // sum_i C[i, j] (from zero, i in order; the bias gradient).
   void (*gemm_relu_back)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
                          int ldb, float* c, int ldc, const float* y, float* db);
   // gemm with bias and ReLU (a last hidden layer), and the one-output layer after it begun
@@ -37,9 +38,6 @@ struct Kernels {
   void (*dot_rows)(int n, int k, const float* x, const float* w, float bias, float* y);
   // dot_rows' last step: y[i] = the tree of lanes[16 i .. 16 i + 15], + bias.
   void (*lane_tree)(int n, const float* lanes, float bias, float* y);
-  // Backward of bias + ReLU, one pass: dz = y > 0 ? dz : 0 over n x m; if db, db[j] = sum_i
-  // dz[i, j] (from zero, i in order).
-  void (*relu_back)(int n, int m, float* dz, const float* y, float* db);
   // torch::optim::Adam's element-wise update, the operations of FlatAdam's vector loop for
   // every element (its scalar tail groups (1 - b2) g g the other way).
   void (*adam)(int64_t n, float* p, const float* g, float* m, float* v, float b1, float b2,

@@ -6,7 +6,7 @@
 
 // What happens to an element of C after its last product: + bias[j], ReLU; then, with a
 // mask (the backward of a ReLU: its output y, row stride ldm), C = y > 0 ? C : 0 and, with
-// db, db[j] = sum_i C[i, j] (from zero, i in order): relu_back's arithmetic, done while C is
+// db, db[j] = sum_i C[i, j] (from zero, i in order): the ReLU's backward, done while C is
 // still in registers instead of one more pass over it.
 struct Epilogue {
   const float* bias = nullptr;
@@ -275,42 +275,6 @@ void lane_tree(int n, const float* lanes, float bias, float* y) {
   lane_tree_t<V>(n, lanes, bias, y);
 }
 
-void relu_back(int n, int m, float* dz, const float* y, float* db) {
-  int j = 0;
-  // Column blocks of NV vectors, the batch walked down each: db's sums stay in registers
-  // (summed in memory, each row's add waited for the last row's store: 5 flop per cycle).
-  // The same adds in the same order (i = 0, 1, ... from zero) as one pass row by row.
-  auto block = [&](auto nv) {
-    constexpr int NV = decltype(nv)::value;
-    typename V::T acc[NV];
-#pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) acc[v] = V::zero();
-    float* d = dz + j;
-    const float* yy = y + j;
-    for (int i = 0; i < n; ++i, d += m, yy += m)
-#pragma GCC unroll 8
-      for (int v = 0; v < NV; ++v) {
-        const typename V::T dv = V::mask_gt0(V::load(d + v * V::W), V::load(yy + v * V::W));
-        V::store(d + v * V::W, dv);
-        acc[v] = V::add(acc[v], dv);
-      }
-    if (db)
-#pragma GCC unroll 8
-      for (int v = 0; v < NV; ++v) V::store(db + j + v * V::W, acc[v]);
-  };
-  for (; j + V::NV * V::W <= m; j += V::NV * V::W) block(std::integral_constant<int, V::NV>{});
-  for (; j + V::W <= m; j += V::W) block(std::integral_constant<int, 1>{});
-  for (; j < m; ++j) {
-    float s = 0.0f;
-    for (int i = 0; i < n; ++i) {
-      float& d = dz[static_cast<int64_t>(i) * m + j];
-      d = y[static_cast<int64_t>(i) * m + j] > 0.0f ? d : 0.0f;
-      s = s + d;
-    }
-    if (db) db[j] = s;
-  }
-}
-
 void adam(int64_t n, float* p, const float* g, float* m, float* v, float b1, float b2,
           float step_size, float inv_bc2, float eps) {
   const typename V::T vb1 = V::bcast(b1), vb2 = V::bcast(b2), c1 = V::bcast(1.0f - b1),
@@ -361,5 +325,5 @@ void transpose(int rows, int cols, const float* src, float* dst) {
   transpose_t<V>(rows, cols, src, dst);
 }
 
-const Kernels table{&gemm,      &gemm_relu_back, &gemm_dot, &dot_rows, &lane_tree,
-                    &relu_back, &adam,           &polyak,   &transpose};
+const Kernels table{&gemm,      &gemm_relu_back, &gemm_dot, &dot_rows,
+                    &lane_tree, &adam,           &polyak,   &transpose};

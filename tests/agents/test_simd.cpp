@@ -42,6 +42,18 @@ const Shape kShapes[] = {{256, 64, 64}, {5, 64, 256},  {1, 64, 256},  {256, 5, 6
                          {7, 100, 13},  {3, 3, 3},     {256, 1, 64},  {33, 40, 1},
                          {64, 64, 256}, {37, 48, 300}, {16, 32, 129}, {4, 20, 0}};
 
+// The ReLU's backward as one scalar pass: dz = y > 0 ? dz : 0 over n x m, db[j] = sum_i
+// dz[i, j] from zero, i in order.
+void relu_back_reference(int n, int m, float* dz, const float* y, float* db) {
+  for (int j = 0; j < m; ++j) db[j] = 0.0f;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < m; ++j) {
+      float& d = dz[static_cast<int64_t>(i) * m + j];
+      d = y[static_cast<int64_t>(i) * m + j] > 0.0f ? d : 0.0f;
+      db[j] = db[j] + d;
+    }
+}
+
 TEST(Simd, EveryIsaComputesTheSameBits) {
   Rng rng(11);
   const simd::Kernels& plain = simd::kernels(Isa::plain);
@@ -65,18 +77,13 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         plain.dot_rows(s.m, s.k, a.data(), b.data(), 0.25f, y0.data());
         vec.dot_rows(s.m, s.k, a.data(), b.data(), 0.25f, y1.data());
         EXPECT_EQ(y0, y1) << simd::isa_name(isa) << " dot_rows k=" << s.k;
-        auto dz0 = normals(rng, s.m * s.n), dz1 = dz0;
         const auto y = normals(rng, s.m * s.n);
-        std::vector<float> db0(s.n), db1(s.n);
-        plain.relu_back(s.m, s.n, dz0.data(), y.data(), db0.data());
-        vec.relu_back(s.m, s.n, dz1.data(), y.data(), db1.data());
-        EXPECT_EQ(dz0, dz1);
-        EXPECT_EQ(db0, db1);
-        // The fused form: the product, then relu_back on it, in one pass; every ISA's equals
-        // plain's unfused product and relu_back to the bit.
+        std::vector<float> db0(s.n);
+        // The fused form: the product, then the ReLU's backward on it, in one pass; every
+        // ISA's equals plain's unfused product and the scalar backward to the bit.
         std::vector<float> f1(s.m * s.n), fdb1(s.n, 7.0f);
         plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, nullptr, false);
-        plain.relu_back(s.m, s.n, c0.data(), y.data(), db0.data());
+        relu_back_reference(s.m, s.n, c0.data(), y.data(), db0.data());
         for (const simd::Kernels* k : {&plain, &vec}) {
           k->gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n,
                             y.data(), fdb1.data());
@@ -99,9 +106,9 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         }
         // Transposes: exact copies, whatever the blocking.
         std::vector<float> t0(s.m * s.n), t1(s.m * s.n);
-        vec.transpose(s.m, s.n, dz0.data(), t1.data());
+        vec.transpose(s.m, s.n, y.data(), t1.data());
         for (int i = 0; i < s.m; ++i)
-          for (int j = 0; j < s.n; ++j) t0[j * s.m + i] = dz0[i * s.n + j];
+          for (int j = 0; j < s.n; ++j) t0[j * s.m + i] = y[i * s.n + j];
         EXPECT_EQ(t0, t1) << simd::isa_name(isa) << " transpose " << s.m << "x" << s.n;
       }
     for (int n : {1, 17, 9285}) {
