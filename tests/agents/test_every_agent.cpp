@@ -61,11 +61,11 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
   ASSERT_GE(agents.size(), 4u);  // td3, pirl, pag, sac, guide at least
   for (const auto& env : env_sections()) {
     const auto spec = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"})->spec();
-    for (const auto& agent : agents)
+    for (const auto& agent : agents) {
+      const YAML::Node defaults = defaults_of(agent, spec);
       // With the Q-filter on, the policy acts on its target critics too: they must come back
       // with it (tau 1, so that they move from the initial weights a fresh agent would have).
       for (const std::string extra : {"", ", q_filter: true, tau: 1"}) {
-        const YAML::Node defaults = defaults_of(agent, spec);
         if (!extra.empty() && !defaults["q_filter"]) continue;
         SCOPED_TRACE(agent + extra + " on " + env);
         const std::string yaml =
@@ -84,6 +84,7 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
         EXPECT_EQ(mse, read_column((dir / "run.h5").string(), "tables/eval/mse").back());
         fs::remove_all(dir);
       }
+    }
   }
 }
 
