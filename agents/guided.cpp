@@ -113,6 +113,8 @@ void write_acting_state(const std::string& path, const GuidedActingState& s,
   if (!o) throw ConfigError(path + ": the guided acting state cannot be written");
 }
 
+std::string acting_state_path(const std::string& policy) { return policy + ".guided"; }
+
 // PAG's own keys; every other key of the section is the base learner's.
 struct PagConfig {
   static constexpr const char* kDocNote =
@@ -235,10 +237,7 @@ class GuidedAgent : public Agent {
   }
   void load_policy(const std::string& p) override {
     base_->load_policy(p);
-    const std::string state = acting_state_path(p);
-    if (fs::exists(state)) {
-      const auto s = get_acting_state(state);
-      if (!s) throw ConfigError(state + ": not a guided acting-state file (damaged)");
+    if (const auto s = read_guided_acting_state(p)) {
       map_->restore_beta(s->beta);
       open_ = s->open;
       return;
@@ -253,7 +252,8 @@ class GuidedAgent : public Agent {
       return;
     }
     if (map_->beta_is_constant()) return;  // nothing to restore (pirl files before the state)
-    throw ConfigError(state + ": missing; a guided policy whose beta follows a schedule or a " +
+    throw ConfigError(acting_state_path(p) +
+                      ": missing; a guided policy whose beta follows a schedule or a " +
                       "trust region needs it (valverl saves it with every guided policy; " +
                       "retrain runs made before it)");
   }
@@ -263,7 +263,6 @@ class GuidedAgent : public Agent {
   const GuidedMap& map() const { return *map_; }
 
  private:
-  static std::string acting_state_path(const std::string& policy) { return policy + ".guided"; }
   std::unique_ptr<Agent> base_;
   std::shared_ptr<GuidedMap> map_;
   YAML::Node resolved_;
@@ -284,6 +283,14 @@ TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
 }
 
 }  // namespace
+
+std::optional<GuidedActingState> read_guided_acting_state(const std::string& policy) {
+  const std::string state = acting_state_path(policy);
+  if (!fs::exists(state)) return std::nullopt;
+  const auto s = get_acting_state(state);
+  if (!s) throw ConfigError(state + ": not a guided acting-state file (damaged)");
+  return s;
+}
 
 VALVERL_REGISTER_CONFIG(AgentRegistry, "pag", PagConfig,
                         [](const AgentContext& ctx) -> std::unique_ptr<Agent> {

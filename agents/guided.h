@@ -26,6 +26,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "agents/control_map.h"
@@ -103,6 +104,11 @@ struct GuidedActingState {
   double beta = 0.0;
   double open = 0.0;  // the trust region's open fraction (0 when it is off)
 };
+
+// The acting state saved with the guided policy file `policy` (its companion `POLICY.guided`);
+// none if the policy has no companion (its beta is then its schedule's constant). ConfigError
+// naming the file if the companion is damaged. For readers of a finished run, e.g. the exporter.
+std::optional<GuidedActingState> read_guided_acting_state(const std::string& policy);
 
 // The guided control map (agents/control_map.h).
 class GuidedMap : public ControlMap {

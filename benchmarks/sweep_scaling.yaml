@@ -1,7 +1,7 @@
 # The sweep that benchmarks/sweep_scaling.sh runs four ways (1 and 2 workers, 1 and 2 MPI
 # ranks): 4 training runs of the paper's settings at a tenth of the budget, and their evaluations.
 name: sweep_scaling
-experiments: [../experiments/td3_valve1.yaml, ../experiments/pirl_valve1.yaml]
+experiments: [../experiments/td3_valve1.yaml, ../experiments/pirl_paper_valve1.yaml]
 seeds: [0, 1]
 set: [episodes=250, eval.every=50]
 evaluations:

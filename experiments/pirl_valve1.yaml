@@ -1,5 +1,8 @@
-# PI-RL (section IV): the PI plus a learned bounded perturbation on valve 1, with the paper's settings.
-#   valverl train experiments/pirl_valve1.yaml --seeds 0-4 --jobs 2 --out runs/paper
+# PI-RL, the shipped configuration, on valve 1: the paper's PI-RL plus issue 12's safety mechanisms,
+# within 1.2x its PI at every evaluation (every 5 episodes) of 15 runs of 2500 episodes
+# (valves 1-3 x seeds 0-4), within issue 12's episode-100 targets, and tracking as well as the
+# paper's PI-RL at the end (README, "A safe PI-RL"). The paper's own: pirl_paper_valve1.yaml.
+#   valverl train experiments/pirl_valve1.yaml --seeds 0-4 --jobs 2 --out runs/pirl
 name: pirl_valve1
 seed: 0
 episodes: 2500           # section V-C: 2500 episodes of 100 steps
@@ -26,6 +29,13 @@ agent:
   target_noise: 0.2
   target_noise_clip: 0.5
   zero_init_output: true   # starts exactly as the PI
+  critic_warmup: 2000      # 20 episodes of critic-only steps, acting as the PI plus noise
+  q_filter: true           # act as the PI wherever the critics expect no gain from the perturbation
+  trust_region:            # S(U) opens x2 after an evaluation below the PI, closes x1/4 after one above
+    growth: 2
+    shrink: 0.25
+    initial: 0.05
+    floor: 0.05            # never shut: every evaluation keeps testing the actor
 guide:
   type: pi
   gains: preset         # the paper's published r0, r1 for this valve

@@ -17,7 +17,7 @@ OUT=${3:-$(mktemp -d /tmp/same_numbers.XXXXXX)}
 mkdir -p "$OUT"
 
 runs=("td3_valve1 experiments/td3_valve1.yaml --set episodes=30 --set eval.every=10"
-      "pirl_valve1 experiments/pirl_valve1.yaml --set episodes=30 --set eval.every=10")
+      "pirl_paper_valve1 experiments/pirl_paper_valve1.yaml --set episodes=30 --set eval.every=10")
 [ "${SHORT:-0}" = 1 ] || runs+=("td3_valve2_2500 experiments/td3_valve2.yaml --set seed=0 --set eval.every=5")
 
 status=0

@@ -11,6 +11,7 @@
 #include <iterator>
 #include <random>
 
+#include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
 #include "agents/networks/network.h"
 #include "agents/serialize.h"
@@ -109,7 +110,15 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
   a.range = spec.control;
   if (a.agent_type == "pirl") {
     a.kind = policy::kGuided;
-    a.eta = c.agent["eta"] ? c.agent["eta"].as<double>() : 0.5;
+    if (c.agent["q_filter"] && c.agent["q_filter"].as<bool>(false))
+      throw ConfigError(file + ": key 'agent.q_filter' is true: the Q-filter acts with the " +
+                        "critics, which the board does not hold, so the board would not act as " +
+                        "the host does; export a run trained without it (e.g. " +
+                        "experiments/pirl_paper_valve1.yaml)");
+    // S(U) as the run left it: a trust region (or a beta ramp) acts with (1 - beta) of eta.
+    const auto acting = read_guided_acting_state(pt_path.string());
+    a.eta = (c.agent["eta"] ? c.agent["eta"].as<double>() : 0.5) *
+            (1.0 - (acting ? acting->beta : 0.0));
     const std::unique_ptr<Guide> guide = make_guide(GuideContext{c.guide, file, "guide", spec});
     const auto* pi = dynamic_cast<const PiGuide*>(guide.get());
     if (!pi)

@@ -7,9 +7,9 @@
 # Keys: agents/guided.h (`valverl config --describe agent.pirl`).
 name: guided_ablation
 experiments:
-  - ../pirl_valve1.yaml
-  - ../pirl_valve2.yaml
-  - ../pirl_valve3.yaml
+  - ../pirl_paper_valve1.yaml
+  - ../pirl_paper_valve2.yaml
+  - ../pirl_paper_valve3.yaml
 variants:
   paper: []                                    # today's PI-RL
   warmup: [agent.critic_warmup=1000]           # 10 episodes critic-only, acting as PI + noise

@@ -8,9 +8,9 @@
 #   valverl stats runs/guided_conservative --no-oracle --json
 name: guided_conservative
 experiments:
-  - ../pirl_valve1.yaml
-  - ../pirl_valve2.yaml
-  - ../pirl_valve3.yaml
+  - ../pirl_paper_valve1.yaml
+  - ../pirl_paper_valve2.yaml
+  - ../pirl_paper_valve3.yaml
 variants:
   paper: []                                          # today's PI-RL
   warmup3k: [agent.critic_warmup=3000]               # 30 episodes critic-only, acting as PI + noise

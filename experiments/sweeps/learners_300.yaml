@@ -10,9 +10,9 @@ experiments:
   - ../td3_valve1.yaml
   - ../td3_valve2.yaml
   - ../td3_valve3.yaml
-  - ../pirl_valve1.yaml
-  - ../pirl_valve2.yaml
-  - ../pirl_valve3.yaml
+  - ../pirl_paper_valve1.yaml
+  - ../pirl_paper_valve2.yaml
+  - ../pirl_paper_valve3.yaml
   - ../sac_valve1.yaml
   - ../sac_valve2.yaml
   - ../sac_valve3.yaml

@@ -10,9 +10,9 @@ experiments:
   - ../td3_valve1.yaml
   - ../td3_valve2.yaml
   - ../td3_valve3.yaml
-  - ../pirl_valve1.yaml
-  - ../pirl_valve2.yaml
-  - ../pirl_valve3.yaml
+  - ../pirl_paper_valve1.yaml
+  - ../pirl_paper_valve2.yaml
+  - ../pirl_paper_valve3.yaml
 seeds: [0, 1, 2, 3, 4]
 # The learning curves are evaluated every 5 episodes (not the experiments' 25): the agents beat
 # the PI within the first tens of episodes, and a coarser grid would hide which one is faster.

@@ -1,7 +1,7 @@
 # A minute-long version of the paper's study, for trying the machinery:
 #   valverl sweep experiments/sweeps/smoke.yaml --out runs/smoke --jobs 2
 name: smoke
-experiments: [../td3_valve1.yaml, ../pirl_valve1.yaml, ../pirl_valve3.yaml]
+experiments: [../td3_valve1.yaml, ../pirl_paper_valve1.yaml, ../pirl_paper_valve3.yaml]
 seeds: [0, 1]
 set: [episodes=30, eval.every=10, eval.episodes=2]
 evaluations:

@@ -6,7 +6,7 @@
 # so the same range is the same fraction of what each agent searches. Same budget to the key.
 #   valverl tune-hp experiments/tune/fair_pirl_valve1.yaml --trials 24 --jobs 1 --out runs/tune/fair_pirl_valve1
 name: fair_pirl_valve1
-experiment: ../pirl_valve1.yaml
+experiment: ../pirl_paper_valve1.yaml
 episodes: 300
 chunk: 50
 seeds: [100, 101]

@@ -3,7 +3,7 @@
 # the two tuned agents can be compared on equal terms.
 #   valverl tune-hp experiments/tune/pirl_valve1.yaml --trials 20 --jobs 1
 name: pirl_valve1
-experiment: ../pirl_valve1.yaml
+experiment: ../pirl_paper_valve1.yaml
 episodes: 200
 chunk: 25
 seeds: [0]

@@ -49,7 +49,10 @@ const std::string& trained_run(const std::string& agent = "pirl", int width = 64
   if (it != runs.end()) return it->second;
   const std::string dir = temp_path("run_" + key);
   fs::remove_all(dir);
-  std::ifstream in(std::string(VALVERL_SOURCE_DIR) + "/experiments/" + agent + "_valve1.yaml");
+  // PI-RL as the paper has it: the board runs the actor alone, and the shipped PI-RL's Q-filter
+  // needs the critics, which `valverl export` does not put on the board.
+  const std::string config = agent == "pirl" ? "pirl_paper" : agent;
+  std::ifstream in(std::string(VALVERL_SOURCE_DIR) + "/experiments/" + config + "_valve1.yaml");
   std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string w = std::to_string(width);
   const auto at = yaml.find("hidden: [64, 64]");
@@ -103,6 +106,39 @@ int run_command(std::vector<std::string> args) {
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   return commands().at(args[0]).run(static_cast<int>(argv.size()), argv.data());
+}
+
+// The shipped PI-RL (experiments/pirl_valve1.yaml): its trust region acts with a fraction of
+// S(U), which the exported model must carry (read_trained_actor checks the weights it reads
+// against the reloaded agent on 64 observations and throws if they differ); its Q-filter needs
+// the critics, so its export is refused with the key named. No emulator needed.
+TEST(FilOnboard, ExportCarriesTheTrustRegionAndRefusesTheQFilter) {
+  const std::string dir = temp_path("run_shipped_pirl");
+  fs::remove_all(dir);
+  const std::string cfg = std::string(VALVERL_SOURCE_DIR) + "/experiments/pirl_valve1.yaml";
+  auto r = testing::run_valverl("train " + cfg + " --set episodes=30 --set eval.every=10 --out " +
+                                dir + " --quiet");
+  ASSERT_EQ(r.code, 0) << r.text;
+  try {
+    read_trained_actor(dir);
+    ADD_FAILURE() << "a Q-filter policy was exported";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'agent.q_filter' is true"), std::string::npos)
+        << e.what();
+  }
+  const std::string open_dir = dir + "_no_filter";
+  fs::remove_all(open_dir);
+  r = testing::run_valverl("train " + cfg +
+                           " --set episodes=30 --set eval.every=10 --set agent.q_filter=false "
+                           "--out " +
+                           open_dir + " --quiet");
+  ASSERT_EQ(r.code, 0) << r.text;
+  const TrainedActor a = read_trained_actor(open_dir);
+  // Opened from 0.05 by at most a factor 2 per evaluation (3 evaluations): below a quarter.
+  EXPECT_GT(a.eta, 0.0);
+  EXPECT_LT(a.eta, 0.5 * 0.25);
+  fs::remove_all(dir);
+  fs::remove_all(open_dir);
 }
 
 TEST(FilOnboard, PolicyUploadedOverTheLinkIsStoredAndCheckedAtBoot) {

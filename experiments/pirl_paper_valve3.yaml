@@ -1,9 +1,8 @@
-# PI-RL with issue 12's safety mechanisms, on valve 3: within 1.2x its PI at every evaluation
-# (every 5 episodes) of 15 runs of 2500 episodes (valves 1-3 x seeds 0-4), within issue 12's
-# episode-100 targets, and tracking as well as the paper's PI-RL at the end (README, issue 12,
-# "A safe PI-RL"). Otherwise the paper's settings (experiments/pirl_valve3.yaml).
-#   valverl train experiments/pirl_safe_valve3.yaml --seeds 0-4 --jobs 2 --out runs/pirl_safe
-name: pirl_safe_valve3
+# PI-RL (section IV) as the paper has it: the PI plus a learned bounded perturbation on valve 3.
+# The paper study (experiments/sweeps/paper_study.yaml) runs this one; the shipped PI-RL,
+# experiments/pirl_valve3.yaml, adds issue 12's safety mechanisms to it.
+#   valverl train experiments/pirl_paper_valve3.yaml --seeds 0-4 --jobs 2 --out runs/paper
+name: pirl_paper_valve3
 seed: 0
 episodes: 2500           # section V-C: 2500 episodes of 100 steps
 checkpoint_every: 100
@@ -29,13 +28,6 @@ agent:
   target_noise: 0.2
   target_noise_clip: 0.5
   zero_init_output: true   # starts exactly as the PI
-  critic_warmup: 2000      # 20 episodes of critic-only steps, acting as the PI plus noise
-  q_filter: true           # act as the PI wherever the critics expect no gain from the perturbation
-  trust_region:            # S(U) opens x2 after an evaluation below the PI, closes x1/4 after one above
-    growth: 2
-    shrink: 0.25
-    initial: 0.05
-    floor: 0.05            # never shut: every evaluation keeps testing the actor
 guide:
   type: pi
   gains: preset         # the paper's published r0, r1 for this valve
