@@ -19,6 +19,8 @@ void ValvePlant::begin_episode(PlantState& s, Rng& rng) const {
   s.friction_walk = p_.friction_walk_std * rng.normal();
   s.friction_scale = std::exp(s.friction_trial + s.friction_walk);
   s.winding_rise = p_.winding_temp_spread * rng.uniform();
+  // Drawn only where it varies, so that fixed-supply valves keep their random streams.
+  if (p_.supply_spread > 0.0) s.supply_scale = 1.0 + p_.supply_spread * (2.0 * rng.uniform() - 1.0);
 }
 
 double ValvePlant::spring_torque(double theta) const {
@@ -35,7 +37,7 @@ double ValvePlant::coulomb(const PlantState& s, double dir) const {
 double ValvePlant::substep(PlantState& s, double pwm, const PeriodConstants& k) const {
   const double km = p_.torque_constant;
   // Exact current over dt with the speed frozen (electrical time constant ~1 ms).
-  const double i_ss = (pwm * p_.supply_voltage - km * s.omega) * k.inv_r;
+  const double i_ss = (pwm * p_.supply_voltage * s.supply_scale - km * s.omega) * k.inv_r;
   s.current = i_ss + (s.current - i_ss) * k.decay;
   const double x = s.theta * inv_travel_;
   const double x2 = x * x;

@@ -65,6 +65,7 @@ struct PlantParams {
   double thermal_capacity = 60.0;     // C, winding heat capacity [J/K]
   double thermal_resistance = 0.8;    // R_th, winding to valve body [K/W]
   double winding_temp_spread = 50.0;  // dT_max, episode start temperature above ambient [K]
+  double supply_spread = 0.0;         // s_V, episode supply uniform in V (1 +/- s_V)
 
   template <class V>
   void visit(V& v) {
@@ -107,6 +108,9 @@ struct PlantParams {
     v("winding_temp_spread", winding_temp_spread,
       "episode start winding temperature above ambient, uniform in [0, this] [K]",
       Range{0.0, 100.0});
+    v("supply_spread", supply_spread,
+      "episode supply voltage uniform in supply_voltage x (1 +/- this) (0: fixed)",
+      Range{0.0, 0.5});
   }
   // The internal step must divide the bench's 50 ms period (section II-A), or every period
   // would be rounded to a whole number of steps.
@@ -127,6 +131,7 @@ struct PlantState {
   double friction_trial = 0.0;  // z_trial, this episode's log friction level
   double friction_walk = 0.0;   // z_walk, the within-episode log deviation
   double friction_scale = 1.0;  // f = exp(z_trial + z_walk)
+  double supply_scale = 1.0;    // this episode's supply / supply_voltage
 };
 
 // A const model: parameters in, (state, command, generator) -> next state out.

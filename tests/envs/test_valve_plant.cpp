@@ -215,6 +215,48 @@ TEST_P(PlantTest, DeterministicForAGivenSeed) {
   EXPECT_NE(run(11), run(12));
 }
 
+// The supply varies from episode to episode, uniform in V (1 +/- s_V), and a higher supply
+// opens the valve further at the same PWM; with s_V = 0 (the paper's valves) the plant draws
+// nothing for it, so that their random streams are those of the plant before the key existed.
+TEST_P(PlantTest, SupplyVariesBetweenEpisodesOnlyWhereItIsSpread) {
+  PlantParams p = deterministic(valve_.plant);
+  ASSERT_EQ(p.supply_spread, 0.0);
+  {
+    const ValvePlant fixed(p);
+    Rng a(5), b(5);
+    PlantState s = fixed.rest_state();
+    fixed.begin_episode(s, a);
+    EXPECT_EQ(s.supply_scale, 1.0);
+    b.normal();   // the episode's friction level,
+    b.normal();   // its walk's start,
+    b.uniform();  // the winding's start temperature: nothing more
+    EXPECT_EQ(a.uniform(), b.uniform());
+  }
+  p.supply_spread = 0.2;
+  const ValvePlant plant(p);
+  Rng rng(9);
+  double lo = 2.0, hi = 0.0, sum = 0.0;
+  constexpr int kEpisodes = 2000;
+  double angle_lo = 0.0, angle_hi = 0.0;
+  for (int e = 0; e < kEpisodes; ++e) {
+    PlantState s = plant.rest_state();
+    plant.begin_episode(s, rng);
+    lo = std::min(lo, s.supply_scale);
+    hi = std::max(hi, s.supply_scale);
+    sum += s.supply_scale;
+    if (e < 200 && (s.supply_scale < 0.9 || s.supply_scale > 1.1)) {
+      for (int t = 0; t < 100; ++t) s = plant.step(s, 0.3, kPeriod, rng);
+      (s.supply_scale < 1.0 ? angle_lo : angle_hi) = s.theta;
+    }
+  }
+  EXPECT_GE(lo, 0.8);
+  EXPECT_LE(hi, 1.2);
+  EXPECT_LT(lo, 0.81);
+  EXPECT_GT(hi, 1.19);
+  EXPECT_NEAR(sum / kEpisodes, 1.0, 0.01);
+  EXPECT_GT(angle_hi, angle_lo + 0.01);  // more volts, more torque against the spring
+}
+
 INSTANTIATE_TEST_SUITE_P(Valves, PlantTest, ::testing::Values("valve1", "valve2", "valve3"));
 
 }  // namespace
