@@ -32,8 +32,8 @@ ArxEnvConfig preset_config(const std::string& preset, const std::string& file,
   c.model.sensor_noise = valve.plant.sensor_noise;
   c.control_min = valve.control_min;
   c.control_max = valve.control_max;
-  c.pi_r0 = valve.paper.r0;
-  c.pi_r1 = valve.paper.r1;
+  c.pi_r0 = valve.preset_r0();
+  c.pi_r1 = valve.preset_r1();
   return c;
 }
 

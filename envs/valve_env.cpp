@@ -26,8 +26,8 @@ ValveEnv::ValveEnv(const EnvConfig& config, const ValveParams& valve,
 }
 
 std::map<std::string, double> valve_metadata(const ValveParams& v) {
-  return {{"pi.r0", v.paper.r0},
-          {"pi.r1", v.paper.r1},
+  return {{"pi.r0", v.preset_r0()},
+          {"pi.r1", v.preset_r1()},
           {"arx.a", v.paper.a},
           {"arx.b1", v.paper.b1},
           {"arx.b2", v.paper.b2}};

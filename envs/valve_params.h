@@ -31,15 +31,36 @@ struct PaperValues {
   }
 };
 
+// The PI this valve ships with where it is not the paper's: a variant valve (e.g. the vehicle
+// set) gets a PI tuned for it (tools/pi_grid.py), since the paper's gains were tuned for the
+// paper's valves. r0 = r1 = 0 (the default; a PI with no gains) means the paper's.
+struct PiPreset {
+  double r0 = 0.0;
+  double r1 = 0.0;
+  std::string tuned_by;  // how the gains were found (free text, for the record)
+
+  bool set() const { return r0 != 0.0 || r1 != 0.0; }
+  template <class V>
+  void visit(V& v) {
+    v("r0", r0, "this valve's PI gain r0 (0 with r1 = 0: the paper's)", Range{-100.0, 100.0});
+    v("r1", r1, "this valve's PI gain r1", Range{-100.0, 100.0});
+    v("tuned_by", tuned_by, "how these gains were found");
+  }
+};
+
 struct ValveParams {
   std::string name = "valve";
   double control_min = 0.0;  // control range U (section II-C) [PWM duty]
   double control_max = 0.8;
   PaperValues paper;
+  PiPreset pi;
   PlantParams plant;
   std::string source;  // where it was loaded from (not a YAML key)
 
   ControlRange control_range() const { return {control_min, control_max}; }
+  // The PI preset (`gains: preset`): the valve's own if it has one, else the paper's.
+  double preset_r0() const { return pi.set() ? pi.r0 : paper.r0; }
+  double preset_r1() const { return pi.set() ? pi.r1 : paper.r1; }
 
   template <class V>
   void visit(V& v) {
@@ -47,6 +68,7 @@ struct ValveParams {
     v("control_min", control_min, "lower end of the control range U", Range{0.0, 1.0});
     v("control_max", control_max, "upper end of the control range U", Range{0.0, 1.0});
     v("paper", paper, "values published in the paper for this valve");
+    v("pi", pi, "the PI preset where it is not the paper's (variant valves)");
     v("plant", plant, "physical parameters of the simulator");
   }
   void validate(const YamlReader& r) const {

@@ -50,6 +50,9 @@ std::string valve_yaml(const ValveParams& v, const std::string& header) {
   out << fmt::format("paper: {{pwm_max: {}, a: {}, b1: {}, b2: {}, r0: {}, r1: {}}}\n",
                      format_number(p.pwm_max), format_number(p.a), format_number(p.b1),
                      format_number(p.b2), format_number(p.r0), format_number(p.r1));
+  if (v.pi.set())  // a variant valve's own PI survives a recalibration
+    out << fmt::format("pi: {{r0: {}, r1: {}, tuned_by: \"{}\"}}\n", format_number(v.pi.r0),
+                       format_number(v.pi.r1), v.pi.tuned_by);
   out << "plant:\n";
   YamlLines lines;
   lines.indent = "  ";

@@ -166,6 +166,20 @@ TEST(ValveParams, EmbeddedValvesLoadAndBadFilesAreClear) {
   EXPECT_THROW(parse_valve("name: x\nplant: {sprng: 1}\n", "bad.yaml"), ConfigError);
 }
 
+// The PI preset an env publishes (what `gains: preset` and PI-RL's guide use): the paper's,
+// unless the valve file has a `pi:` block of its own (the variant valves' tuned PIs).
+TEST(ValveParams, ThePiPresetIsTheValvesOwnWhereItHasOne) {
+  const ValveParams paper = parse_valve("name: x\npaper: {r0: -2.28, r1: 1.83}\n", "p.yaml");
+  EXPECT_EQ(valve_metadata(paper).at("pi.r0"), -2.28);
+  EXPECT_EQ(valve_metadata(paper).at("pi.r1"), 1.83);
+  const ValveParams own = parse_valve(
+      "name: x\npaper: {r0: -2.28, r1: 1.83}\npi: {r0: -1.5, r1: 1.0, tuned_by: grid}\n", "o.yaml");
+  EXPECT_EQ(valve_metadata(own).at("pi.r0"), -1.5);
+  EXPECT_EQ(valve_metadata(own).at("pi.r1"), 1.0);
+  EXPECT_EQ(own.paper.r0, -2.28);  // the paper's numbers stay the paper's
+  EXPECT_THROW(parse_valve("name: x\npi: {r0: -1000}\n", "bad.yaml"), ConfigError);
+}
+
 }  // namespace
 }  // namespace valverl
 
