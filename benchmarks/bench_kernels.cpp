@@ -26,6 +26,17 @@ std::vector<float> normals(int n, uint64_t seed) {
   return v;
 }
 
+// v (rows of `cols`) with about `fraction` of its columns zero in every row: the units of a
+// ReLU layer that are dead for the whole batch (sparse_a's case).
+std::vector<float> dead_units(std::vector<float> v, int cols, double fraction, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<bool> dead(cols);
+  for (int j = 0; j < cols; ++j) dead[j] = rng.uniform() < fraction;
+  for (std::size_t i = 0; i < v.size(); ++i)
+    if (dead[i % cols]) v[i] = 0.0f;
+  return v;
+}
+
 void report(benchmark::State& state, double multiply_adds) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * multiply_adds * state.iterations() / 1e9,
                                                  benchmark::Counter::kIsRate);
@@ -39,28 +50,32 @@ void Forward(benchmark::State& state) {
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm(kBatch, kHidden, in, x.data(), in, 1, wt.data(), kHidden, y.data(), kHidden, b.data(),
-           true);
+           true, false);
     benchmark::DoNotOptimize(y.data());
   }
   report(state, 1.0 * kBatch * in * kHidden);
 }
 BENCHMARK(Forward)->Arg(64)->Arg(5);
 
-// The last hidden layer and the one-output layer after it (Q): gemm_dot + lane_tree.
+// The last hidden layer and the one-output layer after it (Q): gemm_dot + lane_tree. The
+// argument: the percentage of x's units that are dead (zero in every row), skipped by
+// sparse_a if not 0 (in training, the first hidden layer's 6-row tiles are all zero at
+// about 41 % of their k).
 void ForwardWithOutput(benchmark::State& state) {
-  const auto x = normals(kBatch * kHidden, 1), wt = normals(kHidden * kHidden, 2),
-             b = normals(kHidden, 3), w2 = normals(kHidden, 4);
+  const double zeros = state.range(0) / 100.0;
+  const auto x = dead_units(normals(kBatch * kHidden, 1), kHidden, zeros, 5),
+             wt = normals(kHidden * kHidden, 2), b = normals(kHidden, 3), w2 = normals(kHidden, 4);
   std::vector<float> y(kBatch * kHidden), lanes(kBatch * 16), q(kBatch);
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm_dot(kBatch, kHidden, kHidden, x.data(), kHidden, 1, wt.data(), kHidden, y.data(),
-               kHidden, b.data(), w2.data(), lanes.data());
+               kHidden, b.data(), w2.data(), lanes.data(), zeros > 0);
     k.lane_tree(kBatch, lanes.data(), 0.5f, q.data());
     benchmark::DoNotOptimize(q.data());
   }
   report(state, 1.0 * kBatch * kHidden * (kHidden + 1));
 }
-BENCHMARK(ForwardWithOutput);
+BENCHMARK(ForwardWithOutput)->Arg(0)->Arg(41);
 
 // dW (64 x 64) = dz^T x over the batch: k = 256, in slices.
 void WeightGradient(benchmark::State& state) {
@@ -69,27 +84,30 @@ void WeightGradient(benchmark::State& state) {
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm(kHidden, kHidden, kBatch, dz.data(), 1, kHidden, x.data(), kHidden, dw.data(), kHidden,
-           nullptr, false);
+           nullptr, false, false);
     benchmark::DoNotOptimize(dw.data());
   }
   report(state, 1.0 * kBatch * kHidden * kHidden);
 }
 BENCHMARK(WeightGradient);
 
-// dx = dz W, then the ReLU's backward below it (mask, bias gradient) in the same pass.
+// dx = dz W, then the ReLU's backward below it (mask, bias gradient) in the same pass. The
+// argument: the percentage of dz's units that are dead (in training, the second hidden
+// layer's tiles are all zero at about 60 % of their k).
 void InputGradient(benchmark::State& state) {
-  const auto dz = normals(kBatch * kHidden, 1), w = normals(kHidden * kHidden, 2),
-             y = normals(kBatch * kHidden, 3);
+  const double zeros = state.range(0) / 100.0;
+  const auto dz = dead_units(normals(kBatch * kHidden, 1), kHidden, zeros, 5),
+             w = normals(kHidden * kHidden, 2), y = normals(kBatch * kHidden, 3);
   std::vector<float> dx(kBatch * kHidden), db(kHidden);
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm_relu_back(kBatch, kHidden, kHidden, dz.data(), kHidden, 1, w.data(), kHidden, dx.data(),
-                     kHidden, y.data(), db.data());
+                     kHidden, y.data(), db.data(), zeros > 0);
     benchmark::DoNotOptimize(dx.data());
   }
   report(state, 1.0 * kBatch * kHidden * kHidden);
 }
-BENCHMARK(InputGradient);
+BENCHMARK(InputGradient)->Arg(0)->Arg(60);
 
 // Adam over both critics' parameters (2 x 4,673).
 void Adam(benchmark::State& state) {

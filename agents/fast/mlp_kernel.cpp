@@ -258,12 +258,14 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
       // a one-output layer, its dot products start there too (not one more pass over y).
       const float* w_t = packed ? packed + packed_offset_[l] : w.scratch.data();
       if (!packed) transpose(wt, out, in, w.scratch.data());
+      // Above the first layer, x is a ReLU's output: about half of it zeros, skipped.
+      const bool sparse = l > 0;
       if (hidden && sizes_[l + 2] == 1) {
         k.gemm_dot(n, out, in, x, in, 1, w_t, out, y, out, b, params + weight_offset_[l + 1],
-                   w.lanes.data());
+                   w.lanes.data(), sparse);
         lanes_ready = true;
       } else {
-        k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden);
+        k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden, sparse);
       }
     }
     if (!hidden && tanh_output_)
@@ -297,15 +299,17 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
     if (param_grad) {
       float* dw = param_grad + weight_offset_[l];
       if (out == 1) {
-        k.gemm(1, in, n, dz, 0, 1, x, in, dw, in, nullptr, false);  // dw = dz^T x
+        k.gemm(1, in, n, dz, 0, 1, x, in, dw, in, nullptr, false, false);  // dw = dz^T x
       } else if (in >= out) {
         // dW (out x in) = dz^T x straight into place: rows of x are the vectors. The same
         // products and sums over the batch, in the same order, as the transposed form below.
-        k.gemm(out, in, n, dz, 1, out, x, in, dw, in, nullptr, false);
+        // Below the top layer, a unit dead for the whole batch has a zero column of dz: its
+        // row of dW is skipped (+0).
+        k.gemm(out, in, n, dz, 1, out, x, in, dw, in, nullptr, false, l + 1 < layers);
       } else {
         // dW^T (in x out) = x^T dz: the batch is the inner dimension, rows of dz vectors (a
         // narrow input, e.g. the first layer's, would leave dW's rows too short for them).
-        k.gemm(in, out, n, x, 1, in, dz, out, w.scratch.data(), out, nullptr, false);
+        k.gemm(in, out, n, x, 1, in, dz, out, w.scratch.data(), out, nullptr, false, false);
         transpose(w.scratch.data(), in, out, dw);
       }
     }
@@ -313,13 +317,16 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
     // on the first layer only its columns from input_grad_from on. Below the top layer the
     // input is a ReLU's output: its backward (mask, layer l - 1's bias gradient) goes on dx
     // in the same pass.
+    // Below the top layer, dz went through a ReLU's backward: zero wherever its unit was,
+    // about two thirds of it, skipped.
+    const bool sparse = l + 1 < layers;
     if (l > 0) {
       k.gemm_relu_back(n, in, out, dz, out, 1, wt, in, w.grad[l].data(), in, x,
-                       param_grad ? param_grad + bias_offset_[l - 1] : nullptr);
+                       param_grad ? param_grad + bias_offset_[l - 1] : nullptr, sparse);
     } else if (w.input_grad) {
       const int from = std::clamp(w.input_grad_from, 0, in);
       k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,
-             false);
+             false, sparse);
     }
   }
 }

@@ -36,7 +36,8 @@ struct V {
   static T fma(T a, T b, T c) { return __builtin_fmaf(a, b, c); }
   static T max0(T a) { return a > 0.0f ? a : 0.0f; }
   static T mask_gt0(T d, T y) { return y > 0.0f ? d : 0.0f; }
-  static constexpr bool kRowTree = false, kTranspose16 = false;
+  static T nonzero_or(T s, T x) { return x != 0.0f ? 1.0f : s; }  // NaN: non-zero
+  static constexpr bool kRowTree = false, kTranspose16 = false, kCompress = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace plain
@@ -63,7 +64,11 @@ struct V {
   static T mask_gt0(T d, T y) {
     return _mm256_and_ps(d, _mm256_cmp_ps(y, _mm256_setzero_ps(), _CMP_GT_OQ));
   }
-  static constexpr bool kRowTree = false, kTranspose16 = false;
+  // s where x is zero, else all bits set (NaN: non-zero).
+  static T nonzero_or(T s, T x) {
+    return _mm256_or_ps(s, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+  }
+  static constexpr bool kRowTree = false, kTranspose16 = false, kCompress = false;
 };
 #include "agents/fast/simd_impl.inc"
 }  // namespace avx2
@@ -95,10 +100,33 @@ struct V {
   static T mask_gt0(T d, T y) {
     return _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(y, _mm512_setzero_ps(), _CMP_GT_OQ), d);
   }
+  // s where x is zero, else 1 (NaN: non-zero).
+  static T nonzero_or(T s, T x) {
+    return _mm512_mask_mov_ps(s, _mm512_cmp_ps_mask(x, _mm512_setzero_ps(), _CMP_NEQ_UQ),
+                              _mm512_set1_ps(1.0f));
+  }
   // dot_rows' tree (s[l] += s[l + h], h = 8, 4, 2, 1; then + bias) for 16 rows of 16 lanes
   // (row r at s + 16 r), each level one add for all rows: the shuffles pair s[l] with
   // s[l + h] of the same row, so every sum has the operands of the scalar tree.
-  static constexpr bool kRowTree = true, kTranspose16 = true;
+  static constexpr bool kRowTree = true, kTranspose16 = true, kCompress = true;
+  // nonzero_columns' whole vectors: the k at which any of the rows is non-zero (NaN
+  // included), packed by one vcompress and stored whole (idx has 16 ints of room past k).
+  // Returns the k it got to.
+  static int compress_nonzero(int rows, int k, const float* a, int a_rs, int* idx, int* nk) {
+    const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    int kk = 0, count = 0;
+    for (; kk + 16 <= k; kk += 16) {
+      __mmask16 nz = 0;
+      for (int r = 0; r < rows; ++r)
+        nz |= _mm512_cmp_ps_mask(_mm512_loadu_ps(a + static_cast<int64_t>(r) * a_rs + kk),
+                                 _mm512_setzero_ps(), _CMP_NEQ_UQ);
+      _mm512_storeu_si512(idx + count, _mm512_maskz_compress_epi32(
+                                           nz, _mm512_add_epi32(iota, _mm512_set1_epi32(kk))));
+      count += __builtin_popcount(nz);
+    }
+    *nk = count;
+    return kk;
+  }
   static void row_tree16(const float* s, float bias, float* y) {
     __m512 h8[8], h4[4], h2[2];
     for (int p = 0; p < 8; ++p) {  // rows 2p, 2p + 1: 8 sums each, one per 256-bit half

@@ -22,18 +22,23 @@ Isa best_isa();
 struct Kernels {
   // C (m x n, row stride ldc) = A B with A(i, k) = a[i * a_rs + k * a_cs] and B row-major
   // (k x n, row stride ldb). Then, if bias: C += bias[j]; if relu: C = max(C, 0).
+  // sparse_a (here and below): A's rows are mostly exact zeros (a ReLU's output, or a
+  // gradient masked by one), so the product skips them row by row (where a_cs = 1 and the
+  // vectors fill n): a zero term adds nothing to a sum that started from +0, so C has the
+  // bits of the dense product (simd_impl.inc), in less time at half the entries zero.
   void (*gemm)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-               float* c, int ldc, const float* bias, bool relu);
+               float* c, int ldc, const float* bias, bool relu, bool sparse_a);
   // gemm (no bias, no ReLU), then the backward of the ReLU before the product on C, in the
   // product's last pass: C = y > 0 ? C : 0 (y: m x n, row stride ldc) and, if db, db[j] =
   // sum_i C[i, j] (from zero, i in order; the bias gradient).
   void (*gemm_relu_back)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
-                         int ldb, float* c, int ldc, const float* y, float* db);
+                         int ldb, float* c, int ldc, const float* y, float* db, bool sparse_a);
   // gemm with bias and ReLU (a last hidden layer), and the one-output layer after it begun
   // in the same pass: lanes (m x 16) = dot_rows' 16 lanes of each row of C with w (n), for
   // lane_tree to finish.
   void (*gemm_dot)(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-                   float* c, int ldc, const float* bias, const float* w, float* lanes);
+                   float* c, int ldc, const float* bias, const float* w, float* lanes,
+                   bool sparse_a);
   // y[i] = dot(x[i, :], w) + bias for n rows of length k (row stride k): the 16-lane order.
   void (*dot_rows)(int n, int k, const float* x, const float* w, float bias, float* y);
   // dot_rows' last step: y[i] = the tree of lanes[16 i .. 16 i + 15], + bias.

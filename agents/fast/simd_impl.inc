@@ -32,29 +32,11 @@ struct Epilogue {
   }
 };
 
-// One R x (NV W) block of C: the accumulators stay in registers over the k loop. `resume`:
-// they start from C (a product split over k, see column_block) instead of zero; `last`:
-// the epilogue goes on, else C keeps the partial sums.
+// What follows a block's last product (or a partial sum's store): the epilogue on R rows of
+// accumulators (rows r at c + r ldc, the mask's and the lanes' rows with them).
 template <int R, int NV>
-inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int ldb, float* c,
-                 int ldc, const Epilogue& e, bool resume, bool last) {
-  typename V::T acc[R][NV];
-#pragma GCC unroll 8
-  for (int r = 0; r < R; ++r)
-#pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) acc[r][v] = resume ? V::load(c + r * ldc + v * V::W) : V::zero();
-  for (int kk = 0; kk < k; ++kk) {
-    const float* bk = b + static_cast<int64_t>(kk) * ldb;
-    typename V::T bv[NV];
-#pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) bv[v] = V::load(bk + v * V::W);
-#pragma GCC unroll 8
-    for (int r = 0; r < R; ++r) {
-      const typename V::T av = V::bcast(a[r * a_rs + kk * a_cs]);
-#pragma GCC unroll 8
-      for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
-    }
-  }
+inline void finish_rows(typename V::T (&acc)[R][NV], float* c, int ldc, const Epilogue& e,
+                        bool last) {
   if (last && e.mask) {
     typename V::T db[NV];
 #pragma GCC unroll 8
@@ -100,6 +82,32 @@ inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int 
   }
 }
 
+// One R x (NV W) block of C: the accumulators stay in registers over the k loop. `resume`:
+// they start from C (a product split over k, see column_block) instead of zero; `last`:
+// the epilogue goes on, else C keeps the partial sums.
+template <int R, int NV>
+inline void tile(int k, const float* a, int a_rs, int a_cs, const float* b, int ldb, float* c,
+                 int ldc, const Epilogue& e, bool resume, bool last) {
+  typename V::T acc[R][NV];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) acc[r][v] = resume ? V::load(c + r * ldc + v * V::W) : V::zero();
+  for (int kk = 0; kk < k; ++kk) {
+    const float* bk = b + static_cast<int64_t>(kk) * ldb;
+    typename V::T bv[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) bv[v] = V::load(bk + v * V::W);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const typename V::T av = V::bcast(a[r * a_rs + kk * a_cs]);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
+    }
+  }
+  finish_rows<R, NV>(acc, c, ldc, e, last);
+}
+
 // The last rows (fewer than V::R) as one tile of that many rows: more chains of fused
 // multiply-adds in flight than row by row.
 template <int NV, int RR>
@@ -142,8 +150,231 @@ inline void column_block(int m, int k, const float* a, int a_rs, int a_cs, const
   }
 }
 
+// ---- Products whose A is mostly exact zeros (a ReLU's output, or a gradient masked by one).
+// A term a_ik b_kj with a_ik = +-0 and b_kj finite is +-0, and adding it to a sum leaves the
+// sum as it was: the sum starts from +0 and a fused multiply-add never rounds to -0 from a
+// +0 or a non-zero operand, so x + (+-0) = x at every step. Skipping such terms gives every
+// output element the bits of the dense product (the same non-zero terms in the same order).
+// The zeros come in columns: a unit that is dead for the whole batch (in training about a
+// third of the first hidden layer's and over half of the second's) is zero in every row.
+// So each R-row tile skips the k at which all of its rows are zero and runs the dense
+// tile's loop over the others. A B with an infinity or a NaN is left to the dense product
+// (its 0 x inf would be NaN).
+
+// The k (ascending) at which any of `rows` rows of A (row stride a_rs, k contiguous) is
+// non-zero (NaN counts as non-zero); their number.
+template <class VV>
+inline int nonzero_columns(int rows, int k, const float* a, int a_rs, int* idx) {
+  int nk = 0, kk = 0;
+  if constexpr (VV::kCompress) kk = VV::compress_nonzero(rows, k, a, a_rs, idx, &nk);
+  for (; kk < k; ++kk) {  // branch-free: a branch would mispredict on half the units
+    bool any = false;
+    for (int r = 0; r < rows; ++r) any = any || a[static_cast<int64_t>(r) * a_rs + kk] != 0.0f;
+    idx[nk] = kk;
+    nk += any;
+  }
+  return nk;
+}
+
+// Whether every element of B (k x n, row stride ldb) is finite: x 0 is 0 for those only
+// (four sums in registers, for four adds in flight).
+inline bool all_finite(int k, int n, const float* b, int ldb) {
+  typename V::T s0 = V::zero(), s1 = V::zero(), s2 = V::zero(), s3 = V::zero();
+  const typename V::T zero = V::zero();
+  float tail = 0.0f;
+  for (int kk = 0; kk < k; ++kk) {
+    const float* bk = b + static_cast<int64_t>(kk) * ldb;
+    int j = 0;
+    for (; j + 4 * V::W <= n; j += 4 * V::W) {
+      s0 = V::add(s0, V::mul(V::load(bk + j), zero));
+      s1 = V::add(s1, V::mul(V::load(bk + j + V::W), zero));
+      s2 = V::add(s2, V::mul(V::load(bk + j + 2 * V::W), zero));
+      s3 = V::add(s3, V::mul(V::load(bk + j + 3 * V::W), zero));
+    }
+    for (; j + V::W <= n; j += V::W) s0 = V::add(s0, V::mul(V::load(bk + j), zero));
+    for (; j < n; ++j) tail = tail + bk[j] * 0.0f;
+  }
+  float lanes[V::W];
+  V::store(lanes, V::add(V::add(s0, s1), V::add(s2, s3)));
+  for (int l = 0; l < V::W; ++l) tail = tail + lanes[l];
+  return tail == 0.0f;
+}
+
+// tile() over the listed k only (ks: nk of them, ascending), from zero, epilogue and all.
+template <int R, int NV>
+inline void tile_listed(const int* ks, int nk, const float* a, int a_rs, const float* b, int ldb,
+                        float* c, int ldc, const Epilogue& e) {
+  typename V::T acc[R][NV];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) acc[r][v] = V::zero();
+  for (int t = 0; t < nk; ++t) {
+    const int kk = ks[t];
+    const float* bk = b + static_cast<int64_t>(kk) * ldb;
+    typename V::T bv[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) bv[v] = V::load(bk + v * V::W);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const typename V::T av = V::bcast(a[r * a_rs + kk]);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
+    }
+  }
+  finish_rows<R, NV>(acc, c, ldc, e, true);
+}
+
+template <int NV, int RR>
+inline void rest_rows_listed(int rows, const int* ks, int nk, const float* a, int a_rs,
+                             const float* b, int ldb, float* c, int ldc, const Epilogue& e) {
+  if constexpr (RR > 0) {
+    if (rows == RR)
+      tile_listed<RR, NV>(ks, nk, a, a_rs, b, ldb, c, ldc, e);
+    else
+      rest_rows_listed<NV, RR - 1>(rows, ks, nk, a, a_rs, b, ldb, c, ldc, e);
+  }
+}
+
+// The longest k the sparse path takes (its list lives on the stack).
+constexpr int kSparseMaxK = 1024;
+
+// C = A B (+ epilogue) without the k at which a tile's rows of A are all zero (a_cs = 1, n a
+// multiple of W); every element of C as the dense product computes it (see above).
+void gemm_sparse_a(int m, int n, int k, const float* a, int a_rs, const float* b, int ldb, float* c,
+                   int ldc, const Epilogue& e) {
+  if (e.db)  // the tiles add their rows to it, top to bottom
+    for (int j = 0; j < n; ++j) e.db[j] = 0.0f;
+  int ks[kSparseMaxK + 16];  // + 16: compress_nonzero stores whole vectors
+  for (int i = 0; i < m; i += V::R) {
+    const int rows = std::min(V::R, m - i);
+    const float* ai = a + static_cast<int64_t>(i) * a_rs;
+    const int nk = nonzero_columns<V>(rows, k, ai, a_rs, ks);
+    Epilogue ei = e;
+    if (ei.mask) ei.mask += static_cast<int64_t>(i) * e.ldm;
+    if (ei.lanes) ei.lanes += static_cast<int64_t>(i) * 16;
+    float* ci = c + static_cast<int64_t>(i) * ldc;
+    int j = 0;
+    for (; j + V::NV * V::W <= n; j += V::NV * V::W) {
+      if (rows == V::R)
+        tile_listed<V::R, V::NV>(ks, nk, ai, a_rs, b + j, ldb, ci + j, ldc, ei.at(j));
+      else
+        rest_rows_listed<V::NV, V::R - 1>(rows, ks, nk, ai, a_rs, b + j, ldb, ci + j, ldc,
+                                          ei.at(j));
+    }
+    for (; j < n; j += V::W) {
+      if (rows == V::R)
+        tile_listed<V::R, 1>(ks, nk, ai, a_rs, b + j, ldb, ci + j, ldc, ei.at(j));
+      else
+        rest_rows_listed<1, V::R - 1>(rows, ks, nk, ai, a_rs, b + j, ldb, ci + j, ldc, ei.at(j));
+    }
+  }
+}
+
+// A read transposed (a_rs = 1, rows of A are columns of what is stored: the weight
+// gradient's dz, batch x units): a dead unit is a row of A that is zero throughout, and its
+// row of C is +0 (every term +-0, from +0; no epilogue here). The tiles take the live rows
+// only (through a list of them: tile()'s loop, the same sums), the dead rows are set to +0.
+
+// tile() without epilogue on the listed rows of A and C.
+template <int R, int NV>
+inline void tile_rows(const int* rows, int k, const float* a, int a_cs, const float* b, int ldb,
+                      float* c, int ldc, bool resume) {
+  const float* ar[R];
+  float* cr[R];
+  typename V::T acc[R][NV];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    ar[r] = a + rows[r];
+    cr[r] = c + static_cast<int64_t>(rows[r]) * ldc;
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) acc[r][v] = resume ? V::load(cr[r] + v * V::W) : V::zero();
+  }
+  for (int kk = 0; kk < k; ++kk) {
+    const float* bk = b + static_cast<int64_t>(kk) * ldb;
+    const int64_t ak = static_cast<int64_t>(kk) * a_cs;
+    typename V::T bv[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) bv[v] = V::load(bk + v * V::W);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const typename V::T av = V::bcast(ar[r][ak]);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) acc[r][v] = V::fma(av, bv[v], acc[r][v]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) V::store(cr[r] + v * V::W, acc[r][v]);
+}
+
+template <int NV, int RR>
+inline void rest_rows_listed_rows(int left, const int* rows, int k, const float* a, int a_cs,
+                                  const float* b, int ldb, float* c, int ldc, bool resume) {
+  if constexpr (RR > 0) {
+    if (left == RR)
+      tile_rows<RR, NV>(rows, k, a, a_cs, b, ldb, c, ldc, resume);
+    else
+      rest_rows_listed_rows<NV, RR - 1>(left, rows, k, a, a_cs, b, ldb, c, ldc, resume);
+  }
+}
+
+// column_block() (its k slices, the same order of sums) over the listed rows.
+template <int NV>
+inline void column_block_rows(const int* rows, int nl, int k, const float* a, int a_cs,
+                              const float* b, int ldb, float* c, int ldc) {
+  const int slice = k > 2 * kKSlice ? kKSlice : k;
+  for (int k0 = 0; k0 < k; k0 += slice) {
+    const int kn = std::min(slice, k - k0);
+    const float* ak = a + static_cast<int64_t>(k0) * a_cs;
+    const float* bk = b + static_cast<int64_t>(k0) * ldb;
+    int t = 0;
+    for (; t + V::R <= nl; t += V::R)
+      tile_rows<V::R, NV>(rows + t, kn, ak, a_cs, bk, ldb, c, ldc, k0 > 0);
+    rest_rows_listed_rows<NV, V::R - 1>(nl - t, rows + t, kn, ak, a_cs, bk, ldb, c, ldc, k0 > 0);
+  }
+}
+
+constexpr int kSparseMaxM = 1024;
+
+// C = A B for A read transposed (a_rs = 1, n a multiple of W, k > 0), its zero rows skipped.
+void gemm_zero_rows(int m, int n, int k, const float* a, int a_cs, const float* b, int ldb,
+                    float* c, int ldc) {
+  float any[kSparseMaxM];
+  int i = 0;
+  for (; i + V::W <= m; i += V::W) {
+    typename V::T s = V::zero();
+    for (int kk = 0; kk < k; ++kk)
+      s = V::nonzero_or(s, V::load(a + static_cast<int64_t>(kk) * a_cs + i));
+    V::store(any + i, s);
+  }
+  for (; i < m; ++i) {
+    float s = 0.0f;
+    for (int kk = 0; kk < k; ++kk) s = a[static_cast<int64_t>(kk) * a_cs + i] != 0.0f ? 1.0f : s;
+    any[i] = s;
+  }
+  int live[kSparseMaxM], nl = 0;
+  for (i = 0; i < m; ++i) {
+    if (any[i] == 0.0f)
+      for (int j = 0; j < n; ++j) c[static_cast<int64_t>(i) * ldc + j] = 0.0f;
+    live[nl] = i;
+    nl += any[i] != 0.0f;
+  }
+  int j = 0;
+  for (; j + V::NV * V::W <= n; j += V::NV * V::W)
+    column_block_rows<V::NV>(live, nl, k, a, a_cs, b + j, ldb, c + j, ldc);
+  for (; j < n; j += V::W) column_block_rows<1>(live, nl, k, a, a_cs, b + j, ldb, c + j, ldc);
+}
+
 void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-                   float* c, int ldc, const Epilogue& e) {
+                   float* c, int ldc, const Epilogue& e, bool sparse_a) {
+  if (sparse_a && a_cs == 1 && n % V::W == 0 && k > 0 && k <= kSparseMaxK &&
+      all_finite(k, n, b, ldb))
+    return gemm_sparse_a(m, n, k, a, a_rs, b, ldb, c, ldc, e);
+  if (sparse_a && a_rs == 1 && !e.bias && !e.relu && !e.mask && !e.dot_w && k > 0 &&
+      m <= kSparseMaxM && n % V::W == 0 && all_finite(k, n, b, ldb))
+    return gemm_zero_rows(m, n, k, a, a_cs, b, ldb, c, ldc);
   int j = 0;
   for (; j + V::NV * V::W <= n; j += V::NV * V::W)
     column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));
@@ -188,31 +419,31 @@ void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, cons
 }
 
 void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-          float* c, int ldc, const float* bias, bool relu) {
+          float* c, int ldc, const float* bias, bool relu, bool sparse_a) {
   Epilogue e;
   e.bias = bias;
   e.relu = relu;
-  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e, sparse_a);
 }
 
 void gemm_dot(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
-              float* c, int ldc, const float* bias, const float* w, float* lanes) {
+              float* c, int ldc, const float* bias, const float* w, float* lanes, bool sparse_a) {
   for (int i = 0; i < m * 16; ++i) lanes[i] = 0.0f;
   Epilogue e;
   e.bias = bias;
   e.relu = true;
   e.dot_w = w;
   e.lanes = lanes;
-  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e, sparse_a);
 }
 
 void gemm_relu_back(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b,
-                    int ldb, float* c, int ldc, const float* y, float* db) {
+                    int ldb, float* c, int ldc, const float* y, float* db, bool sparse_a) {
   Epilogue e;
   e.mask = y;
   e.ldm = ldc;
   e.db = db;
-  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e);
+  gemm_epilogue(m, n, k, a, a_rs, a_cs, b, ldb, c, ldc, e, sparse_a);
 }
 
 // Row i's 16 lanes: lane l sums x[i, k] w[k] over k = l, l + 16, ... (fused, from zero).

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "agents/fast/simd.h"
@@ -68,9 +69,9 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         for (bool trans : {false, true}) {
           const int rs = trans ? 1 : s.k, cs = trans ? s.m : 1;
           plain.gemm(s.m, s.n, s.k, a.data(), rs, cs, b.data(), s.n, c0.data(), s.n,
-                     relu ? bias.data() : nullptr, relu);
+                     relu ? bias.data() : nullptr, relu, false);
           vec.gemm(s.m, s.n, s.k, a.data(), rs, cs, b.data(), s.n, c1.data(), s.n,
-                   relu ? bias.data() : nullptr, relu);
+                   relu ? bias.data() : nullptr, relu, false);
           EXPECT_EQ(c0, c1) << simd::isa_name(isa) << " gemm " << s.m << "x" << s.n << "x" << s.k;
         }
         std::vector<float> y0(s.m), y1(s.m);
@@ -82,11 +83,12 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         // The fused form: the product, then the ReLU's backward on it, in one pass; every
         // ISA's equals plain's unfused product and the scalar backward to the bit.
         std::vector<float> f1(s.m * s.n), fdb1(s.n, 7.0f);
-        plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, nullptr, false);
+        plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, nullptr, false,
+                   false);
         relu_back_reference(s.m, s.n, c0.data(), y.data(), db0.data());
         for (const simd::Kernels* k : {&plain, &vec}) {
           k->gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n,
-                            y.data(), fdb1.data());
+                            y.data(), fdb1.data(), false);
           EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_relu_back " << s.m << "x" << s.n;
           EXPECT_EQ(db0, fdb1);
         }
@@ -95,11 +97,11 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         const auto w2 = normals(rng, s.n);
         std::vector<float> q0(s.m), q1(s.m), lanes(s.m * 16);
         plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, bias.data(),
-                   true);
+                   true, false);
         plain.dot_rows(s.m, s.n, c0.data(), w2.data(), -0.5f, q0.data());
         for (const simd::Kernels* k : {&plain, &vec}) {
           k->gemm_dot(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n, bias.data(),
-                      w2.data(), lanes.data());
+                      w2.data(), lanes.data(), false);
           k->lane_tree(s.m, lanes.data(), -0.5f, q1.data());
           EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_dot " << s.m << "x" << s.n;
           EXPECT_EQ(q0, q1) << simd::isa_name(isa) << " lane_tree " << s.m << "x" << s.n;
@@ -136,7 +138,7 @@ TEST(Simd, ProductsEqualADoubleReference) {
   for (const Shape s : kShapes) {
     const auto a = normals(rng, s.m * s.k), b = normals(rng, s.k * s.n), bias = normals(rng, s.n);
     std::vector<float> c(s.m * s.n), y(s.m);
-    k.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c.data(), s.n, bias.data(), true);
+    k.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c.data(), s.n, bias.data(), true, false);
     k.dot_rows(s.m, s.k, a.data(), b.data(), 0.5f, y.data());
     for (int i = 0; i < s.m; ++i) {
       double d = 0.5;
@@ -150,6 +152,79 @@ TEST(Simd, ProductsEqualADoubleReference) {
       }
     }
   }
+}
+
+// Bit for bit, NaN included.
+bool same_bits(const std::vector<float>& x, const std::vector<float>& y) {
+  return x.size() == y.size() && std::memcmp(x.data(), y.data(), sizeof(float) * x.size()) == 0;
+}
+
+// A ReLU layer's output as sparse_a meets it: dead units (a column zero in every row), some
+// zeros scattered in the live ones, and -0 among them.
+std::vector<float> relu_like(Rng& rng, int rows, int cols) {
+  auto v = normals(rng, rows * cols);
+  std::vector<bool> dead(cols);
+  for (int j = 0; j < cols; ++j) dead[j] = rng.uniform() < 0.5;
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j) {
+      float& x = v[static_cast<std::size_t>(i) * cols + j];
+      if (dead[j] || rng.uniform() < 0.3) x = rng.uniform() < 0.5 ? 0.0f : -0.0f;
+    }
+  return v;
+}
+
+// sparse_a skips A's zero terms: on every ISA it gives the bits of plain's dense product, for
+// the forward (A's rows contiguous), the weight gradient (A read transposed), the ReLU's
+// backward and the hidden layer with its one output begun; and where B has an infinity or a
+// NaN (a zero times it is NaN, not nothing) the same NaNs.
+TEST(Simd, SkippingZerosKeepsTheBits) {
+  Rng rng(13);
+  const simd::Kernels& plain = simd::kernels(Isa::plain);
+  std::vector<const simd::Kernels*> all = {&plain};
+  for (Isa isa : vector_isas()) all.push_back(&simd::kernels(isa));
+  for (const Shape s : kShapes)
+    for (int bad = 0; bad < 3; ++bad) {  // B finite, with an infinity, with a NaN
+      const auto bias = normals(rng, s.n), y = normals(rng, s.m * s.n), w2 = normals(rng, s.n);
+      auto b = normals(rng, s.k * s.n);
+      if (bad && !b.empty()) b[b.size() / 2] = bad == 1 ? INFINITY : NAN;
+      const auto a = relu_like(rng, s.m, s.k);   // m x k: rows contiguous
+      const auto at = relu_like(rng, s.k, s.m);  // k x m: A read transposed
+      for (bool relu : {false, true}) {
+        std::vector<float> c0(s.m * s.n), c1(s.m * s.n);
+        plain.gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n,
+                   relu ? bias.data() : nullptr, relu, false);
+        for (const simd::Kernels* k : all) {
+          k->gemm(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c1.data(), s.n,
+                  relu ? bias.data() : nullptr, relu, true);
+          EXPECT_TRUE(same_bits(c0, c1)) << "gemm " << s.m << "x" << s.n << "x" << s.k;
+        }
+        plain.gemm(s.m, s.n, s.k, at.data(), 1, s.m, b.data(), s.n, c0.data(), s.n,
+                   relu ? bias.data() : nullptr, relu, false);
+        for (const simd::Kernels* k : all) {
+          k->gemm(s.m, s.n, s.k, at.data(), 1, s.m, b.data(), s.n, c1.data(), s.n,
+                  relu ? bias.data() : nullptr, relu, true);
+          EXPECT_TRUE(same_bits(c0, c1)) << "gemm^T " << s.m << "x" << s.n << "x" << s.k;
+        }
+      }
+      std::vector<float> c0(s.m * s.n), c1(s.m * s.n), db0(s.n), db1(s.n);
+      plain.gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, y.data(),
+                           db0.data(), false);
+      for (const simd::Kernels* k : all) {
+        k->gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c1.data(), s.n, y.data(),
+                          db1.data(), true);
+        EXPECT_TRUE(same_bits(c0, c1)) << "gemm_relu_back " << s.m << "x" << s.n << "x" << s.k;
+        EXPECT_TRUE(same_bits(db0, db1));
+      }
+      std::vector<float> l0(s.m * 16), l1(s.m * 16);
+      plain.gemm_dot(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c0.data(), s.n, bias.data(),
+                     w2.data(), l0.data(), false);
+      for (const simd::Kernels* k : all) {
+        k->gemm_dot(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, c1.data(), s.n, bias.data(),
+                    w2.data(), l1.data(), true);
+        EXPECT_TRUE(same_bits(c0, c1)) << "gemm_dot " << s.m << "x" << s.n << "x" << s.k;
+        EXPECT_TRUE(same_bits(l0, l1));
+      }
+    }
 }
 
 }  // namespace
