@@ -48,7 +48,15 @@ std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
   sigaction(SIGTERM, &sa, &old_term);
   g_interrupted = 0;
 
-  std::size_t next = 0;
+  // Started jobs, and the ids of the finished ones (what `after` waits for).
+  std::vector<bool> started(jobs.size(), false);
+  std::size_t unstarted = jobs.size(), first_unstarted = 0;
+  std::map<std::string, bool> finished;  // id -> finished; only ids of this call
+  for (const auto& j : jobs) finished[j.id] = false;
+  auto can_start = [&](std::size_t i) {
+    const auto it = jobs[i].after.empty() ? finished.end() : finished.find(jobs[i].after);
+    return it == finished.end() || it->second;
+  };
   auto reap_one = [&]() {
     int status = 0;
     const pid_t pid = waitpid(-1, &status, 0);
@@ -62,17 +70,27 @@ std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
     r.id = jobs[it->second].id;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     r.wall_s = now_s() - started_at[pid];
+    finished[r.id] = true;
     if (callbacks.finished) callbacks.finished(jobs[it->second], r);
     running.erase(it);
   };
 
   bool forwarded = false;
-  while (next < jobs.size() || !running.empty()) {
+  while (unstarted > 0 || !running.empty()) {
     if (g_interrupted && !forwarded) {
       for (const auto& kv : running) kill(kv.first, SIGINT);
       forwarded = true;
     }
-    while (!g_interrupted && next < jobs.size() && static_cast<int>(running.size()) < workers) {
+    while (!g_interrupted && unstarted > 0 && static_cast<int>(running.size()) < workers) {
+      while (started[first_unstarted]) ++first_unstarted;
+      std::size_t next = first_unstarted;
+      while (next < jobs.size() && (started[next] || !can_start(next))) ++next;
+      // All that is left waits for running jobs; with none running, a wait that can never
+      // end (a cycle of afters) starts the first anyway.
+      if (next == jobs.size()) {
+        if (!running.empty()) break;
+        next = first_unstarted;
+      }
       const Job& job = jobs[next];
       std::vector<char*> argv;
       for (const auto& a : job.argv) argv.push_back(const_cast<char*>(a.c_str()));
@@ -114,16 +132,18 @@ std::vector<JobResult> run_jobs(const std::vector<Job>& jobs, int workers,
       }
       running[pid] = next;
       started_at[pid] = now_s();
+      started[next] = true;
+      --unstarted;
       if (callbacks.started) callbacks.started(job);
-      ++next;
     }
     if (running.empty()) break;  // interrupted before everything started
     reap_one();
   }
-  for (std::size_t i = next; i < jobs.size(); ++i) {
-    results[i].id = jobs[i].id;
-    results[i].exit_code = 130;  // never started: interrupted
-  }
+  for (std::size_t i = 0; i < jobs.size(); ++i)
+    if (!started[i]) {
+      results[i].id = jobs[i].id;
+      results[i].exit_code = 130;  // never started: interrupted
+    }
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   return results;

@@ -17,6 +17,10 @@ struct Job {
   // (a valverl command run so skips LibTorch's start-up, ~0.6 s). Only for a process with
   // no threads of its own and no MPI: fork without exec copies neither.
   std::function<int(const std::vector<std::string>&)> run_in_child = {};
+  // The id of a job of the same run_jobs() call that must have finished (whatever its exit
+  // code) before this one starts ("" or an id not in the call: none). Meanwhile the workers
+  // take the next jobs that can start.
+  std::string after = {};
 };
 
 struct JobResult {
@@ -30,7 +34,8 @@ struct PoolCallbacks {
   std::function<void(const Job&, const JobResult&)> finished;
 };
 
-// Runs `jobs` with at most `workers` at once and returns their results in job order.
+// Runs `jobs` with at most `workers` at once, each as soon as a worker is free and its
+// `after` has finished, in job order otherwise; returns their results in job order.
 // A failing job does not stop the others. The workers get OMP_NUM_THREADS=1 and
 // OPENBLAS_NUM_THREADS=1 unless already set. SIGINT/SIGTERM to this process is forwarded to
 // the workers, which are waited for before returning.

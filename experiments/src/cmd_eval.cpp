@@ -1,5 +1,10 @@
 // valverl eval: runs a controller on a valve and prints the paper's metric (section V).
+#include <unistd.h>
+
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 
 #include "agents/guides/guide.h"
@@ -14,6 +19,89 @@
 
 namespace valverl {
 namespace {
+
+// The oracle's controls in an earlier evaluation, replayed while this one gives it the same
+// inputs (plant state and reference, bit for bit): the oracle is deterministic, so it would
+// plan the same controls again. Evaluations that differ only in what the oracle does not
+// read (the output noise: it reads the plant's true state) so take no planning at all; at
+// the first input that differs, the oracle catches up on the inputs so far (checking that
+// it plans what was recorded) and plans from there. The file holds a header naming the
+// oracle (plant, control range, period, config), then each step's inputs and control; it
+// is written, atomically, by an evaluation that planned every step (none was there).
+class OracleTrace {
+ public:
+  OracleTrace(std::string path, std::string header)
+      : path_(std::move(path)), header_(std::move(header)) {
+    std::ifstream in(path_, std::ios::binary);
+    if (!in) {
+      recording_ = true;  // nothing to replay: plan every step, and write the trace after
+      return;
+    }
+    uint64_t size = 0, steps = 0;
+    in.read(reinterpret_cast<char*>(&size), sizeof size);
+    std::string found(size, '\0');
+    in.read(found.data(), static_cast<std::streamsize>(size));
+    in.read(reinterpret_cast<char*>(&steps), sizeof steps);
+    if (!in || found != header_) return;  // another oracle's: plan every step
+    recorded_.resize(steps);
+    in.read(reinterpret_cast<char*>(recorded_.data()),
+            static_cast<std::streamsize>(steps * sizeof(Step)));
+    if (!in) recorded_.clear();
+    replaying_ = !recorded_.empty();
+  }
+
+  double control(MpcOracle& oracle, const PlantState& state, double reference) {
+    const Step now{state, reference, 0.0};
+    if (replaying_) {
+      if (t_ < recorded_.size() && same_inputs(recorded_[t_], now)) return recorded_[t_++].control;
+      for (std::size_t i = 0; i < t_; ++i)
+        if (oracle.control(recorded_[i].state, recorded_[i].reference) != recorded_[i].control)
+          throw std::runtime_error(path_ + ": step " + std::to_string(i) +
+                                   " plans another control than recorded (not this oracle's "
+                                   "trace?)");
+      replaying_ = false;
+      std::fprintf(stderr, "oracle trace %s: replayed %zu steps, planning from there\n",
+                   path_.c_str(), t_);
+    }
+    const double u = oracle.control(state, reference);
+    if (recording_) recorded_.push_back({state, reference, u});
+    return u;
+  }
+
+  // After the evaluation: writes the trace if this one planned it all.
+  void finish() const {
+    if (replaying_)
+      std::fprintf(stderr, "oracle trace %s: replayed all %zu steps\n", path_.c_str(), t_);
+    if (!recording_) return;
+    const std::string tmp = path_ + ".tmp." + std::to_string(getpid());
+    {
+      std::ofstream out(tmp, std::ios::binary);
+      const uint64_t size = header_.size(), steps = recorded_.size();
+      out.write(reinterpret_cast<const char*>(&size), sizeof size);
+      out.write(header_.data(), static_cast<std::streamsize>(size));
+      out.write(reinterpret_cast<const char*>(&steps), sizeof steps);
+      out.write(reinterpret_cast<const char*>(recorded_.data()),
+                static_cast<std::streamsize>(steps * sizeof(Step)));
+      if (!out) throw std::runtime_error(tmp + ": cannot write the oracle trace");
+    }
+    std::filesystem::rename(tmp, path_);
+  }
+
+ private:
+  struct Step {
+    PlantState state;
+    double reference;
+    double control;
+  };
+  static bool same_inputs(const Step& a, const Step& b) {
+    return std::memcmp(&a.state, &b.state, sizeof(PlantState)) == 0 &&
+           std::memcmp(&a.reference, &b.reference, sizeof(double)) == 0;
+  }
+  std::string path_, header_;
+  std::vector<Step> recorded_;
+  bool recording_ = false, replaying_ = false;
+  std::size_t t_ = 0;
+};
 
 int run_eval(int argc, char** argv) {
   cxxopts::Options options("valverl eval",
@@ -39,6 +127,11 @@ int run_eval(int argc, char** argv) {
                                                       cxxopts::value<std::string>())(
       "json", "Print one JSON object on stdout")(
       "json-out", "Also write that JSON object to this file (atomically)",
+      cxxopts::value<std::string>())(
+      "oracle-trace",
+      "Oracle: replay the controls recorded in this file while the inputs are the same (an "
+      "evaluation that differs only in output noise plans nothing), else plan and record them "
+      "there",
       cxxopts::value<std::string>());
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
@@ -54,12 +147,15 @@ int run_eval(int argc, char** argv) {
   const ValveParams valve = load_valve(env_config.valve);
 
   const std::string controller = r["controller"].as<std::string>();
+  if (r.count("oracle-trace") && (controller != "oracle" || r.count("policy")))
+    throw ConfigError("--oracle-trace: only with --controller oracle");
   YAML::Node guide_node(YAML::NodeType::Map);
   guide_node["type"] = controller;
   PolicyFn policy;
   std::string described;
   std::unique_ptr<Guide> guide;
   std::unique_ptr<MpcOracle> oracle;
+  std::unique_ptr<OracleTrace> trace;
   if (controller == "oracle") {
     // Privileged: the oracle reads the simulator's true state (envs/oracle.h).
     auto* venv = dynamic_cast<ValveEnv*>(env.get());
@@ -75,9 +171,20 @@ int run_eval(int argc, char** argv) {
     oracle = std::make_unique<MpcOracle>(valve.plant, valve.control_min, valve.control_max,
                                          env->period_s(), cfg);
     // The warm start carries over episodes: harmless, every step reopens the sampling spread.
-    policy = [&, venv, sim](const Observation&) {
-      return oracle->control(sim->state(), venv->reference());
-    };
+    if (r.count("oracle-trace")) {
+      const std::string header = yaml_to_string(to_yaml(valve.plant)) + "\ncontrol " +
+                                 shortest_repr(valve.control_min) + " " +
+                                 shortest_repr(valve.control_max) + "\nperiod " +
+                                 shortest_repr(env->period_s()) + "\n" + yaml_to_string(guide_node);
+      trace = std::make_unique<OracleTrace>(r["oracle-trace"].as<std::string>(), header);
+      policy = [&, venv, sim](const Observation&) {
+        return trace->control(*oracle, sim->state(), venv->reference());
+      };
+    } else {
+      policy = [&, venv, sim](const Observation&) {
+        return oracle->control(sim->state(), venv->reference());
+      };
+    }
     described = "oracle(" + cfg.describe() + ")";
   }
   if (controller == "pi") {
@@ -115,6 +222,7 @@ int run_eval(int argc, char** argv) {
         r["out"].as<std::string>(), {yaml_to_string(resolved), seed, command_line(argc, argv)}));
   }
   const EvalResult e = evaluate(*env, policy, episodes, seed, log.get());
+  if (trace) trace->finish();
   if (log) {
     log->append_row("eval", {{"episodes", double(e.episodes)},
                              {"mse", e.mse},

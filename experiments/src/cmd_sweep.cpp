@@ -2,6 +2,7 @@
 // sharded over MPI ranks under mpirun, or one group per Slurm array task with --task.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -152,7 +153,8 @@ int run_sweep(int argc, char** argv) {
 
   Cluster cluster = start_cluster(&argc, &argv);
   if (cluster.rank == 0) {
-    for (const char* d : {"", "/runs", "/evals", "/logs"}) fs::create_directories(m.dir + d);
+    for (const char* d : {"", "/runs", "/evals", "/logs", "/traces"})
+      fs::create_directories(m.dir + d);
     write_json_file(m.dir + "/manifest.json", m.to_json());
   }
 #ifdef VALVERL_HAVE_MPI
@@ -236,6 +238,7 @@ int run_sweep(int argc, char** argv) {
       }
       Job job{j.id, {exe}, j.log};
       job.argv.insert(job.argv.end(), j.args.begin(), j.args.end());
+      job.after = j.wait_for;
       if (j.kind == "train" && has_checkpoint(j.args[5])) job.argv.push_back("--resume");
       // An evaluation takes a fraction of a second; starting valverl (LibTorch) takes 0.6 s.
       // So it runs in a fork of this process, which has loaded everything already. Training
@@ -252,6 +255,24 @@ int run_sweep(int argc, char** argv) {
         };
       jobs.push_back(job);
       chosen.push_back(&j);
+    }
+    // The evaluations that need no training (controllers: the oracle's take seconds where a
+    // policy's take a fraction of one) first, so that the short ones fill the workers at the
+    // end instead of a long one running alone.
+    {
+      std::vector<std::size_t> order(jobs.size());
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+        return chosen[x]->after.empty() > chosen[y]->after.empty();
+      });
+      std::vector<Job> sorted_jobs;
+      std::vector<const SweepJob*> sorted_chosen;
+      for (std::size_t i : order) {
+        sorted_jobs.push_back(jobs[i]);
+        sorted_chosen.push_back(chosen[i]);
+      }
+      jobs = std::move(sorted_jobs);
+      chosen = std::move(sorted_chosen);
     }
     for (const auto& [batch, members] : batches) {
       const SweepJob& first = *members.front();

@@ -1,6 +1,7 @@
 #include "experiments/src/sweep.h"
 
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include "core/config.h"
@@ -222,9 +223,24 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
                                    {"valve", valve},
                                    {"seed", nullptr},
                                    {"grid", nlohmann::json::object()}};
-      for (const auto& e : evaluations)
-        m.jobs.push_back(
-            eval_job(m.dir, group, "", {"eval", "--controller", type, "--valve", valve}, e, tags));
+      // The oracle reads the plant's true state, not the observation: its evaluations that
+      // differ only in output noise plan the same controls. The first of a valve, schedule
+      // and seed records them (eval --oracle-trace), the others wait for it and replay.
+      std::map<std::string, std::string> first_of_trace;
+      for (const auto& e : evaluations) {
+        std::vector<std::string> args = {"eval", "--controller", type, "--valve", valve};
+        std::string trace;
+        if (type == "oracle") {
+          trace = m.dir + "/traces/" + group + "__" + e.schedule + "__seed" +
+                  std::to_string(e.seed) + "__" + std::to_string(e.episodes) + "x" +
+                  std::to_string(e.steps) + ".bin";
+          args.insert(args.end(), {"--oracle-trace", trace});
+        }
+        m.jobs.push_back(eval_job(m.dir, group, "", args, e, tags));
+        if (trace.empty()) continue;
+        const auto [it, first] = first_of_trace.emplace(trace, m.jobs.back().id);
+        if (!first) m.jobs.back().wait_for = it->second;
+      }
     }
   }
   std::set<std::string> ids;
@@ -246,6 +262,8 @@ nlohmann::json Manifest::to_json() const {
                          {"after", job.after},
                          {"log", job.log},
                          {"tags", job.tags}});
+  for (std::size_t k = 0; k < jobs.size(); ++k)
+    if (!jobs[k].wait_for.empty()) j["jobs"][k]["wait_for"] = jobs[k].wait_for;
   for (std::size_t k = 0; k < jobs.size(); ++k)
     if (!jobs[k].batch.empty()) {
       j["jobs"][k]["batch"] = jobs[k].batch;

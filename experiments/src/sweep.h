@@ -107,6 +107,9 @@ struct SweepJob {
   std::vector<std::string> args;  // valverl arguments
   std::string done;               // the file whose existence means the job is done
   std::string after;              // id of the job that must be done first ("" = none)
+  // id of a job of the same phase to let finish first, whatever its result ("" = none): the
+  // oracle's evaluations of one valve, schedule and seed replay the first one's trace.
+  std::string wait_for;
   std::string log;
   nlohmann::json tags;  // agent, valve, seed, scenario, noise, grid values: for statistics
   // batch_seeds: the train jobs with the same `batch` run as one process with `batch_args`,

@@ -45,6 +45,27 @@ TEST(ProcessPool, LogsOutputAndSetsOneThread) {
   EXPECT_NE(text.find("err"), std::string::npos);
 }
 
+// w waits for s (it needs s's file); meanwhile the free worker takes x, which is after w in
+// the list and passes only if it runs while s still does.
+TEST(ProcessPool, AJobWaitsForItsAfterAndOthersGoOn) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("valverl_pool_after_" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string d = dir.string();
+  Job w = shell("w", "[ -f " + d + "/S ]");
+  w.after = "s";
+  Job lone = shell("lone", "exit 0");
+  lone.after = "not-in-this-call";  // no such job: it does not wait
+  const auto r = run_jobs(
+      {shell("s", "sleep 0.5; touch " + d + "/S"), w, shell("x", "[ ! -f " + d + "/S ]"), lone}, 2);
+  EXPECT_EQ(r[0].exit_code, 0);
+  EXPECT_EQ(r[1].exit_code, 0) << "w started before s had finished";
+  EXPECT_EQ(r[2].exit_code, 0) << "x waited behind w";
+  EXPECT_EQ(r[3].exit_code, 0);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ProcessPool, MissingProgramIs127) {
   const auto r = run_jobs({{"m", {"/nonexistent/valverl"}, ""}}, 1);
   EXPECT_EQ(r[0].exit_code, 127);
