@@ -127,6 +127,47 @@ TEST(Sweep, ResumeSkipsWhatIsDoneAndFailuresAreIsolated) {
   EXPECT_TRUE(fs::exists(d / "b" / "evals" / "pi_valve1__e.json"));
 }
 
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The oracle reads the plant's true state: its evaluation under output noise replays the
+// noise-free one's controls (none planned), the one under control noise plans from its
+// first differing input; every result equals that of a plain `eval` without a trace.
+TEST(Sweep, OracleEvaluationsReplayTheControlsOfTheFirstAndEqualPlainOnes) {
+  const fs::path d = scratch("oracle_trace");
+  const std::string sweep = write_file(
+      d / "s.yaml",
+      "name: trace\nevaluations: [{name: a, schedule: 5s, episodes: 1, steps: 30, seed: 7},\n"
+      "  {name: b, schedule: 5s, episodes: 1, steps: 30, seed: 7, output_noise: 0.2},\n"
+      "  {name: c, schedule: 5s, episodes: 1, steps: 30, seed: 7, control_noise: 0.1}]\n"
+      "controllers: {types: [oracle], valves: [valve1]}\n");
+  std::string out;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 2", &out), 0) << out;
+  const std::string manifest = read_text(d / "o" / "manifest.json");
+  EXPECT_NE(manifest.find("\"wait_for\": \"oracle_valve1__a\""), std::string::npos) << manifest;
+  EXPECT_NE(read_text(d / "o" / "logs" / "oracle_valve1__b.log").find("replayed all 30 steps"),
+            std::string::npos);
+  EXPECT_NE(read_text(d / "o" / "logs" / "oracle_valve1__c.log").find("planning from there"),
+            std::string::npos);
+  const char* noise[] = {"--output-noise 0 --control-noise 0",
+                         "--output-noise 0.2 --control-noise 0",
+                         "--output-noise 0 --control-noise 0.1"};
+  for (int i = 0; i < 3; ++i) {
+    const std::string name(1, static_cast<char>('a' + i));
+    const fs::path plain = d / ("plain_" + name + ".json");
+    ASSERT_EQ(run("eval --controller oracle --valve valve1 --schedule 5s --episodes 1 --steps 30 "
+                  "--seed 7 " +
+                      std::string(noise[i]) + " --json-out " + plain.string(),
+                  &out),
+              0)
+        << out;
+    EXPECT_EQ(read_text(plain), read_text(d / "o" / "evals" / ("oracle_valve1__" + name + ".json")))
+        << name;
+  }
+}
+
 // Processes whose command line names `dir`: the sweep's workers, if any outlived it.
 int processes_naming(const std::string& dir) {
   int n = 0;
