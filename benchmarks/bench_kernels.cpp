@@ -77,19 +77,23 @@ void ForwardWithOutput(benchmark::State& state) {
 }
 BENCHMARK(ForwardWithOutput)->Arg(0)->Arg(41);
 
-// dW (64 x 64) = dz^T x over the batch: k = 256, in slices.
+// dW (64 x 64) = dz^T x over the batch: k = 256, in slices. The argument: the percentage of
+// dz's units that are dead (their rows of dW skipped by sparse_a if not 0; in training about
+// 58 % of the second hidden layer's units are dead for a whole batch).
 void WeightGradient(benchmark::State& state) {
-  const auto dz = normals(kBatch * kHidden, 1), x = normals(kBatch * kHidden, 2);
+  const double zeros = state.range(0) / 100.0;
+  const auto dz = dead_units(normals(kBatch * kHidden, 1), kHidden, zeros, 5),
+             x = normals(kBatch * kHidden, 2);
   std::vector<float> dw(kHidden * kHidden);
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm(kHidden, kHidden, kBatch, dz.data(), 1, kHidden, x.data(), kHidden, dw.data(), kHidden,
-           nullptr, false, false);
+           nullptr, false, zeros > 0);
     benchmark::DoNotOptimize(dw.data());
   }
   report(state, 1.0 * kBatch * kHidden * kHidden);
 }
-BENCHMARK(WeightGradient);
+BENCHMARK(WeightGradient)->Arg(0)->Arg(58);
 
 // dx = dz W, then the ReLU's backward below it (mask, bias gradient) in the same pass. The
 // argument: the percentage of dz's units that are dead (in training, the second hidden

@@ -6,7 +6,9 @@
 # path's two kernels (native: agents/fast/simd.h, the default; blas: the installed sgemm_),
 # the peer, and two TD3 runs at once (one per core). The machine is shared, so every rate is
 # given per CPU second as well as per wall second, with the load average; the floor is the
-# rate if the matrix products ran at the SGEMM peak that `valverl bench train` measures.
+# rate if the matrix products ran at the SGEMM peak that `valverl bench train` measures. It
+# counts the dense products' FLOP; the native kernels skip the terms with a zero from a ReLU
+# (agents/fast/simd.h, sparse_a), so on them "% floor" can pass 100.
 # Then TD3 native with SEEDS (default "1 5 15") seeds batched in one process (`bench train
 # --seeds N`, STEPS/2 steps per seed; rates in seed-steps); SEEDS="" skips them.
 set -euo pipefail
