@@ -109,8 +109,9 @@ std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& c, const std::s
 std::unique_ptr<Agent> make_experiment_agent(const ExperimentConfig& c, const std::string& file,
                                              const EnvSpec& spec);
 
-// The guide a run is measured against: its `guide:` section, or the paper's PI with the
-// published gains ({type: pi, gains: preset}) when the experiment has none (TD3, SAC).
+// The guide a run is measured against: its `guide:` section, or the valve's preset PI ({type:
+// pi, gains: preset}: the paper's published gains, or a variant valve's own) when the
+// experiment has none (TD3, SAC).
 YAML::Node experiment_guide(const ExperimentConfig& c);
 // The guide on the run's own evaluation references: the env, schedule, episodes and seed of
 // every row of its `eval` table, so agent MSE / guide MSE is exact, not a stored constant.

@@ -125,10 +125,11 @@ int run_board(int argc, char** argv) {
                 valve.name.c_str());
     proto::PiPayload pi;
     if (!args.count("no-pi")) {
-      const policy::PiGains g = policy::quantise_pi(valve.paper.r0, valve.paper.r1);
+      const policy::PiGains g = policy::quantise_pi(valve.preset_r0(), valve.preset_r1());
       pi = {g.r0q, g.r1q, g.shift};
-      std::printf("stored the fallback PI of on-board mode: the paper's r0 %.3f, r1 %.3f\n",
-                  valve.paper.r0, valve.paper.r1);
+      std::printf("stored the fallback PI of on-board mode: %s r0 %.3f, r1 %.3f\n",
+                  valve.pi.set() ? "the valve's own" : "the paper's", valve.preset_r0(),
+                  valve.preset_r1());
     }
     write_pi(link, pi);
     std::printf("calibrating: PWM 0 (rest), then PWM %.3f (driven stop), %.1f s each...\n",

@@ -8,8 +8,9 @@
 //               first episode whose moving-average cost is at most the guide's over the same
 //               episodes.
 //
-// The guide is the run's `guide:` section, or the paper's PI with the published gains for an
-// agent without one (core/trainer.h, experiment_guide).
+// The guide is the run's `guide:` section, or the valve's preset PI (the paper's published
+// gains unless the valve file has its own) for an agent without one (core/trainer.h,
+// experiment_guide).
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -36,7 +36,8 @@ nlohmann::json summary(const std::vector<double>& x, const StatsOptions& o, uint
           {"values", x}};
 }
 
-// MSE of the PI (published gains) and of the oracle on a training run's evaluation set.
+// MSE of the valve's PI (its preset: the paper's published gains, or a variant valve's own)
+// and of the oracle on a training run's evaluation set.
 struct Reference {
   double pi = NAN, oracle = NAN;
 };
@@ -48,7 +49,7 @@ Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& fi
   const ValveParams valve = load_valve(env.valve);
   {
     auto e = make_env(env, file);
-    const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
+    const PiGuide pi({valve.preset_r0(), valve.preset_r1()}, valve.control_range());
     out.pi =
         evaluate(
             *e, [&](const Observation& x) { return pi.control(x); }, c.eval.episodes, c.eval.seed)
