@@ -1,5 +1,6 @@
 #include "agents/replay_buffer.h"
 
+#include <algorithm>
 #include <cstring>
 #include <istream>
 #include <ostream>
@@ -39,16 +40,34 @@ void ReplayBuffer::add(const Transition& t) {
 }
 
 void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
-  for (int k = 0; k < b.n; ++k) {
-    const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
-    // Element by element: a memcpy call per row of 4 floats cost more than the copy.
-    for (int j = 0; j < obs_; ++j) {
-      b.x[obs_ * k + j] = x_[obs_ * i + j];
-      b.next_x[obs_ * k + j] = next_x_[obs_ * i + j];
+  // In chunks: the chunk's indices drawn first (the draws in the order of before, nothing
+  // else reads the generator), their rows prefetched, then copied. A 1M-capacity buffer is
+  // 13 MB of arrays: random rows miss the cache, and their misses now overlap.
+  constexpr int kChunk = 32;
+  int64_t idx[kChunk];
+  for (int k0 = 0; k0 < b.n; k0 += kChunk) {
+    const int kn = std::min(kChunk, b.n - k0);
+    for (int c = 0; c < kn; ++c) {
+      const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
+      idx[c] = i;
+      __builtin_prefetch(&x_[obs_ * i]);
+      __builtin_prefetch(&next_x_[obs_ * i]);
+      __builtin_prefetch(&u_[i]);
+      __builtin_prefetch(&cost_[i]);
+      __builtin_prefetch(&terminated_[i]);
     }
-    b.u[k] = u_[i];
-    b.cost[k] = cost_[i];
-    b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;
+    for (int c = 0; c < kn; ++c) {
+      const int64_t i = idx[c];
+      const int k = k0 + c;
+      // Element by element: a memcpy call per row of 4 floats cost more than the copy.
+      for (int j = 0; j < obs_; ++j) {
+        b.x[obs_ * k + j] = x_[obs_ * i + j];
+        b.next_x[obs_ * k + j] = next_x_[obs_ * i + j];
+      }
+      b.u[k] = u_[i];
+      b.cost[k] = cost_[i];
+      b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;
+    }
   }
 }
 

@@ -76,7 +76,8 @@ inline void finish_rows(typename V::T (&acc)[R][NV], float* c, int ldc, const Ep
 #pragma GCC unroll 8
       for (int v = 0; v < NV; ++v) {
         float* lane = e.lanes + r * 16 + (e.col + v * V::W) % 16;
-        V::store(lane, V::fma(acc[r][v], V::load(e.dot_w + v * V::W), V::load(lane)));
+        const typename V::T prev = e.col + v * V::W < 16 ? V::zero() : V::load(lane);
+        V::store(lane, V::fma(acc[r][v], V::load(e.dot_w + v * V::W), prev));
       }
     }
   }
@@ -356,8 +357,8 @@ void gemm_zero_rows(int m, int n, int k, const float* a, int a_cs, const float* 
   }
   int live[kSparseMaxM], nl = 0;
   for (i = 0; i < m; ++i) {
-    if (any[i] == 0.0f)
-      for (int j = 0; j < n; ++j) c[static_cast<int64_t>(i) * ldc + j] = 0.0f;
+    if (any[i] == 0.0f)  // n is a multiple of W: vector stores, not a memset call per row
+      for (int j = 0; j < n; j += V::W) V::store(c + static_cast<int64_t>(i) * ldc + j, V::zero());
     live[nl] = i;
     nl += any[i] != 0.0f;
   }
@@ -428,7 +429,10 @@ void gemm(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* 
 
 void gemm_dot(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
               float* c, int ldc, const float* bias, const float* w, float* lanes, bool sparse_a) {
-  for (int i = 0; i < m * 16; ++i) lanes[i] = 0.0f;
+  // The vector epilogue starts each row's lanes from zero where it first writes them (a
+  // column < 16); only a scalar column tail (n % W) or n < 16 reads lanes it did not write.
+  if (n % V::W != 0 || n < 16)
+    for (int i = 0; i < m * 16; ++i) lanes[i] = 0.0f;
   Epilogue e;
   e.bias = bias;
   e.relu = true;
