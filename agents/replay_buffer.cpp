@@ -11,12 +11,10 @@ namespace valverl {
 ReplayBuffer::ReplayBuffer(int64_t capacity, int obs_size)
     : capacity_(capacity),
       obs_(obs_size),
-      x_(obs_ * capacity),
-      u_(capacity),
-      cost_(capacity),
-      next_x_(obs_ * capacity),
-      terminated_(capacity),
-      truncated_(capacity) {
+      row_(2 * obs_size + 3),
+      rows_(capacity > 0 && obs_size > 0 ? row_ * capacity : 0),
+      terminated_(capacity > 0 ? capacity : 0),
+      truncated_(capacity > 0 ? capacity : 0) {
   if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
   if (obs_size <= 0) throw std::invalid_argument("ReplayBuffer: observation size must be positive");
 }
@@ -27,12 +25,14 @@ void ReplayBuffer::add(const Transition& t) {
     throw std::invalid_argument("ReplayBuffer: a transition's observation has " +
                                 std::to_string(t.x.size()) + " entries, the buffer " +
                                 std::to_string(obs_));
+  float* r = row(i);
   for (int k = 0; k < obs_; ++k) {
-    x_[obs_ * i + k] = static_cast<float>(t.x[k]);
-    next_x_[obs_ * i + k] = static_cast<float>(t.next_x[k]);
+    r[k] = static_cast<float>(t.x[k]);
+    r[obs_ + k] = static_cast<float>(t.next_x[k]);
   }
-  u_[i] = static_cast<float>(t.u);
-  cost_[i] = static_cast<float>(t.cost);
+  r[2 * obs_] = static_cast<float>(t.u);
+  r[2 * obs_ + 1] = static_cast<float>(t.cost);
+  r[2 * obs_ + 2] = t.terminated ? 0.0f : 1.0f;
   terminated_[i] = t.terminated;
   truncated_[i] = t.truncated;
   next_ = (next_ + 1) % capacity_;
@@ -41,43 +41,41 @@ void ReplayBuffer::add(const Transition& t) {
 
 void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
   // In chunks: the chunk's indices drawn first (the draws in the order of before, nothing
-  // else reads the generator), their rows prefetched, then copied. A 1M-capacity buffer is
-  // 13 MB of arrays: random rows miss the cache, and their misses now overlap.
+  // else reads the generator), their rows prefetched, then copied, so that the misses of a
+  // buffer larger than the cache overlap.
   constexpr int kChunk = 32;
   int64_t idx[kChunk];
   for (int k0 = 0; k0 < b.n; k0 += kChunk) {
     const int kn = std::min(kChunk, b.n - k0);
     for (int c = 0; c < kn; ++c) {
-      const int64_t i = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
-      idx[c] = i;
-      __builtin_prefetch(&x_[obs_ * i]);
-      __builtin_prefetch(&next_x_[obs_ * i]);
-      __builtin_prefetch(&u_[i]);
-      __builtin_prefetch(&cost_[i]);
-      __builtin_prefetch(&terminated_[i]);
+      idx[c] = static_cast<int64_t>(rng.below(static_cast<uint64_t>(size_)));
+      const float* r = row(idx[c]);
+      __builtin_prefetch(r);
+      __builtin_prefetch(r + row_ - 1);  // the row's last line, if it spans two
     }
     for (int c = 0; c < kn; ++c) {
-      const int64_t i = idx[c];
+      const float* r = row(idx[c]);
       const int k = k0 + c;
       // Element by element: a memcpy call per row of 4 floats cost more than the copy.
       for (int j = 0; j < obs_; ++j) {
-        b.x[obs_ * k + j] = x_[obs_ * i + j];
-        b.next_x[obs_ * k + j] = next_x_[obs_ * i + j];
+        b.x[obs_ * k + j] = r[j];
+        b.next_x[obs_ * k + j] = r[obs_ + j];
       }
-      b.u[k] = u_[i];
-      b.cost[k] = cost_[i];
-      b.not_terminal[k] = terminated_[i] ? 0.0f : 1.0f;
+      b.u[k] = r[2 * obs_];
+      b.cost[k] = r[2 * obs_ + 1];
+      b.not_terminal[k] = r[2 * obs_ + 2];
     }
   }
 }
 
 Transition ReplayBuffer::at(int64_t k) const {
   const int64_t i = size_ < capacity_ ? k : (next_ + k) % capacity_;
+  const float* r = row(i);
   Transition t;
-  t.x.assign(&x_[obs_ * i], &x_[obs_ * i] + obs_);
-  t.next_x.assign(&next_x_[obs_ * i], &next_x_[obs_ * i] + obs_);
-  t.u = u_[i];
-  t.cost = cost_[i];
+  t.x.assign(r, r + obs_);
+  t.next_x.assign(r + obs_, r + 2 * obs_);
+  t.u = r[2 * obs_];
+  t.cost = r[2 * obs_ + 1];
   t.terminated = terminated_[i];
   t.truncated = truncated_[i];
   return t;
@@ -94,14 +92,23 @@ void read_vec(std::istream& in, std::vector<T>& v, int64_t n) {
 }
 }  // namespace
 
-// Only the filled part is written: a 1M-transition buffer after 10k steps stays small.
+// The checkpoint keeps the array-per-field layout of before (x, u, cost, next_x, terminated,
+// truncated), so older checkpoints load; only the filled part is written: a 1M-transition
+// buffer after 10k steps stays small.
 void ReplayBuffer::save(std::ostream& out) const {
   const int64_t header[3] = {capacity_, size_, next_};
   out.write(reinterpret_cast<const char*>(header), sizeof(header));
-  write_vec(out, x_, obs_ * size_);
-  write_vec(out, u_, size_);
-  write_vec(out, cost_, size_);
-  write_vec(out, next_x_, obs_ * size_);
+  // Field f (offset in a row, width) of the first size_ rows, as one array.
+  auto field = [&](int offset, int width) {
+    std::vector<float> v(static_cast<std::size_t>(width * size_));
+    for (int64_t i = 0; i < size_; ++i)
+      for (int k = 0; k < width; ++k) v[width * i + k] = row(i)[offset + k];
+    write_vec(out, v, width * size_);
+  };
+  field(0, obs_);
+  field(2 * obs_, 1);
+  field(2 * obs_ + 1, 1);
+  field(obs_, obs_);
   write_vec(out, terminated_, size_);
   write_vec(out, truncated_, size_);
 }
@@ -114,13 +121,20 @@ void ReplayBuffer::load(std::istream& in) {
                              std::to_string(header[0]) + " vs " + std::to_string(capacity_) + ")");
   size_ = header[1];
   next_ = header[2];
-  read_vec(in, x_, obs_ * size_);
-  read_vec(in, u_, size_);
-  read_vec(in, cost_, size_);
-  read_vec(in, next_x_, obs_ * size_);
+  auto field = [&](int offset, int width) {
+    std::vector<float> v(static_cast<std::size_t>(width * size_));
+    read_vec(in, v, width * size_);
+    for (int64_t i = 0; i < size_; ++i)
+      for (int k = 0; k < width; ++k) row(i)[offset + k] = v[width * i + k];
+  };
+  field(0, obs_);
+  field(2 * obs_, 1);
+  field(2 * obs_ + 1, 1);
+  field(obs_, obs_);
   read_vec(in, terminated_, size_);
   read_vec(in, truncated_, size_);
   if (!in) throw std::runtime_error("replay buffer checkpoint is truncated");
+  for (int64_t i = 0; i < size_; ++i) row(i)[2 * obs_ + 2] = terminated_[i] ? 0.0f : 1.0f;
 }
 
 }  // namespace valverl

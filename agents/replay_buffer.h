@@ -1,4 +1,6 @@
-// A ring buffer of transitions in preallocated structure-of-arrays storage.
+// A ring buffer of transitions in preallocated storage, one row of floats per transition
+// (x, next_x, u, cost, not_terminal): a sampled transition is one or two cache lines, where
+// an array per field made it five misses in a buffer larger than the cache.
 //
 // sample() gathers a batch into caller-owned contiguous arrays (row-major float32, the
 // layout the networks consume), so a gradient step allocates nothing. `terminated` is kept
@@ -68,8 +70,11 @@ class ReplayBuffer {
   int obs_;  // observation entries per transition
   int64_t size_ = 0;
   int64_t next_ = 0;
-  std::vector<float> x_, u_, cost_, next_x_;
+  int row_;  // floats per row: x (obs_), next_x (obs_), u, cost, not_terminal
+  std::vector<float> rows_;
   std::vector<uint8_t> terminated_, truncated_;
+  const float* row(int64_t i) const { return &rows_[static_cast<std::size_t>(row_ * i)]; }
+  float* row(int64_t i) { return &rows_[static_cast<std::size_t>(row_ * i)]; }
 };
 
 }  // namespace valverl

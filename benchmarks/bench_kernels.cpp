@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "agents/fast/simd.h"
+#include "agents/replay_buffer.h"
 #include "core/random.h"
 
 namespace {
@@ -126,6 +127,31 @@ void Adam(benchmark::State& state) {
   }
 }
 BENCHMARK(Adam);
+
+// A batch gathered from a replay buffer of 1M capacity (TD3's) holding `state.range(0)`
+// transitions: 21,000 after a 20,000-step `bench train` (0.9 MB, in L2/L3), 250,000 after a
+// 2,500-episode run (10 MB, random rows miss the cache).
+void ReplaySample(benchmark::State& state) {
+  const int64_t filled = state.range(0);
+  constexpr int kObs = 4;
+  valverl::ReplayBuffer buffer(1'000'000, kObs);
+  Rng rng(1);
+  valverl::Transition t;
+  t.x.assign(kObs, 0.0);
+  t.next_x.assign(kObs, 0.0);
+  for (int64_t i = 0; i < filled; ++i) {
+    for (int k = 0; k < kObs; ++k) t.x[k] = t.next_x[k] = rng.uniform();
+    t.u = t.cost = rng.uniform();
+    buffer.add(t);
+  }
+  valverl::ReplayBuffer::Batch batch(kBatch, kObs);
+  const valverl::BatchView view = batch.view();
+  for (auto _ : state) {
+    buffer.sample(rng, view);
+    benchmark::DoNotOptimize(batch.x.data());
+  }
+}
+BENCHMARK(ReplaySample)->Arg(21'000)->Arg(250'000)->Arg(1'000'000);
 
 // The packed copy of a hidden layer's weights (W^T).
 void Transpose(benchmark::State& state) {
