@@ -10,6 +10,7 @@
 #include <regex>
 
 #include "core/run_log.h"
+#include "experiments/src/study_stats.h"
 #include "experiments/src/sweep.h"
 #include "tests/common/run_cli.h"
 
@@ -383,6 +384,37 @@ TEST(Sweep, SlurmScriptHasOneTaskPerGroup) {
 
 namespace valverl {
 namespace {
+
+// `valverl stats` measures a run against its valve's PI: the valve file's own `pi:` preset
+// where it has one (the vehicle valves), not the paper's gains.
+TEST(Stats, EpisodesToThePiUseTheValvesOwnPi) {
+  const fs::path d = scratch("own_pi");
+  write_file(d / "t.yaml",
+             "name: t\nepisodes: 2\nenv: {valve: valve1_vehicle}\n"
+             "agent: {type: td3, hidden: [8, 8], batch_size: 16, learning_starts: 50}\n"
+             "eval: {every: 1, episodes: 2, seed: 1000}\n");
+  const std::string sweep =
+      write_file(d / "s.yaml", "name: s\nexperiments: [t.yaml]\nseeds: [0]\n");
+  std::string out;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 1", &out), 0) << out;
+  StatsOptions o;
+  o.reference_controllers = false;
+  const nlohmann::json s = sweep_statistics((d / "o").string(), o);
+  ASSERT_EQ(s["sample_efficiency"].size(), 1u) << s.dump();
+  const double pi_mse = s["sample_efficiency"][0]["pi_mse"];
+  auto eval = [&](const std::string& gains, const char* name) {
+    const fs::path f = d / name;
+    EXPECT_EQ(run("eval --valve valve1_vehicle --episodes 2 --seed 1000 " + gains + " --json-out " +
+                      f.string(),
+                  &out),
+              0)
+        << out;
+    std::ifstream in(f);
+    return nlohmann::json::parse(in)["mse"].get<double>();
+  };
+  EXPECT_EQ(pi_mse, eval("", "own.json"));                        // gains: preset, the valve's own
+  EXPECT_NE(pi_mse, eval("--r0=-2.28 --r1=1.83", "paper.json"));  // valve 1's published gains
+}
 
 TEST(Report, WritesMarkdownTablesAndFiguresOfATinySweep) {
   if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' 2>/dev/null") != 0)
