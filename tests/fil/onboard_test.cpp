@@ -134,9 +134,10 @@ TEST(FilOnboard, ExportCarriesTheTrustRegionAndRefusesTheQFilter) {
                            open_dir + " --quiet");
   ASSERT_EQ(r.code, 0) << r.text;
   const TrainedActor a = read_trained_actor(open_dir);
-  // Opened from 0.05 by at most a factor 2 per evaluation (3 evaluations): below a quarter.
-  EXPECT_GT(a.eta, 0.0);
-  EXPECT_LT(a.eta, 0.5 * 0.25);
+  // In 30 episodes (3000 steps: 1000 before learning starts, then the 2000-step critic
+  // warm-up) the zero-initialised actor never moves, so every evaluation equals the guide's
+  // and S(U) stays at the trust region's initial 0.05 of eta.
+  EXPECT_NEAR(a.eta, 0.5 * 0.05, 1e-12);
   fs::remove_all(dir);
   fs::remove_all(open_dir);
 }
