@@ -37,12 +37,18 @@ class OracleTrace {
       recording_ = true;  // nothing to replay: plan every step, and write the trace after
       return;
     }
+    in.seekg(0, std::ios::end);
+    const uint64_t length = static_cast<uint64_t>(in.tellg());
+    in.seekg(0);
     uint64_t size = 0, steps = 0;
     in.read(reinterpret_cast<char*>(&size), sizeof size);
+    // Sizes that the file cannot hold (a damaged trace) read as another oracle's: plan.
+    if (!in || size != header_.size() || length < 2 * sizeof(uint64_t) + size) return;
     std::string found(size, '\0');
     in.read(found.data(), static_cast<std::streamsize>(size));
     in.read(reinterpret_cast<char*>(&steps), sizeof steps);
     if (!in || found != header_) return;  // another oracle's: plan every step
+    if (length != 2 * sizeof(uint64_t) + size + steps * sizeof(Step)) return;
     recorded_.resize(steps);
     in.read(reinterpret_cast<char*>(recorded_.data()),
             static_cast<std::streamsize>(steps * sizeof(Step)));
