@@ -339,8 +339,34 @@ inline void column_block_rows(const int* rows, int nl, int k, const float* a, in
 
 constexpr int kSparseMaxM = 1024;
 
+// Whether the listed rows of C (n columns) are all finite: all_finite's sums, row by row.
+// (n a multiple of W: four sums in registers, a row's vectors spread over them.)
+inline bool rows_finite(const int* rows, int nl, int n, const float* c, int ldc) {
+  typename V::T s[4] = {V::zero(), V::zero(), V::zero(), V::zero()};
+  const typename V::T zero = V::zero();
+  for (int t = 0; t < nl; ++t) {
+    const float* ct = c + static_cast<int64_t>(rows[t]) * ldc;
+    for (int j = 0; j < n; j += V::W) {
+      typename V::T& sv = s[(j / V::W) % 4];
+      sv = V::add(sv, V::mul(V::load(ct + j), zero));
+    }
+  }
+  float lanes[V::W];
+  V::store(lanes, V::add(V::add(s[0], s[1]), V::add(s[2], s[3])));
+  float sum = 0.0f;
+  for (int l = 0; l < V::W; ++l) sum = sum + lanes[l];
+  return sum == 0.0f;
+}
+
 // C = A B for A read transposed (a_rs = 1, n a multiple of W, k > 0), its zero rows skipped.
-void gemm_zero_rows(int m, int n, int k, const float* a, int a_cs, const float* b, int ldb,
+// False (C to be computed densely) where B has an infinity or a NaN. That is read from C, not
+// B: a live row of C sums every k, and a term with a non-finite b_kj makes the sum
+// non-finite for good (x inf is inf or NaN, inf + finite = inf, inf - inf = NaN), so live
+// rows all finite mean B finite; they are fewer floats than B (64 x 64 against the batch's
+// 256 x 64 for a weight gradient, at half the rows live). A live row can also overflow from
+// finite terms: then the dense product runs for nothing, with the same result. With no live
+// row, B itself is read.
+bool gemm_zero_rows(int m, int n, int k, const float* a, int a_cs, const float* b, int ldb,
                     float* c, int ldc) {
   float any[kSparseMaxM];
   int i = 0;
@@ -362,10 +388,12 @@ void gemm_zero_rows(int m, int n, int k, const float* a, int a_cs, const float* 
     live[nl] = i;
     nl += any[i] != 0.0f;
   }
+  if (nl == 0) return all_finite(k, n, b, ldb);
   int j = 0;
   for (; j + V::NV * V::W <= n; j += V::NV * V::W)
     column_block_rows<V::NV>(live, nl, k, a, a_cs, b + j, ldb, c + j, ldc);
   for (; j < n; j += V::W) column_block_rows<1>(live, nl, k, a, a_cs, b + j, ldb, c + j, ldc);
+  return rows_finite(live, nl, n, c, ldc);
 }
 
 void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, const float* b, int ldb,
@@ -374,8 +402,8 @@ void gemm_epilogue(int m, int n, int k, const float* a, int a_rs, int a_cs, cons
       all_finite(k, n, b, ldb))
     return gemm_sparse_a(m, n, k, a, a_rs, b, ldb, c, ldc, e);
   if (sparse_a && a_rs == 1 && !e.bias && !e.relu && !e.mask && !e.dot_w && k > 0 &&
-      m <= kSparseMaxM && n % V::W == 0 && all_finite(k, n, b, ldb))
-    return gemm_zero_rows(m, n, k, a, a_cs, b, ldb, c, ldc);
+      m <= kSparseMaxM && n % V::W == 0 && gemm_zero_rows(m, n, k, a, a_cs, b, ldb, c, ldc))
+    return;
   int j = 0;
   for (; j + V::NV * V::W <= n; j += V::NV * V::W)
     column_block<V::NV>(m, k, a, a_rs, a_cs, b + j, ldb, c + j, ldc, e.at(j));

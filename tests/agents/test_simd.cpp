@@ -227,5 +227,25 @@ TEST(Simd, SkippingZerosKeepsTheBits) {
     }
 }
 
+// The weight gradient's product (A read transposed) learns that B is finite from its live
+// rows of C; with no live row (every unit dead) it must still see B's infinity or NaN.
+TEST(Simd, SkippingZerosWithNoLiveRowStillSeesANonFiniteB) {
+  Rng rng(17);
+  const simd::Kernels& plain = simd::kernels(Isa::plain);
+  for (Isa isa : vector_isas())
+    for (float bad : {INFINITY, NAN, 1.0f}) {
+      const int m = 64, n = 64, k = 256;
+      const std::vector<float> at(static_cast<std::size_t>(k) * m, 0.0f);  // k x m, all dead
+      auto b = normals(rng, k * n);
+      b[b.size() / 3] = bad;
+      std::vector<float> c0(m * n), c1(m * n, 1.0f);
+      plain.gemm(m, n, k, at.data(), 1, m, b.data(), n, c0.data(), n, nullptr, false, false);
+      simd::kernels(isa).gemm(m, n, k, at.data(), 1, m, b.data(), n, c1.data(), n, nullptr, false,
+                              true);
+      EXPECT_TRUE(same_bits(c0, c1)) << simd::isa_name(isa) << " b has " << bad;
+      EXPECT_EQ(std::isnan(c0[(b.size() / 3) % n]), std::isnan(bad) || std::isinf(bad));
+    }
+}
+
 }  // namespace
 }  // namespace valverl
