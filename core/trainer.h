@@ -49,6 +49,7 @@ struct EvalConfig {
 
 struct ExperimentConfig {
   std::string name = "run";
+  std::string label;  // empty: the agent's type
   uint64_t seed = 0;
   int episodes = 2500;
   int checkpoint_every = 100;
@@ -60,6 +61,10 @@ struct ExperimentConfig {
   template <class V>
   void visit(V& v) {
     v("name", name, "experiment name");
+    v("label", label,
+      "the name of this experiment's runs in a study's tables and figures (valverl stats, "
+      "report, curves); empty: the agent's type. Two experiments of one sweep with the same "
+      "label, valve and seed are refused (their runs would be pooled as one)");
     v("seed", seed, "seed of the run (networks, exploration, training references)");
     v("episodes", episodes, "training budget in episodes", Range{0, 1e9});
     v("checkpoint_every", checkpoint_every, "episodes between checkpoints (0: only at the end)",

@@ -10,9 +10,16 @@
 
 namespace valverl {
 
-std::string run_label(const std::string& agent, const std::string& name) {
+std::string experiment_label(const ExperimentConfig& c) {
+  if (!c.label.empty()) return c.label;
+  std::string agent = c.agent["type"].as<std::string>();
+  if (c.agent["base"]) agent += "_" + c.agent["base"].as<std::string>();
+  return agent;
+}
+
+std::string run_label(const std::string& label, const std::string& name) {
   const auto k = name.rfind("__");
-  return k == std::string::npos ? agent : agent + ":" + name.substr(k + 2);
+  return k == std::string::npos ? label : label + ":" + name.substr(k + 2);
 }
 
 GuidedRun read_guided_run(const std::string& h5) {
@@ -24,7 +31,7 @@ GuidedRun read_guided_run(const std::string& h5) {
   // PAG names its base learner, as the sweep's tags do (pag_sac, pag_td3).
   if (c.agent["base"]) r.agent += "_" + c.agent["base"].as<std::string>();
   r.valve = c.env && c.env["valve"] ? c.env["valve"].as<std::string>() : "valve1";
-  r.label = run_label(r.agent, c.name);
+  r.label = run_label(experiment_label(c), c.name);
   r.seed = c.seed;
   r.train_episode = read_column(h5, "tables/train/episode");
   r.train_cost = read_column(h5, "tables/train/cost");

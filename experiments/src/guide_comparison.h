@@ -19,6 +19,8 @@
 
 namespace valverl {
 
+struct ExperimentConfig;
+
 struct GuidedRun {
   std::string path;   // run.h5
   std::string label;  // agent type, ":variant" for a sweep variant (name "<exp>__<variant>")
@@ -32,9 +34,12 @@ struct GuidedRun {
 // Reads a run and evaluates its guide on the run's references.
 GuidedRun read_guided_run(const std::string& run_h5);
 
-// The label a sweep gives a run: agent type, or "agent:variant" when its name is
+// An experiment's label in a study's tables: its `label`, else the agent's type (PAG with its
+// base learner: pag_sac, pag_td3).
+std::string experiment_label(const ExperimentConfig& c);
+// The label a sweep gives a run: the experiment's label, or "label:variant" when its name is
 // "<experiment>__<variant>" (sweep variants).
-std::string run_label(const std::string& agent, const std::string& name);
+std::string run_label(const std::string& label, const std::string& name);
 
 // The safety numbers of one run.
 struct RunSafety {

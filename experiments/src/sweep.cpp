@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include "core/config.h"
 
@@ -116,6 +117,15 @@ SweepJob eval_job(const std::string& dir, const std::string& group, const std::s
 
 }  // namespace
 
+namespace {
+// A YAML scalar that reads back as `text` whatever it holds (--set parses its value as YAML).
+std::string yaml_single_quoted(const std::string& text) {
+  std::string q = "'";
+  for (char ch : text) q += ch == '\'' ? std::string("''") : std::string(1, ch);
+  return q + "'";
+}
+}  // namespace
+
 SweepConfig load_sweep(const std::string& path) {
   SweepConfig s = read_config<SweepConfig>(load_yaml_file(path), path);
   if (s.experiments.empty() && s.controllers.types.empty())
@@ -146,6 +156,8 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
 
   const auto points = grid_points(s, sweep_path);
   const auto variants = variant_sets(s, sweep_path);
+  // (label, valve, seed) -> the experiment whose run it is: two runs there would be pooled.
+  std::map<std::tuple<std::string, std::string, int>, std::string> labelled;
   // Variant by variant: a sweep cut short has whole variants, every valve and seed of each.
   for (const auto& [variant, variant_set] : variants)
     for (const auto& exp_rel : s.experiments) {
@@ -171,6 +183,29 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           std::string agent = node_or(root, "agent", "type", "?");
           if (root["agent"] && root["agent"]["base"])
             agent += "_" + root["agent"]["base"].as<std::string>();
+          // The runs' row in valverl stats, report and curves: the experiment's label (else the
+          // agent), with the grid's values other than the valve (a grid over agent.tau is as
+          // many rows as values, not one pooled row). The run's config carries it, so that
+          // what reads a run alone (curves) labels it alike.
+          std::string label =
+              root["label"] && root["label"].IsScalar() && !root["label"].Scalar().empty()
+                  ? root["label"].Scalar()
+                  : agent;
+          std::string grid_label;
+          for (const auto& [k, v] : point)
+            if (k != "env.valve") grid_label += (grid_label.empty() ? "" : " ") + k + "=" + v;
+          if (!grid_label.empty()) {
+            label += "[" + grid_label + "]";
+            sets.push_back("label=" + yaml_single_quoted(label));
+          }
+          const std::string row = variant.empty() ? label : label + ":" + variant;
+          const auto [where, fresh] = labelled.try_emplace({row, valve, seed}, exp.string());
+          if (!fresh && where->second != exp.string())
+            throw ConfigError(sweep_path + ": key 'experiments': " + where->second + " and " +
+                              exp.string() + " both give runs labelled '" + row + "' on " + valve +
+                              " (seed " + std::to_string(seed) +
+                              "), which valverl stats and report would pool as one; give one "
+                              "of them a `label:` key (its row in the tables)");
 
           std::string id = exp.stem().string();
           if (!variant.empty()) id += "__" + variant;
@@ -202,6 +237,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           train.log = m.dir + "/logs/" + id + ".log";
           train.tags = {{"experiment", exp.stem().string()},
                         {"agent", agent},
+                        {"label", row},
                         {"valve", valve},
                         {"seed", seed},
                         {"variant", variant},

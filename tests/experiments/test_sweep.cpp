@@ -9,7 +9,10 @@
 #include <fstream>
 #include <regex>
 
+#include "core/config.h"
 #include "core/run_log.h"
+#include "core/trainer.h"
+#include "experiments/src/guide_comparison.h"
 #include "experiments/src/study_stats.h"
 #include "experiments/src/sweep.h"
 #include "tests/common/run_cli.h"
@@ -88,6 +91,54 @@ TEST(Sweep, BadSweepsAreClearErrors) {
               std::string::npos)
         << e.what();
   }
+}
+
+// A run's row in the tables is its experiment's label (else the agent), with the grid's values
+// other than the valve; two experiments whose runs would share a row are refused, not pooled.
+TEST(Sweep, RunsAreLabelledByExperimentAndGridAndSharedRowsAreRefused) {
+  const fs::path d = scratch("labels");
+  write_file(d / "pirl_a.yaml", "env: {valve: valve1}\nagent: {type: pirl}\n");
+  write_file(d / "pirl_b.yaml", "env: {valve: valve1}\nagent: {type: pirl}\n");
+  const std::string shared = write_file(
+      d / "shared.yaml", "name: s\nexperiments: [pirl_a.yaml, pirl_b.yaml]\nseeds: [0]\n");
+  try {
+    expand_sweep(load_sweep(shared), shared, (d / "out").string(), {});
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("pirl_a.yaml and "), std::string::npos) << what;
+    EXPECT_NE(what.find("labelled 'pirl' on valve1 (seed 0)"), std::string::npos) << what;
+    EXPECT_NE(what.find("`label:`"), std::string::npos) << what;
+  }
+  // Another valve is another row: no clash.
+  write_file(d / "pirl_c.yaml", "env: {valve: valve2}\nagent: {type: pirl}\n");
+  const std::string valves = write_file(
+      d / "valves.yaml", "name: v\nexperiments: [pirl_a.yaml, pirl_c.yaml]\nseeds: [0]\n");
+  EXPECT_NO_THROW(expand_sweep(load_sweep(valves), valves, (d / "out").string(), {}));
+
+  write_file(d / "pirl_b.yaml", "label: pirl_paper\nenv: {valve: valve1}\nagent: {type: pirl}\n");
+  const Manifest m = expand_sweep(load_sweep(shared), shared, (d / "out").string(), {});
+  ASSERT_EQ(m.jobs.size(), 2u);
+  EXPECT_EQ(m.jobs[0].tags["label"], "pirl");
+  EXPECT_EQ(m.jobs[1].tags["label"], "pirl_paper");
+  EXPECT_EQ(m.jobs[1].tags["agent"], "pirl");
+
+  // A grid over a hyperparameter: a row per value, and the run's config carries the label.
+  const std::string grid = write_file(
+      d / "grid.yaml",
+      "name: g\nexperiments: [pirl_b.yaml]\ngrid: {agent.tau: [0.005, 0.01], env.valve: [valve1]}\n"
+      "seeds: [0]\n");
+  const Manifest g = expand_sweep(load_sweep(grid), grid, (d / "out").string(), {});
+  ASSERT_EQ(g.jobs.size(), 2u);
+  EXPECT_EQ(g.jobs[0].tags["label"], "pirl_paper[agent.tau=0.005]");
+  EXPECT_EQ(g.jobs[1].tags["label"], "pirl_paper[agent.tau=0.01]");
+  const auto& args = g.jobs[1].args;
+  const auto set = std::find(args.begin(), args.end(), "label='pirl_paper[agent.tau=0.01]'");
+  ASSERT_NE(set, args.end());
+  YAML::Node root = load_yaml_file((d / "pirl_b.yaml").string());
+  apply_overrides(root, {*set});
+  const auto c = read_config<ExperimentConfig>(root, "pirl_b.yaml");
+  EXPECT_EQ(run_label(experiment_label(c), c.name), "pirl_paper[agent.tau=0.01]");
 }
 
 std::string controller_sweep(const fs::path& d) {
