@@ -31,6 +31,20 @@ void write_text_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
+// The policy and the files its agent writes beside it (POLICY.guided, POLICY.critics) are
+// written in a staging directory, then renamed into place, the policy file last: each file is
+// whole or absent after a crash, never half written (as with checkpoints).
+void save_policy_atomic(const Agent& agent, const fs::path& dir) {
+  const fs::path stage = dir / ".policy.tmp";
+  fs::remove_all(stage);
+  fs::create_directories(stage);
+  agent.save_policy((stage / "policy.pt").string());
+  for (const auto& f : fs::directory_iterator(stage))
+    if (f.path().filename() != "policy.pt") fs::rename(f.path(), dir / f.path().filename());
+  fs::rename(stage / "policy.pt", dir / "policy.pt");
+  fs::remove(stage);
+}
+
 struct TrainerState {
   int episode = 0;  // completed training episodes
   int64_t env_steps = 0;
@@ -350,7 +364,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   if (bar) std::fprintf(stderr, "\n");
 
   if (!result.diverged && state.episode >= c.episodes) {
-    agent->save_policy((dir / "policy.pt").string());
+    save_policy_atomic(*agent, dir);
     checkpoint(*agent, dir, state);
     log->set_attribute("final_eval_mse", fmt::format("{}", result.final_eval.mse));
   } else if (!result.diverged) {

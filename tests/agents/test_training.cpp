@@ -54,6 +54,9 @@ TEST(Trainer, TinyRunOfEveryAgent) {
     EXPECT_EQ(column(dir, "tables/eval/mse").size(), 3u) << agent;  // episodes 0, 2, 4
     EXPECT_TRUE(fs::exists(dir / "policy.pt"));
     EXPECT_TRUE(fs::exists(dir / "config.yaml"));
+    // Written in a staging directory and moved in, side files and all (core/trainer.cpp).
+    EXPECT_FALSE(fs::exists(dir / ".policy.tmp")) << agent;
+    if (agent == "pirl" || agent == "pag") EXPECT_TRUE(fs::exists(dir / "policy.pt.guided"));
     // The trained policy loads and scores what the trainer's last evaluation logged.
     const PolicyFn policy = load_policy(dir.string());
     const ExperimentConfig c = tiny(agent);
