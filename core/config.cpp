@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -67,12 +68,60 @@ YAML::Node parse_yaml(const std::string& text, const std::string& file) {
   }
 }
 
+YAML::Node merge_yaml(const YAML::Node& base, const YAML::Node& over) {
+  if (!base || !base.IsMap() || !over || !over.IsMap()) return YAML::Clone(over);
+  YAML::Node out = YAML::Clone(base);
+  for (const auto& kv : over) {
+    const std::string key = kv.first.as<std::string>();
+    const YAML::Node& mine = static_cast<const YAML::Node&>(out)[key];
+    out[key] = mine && mine.IsMap() && kv.second.IsMap() ? merge_yaml(mine, kv.second)
+                                                         : YAML::Clone(kv.second);
+  }
+  return out;
+}
+
+namespace {
+// How deep bases may nest: deeper is a cycle (a.yaml based on b.yaml based on a.yaml).
+constexpr int kMaxBaseDepth = 16;
+thread_local int g_base_depth = 0;
+}  // namespace
+
+YAML::Node with_base(const YAML::Node& root, const std::string& file, const BaseLoader& load) {
+  if (!root || !root.IsMap() || !root["base"]) return root;
+  const YAML::Node b = root["base"];
+  if (!b.IsScalar() || b.Scalar().empty())
+    throw ConfigError(file + ": key 'base': expected the name of the file this one starts from");
+  if (g_base_depth >= kMaxBaseDepth)
+    throw ConfigError(file + ": key 'base': more than " + std::to_string(kMaxBaseDepth) +
+                      " files deep (does a base name this file again?)");
+  ++g_base_depth;
+  YAML::Node base;
+  try {
+    base = load(b.Scalar(), file);
+  } catch (...) {
+    --g_base_depth;
+    throw;
+  }
+  --g_base_depth;
+  if (base && !base.IsNull() && !base.IsMap())
+    throw ConfigError(file + ": key 'base': " + b.Scalar() + " is not a mapping of keys");
+  YAML::Node own = YAML::Clone(root);
+  own.remove("base");
+  return merge_yaml(base, own);
+}
+
 YAML::Node load_yaml_file(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ConfigError(path + ": cannot open the file");
   std::stringstream text;
   text << in.rdbuf();
-  return parse_yaml(text.str(), path);
+  return with_base(
+      parse_yaml(text.str(), path), path, [](const std::string& base, const std::string& file) {
+        const std::filesystem::path p = std::filesystem::path(file).parent_path() / base;
+        if (!std::filesystem::exists(p))
+          throw ConfigError(file + ": key 'base': " + p.string() + " does not exist");
+        return load_yaml_file(p.string());
+      });
 }
 
 void apply_overrides(YAML::Node& root, const std::vector<std::string>& assignments) {

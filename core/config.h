@@ -17,6 +17,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <limits>
 #include <map>
@@ -209,8 +210,19 @@ std::vector<DocCollector::Row> document_config(T value, const std::string& prefi
 
 // Parses YAML text; a syntax error becomes a ConfigError naming `file` and the line.
 YAML::Node parse_yaml(const std::string& text, const std::string& file);
-// Reads and parses a file; a missing or unreadable file is a ConfigError.
+// Reads and parses a file; a missing or unreadable file is a ConfigError. A top-level
+// `base: OTHER.yaml` (a path relative to the file) is resolved: see with_base.
 YAML::Node load_yaml_file(const std::string& path);
+
+// A config file may start from another: `base: OTHER` takes OTHER's keys (its own base
+// resolved first), then the file's over them, mappings merged key by key and anything else (a
+// number, a list) replaced. So a variant is the keys it changes (envs/valves/valve1_vehicle.yaml
+// is valve1.yaml on another supply). `load(OTHER, file)` reads the base, its base resolved;
+// without a `base` key the tree is returned as it is.
+using BaseLoader = std::function<YAML::Node(const std::string& base, const std::string& file)>;
+YAML::Node with_base(const YAML::Node& root, const std::string& file, const BaseLoader& load);
+// `over`'s keys over `base`'s, mappings merged recursively (both trees are left as they were).
+YAML::Node merge_yaml(const YAML::Node& base, const YAML::Node& over);
 
 // Applies `key.sub=value` overrides (the CLI's --set) to a YAML tree. The value is parsed
 // as YAML, so numbers stay numbers and `[1, 2]` is a list.

@@ -79,6 +79,11 @@ def trial_experiment(spec, params, path):
     (network widths) would not survive. Values are YAML, as --set reads them."""
     with open(spec["experiment"]) as f:
         root = yaml.load(f, Loader=Loader)
+    # The copy lives in the trial's directory: a `base:` (relative to the experiment) must
+    # still name the same file from there.
+    if isinstance(root.get("base"), str):
+        root["base"] = os.path.join(os.path.dirname(os.path.abspath(spec["experiment"])),
+                                    root["base"])
     # Categorical choices arrive as their YAML text (a list travels as "[64, 64]").
     values = [(a.split("=", 1)[0], yaml_value(a.split("=", 1)[1])) for a in spec["fixed"]]
     values += [(k, yaml_value(v) if isinstance(v, str) else v) for k, v in params.items()]

@@ -4,34 +4,13 @@
 # and PI gains included, is valve 3's. Why each value is realistic (with sources):
 # docs/valve-model.md, "Bench-like valves". Not calibrated to the paper: it is a harder valve.
 # Changed lines say what valve 3 has.
+base: valve3.yaml  # valve 3; the keys below are what this one changes
 name: valve3_benchlike
-control_min: 0
-control_max: 0.6
-paper: {pwm_max: 0.45, a: 0.83, b1: -0.11, b2: -0.23, r0: -2.33, r1: 1.96}
 plant:
-  supply_voltage: 12  # motor shield supply [V]
-  inertia: 0.0021  # plate + rotor inertia at the plate shaft [kg m^2]
-  torque_constant: 0.383  # Km = Kb at the plate shaft [N m/A]
-  resistance: 1.5  # armature resistance at ambient temperature [ohm]
-  inductance: 0.0015  # armature inductance [H]
-  viscous: 0.100799  # viscous friction B [N m s/rad]
-  travel: 1.4  # angle between rest and driven stops [rad]
-  spring_preload: 0.092  # spring torque at rest [N m]
-  spring_rise: 1.03555  # spring torque added over the travel [N m]
-  spring_cubic: 0.666977  # progressive (cubic) share of the spring
   coulomb_opening: 0.07  # Coulomb friction driven away from rest [N m] (valve3: 0.035)
   coulomb_closing: 0.04  # Coulomb friction returning to rest [N m] (valve3: 0.02)
-  coulomb_growth: 0.92  # relative growth of friction over the travel
-  stiction_ratio: 1.3  # static / Coulomb friction at rest
-  stiction_ratio_stop: 3  # static / Coulomb friction at the driven stop
   latency_s: 0.0368923  # sample-to-motor delay [s] (valve3: 0.0268923)
-  internal_dt: 0.001  # integration step [s] (must divide the 50 ms period)
   sensor_noise: 0.006  # sensor noise std, normalised angle (valve3: 0.003)
-  sensor_levels: 1024  # sensor quantisation levels over [0, 1]
   friction_trial_std: 0.5  # lognormal std of friction per episode (valve3: 0.2)
   friction_walk_std: 0.3  # stationary lognormal std of the within-episode friction walk (valve3: 0.1)
   friction_walk_time_s: 1  # correlation time of the friction walk [s] (valve3: 5)
-  temp_coefficient: 0.00393  # winding resistance temperature coefficient [1/K]
-  thermal_capacity: 60  # winding heat capacity [J/K]
-  thermal_resistance: 0.8  # winding to body thermal resistance [K/W]
-  winding_temp_spread: 50  # episode start winding temperature above ambient, uniform in [0, this] [K]

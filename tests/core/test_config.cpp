@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include "core/config.h"
 
 namespace valverl {
@@ -75,6 +78,49 @@ TEST(Config, MalformedYamlNamesFileAndLine) {
 
 TEST(Config, MissingFileIsAConfigError) {
   EXPECT_THROW(load_yaml_file("/nonexistent/exp.yaml"), ConfigError);
+}
+
+// `base: OTHER.yaml`: OTHER's keys, then the file's over them, mappings merged key by key,
+// anything else replaced; bases nest; a missing base, a non-scalar one and a cycle are
+// errors naming the file and the key.
+TEST(Config, BaseFilesAreMergedUnderTheFile) {
+  const std::filesystem::path d =
+      std::filesystem::temp_directory_path() / "valverl_test_config_base";
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d / "sub");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(d / name) << text;
+    return (d / name).string();
+  };
+  write("root.yaml", "count: 7\nlevels: [0.5, 0.6]\ninner: {gain: 2.0, mode: slow}\n");
+  write("sub/mid.yaml", "base: ../root.yaml\ninner: {gain: 3.0}\n");
+  const std::string leaf = write("leaf.yaml", "base: sub/mid.yaml\nlevels: [0.9]\nflag: true\n");
+  const Outer o = read_config<Outer>(load_yaml_file(leaf), leaf);
+  EXPECT_EQ(o.count, 7);                // from root, two bases down
+  EXPECT_DOUBLE_EQ(o.inner.gain, 3.0);  // mid's, over root's
+  EXPECT_EQ(o.inner.mode, "slow");      // root's: the mapping was merged, not replaced
+  ASSERT_EQ(o.levels.size(), 1u);       // a list is replaced, not appended to
+  EXPECT_DOUBLE_EQ(o.levels[0], 0.9);
+  EXPECT_TRUE(o.flag);
+  EXPECT_FALSE(load_yaml_file(leaf)["base"]);  // resolved away: read_config sees no `base`
+
+  auto error = [](const std::string& file) {
+    try {
+      load_yaml_file(file);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string missing = write("missing.yaml", "base: nowhere.yaml\n");
+  EXPECT_NE(error(missing).find(missing + ": key 'base': "), std::string::npos) << error(missing);
+  EXPECT_NE(error(missing).find("does not exist"), std::string::npos);
+  const std::string list = write("list.yaml", "base: [a.yaml]\n");
+  EXPECT_NE(error(list).find("key 'base'"), std::string::npos) << error(list);
+  write("a.yaml", "base: b.yaml\n");
+  const std::string cycle = write("b.yaml", "base: a.yaml\n");
+  EXPECT_NE(error(cycle).find("files deep"), std::string::npos) << error(cycle);
+  std::filesystem::remove_all(d);
 }
 
 TEST(Config, OverridesAndRoundTrip) {

@@ -180,6 +180,25 @@ TEST(ValveParams, ThePiPresetIsTheValvesOwnWhereItHasOne) {
   EXPECT_THROW(parse_valve("name: x\npi: {r0: -1000}\n", "bad.yaml"), ConfigError);
 }
 
+// A valve file of one's own can start from a shipped valve (`base: valve1.yaml` with no such
+// file beside it is the embedded valve 1), and the shipped variants are their base valve with
+// the keys they list.
+TEST(ValveParams, AValveFileCanStartFromAnotherValve) {
+  const ValveParams mine = parse_valve(
+      "base: valve1.yaml\nname: mine\nplant: {sensor_noise: 0.01}\n", "/nowhere/mine.yaml");
+  const ValveParams v1 = load_valve("valve1");
+  EXPECT_EQ(mine.name, "mine");
+  EXPECT_EQ(mine.plant.sensor_noise, 0.01);
+  EXPECT_EQ(mine.plant.inertia, v1.plant.inertia);  // the rest of valve 1's plant mapping
+  EXPECT_EQ(mine.paper.r0, v1.paper.r0);
+  const ValveParams vehicle = load_valve("valve2_vehicle");
+  const ValveParams v2 = load_valve("valve2");
+  EXPECT_EQ(vehicle.plant.supply_spread, 0.454545);
+  EXPECT_EQ(vehicle.plant.latency_s, v2.plant.latency_s);
+  EXPECT_EQ(vehicle.plant.coulomb_closing, v2.plant.coulomb_closing);
+  EXPECT_THROW(parse_valve("base: valve9.yaml\n", "/nowhere/x.yaml"), ConfigError);
+}
+
 }  // namespace
 }  // namespace valverl
 
