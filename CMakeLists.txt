@@ -22,6 +22,12 @@ option(VALVERL_BUILD_SIMAVR "Build the firmware-in-the-loop emulator (needs libs
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(cxxopts REQUIRED)
+# cxxopts splits a repeatable option's value at commas, so `--set agent.hidden=[64,64]` became
+# two broken overrides and `--note` lost text after a comma. Ours repeat, never list: the
+# delimiter is NUL, which no argument holds. On the imported target, so that every translation
+# unit that includes cxxopts.hpp sees the same definition.
+set_property(TARGET cxxopts::cxxopts APPEND PROPERTY INTERFACE_COMPILE_DEFINITIONS
+  "CXXOPTS_VECTOR_DELIMITER=char(0)")
 find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)

@@ -75,8 +75,8 @@ def eval_table(run_dir, metric):
 
 def trial_experiment(spec, params, path):
     """The experiment with the study's and the trial's key=value overrides applied, written to
-    `path`. Not `valverl train --set`: its option parser splits values at commas, so a list
-    (network widths) would not survive. Values are YAML, as --set reads them."""
+    `path`: the trial's directory then holds the experiment it trained, to rerun as it is.
+    Values are YAML, as --set reads them."""
     with open(spec["experiment"]) as f:
         root = yaml.load(f, Loader=Loader)
     # The copy lives in the trial's directory: a `base:` (relative to the experiment) must

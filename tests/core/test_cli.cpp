@@ -1,12 +1,14 @@
 // The command line as a user meets it: exit codes and messages of the real binary.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <yaml-cpp/yaml.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "tests/common/run_cli.h"
 
@@ -24,6 +26,20 @@ TEST(Cli, VersionAndHelp) {
   EXPECT_EQ(eval_help.code, 0);
   EXPECT_NE(eval_help.text.find("--schedule"), std::string::npos);
   EXPECT_NE(run("frobnicate").code, 0);
+}
+
+// A --set value keeps its commas (cxxopts would split it into broken overrides).
+TEST(Cli, SetValuesKeepTheirCommas) {
+  const auto dir = std::filesystem::temp_directory_path() / "valverl_test_cli_commas";
+  std::filesystem::remove_all(dir);
+  const Output o = run("train " + std::string(VALVERL_SOURCE_DIR) +
+                       "/experiments/td3_valve1.yaml --episodes 1 --set agent.hidden=[16,8] "
+                       "--set eval.episodes=1 --out " +
+                       dir.string() + " --quiet");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const YAML::Node config = YAML::LoadFile((dir / "config.yaml").string());
+  EXPECT_EQ(config["agent"]["hidden"].as<std::vector<int>>(), (std::vector<int>{16, 8}));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, BadInputsExitNonZeroWithClearMessages) {
