@@ -6,6 +6,8 @@
 #include <tuple>
 
 #include "core/config.h"
+#include "core/lockstep.h"
+#include "core/trainer.h"
 
 namespace fs = std::filesystem;
 
@@ -158,6 +160,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
   const auto variants = variant_sets(s, sweep_path);
   // (label, valve, seed) -> the experiment whose run it is: two runs there would be pooled.
   std::map<std::tuple<std::string, std::string, int>, std::string> labelled;
+  std::set<std::string> batches_probed;  // batch_seeds: the batches whose agent was built
   // Variant by variant: a sweep cut short has whole variants, every valve and seed of each.
   for (const auto& [variant, variant_set] : variants)
     for (const auto& exp_rel : s.experiments) {
@@ -225,6 +228,18 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           if (overrides.episodes >= 0)
             train.args.insert(train.args.end(), {"--episodes", std::to_string(overrides.episodes)});
           for (const auto& kv : sets) train.args.insert(train.args.end(), {"--set", kv});
+          if (s.batch_seeds && batches_probed.insert(batch).second) {
+            // Refused here, not by each batch's process at run time: built once, as `valverl
+            // train --batched` does, an agent whose networks batch marks itself.
+            const int marks = lockstep::batched_marks();
+            load_experiment(root, exp.string());
+            if (lockstep::batched_marks() == marks)
+              throw ConfigError(
+                  sweep_path + ": key 'batch_seeds': " + exp.string() + "'s agent '" + agent +
+                  "' does not train on the fast TD3 networks (agents/td3_fast.cpp), the only "
+                  "ones whose calls batch over seeds: td3, pirl and pag over td3 with plain ReLU "
+                  "MLP networks and backend auto or fast do. Set batch_seeds: false");
+          }
           if (s.batch_seeds) {
             train.batch = batch;
             train.batch_args = train.args;

@@ -319,6 +319,28 @@ TEST(Sweep, BatchSeedsTrainsTheSeedsInOneProcessAndEqualsTheUnbatchedSweep) {
   }
 }
 
+// An agent that cannot batch is refused when the sweep is expanded, not by the batch's
+// process after the sweep has started.
+TEST(Sweep, BatchSeedsRefusesAnAgentThatDoesNotBatch) {
+  const fs::path d = scratch("batch_refused");
+  write_file(d / "sac.yaml", "name: sac\nenv: {valve: valve1}\nagent: {type: sac}\n");
+  const std::string s = write_file(
+      d / "s.yaml", "name: s\nbatch_seeds: true\nexperiments: [sac.yaml]\nseeds: [0, 1]\n");
+  try {
+    expand_sweep(load_sweep(s), s, (d / "out").string(), {});
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(s + ": key 'batch_seeds': "), std::string::npos) << what;
+    EXPECT_NE(what.find("agent 'sac' does not train on the fast TD3 networks"), std::string::npos)
+        << what;
+  }
+  write_file(d / "td3.yaml", "name: td3\nenv: {valve: valve1}\nagent: {type: td3}\n");
+  const std::string ok = write_file(
+      d / "ok.yaml", "name: ok\nbatch_seeds: true\nexperiments: [td3.yaml]\nseeds: [0, 1]\n");
+  EXPECT_EQ(expand_sweep(load_sweep(ok), ok, (d / "out").string(), {}).jobs.size(), 2u);
+}
+
 TEST(Sweep, CtrlCStopsTheSweepWithoutFailuresAndTheSameCommandResumes) {
   BackgroundSweep b = start_training_sweep("interrupted");
   ASSERT_GT(b.pid, 0) << "no checkpoint within 30 s";
