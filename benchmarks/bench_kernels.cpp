@@ -7,6 +7,7 @@
 // with the ReLU's backward); per actor step (every second step) 2 forwards, 3 backward products.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <vector>
 
 #include "agents/fast/simd.h"
@@ -164,6 +165,29 @@ void Transpose(benchmark::State& state) {
   }
 }
 BENCHMARK(Transpose);
+
+// The actor's output layer's tanh over a batch (256 values): the kernel, and std::tanh
+// (glibc's scalar tanhf, the same bits) element by element as the forward called it before.
+void Tanh(benchmark::State& state) {
+  const auto x = normals(kBatch, 1);
+  std::vector<float> y(kBatch);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.tanh(kBatch, x.data(), y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+BENCHMARK(Tanh);
+
+void TanhStd(benchmark::State& state) {
+  const auto x = normals(kBatch, 1);
+  std::vector<float> y(kBatch);
+  for (auto _ : state) {
+    for (int i = 0; i < kBatch; ++i) y[i] = std::tanh(x[i]);
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+BENCHMARK(TanhStd);
 
 }  // namespace
 

@@ -268,8 +268,8 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
         k.gemm(n, out, in, x, in, 1, w_t, out, y, out, b, hidden, sparse);
       }
     }
-    if (!hidden && tanh_output_)
-      for (int i = 0; i < n * out; ++i) y[i] = std::tanh(y[i]);
+    // glibc's tanhf in vectors: std::tanh's bits, a scalar call per element no more.
+    if (!hidden && tanh_output_) k.tanh(static_cast<int64_t>(n) * out, y, y);
   }
 }
 

@@ -12,6 +12,7 @@
 #endif
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -37,6 +38,28 @@ struct V {
   static T max0(T a) { return a > 0.0f ? a : 0.0f; }
   static T mask_gt0(T d, T y) { return y > 0.0f ? d : 0.0f; }
   static T nonzero_or(T s, T x) { return x != 0.0f ? 1.0f : s; }  // NaN: non-zero
+  // tanh's branches (simd_impl.inc) as masks and selects; the compares are ordered (false
+  // for a NaN).
+  using M = bool;
+  static M lt(T a, T b) { return a < b; }
+  static M le(T a, T b) { return a <= b; }
+  static M eq(T a, T b) { return a == b; }
+  static M and_mask(M a, M b) { return a && b; }
+  static M or_mask(M a, M b) { return a || b; }
+  static T select(M m, T a, T b) { return m ? a : b; }
+  static T abs(T a) { return __builtin_fabsf(a); }
+  // a, its sign flipped where s's sign bit is set.
+  static T xor_sign(T a, T s) {
+    return __builtin_bit_cast(
+        float, __builtin_bit_cast(uint32_t, a) ^ (__builtin_bit_cast(uint32_t, s) & 0x80000000u));
+  }
+  // a (|a| < 2^31) to an integer toward zero, as C's float-to-int conversion, and back.
+  static T trunc(T a) { return static_cast<float>(static_cast<int32_t>(a)); }
+  // The integer k (a float) added to y's exponent field: y's bits + k << 23, no checks.
+  static T add_exponent(T y, T k) {
+    return __builtin_bit_cast(float, __builtin_bit_cast(uint32_t, y) +
+                                         (static_cast<uint32_t>(static_cast<int32_t>(k)) << 23));
+  }
   static constexpr bool kRowTree = false, kTranspose16 = false, kCompress = false;
 };
 #include "agents/fast/simd_impl.inc"
@@ -67,6 +90,20 @@ struct V {
   // s where x is zero, else all bits set (NaN: non-zero).
   static T nonzero_or(T s, T x) {
     return _mm256_or_ps(s, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_NEQ_UQ));
+  }
+  using M = __m256;  // all bits set where true
+  static M lt(T a, T b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+  static M le(T a, T b) { return _mm256_cmp_ps(a, b, _CMP_LE_OQ); }
+  static M eq(T a, T b) { return _mm256_cmp_ps(a, b, _CMP_EQ_OQ); }
+  static M and_mask(M a, M b) { return _mm256_and_ps(a, b); }
+  static M or_mask(M a, M b) { return _mm256_or_ps(a, b); }
+  static T select(M m, T a, T b) { return _mm256_blendv_ps(b, a, m); }
+  static T abs(T a) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a); }
+  static T xor_sign(T a, T s) { return _mm256_xor_ps(a, _mm256_and_ps(s, _mm256_set1_ps(-0.0f))); }
+  static T trunc(T a) { return _mm256_cvtepi32_ps(_mm256_cvttps_epi32(a)); }
+  static T add_exponent(T y, T k) {
+    return _mm256_castsi256_ps(
+        _mm256_add_epi32(_mm256_castps_si256(y), _mm256_slli_epi32(_mm256_cvttps_epi32(k), 23)));
   }
   static constexpr bool kRowTree = false, kTranspose16 = false, kCompress = false;
 };
@@ -104,6 +141,23 @@ struct V {
   static T nonzero_or(T s, T x) {
     return _mm512_mask_mov_ps(s, _mm512_cmp_ps_mask(x, _mm512_setzero_ps(), _CMP_NEQ_UQ),
                               _mm512_set1_ps(1.0f));
+  }
+  using M = __mmask16;
+  static M lt(T a, T b) { return _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ); }
+  static M le(T a, T b) { return _mm512_cmp_ps_mask(a, b, _CMP_LE_OQ); }
+  static M eq(T a, T b) { return _mm512_cmp_ps_mask(a, b, _CMP_EQ_OQ); }
+  static M and_mask(M a, M b) { return _kand_mask16(a, b); }
+  static M or_mask(M a, M b) { return _kor_mask16(a, b); }
+  static T select(M m, T a, T b) { return _mm512_mask_blend_ps(m, b, a); }
+  static T abs(T a) { return _mm512_abs_ps(a); }
+  static T xor_sign(T a, T s) {
+    const __m512i sign = _mm512_and_si512(_mm512_castps_si512(s), _mm512_set1_epi32(INT32_MIN));
+    return _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(a), sign));
+  }
+  static T trunc(T a) { return _mm512_cvtepi32_ps(_mm512_cvttps_epi32(a)); }
+  static T add_exponent(T y, T k) {
+    return _mm512_castsi512_ps(
+        _mm512_add_epi32(_mm512_castps_si512(y), _mm512_slli_epi32(_mm512_cvttps_epi32(k), 23)));
   }
   // dot_rows' tree (s[l] += s[l + h], h = 8, 4, 2, 1; then + bias) for 16 rows of 16 lanes
   // (row r at s + 16 r), each level one add for all rows: the shuffles pair s[l] with

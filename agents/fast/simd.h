@@ -51,6 +51,11 @@ struct Kernels {
   void (*polyak)(int64_t n, float* t, const float* o, float keep, float tau);
   // dst (cols x rows) = src (rows x cols)^T, both row-major.
   void (*transpose)(int rows, int cols, const float* src, float* dst);
+  // y[i] = tanh(x[i]) (y may be x) with the bits of Debian 12's std::tanh(float), glibc 2.36's
+  // tanhf, on every ISA: its operations, in vectors (simd_impl.inc). The actor's tanh output
+  // moved from std::tanh to this and no number changed (benchmarks/check_tanh.cpp compares
+  // all 2^32 floats); on another libc, std::tanh may differ from this.
+  void (*tanh)(int64_t n, const float* x, float* y);
 };
 const Kernels& kernels(Isa isa);
 // The kernels of best_isa(), chosen once.

@@ -560,5 +560,94 @@ void transpose(int rows, int cols, const float* src, float* dst) {
   transpose_t<V>(rows, cols, src, dst);
 }
 
-const Kernels table{&gemm,      &gemm_relu_back, &gemm_dot, &dot_rows,
-                    &lane_tree, &adam,           &polyak,   &transpose};
+// ---- tanh: glibc 2.36's tanhf, operation for operation (sysdeps/ieee754/flt-32/s_tanhf.c and
+// s_expm1f.c, fdlibm's algorithm; Debian 12's libm has this one only, no FMA variant), so the
+// actor's outputs keep the bits std::tanh gave them. Every lane computes every branch of the
+// scalar code and keeps its own (V::select); the thresholds on the bits of |x| are compares
+// of |x| with the floats of those bits (the same order for non-negative floats). This file is
+// built without contraction (simd.cpp): each a * b + c rounds twice, as in glibc's SSE code.
+// V adds: M (a mask), lt, le, eq (ordered), and_mask, or_mask, select, abs, xor_sign, trunc,
+// add_exponent (simd.cpp).
+
+constexpr float bits_f(uint32_t b) { return __builtin_bit_cast(float, b); }
+
+// expm1f(x) for the x tanhf passes it, x in [2, 44) or (-2, -2^-54]: there glibc's first
+// filter (x < -27 ln2, |x| >= 88.7, not finite) never fires, and the reduction's k is 0, -1,
+// -2, -3 or 3 .. 63, never 1 or 2 (their branches are left out).
+inline typename V::T expm1f_for_tanh(typename V::T x) {
+  using T = typename V::T;
+  using M = typename V::M;
+  const T one = V::bcast(1.0f), half = V::bcast(0.5f), ax = V::abs(x);
+  // x = k ln2 + r. |x| <= ln2 / 2 (hx <= 0x3eb17218): k = 0; below 3 ln2 / 2 (hx <
+  // 0x3f851592, here x < 0 only): k = -1 with hi = x + ln2_hi, lo = -ln2_lo, which are the
+  // general formulas' x - (-1) ln2_hi and (-1) ln2_lo; else k = (int)(invln2 x +- 0.5). With
+  // k = 0 they give r = x (glibc skips them; its k = 0 result does not read c).
+  T k = V::trunc(V::add(V::mul(V::bcast(bits_f(0x3fb8aa3b)), x),
+                        V::select(V::lt(x, V::zero()), V::bcast(-0.5f), half)));
+  k = V::select(V::lt(ax, V::bcast(bits_f(0x3f851592))), V::bcast(-1.0f), k);
+  k = V::select(V::le(ax, V::bcast(bits_f(0x3eb17218))), V::zero(), k);
+  const T hi = V::sub(x, V::mul(k, V::bcast(bits_f(0x3f317180))));  // ln2_hi: k ln2_hi is exact
+  const T lo = V::mul(k, V::bcast(bits_f(0x3717f7d1)));             // ln2_lo
+  const T r = V::sub(hi, lo);
+  const T c = V::sub(V::sub(hi, r), lo);
+  // r in the primary range: Q1 .. Q5 by Horner.
+  const T hfx = V::mul(half, r), hxs = V::mul(r, hfx);
+  T r1 = V::add(V::bcast(bits_f(0x36867e54)), V::mul(hxs, V::bcast(bits_f(0xb457edbb))));
+  r1 = V::add(V::bcast(bits_f(0xb8a670cd)), V::mul(hxs, r1));
+  r1 = V::add(V::bcast(bits_f(0x3ad00d01)), V::mul(hxs, r1));
+  r1 = V::add(V::bcast(bits_f(0xbd088889)), V::mul(hxs, r1));
+  r1 = V::add(one, V::mul(hxs, r1));
+  const T t = V::sub(V::bcast(3.0f), V::mul(r1, hfx));
+  T e = V::mul(hxs, V::div(V::sub(r1, t), V::sub(V::bcast(6.0f), V::mul(r, t))));
+  const T y_k0 = V::sub(r, V::sub(V::mul(r, e), hxs));
+  e = V::sub(V::sub(V::mul(r, V::sub(e, c)), c), hxs);
+  const T y_km1 = V::sub(V::mul(half, V::sub(r, e)), half);
+  // k = 3 .. 22: y = (1 - 2^-k) - (e - r) (1 - 2^-k is exact: glibc's bits 0x3f800000 -
+  // (0x1000000 >> k)); 23 .. 56: y = (r - (e + 2^-k)) + 1; -2, -3, 57 .. 63: y = 1 - (e - r).
+  // Then 2^k y by an add to its exponent, and for the last group - 1.
+  const T p = V::add_exponent(one, V::sub(V::zero(), k));  // 2^-k: bits (0x7f - k) << 23
+  const M far = V::or_mask(V::le(k, V::bcast(-2.0f)), V::lt(V::bcast(56.0f), k));
+  T y = V::sub(V::sub(one, p), V::sub(e, r));
+  y = V::select(V::le(V::bcast(23.0f), k), V::add(V::sub(r, V::add(e, p)), one), y);
+  y = V::select(far, V::sub(one, V::sub(e, r)), y);
+  y = V::add_exponent(y, k);
+  y = V::select(far, V::sub(y, one), y);
+  y = V::select(V::eq(k, V::bcast(-1.0f)), y_km1, y);
+  y = V::select(V::eq(k, V::zero()), y_k0, y);
+  return V::select(V::lt(ax, V::bcast(bits_f(0x33000000))), x, y);  // |x| < 2^-25: x
+}
+
+inline typename V::T tanhf_glibc(typename V::T x) {
+  using T = typename V::T;
+  using M = typename V::M;
+  const T one = V::bcast(1.0f), two = V::bcast(2.0f), ax = V::abs(x);
+  const T tiny = V::bcast(bits_f(0x24000000));  // 2^-55
+  // 2^-55 <= |x| < 22 (false for a NaN): the branches through expm1f. The other lanes pass
+  // it 1, an argument of its domain, and take their own result below.
+  const M through_expm1 = V::and_mask(V::le(tiny, ax), V::lt(ax, V::bcast(22.0f)));
+  const M below1 = V::lt(ax, one);
+  const T a = V::select(through_expm1, ax, one);
+  // |x| >= 1: t = expm1f(2 |x|), z = 1 - 2 / (t + 2); below: t = expm1f(-2 |x|), z = -t / (t + 2).
+  const T t = expm1f_for_tanh(V::mul(V::select(below1, V::bcast(-2.0f), two), a));
+  const T q = V::div(V::select(below1, V::xor_sign(t, V::bcast(-0.0f)), two), V::add(t, two));
+  T z = V::select(below1, q, V::sub(one, q));
+  z = V::select(through_expm1, z, one);  // |x| >= 22, +-inf too (1 / x + 1): 1 - 1e-30 is 1
+  z = V::xor_sign(z, x);
+  // |x| < 2^-55: x (1 + x), which is x; +-0 too (glibc returns x: the same bits).
+  z = V::select(V::lt(ax, tiny), V::mul(x, V::add(one, x)), z);
+  return V::select(V::eq(x, x), z, V::add(x, x));  // NaN: 1 / x +- 1 is x quieted, as x + x is
+}
+
+void tanh_n(int64_t n, const float* x, float* y) {
+  int64_t i = 0;
+  for (; i + V::W <= n; i += V::W) V::store(y + i, tanhf_glibc(V::load(x + i)));
+  if (i < n) {  // the last n % W through one vector: the same operations on each
+    float buf[V::W] = {};
+    std::copy(x + i, x + n, buf);
+    V::store(buf, tanhf_glibc(V::load(buf)));
+    std::copy(buf, buf + (n - i), y + i);
+  }
+}
+
+const Kernels table{&gemm, &gemm_relu_back, &gemm_dot,  &dot_rows, &lane_tree,
+                    &adam, &polyak,         &transpose, &tanh_n};
