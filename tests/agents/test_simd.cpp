@@ -3,6 +3,7 @@
 // equal a double-precision reference to float rounding.
 #include <gtest/gtest.h>
 
+#include <cfloat>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -225,6 +226,99 @@ TEST(Simd, SkippingZerosKeepsTheBits) {
         EXPECT_TRUE(same_bits(l0, l1));
       }
     }
+}
+
+float from_bits(uint32_t b) {
+  float x;
+  std::memcpy(&x, &b, sizeof x);
+  return x;
+}
+uint32_t to_bits(float x) {
+  uint32_t b;
+  std::memcpy(&b, &x, sizeof b);
+  return b;
+}
+
+// The branch glibc 2.36's tanhf (s_tanhf.c, s_expm1f.c) takes for x; for |x| in [2^-55, 22),
+// by the k of expm1f's reduction of u = +-2 |x| (x = k ln2 + r), which picks its formula.
+enum TanhBranch {
+  kNan,
+  kInf,
+  kAbove22,
+  kZero,
+  kDenormal,
+  kTiny,
+  kExpm1Tiny,
+  kK0,
+  kKm1,
+  kKm2m3,
+  kK3to22,
+  kK23to56,
+  kK57to63,
+  kBranches
+};
+TanhBranch tanh_branch(float x) {
+  const float a = std::fabs(x);
+  if (std::isnan(x)) return kNan;
+  if (std::isinf(x)) return kInf;
+  if (a >= 22.0f) return kAbove22;
+  if (a == 0.0f) return kZero;
+  if (a < FLT_MIN) return kDenormal;
+  if (a < from_bits(0x24000000)) return kTiny;  // 2^-55
+  const float u = a < 1.0f ? -2.0f * a : 2.0f * a, au = std::fabs(u);
+  if (au < from_bits(0x33000000)) return kExpm1Tiny;  // 2^-25
+  if (au <= from_bits(0x3eb17218)) return kK0;        // ln2 / 2
+  if (au < from_bits(0x3f851592)) return kKm1;        // 3 ln2 / 2
+  const int k = static_cast<int>(1.4426950216f * u + (u < 0.0f ? -0.5f : 0.5f));
+  return k == -1 ? kKm1 : k < 0 ? kKm2m3 : k < 23 ? kK3to22 : k <= 56 ? kK23to56 : kK57to63;
+}
+
+// The tanh kernel gives std::tanh's bits (glibc's tanhf) on every ISA, in every branch of
+// its algorithm: every 1024th float bit pattern, a dense window of ulps around each of the
+// branches' edges, uniform values of the whole range of |x| < 22 and the special values.
+// (benchmarks/check_tanh compares all 2^32.)
+TEST(Simd, TanhHasTheBitsOfGlibc) {
+  std::vector<float> x;
+  for (uint64_t b = 37; b < (uint64_t{1} << 32); b += 1024) x.push_back(from_bits(uint32_t(b)));
+  // The edges as |x|: 2^-55; 2^-26 (|u| = 2^-25); |u| = ln2 / 2, 3 ln2 / 2; k = -2 | -3 (|u|
+  // = 2.5 ln2); 1; k = 22 | 23, 56 | 57; 22.
+  const double ln2 = std::log(2.0);
+  for (double edge : {std::ldexp(1.0, -55), std::ldexp(1.0, -26), ln2 / 4, 0.75 * ln2, 1.25 * ln2,
+                      1.0, 11.25 * ln2, 28.25 * ln2, 22.0})
+    for (float sign : {1.0f, -1.0f}) {
+      const uint32_t mid = to_bits(static_cast<float>(edge));
+      for (uint32_t b = mid - 20000; b <= mid + 20000; ++b) x.push_back(sign * from_bits(b));
+    }
+  Rng rng(14);
+  for (int i = 0; i < 1'000'000; ++i) x.push_back(static_cast<float>(rng.uniform(-22.5, 22.5)));
+  for (uint32_t b : {0x00000000u, 0x80000000u, 0x00000001u, 0x807fffffu, 0x00400000u, 0x7f7fffffu,
+                     0x7f800000u, 0xff800000u, 0x7fc00000u, 0xffc00001u, 0x7f800001u, 0xff812345u})
+    x.push_back(from_bits(b));
+  x.push_back(0.5f);  // an odd count: the kernels' vector tails too
+  ASSERT_NE(x.size() % 16, 0u);
+  int count[kBranches] = {};
+  for (float v : x) ++count[tanh_branch(v)];
+  for (int c = 0; c < kBranches; ++c) EXPECT_GE(count[c], c <= kZero ? 2 : 1000) << "branch " << c;
+  std::vector<float> ref(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) ref[i] = std::tanh(x[i]);
+  std::vector<Isa> isas = vector_isas();
+  isas.push_back(Isa::plain);
+  for (Isa isa : isas) {
+    std::vector<float> y = x;  // in place, as the forward calls it
+    simd::kernels(isa).tanh(static_cast<int64_t>(y.size()), y.data(), y.data());
+    int64_t differ = 0;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (to_bits(y[i]) != to_bits(ref[i]) && !(std::isnan(y[i]) && std::isnan(ref[i])) &&
+          differ++ < 5)
+        ADD_FAILURE() << simd::isa_name(isa) << ": tanh(" << std::hexfloat << x[i] << ") = " << y[i]
+                      << ", std::tanh " << ref[i] << " (branch " << tanh_branch(x[i]) << ")";
+    EXPECT_EQ(differ, 0) << simd::isa_name(isa) << " of " << x.size();
+    for (int n : {1, 5, 17}) {  // short calls (acting: 1 row), in another buffer
+      std::vector<float> out(n);
+      simd::kernels(isa).tanh(n, x.data() + 1000, out.data());
+      EXPECT_TRUE(same_bits(out, std::vector<float>(ref.begin() + 1000, ref.begin() + 1000 + n)));
+    }
+  }
 }
 
 }  // namespace
