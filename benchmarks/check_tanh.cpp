@@ -3,7 +3,7 @@
 // std::tanh on the actor's output, so it must give the same bits everywhere. NaNs count as
 // equal when both are NaN (their payloads are compared too, and reported). Exits 1 on any
 // difference.
-//   build/benchmarks/check_tanh      (about 2 minutes on this machine, one core)
+//   build/benchmarks/check_tanh [ISA ...]  (plain, avx2, avx512; default all: ~2 min, one core)
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -37,10 +37,13 @@ double since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
   std::vector<Result> results;
   for (simd::Isa isa : {simd::Isa::avx512, simd::Isa::avx2, simd::Isa::plain}) try {
-      results.push_back({isa, &simd::kernels(isa)});
+      bool asked = argc == 1;
+      for (int a = 1; a < argc; ++a)
+        asked = asked || std::strcmp(argv[a], simd::isa_name(isa)) == 0;
+      if (asked) results.push_back({isa, &simd::kernels(isa)});
     } catch (const std::runtime_error&) {
       std::printf("this CPU lacks %s: not checked\n", simd::isa_name(isa));
     }
