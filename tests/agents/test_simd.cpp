@@ -276,7 +276,8 @@ TanhBranch tanh_branch(float x) {
 // The tanh kernel gives std::tanh's bits (glibc's tanhf) on every ISA, in every branch of
 // its algorithm: every 1024th float bit pattern, a dense window of ulps around each of the
 // branches' edges, uniform values of the whole range of |x| < 22 and the special values.
-// (benchmarks/check_tanh compares all 2^32.)
+// (benchmarks/check_tanh compares all 2^32.) On a libc whose tanhf is another algorithm this
+// fails: the kernel keeps glibc 2.36's bits, std::tanh (the blas path's) would not have them.
 TEST(Simd, TanhHasTheBitsOfGlibc) {
   std::vector<float> x;
   for (uint64_t b = 37; b < (uint64_t{1} << 32); b += 1024) x.push_back(from_bits(uint32_t(b)));
