@@ -31,6 +31,16 @@ int run(const std::string& args, std::string* out = nullptr) {
   return o.code;
 }
 
+// The ConfigError that expanding the sweep file gives ("no error" if none).
+std::string expansion_error(const std::string& sweep, const fs::path& out) {
+  try {
+    expand_sweep(load_sweep(sweep), sweep, out.string(), {});
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
 TEST(Sweep, ExpandsExperimentsGridAndSeedsWithStableIds) {
   const fs::path d = scratch("expand");
   write_file(d / "td3_valve1.yaml", "env: {valve: valve1}\nagent: {type: td3}\n");
@@ -101,15 +111,10 @@ TEST(Sweep, RunsAreLabelledByExperimentAndGridAndSharedRowsAreRefused) {
   write_file(d / "pirl_b.yaml", "env: {valve: valve1}\nagent: {type: pirl}\n");
   const std::string shared = write_file(
       d / "shared.yaml", "name: s\nexperiments: [pirl_a.yaml, pirl_b.yaml]\nseeds: [0]\n");
-  try {
-    expand_sweep(load_sweep(shared), shared, (d / "out").string(), {});
-    ADD_FAILURE() << "no error";
-  } catch (const ConfigError& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find("pirl_a.yaml and "), std::string::npos) << what;
-    EXPECT_NE(what.find("labelled 'pirl' on valve1 (seed 0)"), std::string::npos) << what;
-    EXPECT_NE(what.find("`label:`"), std::string::npos) << what;
-  }
+  const std::string what = expansion_error(shared, d / "out");
+  EXPECT_NE(what.find("pirl_a.yaml and "), std::string::npos) << what;
+  EXPECT_NE(what.find("labelled 'pirl' on valve1 (seed 0)"), std::string::npos) << what;
+  EXPECT_NE(what.find("`label:`"), std::string::npos) << what;
   // Another valve is another row: no clash.
   write_file(d / "pirl_c.yaml", "env: {valve: valve2}\nagent: {type: pirl}\n");
   const std::string valves = write_file(
@@ -326,15 +331,10 @@ TEST(Sweep, BatchSeedsRefusesAnAgentThatDoesNotBatch) {
   write_file(d / "sac.yaml", "name: sac\nenv: {valve: valve1}\nagent: {type: sac}\n");
   const std::string s = write_file(
       d / "s.yaml", "name: s\nbatch_seeds: true\nexperiments: [sac.yaml]\nseeds: [0, 1]\n");
-  try {
-    expand_sweep(load_sweep(s), s, (d / "out").string(), {});
-    ADD_FAILURE() << "no error";
-  } catch (const ConfigError& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find(s + ": key 'batch_seeds': "), std::string::npos) << what;
-    EXPECT_NE(what.find("agent 'sac' does not train on the fast TD3 networks"), std::string::npos)
-        << what;
-  }
+  const std::string what = expansion_error(s, d / "out");
+  EXPECT_NE(what.find(s + ": key 'batch_seeds': "), std::string::npos) << what;
+  EXPECT_NE(what.find("agent 'sac' does not train on the fast TD3 networks"), std::string::npos)
+      << what;
   write_file(d / "td3.yaml", "name: td3\nenv: {valve: valve1}\nagent: {type: td3}\n");
   const std::string ok = write_file(
       d / "ok.yaml", "name: ok\nbatch_seeds: true\nexperiments: [td3.yaml]\nseeds: [0, 1]\n");
