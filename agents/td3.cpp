@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <stdexcept>
 
 #include "agents/guided.h"
 #include "agents/serialize.h"
@@ -63,6 +64,9 @@ Td3Agent::~Td3Agent() = default;
 const char* Td3Agent::backend() const { return nets_->path(); }
 
 double Td3Agent::act(const Observation& x, bool explore) {
+  if (static_cast<int>(x.size()) != obs_)  // would read past it, or act on a truncated state
+    throw std::invalid_argument(fmt::format(
+        "Td3Agent::act: an observation of {} entries; this agent observes {}", x.size(), obs_));
   float a;
   if (explore && env_steps_ < config_.learning_starts && critic_warmup_ == 0) {
     a = static_cast<float>(rng_.uniform(-1.0, 1.0));  // uniform over the searched range

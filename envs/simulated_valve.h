@@ -20,6 +20,7 @@ class SimulatedValve : public ValveBackend {
   void restart() override { state_ = plant_.rest_state(); }
   void rest() override { state_.pwm = 0.0; }
   std::string describe() const override { return "simulated " + valve_.name; }
+  std::optional<double> supply_scale() const override { return state_.supply_scale; }
 
   const PlantState& state() const { return state_; }
   void set_state(const PlantState& s) { state_ = s; }

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -58,6 +59,10 @@ class ValveBackend {
   virtual void restart() {}
   virtual double period_s() const { return 0.05; }
   virtual std::string describe() const = 0;
+  // This episode's motor supply over the valve's nominal, where the backend knows it (an ECU
+  // reads its battery voltage; the simulator draws it per episode): the env's `observe_supply`.
+  // The bench has no supply input.
+  virtual std::optional<double> supply_scale() const { return std::nullopt; }
 
  private:
   std::string last_error_;

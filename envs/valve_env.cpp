@@ -19,6 +19,12 @@ ValveEnv::ValveEnv(const EnvConfig& config, const ValveParams& valve,
   schedule_ = make_schedule(config_.schedule, ctx);
   spec_.name = backend_->describe();
   spec_.observation_names = valve_observation_names();
+  if (config_.observe_supply) {
+    if (!backend_->supply_scale())
+      throw ConfigError("key 'env.observe_supply': " + backend_->describe() +
+                        " does not measure its supply (only simulated valves do)");
+    spec_.observation_names.push_back("supply");
+  }
   spec_.control = range_;
   spec_.period_s = backend_->period_s();
   spec_.max_episode_steps = config_.episode_steps;
@@ -77,7 +83,13 @@ Observation ValveEnv::reset(std::optional<uint64_t> seed) {
   reference_ = schedule_->reference(0, reference_rng_);
   observed_angle_ = sensor_angle_ + config_.noise.output_std * noise_rng_.normal();
   previous_observed_angle_ = observed_angle_;
-  return {reference_, previous_observed_angle_, observed_angle_, previous_control_};
+  return observation();
+}
+
+Observation ValveEnv::observation() const {
+  Observation x = {reference_, previous_observed_angle_, observed_angle_, previous_control_};
+  if (config_.observe_supply) x.push_back(*backend_->supply_scale());
+  return x;
 }
 
 StepResult ValveEnv::step(double control) {
@@ -110,7 +122,7 @@ StepResult ValveEnv::step(double control) {
   info.reference = reference_;
   reference_ = schedule_->reference(t_, reference_rng_);
 
-  r.observation = {reference_, previous_observed_angle_, observed_angle_, previous_control_};
+  r.observation = observation();
   r.truncated = t_ >= config_.episode_steps;
   r.terminated = false;  // the valve has no terminal states
   info.step = t_;

@@ -54,6 +54,9 @@ struct EnvConfig {
   std::string initial = "random";
   int settle_steps = 20;
   NoiseConfig noise;
+  // The episode's supply over the valve's nominal as a fifth observation entry, "supply" (what
+  // an ECU's battery-voltage input gives it; envs/valves/*_vehicle.yaml draw it per episode).
+  bool observe_supply = false;
   YAML::Node hardware;  // the bench's options (port, baud, ...), read by the hardware env
   std::string port;     // shorthand for hardware.port: env: {type: hardware, port: /dev/ttyACM0}
 
@@ -68,6 +71,9 @@ struct EnvConfig {
     v("initial", initial, "episode start", OneOf{"rest", "random", "continue"});
     v("settle_steps", settle_steps, "steps to settle before an episode", Range{0, 10000});
     v("noise", noise, "noise injected by the task");
+    v("observe_supply", observe_supply,
+      "append the episode's motor supply / the valve's nominal to the observation (\"supply\"; "
+      "simulated valves only: the bench has no supply input)");
     v("hardware", hardware, "bench options (hardware env only)");
     v("port", port, "bench serial device, shorthand for hardware.port (hardware env only)");
   }
@@ -109,6 +115,7 @@ class ValveEnv : public Env {
 
  private:
   void settle(double pwm);
+  Observation observation() const;
 
   EnvConfig config_;
   ValveParams valve_;

@@ -1,4 +1,6 @@
 // valverl eval: runs a controller on a valve and prints the paper's metric (section V).
+#include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -148,8 +150,25 @@ int run_eval(int argc, char** argv) {
   const uint64_t seed = r["seed"].as<uint64_t>();
 
   std::string source;
-  const EnvConfig env_config = env_config_from_options(r, &source);
+  EnvConfig env_config = env_config_from_options(r, &source);
+  // A trained policy's observation is part of it: what its run observed (the supply too, if
+  // it did), whatever valve and schedule this evaluation runs.
+  std::vector<std::string> policy_observes;
+  if (r.count("policy")) {
+    const std::string cfg =
+        (std::filesystem::path(r["policy"].as<std::string>()) / "config.yaml").string();
+    if (!std::filesystem::exists(cfg))
+      throw ConfigError(r["policy"].as<std::string>() + ": not a run directory (no config.yaml)");
+    const auto run = read_config<ExperimentConfig>(load_yaml_file(cfg), cfg);
+    if (run.env && run.env["observe_supply"])
+      env_config.observe_supply = run.env["observe_supply"].as<bool>();
+    policy_observes = make_experiment_env(run, cfg)->spec().observation_names;
+  }
   auto env = make_env(env_config, source);
+  if (r.count("policy") && env->spec().observation_names != policy_observes)
+    throw ConfigError("--policy " + r["policy"].as<std::string>() + ": the policy observes [" +
+                      fmt::format("{}", fmt::join(policy_observes, ", ")) + "], this env [" +
+                      fmt::format("{}", fmt::join(env->spec().observation_names, ", ")) + "]");
   const ValveParams valve = load_valve(env_config.valve);
 
   const std::string controller = r["controller"].as<std::string>();

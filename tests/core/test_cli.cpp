@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "core/run_log.h"
 #include "tests/common/run_cli.h"
 
 namespace {
@@ -39,6 +40,27 @@ TEST(Cli, SetValuesKeepTheirCommas) {
   ASSERT_EQ(o.code, 0) << o.text;
   const YAML::Node config = YAML::LoadFile((dir / "config.yaml").string());
   EXPECT_EQ(config["agent"]["hidden"].as<std::vector<int>>(), (std::vector<int>{16, 8}));
+  std::filesystem::remove_all(dir);
+}
+
+// A policy that observed the supply (env.observe_supply) is evaluated observing it, whatever
+// the valve named on the command line: its evaluation scores what its run's last one did.
+TEST(Cli, EvalOfAPolicyObservesWhatItsRunObserved) {
+  const auto dir = std::filesystem::temp_directory_path() / "valverl_test_cli_supply";
+  std::filesystem::remove_all(dir);
+  Output o = run("train " + std::string(VALVERL_SOURCE_DIR) +
+                 "/experiments/td3_valve1.yaml --episodes 12 --set env.valve=valve1_vehicle "
+                 "--set env.observe_supply=true --set eval.every=12 --set eval.episodes=2 --out " +
+                 dir.string() + " --quiet");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto logged = YAML::LoadFile((dir / "config.yaml").string());
+  ASSERT_TRUE(logged["env"]["observe_supply"].as<bool>());
+  o = run("eval --policy " + dir.string() +
+          " --valve valve1_vehicle --schedule random --episodes 2 --seed 1000 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto j = nlohmann::json::parse(o.text.substr(o.text.find('{')));
+  EXPECT_EQ(j["mse"].get<double>(),
+            valverl::read_column((dir / "run.h5").string(), "tables/eval/mse").back());
   std::filesystem::remove_all(dir);
 }
 

@@ -2,6 +2,7 @@
 
 #include <set>
 
+#include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
 
 namespace valverl {
@@ -124,6 +125,42 @@ TEST(ValveEnv, ObservationCarriesThePreviousAngle) {
     EXPECT_DOUBLE_EQ(r.observation[valve_obs::kPreviousAngle], x[valve_obs::kAngle]);
     x = r.observation;
   }
+}
+
+// observe_supply: the episode's supply over the nominal as a fifth entry, "supply", the same
+// for the whole episode, drawn anew for the next on a vehicle valve; nothing else changes.
+TEST(ValveEnv, ObservingTheSupplyAppendsTheEpisodesSupply) {
+  EnvConfig c = config();
+  c.valve = "valve1_vehicle";
+  auto plain = make_env(c, "test");
+  c.observe_supply = true;
+  auto observed = make_env(c, "test");
+  ASSERT_EQ(observed->spec().observation_names.back(), "supply");
+  ASSERT_EQ(observed->spec().observation_size(), plain->spec().observation_size() + 1);
+  std::set<double> supplies;
+  for (int e = 0; e < 5; ++e) {
+    const auto seed = e == 0 ? std::optional<uint64_t>(8) : std::nullopt;
+    Observation x = observed->reset(seed), y = plain->reset(seed);
+    ASSERT_EQ(x.size(), 5u);
+    const double supply = x.back();
+    EXPECT_GE(supply, 6.0 / 11.0 - 1e-9);  // 6-16 V on 11 V nominal
+    EXPECT_LE(supply, 16.0 / 11.0 + 1e-9);
+    supplies.insert(supply);
+    for (int t = 0; t < 20; ++t) {
+      const StepResult r = observed->step(0.3), q = plain->step(0.3);
+      EXPECT_EQ(r.observation.back(), supply);
+      EXPECT_EQ(std::vector<double>(r.observation.begin(), r.observation.end() - 1), q.observation);
+      EXPECT_EQ(r.cost, q.cost);
+    }
+  }
+  EXPECT_EQ(supplies.size(), 5u);
+  // A backend that does not know its supply (the bench) cannot observe it.
+  struct NoSupply : SimulatedValve {
+    using SimulatedValve::SimulatedValve;
+    std::optional<double> supply_scale() const override { return std::nullopt; }
+  };
+  const ValveParams v = load_valve("valve1");
+  EXPECT_THROW(ValveEnv(c, v, std::make_unique<NoSupply>(v)), ConfigError);
 }
 
 TEST(ValveEnv, UnknownValveOrEnvTypeIsAClearError) {
