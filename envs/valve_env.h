@@ -8,6 +8,7 @@
 //               injected output noise (the noise disturbs what the controller sees, not
 //               what the valve does)
 //   observation [alpha_ref_t, alpha~_{t-1}, alpha~_t, u_{t-1}], alpha~ = alpha + N(0, s_out)
+//               (then the episode's supply / nominal with observe_supply)
 //   applied PWM clamp_U(clamp_U(u) + N(0, s_ctl)); a commanded u outside U is counted
 #pragma once
 
