@@ -14,8 +14,10 @@ PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std:
   return design_pi(m, c.zeta, c.rise_time_s).gains;
 }
 
-PiLayout PiLayout::from(const EnvSpec& spec, const std::string& who) {
+PiLayout PiLayout::from(const EnvSpec& spec, const std::string& who, bool supply) {
   PiLayout l;
+  if (supply)
+    l.supply = spec.index("supply", who + " (supply_compensation: set env.observe_supply)");
   l.reference = spec.index("reference", who);
   l.previous_angle = spec.index("previous_angle", who);
   l.angle = spec.index("angle", who);
@@ -27,6 +29,13 @@ void PiGuide::control_batch(const float* x, int n, int observation_size, float* 
   const float r0 = static_cast<float>(g_.r0), r1 = static_cast<float>(g_.r1);
   const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
   for (int i = 0; i < n; ++i, x += observation_size) {
+    if (at_.supply >= 0) {  // control()'s arithmetic, in float
+      const float du =
+          -r0 * x[at_.angle] - r1 * x[at_.previous_angle] + (r0 + r1) * x[at_.reference];
+      const float u = x[at_.previous_control] + du / x[at_.supply];
+      out[i] = u < lo ? lo : (u > hi ? hi : u);
+      continue;
+    }
     const float u = x[at_.previous_control] - r0 * x[at_.angle] - r1 * x[at_.previous_angle] +
                     (r0 + r1) * x[at_.reference];
     out[i] = u < lo ? lo : (u > hi ? hi : u);
@@ -34,7 +43,8 @@ void PiGuide::control_batch(const float* x, int n, int observation_size, float* 
 }
 
 std::string PiGuide::describe() const {
-  return fmt::format("pi(r0={:.4f}, r1={:.4f})", g_.r0, g_.r1);
+  return fmt::format("pi(r0={:.4f}, r1={:.4f}{})", g_.r0, g_.r1,
+                     at_.supply >= 0 ? ", supply-compensated" : "");
 }
 
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
@@ -48,9 +58,9 @@ VALVERL_REGISTER_CONFIG(GuideRegistry, "pi", PiGuideConfig,
                         [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
                           const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
                           const std::string who = ctx.file + ": guide '" + c.type + "'";
-                          return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.spec, who),
-                                                           ctx.spec.control,
-                                                           PiLayout::from(ctx.spec, who));
+                          return std::make_unique<PiGuide>(
+                              resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
+                              PiLayout::from(ctx.spec, who, c.supply_compensation));
                         });
 
 }  // namespace valverl

@@ -2,6 +2,10 @@
 //   u_t = clamp_U(u_{t-1} - r0 alpha_t - r1 alpha_{t-1} + (r0 + r1) alpha_ref_t).
 // Anti-windup comes with the form: u_{t-1} is the clamped control the loop applied, so the
 // integral cannot run away while the output saturates.
+// supply_compensation: the increment divided by the observed supply s (the env's "supply",
+// env.observe_supply: the episode's supply over the nominal), so that the loop's gain in volts
+// stays the nominal one whatever the battery gives; s is constant in an episode, and a duty of
+// u at s drives what u s does at the nominal supply.
 #pragma once
 
 #include <string>
@@ -20,6 +24,7 @@ struct PiGuideConfig {
   double r1 = 0.0;
   double zeta = 1.0;         // damping ratio for `design`
   double rise_time_s = 0.8;  // 10-90 % rise time for `design`
+  bool supply_compensation = false;
 
   template <class V>
   void visit(V& v) {
@@ -29,6 +34,8 @@ struct PiGuideConfig {
     v("r1", r1, "PI gain r1 (manual)", Range{-100.0, 100.0});
     v("zeta", zeta, "damping ratio (design)", Range{0.1, 5.0});
     v("rise_time_s", rise_time_s, "rise time [s] (design)", Range{0.05, 20.0});
+    v("supply_compensation", supply_compensation,
+      "divide the PI's increment by the observed supply (needs env.observe_supply)");
   }
 };
 
@@ -40,7 +47,8 @@ PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std:
 // name from the env's spec; the default is the valve's layout.
 struct PiLayout {
   int reference = 0, previous_angle = 1, angle = 2, previous_control = 3;
-  static PiLayout from(const EnvSpec& spec, const std::string& who);
+  int supply = -1;  // supply_compensation: the observed supply's entry; -1: none
+  static PiLayout from(const EnvSpec& spec, const std::string& who, bool supply = false);
 };
 
 class PiGuide : public Guide {
@@ -48,6 +56,11 @@ class PiGuide : public Guide {
   PiGuide(const PiGains& gains, const ControlRange& range, const PiLayout& layout = {})
       : g_(gains), range_(range), at_(layout) {}
   double control(const Observation& x) const override {
+    if (at_.supply >= 0) {
+      const double du = -g_.r0 * x[at_.angle] - g_.r1 * x[at_.previous_angle] +
+                        (g_.r0 + g_.r1) * x[at_.reference];
+      return range_.clamp(x[at_.previous_control] + du / x[at_.supply]);
+    }
     return range_.clamp(x[at_.previous_control] - g_.r0 * x[at_.angle] -
                         g_.r1 * x[at_.previous_angle] + (g_.r0 + g_.r1) * x[at_.reference]);
   }

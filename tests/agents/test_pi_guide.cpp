@@ -55,6 +55,32 @@ TEST(PiGuide, BatchEqualsScalar) {
     EXPECT_NEAR(out[i], pi.control(Observation(xs + 4 * i, xs + 4 * i + 4)), 1e-6);
 }
 
+// supply_compensation: the increment over the observed supply (env.observe_supply), the same
+// in batches; without the supply in the observation it is a ConfigError saying what to set.
+TEST(PiGuide, SupplyCompensationDividesTheIncrementByTheSupply) {
+  EnvConfig env;
+  env.valve = "valve1_vehicle";
+  env.observe_supply = true;
+  const EnvSpec spec = valve_spec(load_valve("valve1_vehicle"), env);
+  const auto plain = make_guide({parse_yaml("{type: pi}", "e.yaml"), "e.yaml", "guide", spec});
+  const auto comp = make_guide(
+      {parse_yaml("{type: pi, supply_compensation: true}", "e.yaml"), "e.yaml", "guide", spec});
+  const Observation x{0.5, 0.62, 0.6, 0.3, 1.25};
+  const double du = plain->control(x) - 0.3;
+  EXPECT_NEAR(comp->control(x), 0.3 + du / 1.25, 1e-12);
+  EXPECT_EQ(plain->control(x), plain->control({0.5, 0.62, 0.6, 0.3, 0.7}));  // supply unread
+  const float xs[5] = {0.5f, 0.62f, 0.6f, 0.3f, 1.25f};
+  float out = 0.0f;
+  comp->control_batch(xs, 1, 5, &out);
+  EXPECT_NEAR(out, comp->control(x), 1e-6);
+  try {
+    make_guide(context("{type: pi, supply_compensation: true}", "valve1_vehicle"));
+    ADD_FAILURE() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("observe_supply"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PiGuide, GainsFromPresetDesignOrManual) {
   auto preset = make_guide(context("{type: pi}", "valve2"));
   EXPECT_EQ(dynamic_cast<PiGuide&>(*preset).gains().r0, -1.31);
