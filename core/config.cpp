@@ -94,15 +94,15 @@ YAML::Node with_base(const YAML::Node& root, const std::string& file, const Base
   if (g_base_depth >= kMaxBaseDepth)
     throw ConfigError(file + ": key 'base': more than " + std::to_string(kMaxBaseDepth) +
                       " files deep (does a base name this file again?)");
-  ++g_base_depth;
+  struct Deeper {  // one level while the base loads, however it ends
+    Deeper() { ++g_base_depth; }
+    ~Deeper() { --g_base_depth; }
+  };
   YAML::Node base;
-  try {
+  {
+    const Deeper deeper;
     base = load(b.Scalar(), file);
-  } catch (...) {
-    --g_base_depth;
-    throw;
   }
-  --g_base_depth;
   if (base && !base.IsNull() && !base.IsMap())
     throw ConfigError(file + ": key 'base': " + b.Scalar() + " is not a mapping of keys");
   YAML::Node own = YAML::Clone(root);
@@ -110,18 +110,23 @@ YAML::Node with_base(const YAML::Node& root, const std::string& file, const Base
   return merge_yaml(base, own);
 }
 
-YAML::Node load_yaml_file(const std::string& path) {
+std::string read_text_file(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw ConfigError(path + ": cannot open the file");
   std::stringstream text;
   text << in.rdbuf();
-  return with_base(
-      parse_yaml(text.str(), path), path, [](const std::string& base, const std::string& file) {
-        const std::filesystem::path p = std::filesystem::path(file).parent_path() / base;
-        if (!std::filesystem::exists(p))
-          throw ConfigError(file + ": key 'base': " + p.string() + " does not exist");
-        return load_yaml_file(p.string());
-      });
+  return text.str();
+}
+
+YAML::Node load_yaml_file(const std::string& path) {
+  return with_base(parse_yaml(read_text_file(path), path), path,
+                   [](const std::string& base, const std::string& file) {
+                     const std::filesystem::path p =
+                         std::filesystem::path(file).parent_path() / base;
+                     if (!std::filesystem::exists(p))
+                       throw ConfigError(file + ": key 'base': " + p.string() + " does not exist");
+                     return load_yaml_file(p.string());
+                   });
 }
 
 void apply_overrides(YAML::Node& root, const std::vector<std::string>& assignments) {

@@ -210,6 +210,8 @@ std::vector<DocCollector::Row> document_config(T value, const std::string& prefi
 
 // Parses YAML text; a syntax error becomes a ConfigError naming `file` and the line.
 YAML::Node parse_yaml(const std::string& text, const std::string& file);
+// A file's text; a missing or unreadable file is a ConfigError.
+std::string read_text_file(const std::string& path);
 // Reads and parses a file; a missing or unreadable file is a ConfigError. A top-level
 // `base: OTHER.yaml` (a path relative to the file) is resolved: see with_base.
 YAML::Node load_yaml_file(const std::string& path);

@@ -87,9 +87,11 @@ Observation ValveEnv::reset(std::optional<uint64_t> seed) {
 }
 
 Observation ValveEnv::observation() const {
-  Observation x = {reference_, previous_observed_angle_, observed_angle_, previous_control_};
-  if (config_.observe_supply) x.push_back(*backend_->supply_scale());
-  return x;
+  if (!config_.observe_supply)
+    return {reference_, previous_observed_angle_, observed_angle_, previous_control_};
+  // One allocation a step, as without the supply (a push_back would grow the vector again).
+  return {reference_, previous_observed_angle_, observed_angle_, previous_control_,
+          *backend_->supply_scale()};
 }
 
 StepResult ValveEnv::step(double control) {

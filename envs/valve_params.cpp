@@ -1,8 +1,6 @@
 #include "envs/valve_params.h"
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "envs/embedded_valves.h"
 
@@ -50,11 +48,7 @@ ValveParams load_valve(const std::string& name_or_path) {
   auto it = table.find(name_or_path);
   if (it != table.end()) return parse_valve(it->second, "envs/valves/" + name_or_path + ".yaml");
   if (std::filesystem::exists(name_or_path)) {
-    std::ifstream in(name_or_path);
-    std::stringstream text;
-    text << in.rdbuf();
-    if (!in) throw ConfigError(name_or_path + ": cannot read the file");
-    return parse_valve(text.str(), name_or_path);
+    return parse_valve(read_text_file(name_or_path), name_or_path);
   }
   std::string known;
   for (const auto& kv : table) known += (known.empty() ? "" : ", ") + kv.first;

@@ -10,11 +10,15 @@
 
 namespace valverl {
 
+std::string agent_name(const YAML::Node& agent) {
+  if (!agent || !agent.IsMap() || !agent["type"]) return "?";
+  std::string name = agent["type"].as<std::string>();
+  if (agent["base"]) name += "_" + agent["base"].as<std::string>();
+  return name;
+}
+
 std::string experiment_label(const ExperimentConfig& c) {
-  if (!c.label.empty()) return c.label;
-  std::string agent = c.agent["type"].as<std::string>();
-  if (c.agent["base"]) agent += "_" + c.agent["base"].as<std::string>();
-  return agent;
+  return c.label.empty() ? agent_name(c.agent) : c.label;
 }
 
 std::string run_label(const std::string& label, const std::string& name) {
@@ -27,9 +31,7 @@ GuidedRun read_guided_run(const std::string& h5) {
   r.path = h5;
   const YAML::Node root = parse_yaml(read_string_dataset(h5, "config"), h5);
   const auto c = read_config<ExperimentConfig>(root, h5);
-  r.agent = c.agent["type"].as<std::string>();
-  // PAG names its base learner, as the sweep's tags do (pag_sac, pag_td3).
-  if (c.agent["base"]) r.agent += "_" + c.agent["base"].as<std::string>();
+  r.agent = agent_name(c.agent);
   r.valve = c.env && c.env["valve"] ? c.env["valve"].as<std::string>() : "valve1";
   r.label = run_label(experiment_label(c), c.name);
   r.seed = c.seed;

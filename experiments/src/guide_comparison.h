@@ -13,6 +13,8 @@
 // experiment_guide).
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -34,8 +36,10 @@ struct GuidedRun {
 // Reads a run and evaluates its guide on the run's references.
 GuidedRun read_guided_run(const std::string& run_h5);
 
-// An experiment's label in a study's tables: its `label`, else the agent's type (PAG with its
-// base learner: pag_sac, pag_td3).
+// The agent an experiment's `agent:` section names: its type, PAG with its base learner
+// (pag_sac, pag_td3: different rows of a study); "?" without a type.
+std::string agent_name(const YAML::Node& agent);
+// An experiment's label in a study's tables: its `label`, else agent_name.
 std::string experiment_label(const ExperimentConfig& c);
 // The label a sweep gives a run: the experiment's label, or "label:variant" when its name is
 // "<experiment>__<variant>" (sweep variants).

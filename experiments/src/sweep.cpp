@@ -8,6 +8,7 @@
 #include "core/config.h"
 #include "core/lockstep.h"
 #include "core/trainer.h"
+#include "experiments/src/guide_comparison.h"
 
 namespace fs = std::filesystem;
 
@@ -182,10 +183,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           YAML::Node root = load_yaml_file(exp.string());
           apply_overrides(root, sets);
           const std::string valve = node_or(root, "env", "valve", "valve1");
-          // PAG names its base learner: PAG over SAC and over TD3 are different rows of a study.
-          std::string agent = node_or(root, "agent", "type", "?");
-          if (root["agent"] && root["agent"]["base"])
-            agent += "_" + root["agent"]["base"].as<std::string>();
+          const std::string agent = agent_name(root["agent"]);
           // The runs' row in valverl stats, report and curves: the experiment's label (else the
           // agent), with the grid's values other than the valve (a grid over agent.tau is as
           // many rows as values, not one pooled row). The run's config carries it, so that
