@@ -377,14 +377,15 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   return result;
 }
 
-std::shared_ptr<Agent> load_agent(const std::string& run_dir) {
+std::shared_ptr<Agent> load_agent(const std::string& run_dir, EnvSpec* spec) {
   const fs::path dir = run_dir;
   const fs::path cfg = dir / "config.yaml";
   if (!fs::exists(cfg)) throw ConfigError(run_dir + ": not a run directory (no config.yaml)");
   const YAML::Node root = load_yaml_file(cfg.string());
   const auto c = read_config<ExperimentConfig>(root, cfg.string());
-  std::shared_ptr<Agent> agent =
-      make_experiment_agent(c, cfg.string(), make_experiment_env(c, cfg.string())->spec());
+  const EnvSpec built_for = make_experiment_env(c, cfg.string())->spec();
+  if (spec) *spec = built_for;
+  std::shared_ptr<Agent> agent = make_experiment_agent(c, cfg.string(), built_for);
   const fs::path policy = dir / "policy.pt";
   if (!fs::exists(policy))
     throw ConfigError(run_dir +

@@ -129,8 +129,9 @@ std::vector<double> guide_training_costs(const ExperimentConfig& c, const std::s
 
 // The trained policy of a run directory (deterministic: no exploration).
 PolicyFn load_policy(const std::string& run_dir);
-// The agent behind it, e.g. to describe() it.
-std::shared_ptr<Agent> load_agent(const std::string& run_dir);
+// The agent behind it, e.g. to describe() it; `spec`, if given: the spec of the env it was
+// built for (what it observes).
+std::shared_ptr<Agent> load_agent(const std::string& run_dir, EnvSpec* spec = nullptr);
 
 // The seed of training episode k of a run: every episode starts from its own seed, so a
 // resumed run meets the same references and valve randomness as an uninterrupted one.

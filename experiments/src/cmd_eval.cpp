@@ -3,6 +3,7 @@
 #include <fmt/ranges.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -153,16 +154,16 @@ int run_eval(int argc, char** argv) {
   EnvConfig env_config = env_config_from_options(r, &source);
   // A trained policy's observation is part of it: what its run observed (the supply too, if
   // it did), whatever valve and schedule this evaluation runs.
+  std::shared_ptr<Agent> agent;
   std::vector<std::string> policy_observes;
   if (r.count("policy")) {
-    const std::string cfg =
-        (std::filesystem::path(r["policy"].as<std::string>()) / "config.yaml").string();
-    if (!std::filesystem::exists(cfg))
-      throw ConfigError(r["policy"].as<std::string>() + ": not a run directory (no config.yaml)");
-    const auto run = read_config<ExperimentConfig>(load_yaml_file(cfg), cfg);
-    if (run.env && run.env["observe_supply"])
-      env_config.observe_supply = run.env["observe_supply"].as<bool>();
-    policy_observes = make_experiment_env(run, cfg)->spec().observation_names;
+    use_single_thread();
+    EnvSpec built_for;
+    agent = load_agent(r["policy"].as<std::string>(), &built_for);
+    policy_observes = built_for.observation_names;
+    if (std::find(policy_observes.begin(), policy_observes.end(), "supply") !=
+        policy_observes.end())
+      env_config.observe_supply = true;
   }
   auto env = make_env(env_config, source);
   if (r.count("policy") && env->spec().observation_names != policy_observes)
@@ -221,9 +222,7 @@ int run_eval(int argc, char** argv) {
       guide_node["r1"] = r["r1"].as<double>();
     }
   }
-  if (r.count("policy")) {
-    use_single_thread();
-    const std::shared_ptr<Agent> agent = load_agent(r["policy"].as<std::string>());
+  if (agent) {
     policy = [agent](const Observation& x) { return agent->act(x, false); };
     described = agent->describe();
     guide_node = YAML::Node(YAML::NodeType::Map);
