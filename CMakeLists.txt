@@ -37,12 +37,17 @@ find_package(Torch REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-include_directories(${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
-
+# One library per layer, each linking only the layers below it (cmake/valverl_layer.cmake,
+# docs/architecture.md): no include directory is global.
+include(cmake/valverl_layer.cmake)
+# The board's logic and protocol: plain C++ headers that build for the host and the AVR.
+valverl_layer(firmware_logic HEADERS firmware)
 add_subdirectory(core)
 add_subdirectory(envs)
 add_subdirectory(agents)
 add_subdirectory(hardware)
+add_subdirectory(study)
+add_subdirectory(export)
 add_subdirectory(firmware)
 add_subdirectory(tools/fil)
 add_subdirectory(experiments)

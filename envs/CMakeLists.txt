@@ -7,7 +7,7 @@ add_custom_command(OUTPUT ${EMBED_OUT}
   DEPENDS ${VALVERL_VALVE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_valves.cmake
   COMMENT "Embedding valve parameter files")
 
+# Plants, envs and reference schedules. No LibTorch.
 file(GLOB VALVERL_ENVS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/schedules/*.cpp)
-add_library(valverl_envs OBJECT ${VALVERL_ENVS_SOURCES} ${EMBED_OUT})
-target_link_libraries(valverl_envs PUBLIC valverl_core)
+valverl_layer(envs HEADERS envs SOURCES ${VALVERL_ENVS_SOURCES} ${EMBED_OUT} LAYERS core)

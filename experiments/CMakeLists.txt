@@ -1,10 +1,10 @@
-# All areas are object libraries gathered into one archive, linked whole, so that no
-# self-registration (agents, guides, envs, commands) is dropped by the linker.
-file(GLOB VALVERL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-list(FILTER VALVERL_CLI_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
-add_library(valverl_cli OBJECT ${VALVERL_CLI_SOURCES})
-target_link_libraries(valverl_cli PUBLIC valverl_agents valverl_hardware cxxopts::cxxopts)
-# The report runs the plotting scripts from the source tree.
+# The CLI: the command registry and the options every command shares (cli/), and the
+# commands (experiments/src/cmd_*.cpp), each a parse, a library call and a print.
+file(GLOB VALVERL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cli/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd_*.cpp)
+valverl_layer(cli HEADERS cli SOURCES ${VALVERL_CLI_SOURCES}
+  LAYERS core envs agents hardware study export LIBRARIES cxxopts::cxxopts)
+# The report and tune-hp run the scripts of the source tree.
 target_compile_definitions(valverl_cli PRIVATE VALVERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 # Sweeps shard over MPI ranks when OpenMPI is there; the build works without it.
 find_package(MPI COMPONENTS C)
@@ -14,12 +14,12 @@ if(MPI_C_FOUND)
   target_link_libraries(valverl_cli PUBLIC MPI::MPI_C)
 endif()
 
+# Every layer's objects in one archive, linked whole, so that no self-registration is dropped
+# (cmake/valverl_layer.cmake). Linking an object library puts its objects into this archive
+# (once: consumers of valverl_lib only inherit the usage requirements).
 add_library(valverl_lib STATIC)
-# Linking an object library puts its objects into this archive (once: consumers of
-# valverl_lib only inherit the usage requirements).
-foreach(area core envs guides agents hardware cli)
-  target_link_libraries(valverl_lib PUBLIC valverl_${area})
-endforeach()
+get_property(VALVERL_OBJECT_LAYERS GLOBAL PROPERTY VALVERL_OBJECT_LAYERS)
+target_link_libraries(valverl_lib PUBLIC ${VALVERL_OBJECT_LAYERS})
 
 add_library(valverl_all INTERFACE)
 target_link_libraries(valverl_all INTERFACE "$<LINK_LIBRARY:WHOLE_ARCHIVE,valverl_lib>")

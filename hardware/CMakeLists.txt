@@ -1,8 +1,5 @@
+# The bench on the host side: the serial link, the serial valve, the board's setup and the
+# policy on board. No LibTorch.
 file(GLOB VALVERL_HARDWARE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-if(VALVERL_HARDWARE_SOURCES)
-  add_library(valverl_hardware OBJECT ${VALVERL_HARDWARE_SOURCES})
-  target_link_libraries(valverl_hardware PUBLIC valverl_envs)
-else()
-  add_library(valverl_hardware INTERFACE)
-  target_link_libraries(valverl_hardware INTERFACE valverl_envs)
-endif()
+valverl_layer(hardware HEADERS hardware SOURCES ${VALVERL_HARDWARE_SOURCES}
+  LAYERS envs firmware_logic)

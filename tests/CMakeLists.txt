@@ -1,6 +1,11 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The tests' shared helpers ("tests/common/...") and what the build tells them
+# (generated/hardware/bench_build.h); the layers' headers come with valverl_all.
+valverl_layer(tests HEADERS tests)
+target_include_directories(valverl_tests INTERFACE ${CMAKE_BINARY_DIR}/generated)
+
 # One binary per area; learning-quality tests are their own binary under the label
 # "learning" so they can be run apart (ctest -L learning / -LE learning).
 function(valverl_test_area area)
@@ -10,7 +15,7 @@ function(valverl_test_area area)
   endif()
   set(target tests_${area})
   add_executable(${target} ${sources})
-  target_link_libraries(${target} PRIVATE valverl_all GTest::gtest GTest::gtest_main)
+  target_link_libraries(${target} PRIVATE valverl_all valverl_tests GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE VALVERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     VALVERL_BINARY_DIR="${CMAKE_BINARY_DIR}")
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
@@ -25,5 +30,7 @@ valverl_test_area(agents)
 # its tests run beside any others, docs/bench.md "Virtual time").
 valverl_test_area(hardware)
 valverl_test_area(fil)
+valverl_test_area(study)
+valverl_test_area(export)
 valverl_test_area(experiments)
 valverl_test_area(learning RUN_SERIAL TRUE)

@@ -12,10 +12,10 @@
 #include <cxxopts.hpp>
 #include <string>
 
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "envs/valve_params.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
-#include "experiments/src/policy_export.h"
+#include "export/policy_export.h"
 #include "hardware/bench_setup.h"
 #include "hardware/onboard.h"
 #include "hardware/serial_valve.h"

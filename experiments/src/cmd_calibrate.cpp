@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "agents/guides/pi_guide.h"
+#include "cli/command.h"
 #include "core/version.h"
 #include "envs/calibration.h"
 #include "envs/valve_params.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

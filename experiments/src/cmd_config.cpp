@@ -14,12 +14,12 @@
 #include "agents/guided.h"
 #include "agents/guides/guide.h"
 #include "agents/networks/network.h"
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/agent.h"
 #include "core/env.h"
 #include "core/schedule.h"
 #include "core/trainer.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

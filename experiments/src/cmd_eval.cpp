@@ -12,13 +12,13 @@
 
 #include "agents/guides/guide.h"
 #include "agents/runtime.h"
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/evaluation.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

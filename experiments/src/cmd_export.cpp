@@ -3,35 +3,12 @@
 // avrdude (--hex: Intel HEX at the model region's flash address).
 #include <cstdio>
 
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
-#include "experiments/src/policy_export.h"
+#include "cli/cli_common.h"
+#include "cli/command.h"
+#include "export/policy_export.h"
 
 namespace valverl {
 namespace {
-
-std::string intel_hex(const std::vector<uint8_t>& bytes, uint32_t base) {
-  std::string out;
-  auto record = [&](uint8_t type, uint16_t addr, const uint8_t* data, uint8_t n) {
-    uint8_t sum = static_cast<uint8_t>(n + (addr >> 8) + (addr & 0xFF) + type);
-    char line[64];
-    std::snprintf(line, sizeof(line), ":%02X%04X%02X", n, addr, type);
-    out += line;
-    for (uint8_t i = 0; i < n; ++i) {
-      std::snprintf(line, sizeof(line), "%02X", data[i]);
-      out += line;
-      sum = static_cast<uint8_t>(sum + data[i]);
-    }
-    std::snprintf(line, sizeof(line), "%02X\n", static_cast<uint8_t>(-sum));
-    out += line;
-  };
-  for (size_t at = 0; at < bytes.size(); at += 16) {
-    const uint8_t n = static_cast<uint8_t>(std::min<size_t>(16, bytes.size() - at));
-    record(0x00, static_cast<uint16_t>(base + at), bytes.data() + at, n);
-  }
-  record(0x01, 0, nullptr, 0);
-  return out;
-}
 
 int run_export(int argc, char** argv) {
   cxxopts::Options options("valverl export",

@@ -1,10 +1,10 @@
 // valverl hysteresis: the staircase test of section II-B (paper Fig. 2).
 #include <cstdio>
 
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/run_log.h"
 #include "envs/procedures.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

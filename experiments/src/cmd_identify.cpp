@@ -1,11 +1,11 @@
 // valverl identify: the PRBS identification of section III-A on a valve (simulated or bench).
 #include <cstdio>
 
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/run_log.h"
 #include "core/statistics.h"
 #include "envs/procedures.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

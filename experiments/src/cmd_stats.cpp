@@ -1,9 +1,9 @@
-// valverl stats: the statistics of a sweep directory (experiments/src/study_stats.h).
+// valverl stats: the statistics of a sweep directory (study/study_stats.h).
 #include <cstdio>
 
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
-#include "experiments/src/study_stats.h"
+#include "cli/cli_common.h"
+#include "cli/command.h"
+#include "study/study_stats.h"
 
 namespace valverl {
 namespace {

@@ -18,13 +18,13 @@
 #include <map>
 
 #include "agents/runtime.h"
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/agent.h"
 #include "core/evaluation.h"
 #include "core/lockstep.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

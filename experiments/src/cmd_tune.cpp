@@ -3,10 +3,10 @@
 #include <string>
 #include <vector>
 
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "core/identification.h"
 #include "envs/valve_params.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {

@@ -3,8 +3,8 @@
 #include <cstring>
 #include <iostream>
 
+#include "cli/command.h"
 #include "core/version.h"
-#include "experiments/src/command.h"
 
 namespace {
 void usage() {

@@ -18,7 +18,7 @@
 //          up to 256 inputs and needs only unsigned 8x8 multiplies (firmware/avr: 10 cycles
 //          per multiply-accumulate); the offset is removed with 128 sum_j h_j
 // tanh is a 257-entry table over [0, 8] (tanh_table.h) with linear interpolation (error
-// < 1e-4). The exporter (experiments/src/policy_export.cpp) writes the format.
+// < 1e-4). The exporter (export/policy_export.cpp) writes the format.
 //
 // Format (little-endian), kHeaderSize bytes of header, then the layers, then a CRC-16:
 //   0  u32 magic "VRPM"           4  u8 version            5  u8 kind (kSpan, kGuided)

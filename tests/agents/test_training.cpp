@@ -213,7 +213,7 @@ TEST(Guides, ScheduledPiIsRegisteredAndDrivesPiRl) {
 
 #include <nlohmann/json.hpp>
 
-#include "experiments/src/command.h"
+#include "cli/command.h"
 
 namespace valverl {
 namespace {

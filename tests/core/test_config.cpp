@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "core/config.h"
+#include "tests/common/error_message.h"
 
 namespace valverl {
 namespace {
@@ -33,12 +34,8 @@ struct Outer {
 };
 
 std::string error_of(const std::string& yaml) {
-  try {
-    read_config<Outer>(parse_yaml(yaml, "exp.yaml"), "exp.yaml");
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::error_message(
+      [&] { read_config<Outer>(parse_yaml(yaml, "exp.yaml"), "exp.yaml"); }, "");
 }
 
 TEST(Config, AbsentKeysKeepDefaults) {

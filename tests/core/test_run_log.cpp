@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "core/run_log.h"
+#include "tests/common/needs.h"
 
 namespace valverl {
 namespace {
@@ -127,8 +128,7 @@ TEST(RunLog, SurvivesSigkillMidEpisode) {
 
 // The schema is what docs/run-format.md says, as h5py reads it.
 TEST(RunLog, ReadableWithH5py) {
-  if (std::system("/usr/bin/python3 -c 'import h5py' 2>/dev/null") != 0)
-    GTEST_SKIP() << "Debian's python3-h5py is not installed";
+  VALVERL_NEEDS("/usr/bin/python3 -c 'import h5py'", "Debian's python3-h5py");
   const std::string path = temp_path("h5py.h5");
   {
     RunLog log = RunLog::create(path, {"a: 1\n", 3, "test"});

@@ -7,6 +7,7 @@
 #include "core/evaluation.h"
 #include "core/trainer.h"
 #include "envs/arx_env.h"
+#include "tests/common/error_message.h"
 
 namespace valverl {
 namespace {
@@ -16,12 +17,7 @@ std::unique_ptr<Env> arx(const std::string& yaml) {
 }
 
 std::string error(const std::string& yaml) {
-  try {
-    arx(yaml);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "(no error)";
+  return testing::error_message([&] { arx(yaml); });
 }
 
 TEST(ArxEnv, PresetsAreThePapersModelsWithTheirPiGains) {

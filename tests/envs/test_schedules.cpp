@@ -11,6 +11,7 @@
 #include <set>
 
 #include "core/schedule.h"
+#include "tests/common/error_message.h"
 
 namespace valverl {
 namespace {
@@ -42,12 +43,7 @@ std::vector<double> episode(const std::string& spec, const ScheduleContext& ctx,
 }
 
 std::string message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "(no ConfigError)";
+  return testing::error_message(f, "(no ConfigError)");
 }
 
 fs::path write_file(const std::string& name, const std::string& text) {

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "tests/common/needs.h"
 #include "tests/common/run_cli.h"
 
 namespace fs = std::filesystem;
@@ -108,11 +109,14 @@ TEST(TuneHp, BadSearchFilesAreNamedErrorsWithNonZeroExit) {
 
 // The shipped search spaces pass the edge checks.
 TEST(TuneHp, ShippedSearchSpacesAreValid) {
+  int checked = 0;
   for (const auto& e : fs::directory_iterator(fs::path(VALVERL_SOURCE_DIR) / "experiments/tune")) {
     SCOPED_TRACE(e.path().string());
     const auto o = valverl::testing::run_valverl("tune-hp " + e.path().string() + " --dry-run");
     EXPECT_EQ(o.code, 0) << o.text;
+    ++checked;
   }
+  EXPECT_GT(checked, 0) << "no search file in experiments/tune";
 }
 
 // Counts the study's trials by state with Optuna itself, from the SQLite file.
@@ -132,11 +136,8 @@ std::string trial_states(const fs::path& db) {
 }
 
 TEST(TuneHp, TinyStudyRecordsCompleteOrPrunedTrialsInSqlite) {
-  if (std::system("/usr/bin/python3 -c 'import optuna, h5py' 2>/dev/null") != 0) {
-    // CI installs python3-optuna (setup.sh); VALVERL_NO_SKIP turns this skip into a failure.
-    if (std::getenv("VALVERL_NO_SKIP")) FAIL() << "Debian's python3-optuna is not installed";
-    GTEST_SKIP() << "Debian's python3-optuna (and python3-h5py) are needed for tune-hp";
-  }
+  VALVERL_NEEDS("/usr/bin/python3 -c 'import optuna, h5py'",
+                "Debian's python3-optuna or python3-h5py (tune-hp's driver)");
   const fs::path d = scratch("study");
   write_file(d / "exp.yaml", kExperiment);
   const std::string file =

@@ -12,12 +12,12 @@
 #include <fstream>
 
 #include "agents/guides/pi_guide.h"
+#include "cli/command.h"
 #include "core/evaluation.h"
 #include "core/identification.h"
 #include "core/run_log.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
-#include "experiments/src/command.h"
 #include "hardware/bench_build.h"
 #include "hardware/bench_setup.h"
 #include "hardware/serial_valve.h"

@@ -16,12 +16,12 @@
 #include <iterator>
 #include <map>
 
+#include "cli/command.h"
 #include "core/evaluation.h"
 #include "core/trainer.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
-#include "experiments/src/command.h"
-#include "experiments/src/policy_export.h"
+#include "export/policy_export.h"
 #include "hardware/bench_build.h"
 #include "hardware/serial_valve.h"
 #include "tests/common/run_cli.h"

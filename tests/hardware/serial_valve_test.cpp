@@ -15,6 +15,7 @@
 
 #include "envs/valve_params.h"
 #include "firmware/protocol/protocol.h"
+#include "tests/common/error_message.h"
 
 namespace valverl {
 namespace {
@@ -111,12 +112,7 @@ HardwareConfig config_for(const FakeBoard& b) {
 }
 
 std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const BackendError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::error_message<BackendError>(f, "");
 }
 
 TEST(SerialValveFaults, AnotherProtocolVersionIsRefused) {

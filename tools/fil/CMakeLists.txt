@@ -11,7 +11,7 @@ if(VALVERL_BUILD_SIMAVR AND VALVERL_FIRMWARE_ELF)
     add_executable(valve_fil valve_fil.cpp)
     target_include_directories(valve_fil PRIVATE ${SIMAVR_INCLUDE_DIR} ${SIMAVR_INCLUDE_DIR}/parts)
     # Both object libraries directly: objects of transitive object libraries are not linked.
-    target_link_libraries(valve_fil PRIVATE valverl_envs valverl_core cxxopts::cxxopts ${SIMAVR_PARTS_LIBRARY}
+    target_link_libraries(valve_fil PRIVATE valverl_envs valverl_core valverl_firmware_logic cxxopts::cxxopts ${SIMAVR_PARTS_LIBRARY}
       ${SIMAVR_LIBRARY} ${ELF_LIBRARY} Threads::Threads util m)
     add_dependencies(valve_fil valverl_firmware)
     set(VALVERL_FIL_EXE $<TARGET_FILE:valve_fil>)

@@ -1,4 +1,4 @@
-#include "experiments/src/guide_comparison.h"
+#include "study/guide_comparison.h"
 
 #include <algorithm>
 #include <cmath>

@@ -61,6 +61,10 @@ ExportReport export_avr(const TrainedActor& actor);
 policy::Input to_board_input(const Observation& x);
 double board_control(const std::vector<uint8_t>& model, const Observation& x);
 
+// `bytes` as Intel HEX records from flash address `base` (16 bytes a record, then the end
+// record): what avrdude writes to the board.
+std::string intel_hex(const std::vector<uint8_t>& bytes, uint32_t base);
+
 void write_file(const std::string& path, const std::vector<uint8_t>& bytes);
 std::vector<uint8_t> read_file(const std::string& path);
 

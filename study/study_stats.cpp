@@ -1,4 +1,4 @@
-#include "experiments/src/study_stats.h"
+#include "study/study_stats.h"
 
 #include <cmath>
 #include <filesystem>
@@ -15,7 +15,7 @@
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
-#include "experiments/src/guide_comparison.h"
+#include "study/guide_comparison.h"
 
 namespace fs = std::filesystem;
 
@@ -163,6 +163,10 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     p["pirl_beats_pi"] = prob("pirl", "pi");
     p["td3_beats_pi"] = prob("td3", "pi");
     p["oracle_beats_pi"] = prob("oracle", "pi");
+    // Every ordered pair of the sweep's rows, whatever their names.
+    for (const auto& x : agents)
+      for (const auto& y : agents)
+        if (x != y) p["beats"][x][y] = prob(x, y);
     // How far from the oracle: mean MSE / oracle MSE, per valve, averaged.
     for (const auto& agent : agents) {
       if (agent == "oracle") continue;

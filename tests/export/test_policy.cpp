@@ -2,15 +2,14 @@
 // exporter's fidelity to the float policy, and on-board mode in the firmware's logic
 // (upload, inference, references, the stale-reference rest, the fallbacks). The real firmware
 // runs the same code in the emulator (tests/fil/onboard_test.cpp).
-#include "firmware/logic/policy.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
-#include "experiments/src/policy_export.h"
+#include "export/policy_export.h"
 #include "firmware/logic/firmware_core.h"
+#include "firmware/logic/policy.h"
 #include "tests/common/recording_hal.h"
 
 namespace valverl {
@@ -49,6 +48,17 @@ TEST(PolicyFormat, TanhTableIsTanh) {
     worst = std::max(worst, std::abs(policy::tanh_q15(zq) / 32768.0 - std::tanh(zq / 4096.0)));
   std::printf("[ measured ] tanh table: max error %.2e\n", worst);
   EXPECT_LT(worst, 1.5e-4);
+}
+
+// Records of 16 bytes from the base address, each with its two's-complement checksum, then
+// the end record (what avrdude reads for the model region at 0x8000).
+TEST(PolicyFormat, IntelHexRecordsCarryAddressAndChecksum) {
+  EXPECT_EQ(intel_hex({0x01, 0x02}, 0x8000), ":0280000001027B\n:00000001FF\n");
+  std::vector<uint8_t> bytes(17, 0xFF);
+  const std::string hex = intel_hex(bytes, 0x8000);
+  EXPECT_EQ(hex.substr(0, 9), ":10800000");
+  EXPECT_NE(hex.find("\n:01801000FF70\n"), std::string::npos) << hex;
+  EXPECT_EQ(hex.substr(hex.size() - 12), ":00000001FF\n");
 }
 
 TEST(PolicyFormat, ExportIsCheckedByCrcShapeAndRange) {

@@ -1,4 +1,4 @@
-#include "experiments/src/command.h"
+#include "cli/command.h"
 
 #include <cxxopts.hpp>
 #include <iostream>

@@ -12,9 +12,11 @@
 #include "core/config.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
-#include "experiments/src/guide_comparison.h"
-#include "experiments/src/study_stats.h"
-#include "experiments/src/sweep.h"
+#include "study/guide_comparison.h"
+#include "study/study_stats.h"
+#include "study/sweep.h"
+#include "tests/common/error_message.h"
+#include "tests/common/needs.h"
 #include "tests/common/run_cli.h"
 
 namespace fs = std::filesystem;
@@ -33,12 +35,8 @@ int run(const std::string& args, std::string* out = nullptr) {
 
 // The ConfigError that expanding the sweep file gives ("no error" if none).
 std::string expansion_error(const std::string& sweep, const fs::path& out) {
-  try {
-    expand_sweep(load_sweep(sweep), sweep, out.string(), {});
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "no error";
+  return testing::error_message([&] { expand_sweep(load_sweep(sweep), sweep, out.string(), {}); },
+                                "no error");
 }
 
 TEST(Sweep, ExpandsExperimentsGridAndSeedsWithStableIds) {
@@ -421,7 +419,7 @@ TEST(Sweep, KilledSweepResumesFromCheckpointsNoRunLostNoneDoneTwice) {
 }
 
 TEST(Sweep, MpiRanksRunEveryJobExactlyOnce) {
-  if (std::system("command -v mpirun > /dev/null 2>&1") != 0) GTEST_SKIP() << "no mpirun";
+  VALVERL_NEEDS("command -v mpirun", "mpirun (Debian's openmpi-bin)");
   const fs::path d = scratch("mpi");
   const std::string sweep = controller_sweep(d);
   const auto o = valverl::testing::run_valverl("sweep " + sweep + " --out " + (d / "o").string(),
@@ -490,8 +488,8 @@ TEST(Stats, EpisodesToThePiUseTheValvesOwnPi) {
 }
 
 TEST(Report, WritesMarkdownTablesAndFiguresOfATinySweep) {
-  if (std::system("/usr/bin/python3 -c 'import h5py, matplotlib' 2>/dev/null") != 0)
-    GTEST_SKIP() << "Debian's python3-h5py and python3-matplotlib are needed for the figures";
+  VALVERL_NEEDS("/usr/bin/python3 -c 'import h5py, matplotlib'",
+                "Debian's python3-h5py or python3-matplotlib (the report's figures)");
   const fs::path d = scratch("report");
   const std::string sweep =
       write_file(d / "s.yaml",
@@ -517,7 +515,7 @@ TEST(Report, WritesMarkdownTablesAndFiguresOfATinySweep) {
   std::ifstream r(readme);
   const std::string text((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
   EXPECT_EQ(text.find("old"), std::string::npos) << text;
-  EXPECT_NE(text.find("Tracking, references changing every 5 s"), std::string::npos) << text;
+  EXPECT_NE(text.find("Evaluation `track5s` (schedule `5s`"), std::string::npos) << text;
   EXPECT_NE(text.find("tail"), std::string::npos);
 }
 

@@ -1,4 +1,4 @@
-#include "experiments/src/cli_common.h"
+#include "cli/cli_common.h"
 
 #include <cstdio>
 #include <fstream>

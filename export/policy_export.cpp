@@ -1,4 +1,4 @@
-#include "experiments/src/policy_export.h"
+#include "export/policy_export.h"
 
 #include <fmt/format.h>
 #include <torch/serialize.h>
@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -391,6 +392,29 @@ std::vector<uint8_t> read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError("cannot read " + path);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+std::string intel_hex(const std::vector<uint8_t>& bytes, uint32_t base) {
+  std::string out;
+  auto record = [&](uint8_t type, uint16_t addr, const uint8_t* data, uint8_t n) {
+    uint8_t sum = static_cast<uint8_t>(n + (addr >> 8) + (addr & 0xFF) + type);
+    char line[64];
+    std::snprintf(line, sizeof(line), ":%02X%04X%02X", n, addr, type);
+    out += line;
+    for (uint8_t i = 0; i < n; ++i) {
+      std::snprintf(line, sizeof(line), "%02X", data[i]);
+      out += line;
+      sum = static_cast<uint8_t>(sum + data[i]);
+    }
+    std::snprintf(line, sizeof(line), "%02X\n", static_cast<uint8_t>(-sum));
+    out += line;
+  };
+  for (size_t at = 0; at < bytes.size(); at += 16) {
+    const uint8_t n = static_cast<uint8_t>(std::min<size_t>(16, bytes.size() - at));
+    record(0x00, static_cast<uint16_t>(base + at), bytes.data() + at, n);
+  }
+  record(0x01, 0, nullptr, 0);
+  return out;
 }
 
 }  // namespace valverl

@@ -1,4 +1,4 @@
-#include "experiments/src/sweep.h"
+#include "study/sweep.h"
 
 #include <filesystem>
 #include <map>
@@ -8,7 +8,7 @@
 #include "core/config.h"
 #include "core/lockstep.h"
 #include "core/trainer.h"
-#include "experiments/src/guide_comparison.h"
+#include "study/guide_comparison.h"
 
 namespace fs = std::filesystem;
 
