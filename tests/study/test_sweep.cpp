@@ -384,10 +384,13 @@ TEST(Sweep, KilledSweepResumesFromCheckpointsNoRunLostNoneDoneTwice) {
   kill(b.pid, SIGKILL);
   int status = 0;
   waitpid(b.pid, &status, 0);
-  // Its workers die with it, at once (they would otherwise race a restarted sweep on the same
-  // runs); left alone they would train for another second or more.
-  for (int i = 0; i < 25 && processes_naming(out.string()) > 0; ++i) usleep(10000);
+  // Its workers die with it (they would otherwise race a restarted sweep on the same runs).
+  // A worker that outlived it would still run after 5 s or have finished its run (its
+  // policy.pt): either fails, however slow the machine is to deliver the signal.
+  for (int i = 0; i < 500 && processes_naming(out.string()) > 0; ++i) usleep(10000);
   EXPECT_EQ(processes_naming(out.string()), 0) << "workers outlived the killed sweep";
+  for (const auto& run : fs::directory_iterator(out / "runs"))
+    EXPECT_FALSE(fs::exists(run.path() / "policy.pt")) << run.path() << " trained on";
   const int interrupted = interrupted_runs(out);
   ASSERT_GE(interrupted, 1);
 
