@@ -1,5 +1,5 @@
-// Simulated env steps per second, single-threaded (issue 2, item 9: target >= 500,000/s so
-// the simulator never limits training). One iteration is one full ValveEnv::step: noise,
+// Simulated env steps per second, single-threaded (target >= 500,000/s so the
+// simulator never limits training). One iteration is one full ValveEnv::step: noise,
 // clamping, 50 internal plant steps of 1 ms, the sensor, the cost and the observation.
 //
 //   ninja -C build benchmarks/bench_env && build/benchmarks/bench_env

@@ -1,5 +1,5 @@
 # Measures the per-evaluation start-up: `valverl sweep benchmarks/eval_startup.yaml --out DIR
-# --jobs 1 [--exec-evals]` under /usr/bin/time, with and without the flag (README, Sweeps).
+# --jobs 1 [--exec-evals]` under /usr/bin/time, with and without the flag (docs/speed.md).
 # The PI on valves 1-3 under the 8 scenarios of 1 episode (the paper study's
 # evaluation jobs, shortened so that the start-up dominates).
 name: evals

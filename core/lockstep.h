@@ -1,5 +1,5 @@
 // Lockstep: several runs (seeds) in one thread, each on its own fiber, whose kernel calls
-// are gathered into one pass over all of them (issue 10, item 3: batched seeds).
+// are gathered into one pass over all of them (`valverl train --seeds ... --batched`).
 //
 //   lockstep::run({[&] { train(seed0...); }, [&] { train(seed1...); }, ...});
 //

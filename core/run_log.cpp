@@ -182,10 +182,6 @@ void RunLog::end_episode(const Row& summary) {
   flush();
 }
 
-void RunLog::discard_episode() {
-  for (auto& b : impl_->step_buffer) b.clear();
-}
-
 void RunLog::append_row(const std::string& name, const Row& row) {
   Impl::Table& t = impl_->table(name, row);
   if (row.size() != t.columns.size())

@@ -58,8 +58,6 @@ class RunLog {
   // Appends one row to table `name` (columns created on first use; a later row must name
   // the same columns). Not flushed until the next end_episode() or flush().
   void append_row(const std::string& name, const Row& row);
-  // Drops buffered steps of an unfinished episode (e.g. after a divergence).
-  void discard_episode();
   void flush();
   // Rows in table `name` (0 if absent): used by resume to check where the log stands.
   int64_t rows(const std::string& name) const;

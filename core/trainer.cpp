@@ -217,7 +217,7 @@ YAML::Node resolved_experiment(const ExperimentConfig& c, const std::string& fil
   n["env"] = env->resolved_config();
   n["agent"] = agent->resolved_config();
   if (!c.guide || c.guide.IsNull()) n.remove("guide");
-  if (c.label.empty()) n.remove("label");  // the agent's type: config.yaml as before the key
+  if (c.label.empty()) n.remove("label");  // the agent's type: no label key in config.yaml
   return n;
 }
 

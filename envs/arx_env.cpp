@@ -116,11 +116,17 @@ ArxEnv::ArxEnv(const ArxEnvConfig& config)
   }
 }
 
+// Sized once: the returned vector is the step's one allocation (no regrowth for higher orders).
 Observation ArxEnv::observe() const {
   const ArxParams& p = config_.model;
-  Observation x = {reference_, measured_[1], measured_[0], state_.u[0]};
-  for (int k = 2; k < p.na(); ++k) x.push_back(measured_[k]);
-  for (int k = 2; k < p.nb(); ++k) x.push_back(state_.u[k - 1]);
+  Observation x(4 + std::max(0, p.na() - 2) + std::max(0, p.nb() - 2));
+  x[0] = reference_;
+  x[1] = measured_[1];
+  x[2] = measured_[0];
+  x[3] = state_.u[0];
+  std::size_t i = 4;
+  for (int k = 2; k < p.na(); ++k) x[i++] = measured_[k];
+  for (int k = 2; k < p.nb(); ++k) x[i++] = state_.u[k - 1];
   return x;
 }
 

@@ -3,7 +3,7 @@
 // search objective and its optimiser. `valverl calibrate` is a command line over this file,
 // and tests/envs/test_calibration.cpp applies the same rule (judge_calibration).
 //
-// Targets (issue 2, item 2):
+// Targets:
 //   identification: mean over seeds of (a, b1, b2) within +/-0.04 (a) and +/-0.05 (b1, b2) of
 //                   the paper's ARX model, PRBS of 1022 samples centred at 16 %;
 //   staircase:      the plate reaches the stop at PWM_MAX (+/-0.05), an asymmetric hysteresis

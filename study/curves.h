@@ -2,9 +2,10 @@
 // GuidedRun): per-episode mean and 95 % bootstrap CI of the training cost (the paper's
 // Fig. 5) and of the evaluation MSE, the final evaluation MSE over seeds, the episodes each
 // group needs to first reach an evaluation MSE (default: the guide's, from `guide` runs of
-// the same valve), and, against each run's guide on its own references, the safety ratio
-// (worst eval MSE / guide's), the training episodes costing more than the guide, and the
-// cumulative training cost to episodes 50, 100, 500, 2500.
+// the same valve; the median over the seeds that reach it, as `valverl stats` gives it), and,
+// against each run's guide on its own references, the safety ratio (worst eval MSE / guide's), the
+// training episodes costing more than the guide, and the cumulative training cost to episodes 50,
+// 100, 500, 2500.
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -1,4 +1,4 @@
-// A training run measured against its guide (issue 12), from its run.h5 alone:
+// A training run measured against its guide, from its run.h5 alone:
 //
 //   safety      worst over the run of eval MSE / guide's eval MSE, the guide evaluated on
 //               the same references (the run's `eval:` env, schedule, episodes and seed), and

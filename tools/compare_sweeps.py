@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""Side-by-side table of several sweeps' `valverl stats DIR --no-oracle --json` (issue 12, item 6).
+"""Side-by-side table of several sweeps' `valverl stats DIR --no-oracle --json`
+(docs/results.md, "A fair fight").
 
     valverl stats runs/paper_500 --no-oracle --json > paper.json
     valverl stats runs/tuned_comparison --no-oracle --json > tuned.json

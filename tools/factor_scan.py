@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""One plant factor against TD3 and two PIs (issue 12, item 5: docs/valve-model.md, "A third pass").
+"""One plant factor against TD3 and two PIs (docs/valve-model.md, "A third pass").
 
     /usr/bin/python3 tools/factor_scan.py NAME BASE_VALVE [KEY=VALUE ...]
         env: VALVERL (default build/experiments/valverl), SEEDS (3), EPISODES (200), OUT (runs/factor_scan)

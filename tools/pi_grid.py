@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The best PI of eq. 1 for a valve, by grid search on the simulator (issue 12, item 5).
+"""The best PI of eq. 1 for a valve, by grid search on the simulator (docs/valves.md).
 
     /usr/bin/python3 tools/pi_grid.py VALVE [--valverl build/experiments/valverl]
         [--seed 7] [--episodes 30] [--json]

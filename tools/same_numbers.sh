@@ -6,8 +6,7 @@
 # train and eval tables (wall time excepted) bit for bit:
 #   - 30-episode TD3 and PI-RL runs on valve 1 (seconds; they catch most changes),
 #   - one 2500-episode TD3 run on valve 2, seed 0 (the paper study's budget, ~1-3 min):
-#     30-episode runs have been identical where long runs were not (the same code on two
-#     machines, README "Results"), as a difference in a path taken rarely or late shows late.
+#     a difference in a path taken rarely or late shows only in a long run.
 # SHORT=1 skips the long run. Exit status 0 only if every run is identical.
 set -euo pipefail
 cd "$(dirname "$0")/.."

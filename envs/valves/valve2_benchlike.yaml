@@ -1,5 +1,5 @@
-# valve2_benchlike: valve 2 of the paper made harder, within what real throttle bodies show (issue 12,
-# part 5): the file valve2.yaml with friction twice as heavy and far more variable, 10 ms
+# valve2_benchlike: valve 2 of the paper made harder, within what real throttle bodies show:
+# the file valve2.yaml with friction twice as heavy and far more variable, 10 ms
 # more latency and twice the sensor noise; every other value, the paper's published numbers
 # and PI gains included, is valve 2's. Why each value is realistic (with sources):
 # docs/valve-model.md, "Bench-like valves". Not calibrated to the paper: it is a harder valve.

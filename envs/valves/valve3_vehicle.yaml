@@ -1,4 +1,4 @@
-# valve3_vehicle: valve 3 of the paper on a vehicle's supply (issue 12, part 5): every
+# valve3_vehicle: valve 3 of the paper on a vehicle's supply: every
 # value is valve3.yaml's except the motor supply, drawn per episode uniform in 6-16 V, the
 # range ISO 16750-2 (Table 1, code A) sets for a 12 V system's components, instead of a fixed
 # 12 V bench supply; it moves the motor's drive by -50 % / +33 %. The PI is tuned for this

@@ -39,7 +39,7 @@ int run_curves(int argc, char** argv) {
   }
   std::printf("%-8s %-6s %5s %9s  %-14s %-24s %12s %22s %9s  %s\n", "valve", "agent", "seeds",
               "episodes", "final eval mse", "95% CI", "train cost", "worst/guide (max, >b)",
-              "eps>guide", "episodes to reach target (seeds reaching)");
+              "eps>guide", "episodes to reach target (median; seeds reaching)");
   std::string cumulative_text;
   for (const auto& j : out) {
     const std::string valve = j["valve"], agent = j["agent"];
@@ -52,7 +52,7 @@ int run_curves(int argc, char** argv) {
         j["target_mse"].is_null() ? "-"
         : reach["seeds_reaching"].get<std::size_t>() == 0
             ? fmt::format("never ({} / {})", 0, seeds)
-            : fmt::format("{:.0f} ({} / {}), target {:.6f}", reach["mean"].get<double>(),
+            : fmt::format("{:.0f} ({} / {}), target {:.6f}", reach["median"].get<double>(),
                           reach["seeds_reaching"].get<std::size_t>(), seeds,
                           j["target_mse"].get<double>());
     std::string line = fmt::format("{:<8} {:<12}", valve, agent);

@@ -1,5 +1,5 @@
 // valverl report: a self-contained Markdown report of a sweep directory (study/report.h).
-// --readme replaces the README's results section with the report's summary.
+// --readme FILE replaces the block between FILE's results markers with the report's summary.
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -21,9 +21,8 @@ int run_report(int argc, char** argv) {
   options.positional_help("DIR");
   options.add_options()("dir", "Sweep directory", cxxopts::value<std::string>())(
       "out", "Report directory (default DIR/report)", cxxopts::value<std::string>())(
-      "readme",
-      "Replace the results section of this README (between the results markers) with the summary",
-      cxxopts::value<std::string>())("figures-to", "Copy the figures here too (for the README)",
+      "readme", "Replace the block between this Markdown file's results markers with the summary",
+      cxxopts::value<std::string>())("figures-to", "Copy the figures here too (e.g. docs/figures)",
                                      cxxopts::value<std::string>());
   options.parse_positional({"dir"});
   cxxopts::ParseResult r;

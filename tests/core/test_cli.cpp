@@ -131,7 +131,7 @@ TEST(Cli, EvalTakesAnyScheduleSpec) {
   const Output s =
       run("eval --valve valve1 --schedule sine:4s,low=0.3,high=0.7 --episodes 1 --json");
   ASSERT_EQ(s.code, 0) << s.text;
-  // steps:5s is the old 5s, bit for bit.
+  // steps:5s is 5s, bit for bit.
   auto five = nlohmann::json::parse(
       run("eval --valve valve1 --schedule 5s --episodes 1 --seed 3 --json").text);
   auto steps = nlohmann::json::parse(

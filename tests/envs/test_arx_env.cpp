@@ -7,6 +7,7 @@
 #include "core/evaluation.h"
 #include "core/trainer.h"
 #include "envs/arx_env.h"
+#include "envs/valve_params.h"
 #include "tests/common/error_message.h"
 
 namespace valverl {
@@ -138,11 +139,11 @@ TEST(ArxEnv, SameSeedSameEpisodeAndReferencesIndependentOfTheController) {
   EXPECT_NE(trace(*a, 4, 0.5).first, trace(*b, 5, 0.5).first);
 }
 
-TEST(ArxEnv, ThePapersPiTracksItsPresetAndTheResolvedConfigRebuildsIt) {
-  for (const char* preset : {"valve1", "valve2", "valve3"}) {
+// Every embedded valve is a preset: the paper's model of its valve, with its preset PI.
+TEST(ArxEnv, ThePresetPiTracksEveryPresetAndTheResolvedConfigRebuildsIt) {
+  for (const auto& preset : embedded_valve_names()) {
     SCOPED_TRACE(preset);
-    auto env =
-        arx(std::string("{type: arx, preset: ") + preset + ", schedule: '5s', episode_steps: 400}");
+    auto env = arx("{type: arx, preset: " + preset + ", schedule: '5s', episode_steps: 400}");
     const auto guide =
         make_guide({YAML::Load("{type: pi, gains: preset}"), "test", "guide", env->spec()});
     const PolicyFn pi = [&](const Observation& x) { return guide->control(x); };

@@ -1,14 +1,14 @@
 // Bit-for-bit compatibility of the reference schedules that published numbers depend on:
 // `random`, `5s` and `2.5s` must draw the same numbers from the env's reference stream, in
-// the same order, as the valve task did before schedules were plug-ins (main at 58e2182).
+// the same order, as the valve task's own reference code did, which the published studies
+// used.
 //
-// The expected values were printed by the code of that commit (ValveEnv::next_reference and
-// steps_per_reference_), before any change, with this program run as a test of tests_envs:
+// The expected values were printed by that code with this program run as a test of
+// tests_envs:
 //
 //   for each case: EnvConfig c; c.valve = "valve1"; c.schedule = schedule;
 //     c.episode_steps = steps; auto env = make_env(c, "dump");
 //     for e in 0..2: x = env->reset(e == 0 ? seed : nullopt); print {e, 0, x.reference};
-//       (x.reference was the Observation struct's field then, x[kReference] now)
 //       step with control 0.3 until truncated; print {e, t, reference} whenever it changes
 //
 // (printf "%.17g"), and are hard-coded here. Three episodes per case: the second and third

@@ -163,7 +163,7 @@ TEST(Schedules, TheOldNamesAreAliasesOfSteps) {
 TEST(Schedules, RandomHoldsOneReferencePerEpisode) {
   const auto r = episode("random", context(100));
   for (int t = 1; t < 100; ++t) EXPECT_EQ(r[t], r[0]);
-  EXPECT_NE(r[100], r[0]);  // drawn after the last step, as before schedules were plug-ins
+  EXPECT_NE(r[100], r[0]);  // drawn after the last step (test_schedule_compat.cpp)
   EXPECT_EQ(episode("random", context(100)), episode("steps:5s", context(100)));
 }
 

@@ -187,7 +187,9 @@ TEST(ValveEnv, UnknownValveOrEnvTypeIsAClearError) {
 }
 
 TEST(ValveParams, EmbeddedValvesLoadAndBadFilesAreClear) {
-  for (const char* v : {"valve1", "valve2", "valve3"}) EXPECT_EQ(load_valve(v).name, v);
+  const std::vector<std::string> names = embedded_valve_names();
+  EXPECT_GE(names.size(), 3u);  // the paper's three, at least
+  for (const auto& v : names) EXPECT_EQ(load_valve(v).name, v);
   EXPECT_THROW(parse_valve("name: x\ncontrol_max: 1.5\n", "bad.yaml"), ConfigError);
   try {
     parse_valve("name: x\nplant: {spring_preload: -1}\n", "bad.yaml");

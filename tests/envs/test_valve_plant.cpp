@@ -121,8 +121,8 @@ TEST_P(PlantTest, SpringReturnsToRestAtZeroPwm) {
 
 // Halving the internal step changes the 50 ms trajectory little: the 1 ms step is converged.
 TEST_P(PlantTest, IntegrationStepConvergence) {
-  constexpr double kMaxDeviation = 0.005;  // normalised angle, worst sample (measured ~0.001)
-  constexpr double kRmsDeviation = 0.001;  // measured ~0.0002
+  constexpr double kMaxDeviation = 0.005;  // normalised angle, worst sample
+  constexpr double kRmsDeviation = 0.001;
   auto trajectory = [&](double dt) {
     PlantParams p = deterministic(valve_.plant);
     p.internal_dt = dt;

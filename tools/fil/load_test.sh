@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The firmware-in-the-loop suite under load (issue 11, item 6): RUNS runs in a row of
+# The firmware-in-the-loop suite under load: RUNS runs in a row of
 # `ctest -L fil -j 2` (no retry) beside two `valverl bench train` processes that keep both
 # cores busy, each restarted when it finishes. One line per run in OUT/summary; each run's
 # whole ctest log in OUT/full_N.log.
