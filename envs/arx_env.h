@@ -31,6 +31,7 @@
 #include "core/random.h"
 #include "core/schedule.h"
 #include "envs/arx_plant.h"
+#include "envs/valve_plant.h"
 
 namespace valverl {
 
@@ -46,8 +47,8 @@ struct ArxEnvConfig {
   int episode_steps = 100;          // time limit
   double reference_min = 0.1;  // the schedule's references lie in [reference_min, reference_max]
   double reference_max = 0.9;
-  double period_s = 0.05;          // sample period T [s]: dates the samples for the schedule
-  std::string initial = "random";  // random: at rest under a random u in U; rest: under u = 0
+  double period_s = kValvePeriodS;  // sample period T [s]: dates the samples for the schedule
+  std::string initial = "random";   // random: at rest under a random u in U; rest: under u = 0
 
   template <class V>
   void visit(V& v) {

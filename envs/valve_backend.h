@@ -12,6 +12,7 @@
 #include <string>
 
 #include "core/random.h"
+#include "envs/valve_plant.h"
 
 namespace valverl {
 
@@ -57,7 +58,7 @@ class ValveBackend {
   // A seeded reset of the task starts from a known state where the backend can: the
   // simulator puts the plate at rest; the bench cannot, and leaves it where it is.
   virtual void restart() {}
-  virtual double period_s() const { return 0.05; }
+  virtual double period_s() const { return kValvePeriodS; }
   virtual std::string describe() const = 0;
   // This episode's motor supply over the valve's nominal, where the backend knows it (an ECU
   // reads its battery voltage; the simulator draws it per episode): the env's `observe_supply`.

@@ -41,7 +41,7 @@ std::map<std::string, double> valve_metadata(const ValveParams& v) {
 
 ScheduleContext EnvConfig::schedule_context(const std::string& file, const std::string& key) const {
   ScheduleContext ctx;
-  ctx.period_s = 0.05;
+  ctx.period_s = kValvePeriodS;
   ctx.episode_steps = episode_steps;
   ctx.reference_min = reference_min;
   ctx.reference_max = reference_max;

@@ -38,6 +38,10 @@
 
 namespace valverl {
 
+// The bench's control period (section II-A: the Arduino samples and commands every 50 ms).
+// Everything else reads it from the backend or the env's spec (EnvSpec::period_s).
+constexpr double kValvePeriodS = 0.05;
+
 struct PlantParams {
   double supply_voltage = 12.0;       // motor shield supply [V]
   double inertia = 0.0021;            // J, plate + rotor at the plate shaft [kg m^2]
@@ -115,7 +119,7 @@ struct PlantParams {
   // The internal step must divide the bench's 50 ms period (section II-A), or every period
   // would be rounded to a whole number of steps.
   void validate(const YamlReader& r) const {
-    const double n = 0.05 / internal_dt;
+    const double n = kValvePeriodS / internal_dt;
     if (std::abs(n - std::round(n)) > 1e-6)
       r.fail("internal_dt",
              "value " + std::to_string(internal_dt) + " does not divide the 50 ms period");

@@ -57,8 +57,8 @@ int run_tune(int argc, char** argv) {
     throw ConfigError("--a: value " + std::to_string(m.a) +
                       " is out of range (-1, 1): the model must be stable");
   if (m.b1 + m.b2 == 0.0) throw ConfigError("--b1, --b2: the static gain b1 + b2 must not be zero");
-  const PiDesign d = design_pi(m, zeta, rise);
-  const StepMetrics s = arx_step_response(m, d.gains);
+  const PiDesign d = design_pi(m, zeta, rise, kValvePeriodS);
+  const StepMetrics s = arx_step_response(m, d.gains, kValvePeriodS);
   if (r.count("json")) {
     print_json({{"r0", d.gains.r0},
                 {"r1", d.gains.r1},

@@ -34,7 +34,7 @@ TEST(Oracle, BeatsThePaperPiOnSteps) {
   for (const char* name : {"valve1", "valve3"}) {
     const ValveParams valve = load_valve(name);
     const PiGuide pi({valve.paper.r0, valve.paper.r1}, valve.control_range());
-    MpcOracle oracle(valve.plant, valve.control_min, valve.control_max, 0.05);
+    MpcOracle oracle(valve.plant, valve.control_min, valve.control_max, kValvePeriodS);
     const double pi_cost = step_cost(
         name, [&](ValveEnv&, const Observation& x) { return pi.control(x); }, 4);
     const double oracle_cost = step_cost(
@@ -51,8 +51,8 @@ TEST(Oracle, BeatsThePaperPiOnSteps) {
 
 TEST(Oracle, StaysInTheControlRangeAndIsDeterministic) {
   const ValveParams valve = load_valve("valve3");
-  MpcOracle a(valve.plant, valve.control_min, valve.control_max, 0.05);
-  MpcOracle b(valve.plant, valve.control_min, valve.control_max, 0.05);
+  MpcOracle a(valve.plant, valve.control_min, valve.control_max, kValvePeriodS);
+  MpcOracle b(valve.plant, valve.control_min, valve.control_max, kValvePeriodS);
   PlantState s;
   for (double ref : {0.0, 0.3, 1.0}) {
     const double ua = a.control(s, ref), ub = b.control(s, ref);
@@ -61,7 +61,7 @@ TEST(Oracle, StaysInTheControlRangeAndIsDeterministic) {
     EXPECT_LE(ua, valve.control_max);
   }
   // Asked for the rest position from rest, it applies no PWM worth the name.
-  MpcOracle c(valve.plant, valve.control_min, valve.control_max, 0.05);
+  MpcOracle c(valve.plant, valve.control_min, valve.control_max, kValvePeriodS);
   EXPECT_LT(c.control(PlantState{}, 1.0), 0.1);
 }
 
