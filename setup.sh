@@ -19,6 +19,8 @@ PACKAGES=(
   gcc-avr avr-libc binutils-avr libsimavr-dev simavr libelf-dev
   # Sweeps across MPI ranks.
   libopenmpi-dev openmpi-bin
+  # The valve fit's optimiser (valverl fit).
+  libnlopt-cxx-dev
   # Decoder fuzzing (libFuzzer, ASan, UBSan); the format check CI runs.
   clang libclang-rt-dev clang-format
 )

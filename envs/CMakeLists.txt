@@ -11,3 +11,6 @@ file(GLOB VALVERL_ENVS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c
   ${CMAKE_CURRENT_SOURCE_DIR}/schedules/*.cpp)
 add_library(valverl_envs OBJECT ${VALVERL_ENVS_SOURCES} ${EMBED_OUT})
 target_link_libraries(valverl_envs PUBLIC valverl_core)
+# The valve fit's optimiser (envs/fitting.cpp): Debian's libnlopt-cxx-dev.
+find_package(NLopt CONFIG REQUIRED)
+target_link_libraries(valverl_envs PUBLIC NLopt::nlopt)

@@ -8,10 +8,15 @@
 //                                                           it in the board's flash
 //   valverl board run --port /dev/ttyACM0 --schedule 5s     episodes on the board's own policy
 //                                                           (the host sends references, logs)
+//   valverl board record --port /dev/ttyACM0 --valve valve1 --experiment prbs --out LOG.h5
+//                                                           the paper's experiments from the
+//                                                           host, as a run log for valverl fit
 #include <cstdio>
 #include <cxxopts.hpp>
 #include <string>
 
+#include "envs/fitting.h"
+#include "envs/procedures.h"
 #include "envs/valve_params.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
@@ -37,10 +42,98 @@ void print_info(const proto::InfoPayload& i) {
   std::printf("fallback PI %s\n", i.pi_configured ? "configured (EEPROM)" : "none");
 }
 
+// The tracking experiment: from rest, the valve's PI (the gains `board setup` stores as the
+// on-board fallback) in velocity form, eq. (1), on held references.
+constexpr double kRecordReferences[] = {0.8, 0.5, 0.3, 0.65, 0.2, 0.9, 0.4};
+constexpr int kRecordHold = 100;  // samples per reference (5 s)
+
+std::vector<LoggedSample> record_steps(ValveBackend& valve, const ValveParams& v, Rng& rng) {
+  RecordingValve rec(valve);
+  valve.begin_episode(rng);
+  double angle = 1.0;
+  for (int k = 0; k < kFitWarmupSamples; ++k) angle = rec.apply(0.0, rng).angle;
+  const ControlRange range = v.control_range();
+  double u = range.clamp(0.0), prev = angle;
+  for (double ref : kRecordReferences)
+    for (int k = 0; k < kRecordHold; ++k) {
+      u = range.clamp(u - v.preset_r0() * angle - v.preset_r1() * prev +
+                      (v.preset_r0() + v.preset_r1()) * ref);
+      prev = angle;
+      angle = rec.apply(u, rng).angle;
+    }
+  valve.rest();
+  // The warm-up at PWM 0 is part of the log: the replay starts at rest like the run.
+  return rec.take();
+}
+
+int record(const cxxopts::ParseResult& args, const HardwareConfig& h, int argc, char** argv) {
+  std::string source;
+  const EnvConfig env = env_config_from_options(args, &source);
+  const ValveParams valve = load_valve(env.valve);
+  if (!args.count("experiment"))
+    throw ConfigError("record: --experiment prbs|staircase|steps is required");
+  if (!args.count("out")) throw ConfigError("record: --out LOG.h5 is required");
+  const std::string experiment = args["experiment"].as<std::string>();
+  if (experiment != "prbs" && experiment != "staircase" && experiment != "steps")
+    throw ConfigError("--experiment: '" + experiment + "' is not one of prbs, staircase, steps");
+  const int repeats = args["repeats"].as<int>();
+  if (repeats < 1 || repeats > 100)
+    throw ConfigError("--repeats: value " + std::to_string(repeats) + " is out of range [1, 100]");
+  const uint64_t seed = args["seed"].as<uint64_t>();
+  SerialValve board(h, valve);
+  RecordingValve rec(board);
+  YAML::Node resolved;
+  resolved["command"] = "board record";
+  resolved["experiment"] = experiment;
+  resolved["valve"] = env.valve;
+  resolved["port"] = h.port;
+  resolved["repeats"] = repeats;
+  IdentificationConfig id;
+  StaircaseConfig stair;
+  stair.repeats = 1;  // one trial per log episode, each from rest
+  stair.pwm_max = std::min(valve.control_max, valve.paper.pwm_max + 0.10);
+  if (experiment == "prbs") resolved["identification"] = to_yaml(id);
+  if (experiment == "staircase") resolved["staircase"] = to_yaml(stair);
+  RunLog log = RunLog::create(args["out"].as<std::string>(),
+                              {yaml_to_string(resolved), seed, command_line(argc, argv)});
+  mark_valve_log(log, experiment, experiment == "prbs" ? id.rest_samples + id.settle_samples : 0);
+  Rng rng(seed);
+  for (int k = 0; k < repeats; ++k) {
+    Row summary = {{"episode", double(k)}};
+    std::vector<LoggedSample> samples;
+    if (experiment == "prbs") {
+      const IdentificationResult res = run_identification(rec, rng, id);
+      board.rest();
+      samples = rec.take();
+      summary.push_back({"a", res.model.a});
+      summary.push_back({"b1", res.model.b1});
+      summary.push_back({"b2", res.model.b2});
+      std::printf("PRBS %d: a %.4f   b1 %.4f   b2 %.4f\n", k, res.model.a, res.model.b1,
+                  res.model.b2);
+    } else if (experiment == "staircase") {
+      const StaircaseResult res = run_staircase(rec, rng, stair);
+      board.rest();
+      samples = rec.take();
+      summary.push_back({"closing_pwm", res.closing_pwm});
+      std::printf("staircase %d: closing PWM %.2f, largest gap %.3f\n", k, res.closing_pwm,
+                  res.max_gap);
+    } else {
+      samples = record_steps(board, valve, rng);
+      std::printf("tracking %d: %zu samples under the PI r0 %.3f r1 %.3f\n", k, samples.size(),
+                  valve.preset_r0(), valve.preset_r1());
+    }
+    write_log_episode(log, k, samples, board.period_s(), summary);
+  }
+  std::printf("wrote %s (%d episode(s), experiment %s)\n", args["out"].as<std::string>().c_str(),
+              repeats, experiment.c_str());
+  return 0;
+}
+
 int run_board(int argc, char** argv) {
   cxxopts::Options opts(
       "valverl board",
-      "Set up and inspect a bench board: info | setup | monitor | upload-policy RUN_DIR | run");
+      "Set up and inspect a bench board: info | setup | monitor | upload-policy RUN_DIR | run | "
+      "record");
   add_env_options(opts);
   opts.add_options()("action", "info, setup, monitor, upload-policy or run",
                      cxxopts::value<std::string>())("run_dir", "the run directory (upload-policy)",
@@ -48,9 +141,12 @@ int run_board(int argc, char** argv) {
       "no-pi", "setup: store no fallback PI (on-board mode without a model then holds PWM 0)")(
       "episodes", "run: episodes", cxxopts::value<int>()->default_value("1"))(
       "seed", "run: the same seed as `valverl eval` gives the same references",
-      cxxopts::value<uint64_t>()->default_value("0"))("out", "run: HDF5 file for the per-step log",
-                                                      cxxopts::value<std::string>())(
+      cxxopts::value<uint64_t>()->default_value("0"))(
+      "out", "run, record: HDF5 file for the per-step log", cxxopts::value<std::string>())(
       "json", "run, upload-policy: one JSON object on stdout")(
+      "experiment", "record: prbs (section III-A), staircase (II-B) or steps (the PI tracking)",
+      cxxopts::value<std::string>())("repeats", "record: trials, one log episode each",
+                                     cxxopts::value<int>()->default_value("1"))(
       "port", "serial device (or the emulator's pty)",
       cxxopts::value<std::string>()->default_value("/dev/ttyACM0"))(
       "baud", "serial rate", cxxopts::value<int>()->default_value("115200"))(
@@ -77,6 +173,7 @@ int run_board(int argc, char** argv) {
   if (!supported_baud(h.baud))
     throw ConfigError("--baud: " + std::to_string(h.baud) + " is not a termios rate");
   const std::string action = args["action"].as<std::string>();
+  if (action == "record") return record(args, h, argc, argv);
   if (action == "run") {
     std::string source;
     const EnvConfig env = env_config_from_options(args, &source);
@@ -178,13 +275,13 @@ int run_board(int argc, char** argv) {
     return 0;
   }
   throw ConfigError("unknown board action '" + action +
-                    "' (info, setup, monitor, upload-policy, run)");
+                    "' (info, setup, monitor, upload-policy, run, record)");
 }
 
 }  // namespace
 
-VALVERL_COMMAND(board,
-                "Set up and inspect a bench board (info, setup, monitor, upload-policy, run)",
-                run_board);
+VALVERL_COMMAND(
+    board, "Set up and inspect a bench board (info, setup, monitor, upload-policy, run, record)",
+    run_board);
 
 }  // namespace valverl

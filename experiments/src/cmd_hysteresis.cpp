@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "core/run_log.h"
+#include "envs/fitting.h"
 #include "envs/procedures.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
@@ -56,6 +57,8 @@ int run_hysteresis(int argc, char** argv) {
     resolved["staircase"] = to_yaml(c);
     RunLog log = RunLog::create(r["out"].as<std::string>(),
                                 {yaml_to_string(resolved), seed, command_line(argc, argv)});
+    // Each repeat starts after rest_samples at PWM 0, at rest: a fit replays it from there.
+    mark_valve_log(log, "staircase", 0);
     int current = s.records.empty() ? 0 : s.records.front().repeat, t = 0;
     for (const auto& rec : s.records) {
       if (rec.repeat != current) {

@@ -3,6 +3,7 @@
 
 #include "core/run_log.h"
 #include "core/statistics.h"
+#include "envs/fitting.h"
 #include "envs/procedures.h"
 #include "experiments/src/cli_common.h"
 #include "experiments/src/command.h"
@@ -21,9 +22,9 @@ int run_identify(int argc, char** argv) {
       cxxopts::value<int>()->default_value("1"))("centre", "PRBS centre PWM",
                                                  cxxopts::value<double>()->default_value("0.16"))(
       "amplitude", "PRBS amplitude (centre +/- amplitude)",
-      cxxopts::value<double>()->default_value("0.05"))("out", "HDF5 file for the PRBS records",
-                                                       cxxopts::value<std::string>())(
-      "json", "Print one JSON object on stdout");
+      cxxopts::value<double>()->default_value("0.05"))(
+      "out", "HDF5 run log of every sample (rest, settling, PRBS): valverl fit reads it",
+      cxxopts::value<std::string>())("json", "Print one JSON object on stdout");
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
   const int repeats = r["repeats"].as<int>();
@@ -53,34 +54,28 @@ int run_identify(int argc, char** argv) {
   if (r.count("out"))
     log = std::make_unique<RunLog>(RunLog::create(
         r["out"].as<std::string>(), {yaml_to_string(resolved), seed, command_line(argc, argv)}));
+  // The log holds every sample of each run, its rest and settling parts included, so that a
+  // replay (valverl fit) starts where the run did: at rest.
+  if (log) mark_valve_log(*log, "prbs", id.rest_samples + id.settle_samples);
+  RecordingValve recorder(valve);
   std::vector<double> a, b1, b2, rmse;
   for (int k = 0; k < repeats; ++k) {
     Rng rng(seed + k);
     valve.begin_episode(rng);
-    const IdentificationResult res = run_identification(valve, rng, id);
+    const IdentificationResult res = run_identification(recorder, rng, id);
     valve.rest();
     a.push_back(res.model.a);
     b1.push_back(res.model.b1);
     b2.push_back(res.model.b2);
     rmse.push_back(res.model.rmse);
-    if (log) {
-      for (std::size_t t = 0; t < res.records.size(); ++t) {
-        const auto& rec = res.records[t];
-        StepRecord s;
-        s.t = double(t);
-        s.time_s = rec.time_s;
-        s.reference = NAN;
-        s.angle = s.observed_angle = rec.angle;
-        s.control = s.applied_control = rec.pwm;
-        s.plate_angle = NAN;
-        log->record_step(k, s);
-      }
-      log->end_episode({{"episode", double(k)},
-                        {"a", res.model.a},
-                        {"b1", res.model.b1},
-                        {"b2", res.model.b2},
-                        {"rmse", res.model.rmse}});
-    }
+    const std::vector<LoggedSample> samples = recorder.take();
+    if (log)
+      write_log_episode(*log, k, samples, valve.period_s(),
+                        {{"episode", double(k)},
+                         {"a", res.model.a},
+                         {"b1", res.model.b1},
+                         {"b2", res.model.b2},
+                         {"rmse", res.model.rmse}});
   }
   const double ma = mean(a), mb1 = mean(b1), mb2 = mean(b2), mr = mean(rmse);
   if (r.count("json")) {

@@ -1,0 +1,248 @@
+// The valve fit (envs/fitting.h) on logs of simulated valves written as real HDF5 run logs:
+// the replay reproduces a noise-free valve, the fit recovers moved parameters and beats the
+// base valve on logs it did not see, and bad logs are refused with the file named.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "core/config.h"
+#include "envs/fitting.h"
+#include "envs/procedures.h"
+#include "envs/simulated_valve.h"
+
+namespace valverl {
+namespace {
+namespace fs = std::filesystem;
+
+class FitTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("valverl_fit_" + std::to_string(getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  // The paper's two open-loop experiments on `v`, recorded whole as `valverl identify` and
+  // `valverl hysteresis` do.
+  std::string prbs_log(const ValveParams& v, uint64_t seed, const std::string& name,
+                       double centre = 0.16) {
+    SimulatedValve sim(v);
+    RecordingValve rec(sim);
+    IdentificationConfig id;
+    id.centre = centre;
+    RunLog log = RunLog::create(path(name), {"command: identify\n", seed, "test"});
+    mark_valve_log(log, "prbs", id.rest_samples + id.settle_samples);
+    Rng rng(seed);
+    run_identification(rec, rng, id);
+    write_log_episode(log, 0, rec.take(), 0.05, {});
+    return path(name);
+  }
+  std::string staircase_log(const ValveParams& v, uint64_t seed, const std::string& name,
+                            int repeats = 2) {
+    SimulatedValve sim(v);
+    RecordingValve rec(sim);
+    StaircaseConfig c;
+    c.pwm_max = std::min(v.control_max, v.paper.pwm_max + 0.1);
+    c.repeats = 1;
+    c.hold_samples = 20;
+    RunLog log = RunLog::create(path(name), {"command: hysteresis\n", seed, "test"});
+    mark_valve_log(log, "staircase", 0);
+    Rng rng(seed);
+    for (int r = 0; r < repeats; ++r) {
+      run_staircase(rec, rng, c);
+      write_log_episode(log, r, rec.take(), 0.05, {});
+    }
+    return path(name);
+  }
+
+  fs::path dir_;
+};
+
+ValveParams noise_free(ValveParams v) {
+  v.plant.friction_trial_std = v.plant.friction_walk_std = 0.0;
+  v.plant.winding_temp_spread = 0.0;
+  v.plant.sensor_noise = 0.0;
+  return v;
+}
+
+// A shipped valve with friction, spring, latency, inertia and damping moved by 20-40 %.
+ValveParams moved(const ValveParams& base) {
+  ValveParams v = base;
+  v.name = "moved";
+  v.plant.inertia *= 1.35;
+  v.plant.viscous *= 1.3;
+  v.plant.spring_rise *= 0.8;
+  v.plant.spring_preload *= 1.2;
+  v.plant.coulomb_opening *= 1.4;
+  v.plant.coulomb_closing *= 0.75;
+  v.plant.latency_s *= 1.3;
+  return v;
+}
+
+TEST_F(FitTest, ReplayReproducesANoiseFreeValveFromItsLog) {
+  const ValveParams v = noise_free(load_valve("valve1"));
+  const ValveLog prbs = read_valve_log(prbs_log(v, 1, "prbs.h5"));
+  const ValveLog stair = read_valve_log(staircase_log(v, 1, "stair.h5"));
+  EXPECT_EQ(prbs.experiment, "prbs");
+  EXPECT_EQ(prbs.prbs_start, 60);
+  ASSERT_EQ(prbs.episodes.size(), 1u);
+  ASSERT_EQ(stair.episodes.size(), 2u);
+  for (const ValveLog* l : {&prbs, &stair})
+    for (const auto& ep : l->episodes) {
+      // Only the sensor's 10-bit quantisation is left (half a level is 0.0005).
+      EXPECT_LT(rmse(replay_mean(v.plant, ep), ep.angle), 0.0006) << l->path;
+    }
+  // A replay that differs from the valve does not match: the comparison can fail.
+  ValveParams other = v;
+  other.plant.latency_s *= 1.3;
+  EXPECT_GT(rmse(replay_mean(other.plant, prbs.episodes[0]), prbs.episodes[0].angle), 0.0015);
+}
+
+TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
+  const ValveParams base = load_valve("valve1");
+  const ValveParams truth = moved(base);
+  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
+                                      read_valve_log(staircase_log(truth, 12, "s1.h5"))};
+  FitOptions o;
+  o.starts = 2;
+  o.max_evals = 1500;
+  o.noise_seeds = 4;
+  const FitResult fit = fit_valve(logs, base, o);
+  EXPECT_LT(fit.cost, 0.25 * fit.cost_base);
+  int identified = 0;
+  for (const auto& p : fit.parameters) {
+    if (!p.identifiable) continue;
+    ++identified;
+    const double t = plant_value(truth.plant, p.name);
+    std::printf("[ measured ] %s: fitted %.5g +/- %.2g, true %.5g (%+.1f std, %+.0f %%)\n",
+                p.name.c_str(), p.value, p.std, t, (p.value - t) / p.std, 100 * (p.value - t) / t);
+    // What these short logs (one PRBS, two 20-sample-hold staircases) pin down: within 50 %,
+    // and the std underestimates the error (docs/fitting.md, "What is weak").
+    EXPECT_NEAR(p.value, t, 0.5 * std::abs(t)) << p.name;
+  }
+  EXPECT_GE(identified, 3);
+  // Validation on logs of other seeds and another PRBS centre, which the fit did not see.
+  const ValveLog val = read_valve_log(prbs_log(truth, 21, "p2.h5", 0.22));
+  const LogFit on_fit = evaluate_log(val, fit.valve.plant, 6);
+  const LogFit on_base = evaluate_log(val, base.plant, 6);
+  const LogFit on_truth = evaluate_log(val, truth.plant, 6);
+  EXPECT_LT(on_fit.rmse_realisation, on_base.rmse_realisation);
+  EXPECT_LT(on_fit.rmse_realisation, 1.5 * on_truth.floor)
+      << "floor " << on_truth.floor << ", base " << on_base.rmse_realisation;
+  // The written file reads back as a valve.
+  const std::string file = path("fitted.yaml");
+  {
+    std::ofstream f(file);
+    f << fitted_valve_yaml(fit.valve, "# test\n");
+  }
+  const ValveParams back = load_valve(file);
+  EXPECT_NEAR(back.plant.inertia, fit.valve.plant.inertia, 1e-6 * fit.valve.plant.inertia);
+  EXPECT_EQ(back.paper.r0, base.paper.r0);
+}
+
+TEST_F(FitTest, AParameterTheLogsDoNotMoveIsFlaggedAndLeftAtTheBase) {
+  const ValveParams base = load_valve("valve1");
+  // The PRBS at 16 % never drives the plate near its stop, where stiction_ratio_stop acts
+  // (s(x) grows with x^2), and the inductance's 1 ms is far below the 50 ms sample.
+  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(moved(base), 3, "p.h5"))};
+  FitOptions o;
+  o.free = {"latency_s", "inductance_missing"};
+  EXPECT_THROW(fit_valve(logs, base, o), ConfigError);
+  o.free = {"latency_s", "coulomb_opening", "stiction_ratio_stop"};
+  o.starts = 1;
+  o.max_evals = 600;
+  o.noise_seeds = 2;
+  const FitResult fit = fit_valve(logs, base, o);
+  ASSERT_EQ(fit.parameters.size(), 3u);
+  const FitParameter& s1 = fit.parameters[2];
+  EXPECT_FALSE(s1.identifiable) << s1.value << " +/- " << s1.std;
+  EXPECT_EQ(fit.valve.plant.stiction_ratio_stop, base.plant.stiction_ratio_stop);
+  bool warned = false;
+  for (const auto& w : fit.warnings) warned = warned || w.find("stiction_ratio_stop") == 0;
+  EXPECT_TRUE(warned);
+}
+
+std::string error_of(const std::string& p) {
+  try {
+    read_valve_log(p);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
+  const ValveParams v = load_valve("valve1");
+  const std::string good = prbs_log(v, 1, "good.h5");
+  EXPECT_NO_THROW(read_valve_log(good));
+
+  // Truncated: the first half of a good file.
+  const std::string cut = path("truncated.h5");
+  {
+    std::ifstream in(good, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream out(cut, std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+  }
+  std::string e = error_of(cut);
+  EXPECT_NE(e.find(cut), std::string::npos) << e;
+  EXPECT_NE(e.find("truncated"), std::string::npos) << e;
+
+  auto write = [&](const std::string& name, double period, double pwm, double angle0,
+                   bool finite_pwm) {
+    RunLog log = RunLog::create(path(name), {"", 0, "test"});
+    for (int t = 0; t < 100; ++t) {
+      StepRecord s;
+      s.t = t;
+      s.time_s = t * period;
+      s.angle = t == 0 ? angle0 : 0.5;
+      s.control = s.applied_control = finite_pwm ? pwm : NAN;
+      log.record_step(0, s);
+    }
+    log.end_episode({});
+    return path(name);
+  };
+  e = error_of(write("nopwm.h5", 0.05, 0.3, 1.0, false));
+  EXPECT_NE(e.find("no PWM"), std::string::npos) << e;
+  e = error_of(write("slow.h5", 0.1, 0.3, 1.0, true));
+  EXPECT_NE(e.find("another sample period"), std::string::npos) << e;
+  EXPECT_NE(e.find("slow.h5"), std::string::npos) << e;
+  e = error_of(write("moving.h5", 0.05, 0.3, 0.5, true));
+  EXPECT_NE(e.find("not at rest"), std::string::npos) << e;
+  e = error_of(path("absent.h5"));
+  EXPECT_NE(e.find("no such log file"), std::string::npos) << e;
+
+  // On a stop throughout (PWM 0: the spring holds the plate at rest): a warning, and a fit
+  // on it alone is refused.
+  ValveParams quiet = v;
+  SimulatedValve sim(quiet);
+  RecordingValve rec(sim);
+  Rng rng(1);
+  for (int t = 0; t < 200; ++t) rec.apply(0.0, rng);
+  {
+    RunLog log = RunLog::create(path("stop.h5"), {"", 0, "test"});
+    write_log_episode(log, 0, rec.take(), 0.05, {});
+  }
+  const ValveLog stop = read_valve_log(path("stop.h5"));
+  EXPECT_TRUE(stop.episodes.empty());
+  ASSERT_FALSE(stop.warnings.empty());
+  EXPECT_NE(stop.warnings[0].find("on a stop throughout"), std::string::npos);
+  try {
+    fit_valve({stop}, v, FitOptions{});
+    ADD_FAILURE() << "a fit on a log with the plate on a stop throughout was accepted";
+  } catch (const ConfigError& err) {
+    EXPECT_NE(std::string(err.what()).find("determine no parameter"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace valverl
