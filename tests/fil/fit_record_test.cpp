@@ -67,8 +67,7 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   ASSERT_EQ(r.code, 0) << r.text;
   const auto j = nlohmann::json::parse(r.text.substr(r.text.find('{')));
   // The spring is what these logs pin down through the firmware (docs/fitting.md, "Through
-  // the emulator"): within 10 % of the emulated valve's. The latency is not compared: the
-  // emulator's plant has none of its own, its delay is the link's and the firmware's.
+  // the emulator"): within 10 % of the emulated valve's.
   int checked = 0;
   for (const auto& par : j["parameters"]) {
     const std::string name = par["name"];
@@ -83,11 +82,13 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   EXPECT_EQ(checked, 2);
   ASSERT_EQ(j["validation_logs"].size(), 1u);
   const auto& val = j["validation_logs"][0];
-  // Measured 2.17: through the emulator the issue's 1.5x is not met on the tracking run (the
-  // fit leaves inertia and latency, which trade against each other, at the base's values,
-  // while the emulator's delay is its link's; docs/fitting.md, "Through the emulator").
+  // Through the emulator the issue's 1.5x of the floor is not met (measured 1.81), but the
+  // simulated true valve does worse against the emulated log (2.26x): what is left is the
+  // emulator against the simulator (the board's oversampled sensor, the firmware's timing), not
+  // the fit (docs/fitting.md, "Through the emulator").
   std::printf("[ measured ] validation on the tracking run: %s\n", val.dump().c_str());
-  EXPECT_LT(val["ratio_to_true_floor"].get<double>(), 2.5) << val.dump();
+  EXPECT_LT(val["rmse_realisation"].get<double>(), val["rmse_realisation_true"].get<double>())
+      << val.dump();
   // Every command takes the fitted file.
   const auto e = run_valverl("identify --valve " + fitted + " --json");
   EXPECT_EQ(e.code, 0) << e.text;

@@ -20,7 +20,7 @@ YAML
 # The emulated bench: its valve is moved.yaml; the host only ever names valve1's range.
 nice -n 10 "$BUILD/tools/fil/valve_fil" --elf "$BUILD/firmware/valve_firmware.elf" \
   --boot "$BUILD/firmware/boot_spm.elf" --valve "$OUT/moved.yaml" --virtual --lockstep-ms 60000 \
-  --seed 7 > "$OUT/fil.out" 2>&1 &
+  --seed 7 --link-delay-ms 18.4 > "$OUT/fil.out" 2>&1 &
 FIL=$!
 trap 'kill $FIL 2>/dev/null || true' EXIT
 for _ in $(seq 100); do grep -q "valve_fil: pty" "$OUT/fil.out" && break; sleep 0.2; done
