@@ -6,9 +6,9 @@
 #include <fstream>
 #include <iostream>
 
+#include "cli/cli_common.h"
+#include "cli/command.h"
 #include "envs/fitting.h"
-#include "experiments/src/cli_common.h"
-#include "experiments/src/command.h"
 
 namespace valverl {
 namespace {
