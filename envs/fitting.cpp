@@ -848,8 +848,22 @@ FitResult fit_valve(const std::vector<ValveLog>& logs, const ValveParams& base,
     const double med = v[v.size() / 2];
     for (double& x : v) x = std::abs(x - med);
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    // The MAD only rejects the changes the plate's own motion makes (beyond 5 MADs); the std
+    // of the rest is the estimate, since a MAD of a signal quantised to 3 or 4 levels per
+    // sigma is itself quantised. Quantisation's own variance (q^2 / 12 per reading) is taken
+    // out.
+    const double q = 1.0 / std::max(1, base.plant.sensor_levels - 1);
+    const double cut = std::max(5.0 * 1.4826 * v[v.size() / 2], 3.0 * q);
+    double ss = 0.0;
+    std::size_t kept = 0;
+    for (double x : diffs)
+      if (std::abs(x - med) <= cut) {
+        ss += (x - med) * (x - med);
+        ++kept;
+      }
+    const double var = ss / std::max<std::size_t>(kept, 1) / 2.0 - q * q / 12.0;
     const Range doc = documented_range("sensor_noise");
-    fitted.sensor_noise = std::clamp(1.4826 * v[v.size() / 2] / std::sqrt(2.0), doc.lo, doc.hi);
+    fitted.sensor_noise = std::clamp(std::sqrt(std::max(0.0, var)), doc.lo, doc.hi);
   } else {
     res.warnings.push_back(
         "sensor_noise: fewer than 20 samples with the PWM held for 6 "

@@ -17,7 +17,8 @@
 //      equally, by NLopt's Sbplx (Rowan 1990) from several starts inside bounds (the
 //      documented ranges, narrowed around the base);
 //   2. the noise levels from the residuals: the sensor noise from the sample-to-sample changes
-//      of the residual while the PWM is held (robust: median absolute deviation); the trial
+//      of the residual while the PWM is held (their std, after a 5-MAD cut of the plate's own
+//      motion, less the quantisation's variance); the trial
 //      spread of friction from the fitted per-episode levels (their std, 3 episodes or more);
 //      the within-trial walk so that replays with it scatter about the mean replay as the logs
 //      do.
