@@ -10,4 +10,7 @@ add_custom_command(OUTPUT ${EMBED_OUT}
 # Plants, envs and reference schedules. No LibTorch.
 file(GLOB VALVERL_ENVS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/schedules/*.cpp)
-valverl_layer(envs HEADERS envs SOURCES ${VALVERL_ENVS_SOURCES} ${EMBED_OUT} LAYERS core)
+# The valve fit's optimiser (envs/fitting.cpp): Debian's libnlopt-cxx-dev.
+find_package(NLopt CONFIG REQUIRED)
+valverl_layer(envs HEADERS envs SOURCES ${VALVERL_ENVS_SOURCES} ${EMBED_OUT} LAYERS core
+  LIBRARIES NLopt::nlopt)
