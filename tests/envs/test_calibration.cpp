@@ -1,5 +1,5 @@
-// The calibration targets (envs/calibration.h) on the simulated family (envs/valves/*.yaml), measured
-// with the same procedures the CLI and the bench use (envs/procedures.h) and judged by the
+// The calibration targets (envs/calibration.h) on the simulated family (envs/valves/*.yaml),
+// measured with the same procedures the CLI and the bench use (envs/procedures.h) and judged by the
 // acceptance rule `valverl calibrate` applies (envs/calibration.h).
 #include <gtest/gtest.h>
 
