@@ -1,0 +1,227 @@
+"""valverl's environments with Gymnasium's API (1.x): make() and make_vec().
+
+Episodes are `valverl eval`'s: reset(seed=S) starts the random streams (references, valve,
+noise) that `valverl eval --seed S` starts, and each reset() without a seed continues them,
+so N episodes from Python are `valverl eval --episodes N --seed S`'s N episodes.
+"""
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from .spaces import HAVE_GYMNASIUM, Box
+
+if HAVE_GYMNASIUM:
+    import gymnasium
+
+    _EnvBase = gymnasium.Env
+    _VectorBase = gymnasium.vector.VectorEnv
+else:
+    _EnvBase = object
+    _VectorBase = object
+
+
+def _yaml_value(v):
+    """A Python value as YAML flow text (what `--set key=value` parses)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return ".nan"
+        if math.isinf(v):
+            return ".inf" if v > 0 else "-.inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_yaml_value(x) for x in list(v)) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))}: {_yaml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"valverl: a value of type {type(v).__name__} is not a config value: {v!r}")
+
+
+def overrides(keys, prefix=""):
+    """Keyword arguments as the CLI's `--set key.path=value` assignments (dicts nest)."""
+    out = []
+    for k, v in keys.items():
+        path = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out += overrides(v, path + ".")
+        else:
+            out.append(f"{path}={_yaml_value(v)}")
+    return out
+
+
+def _float64(dtype):
+    dtype = np.dtype(dtype)
+    if dtype not in (np.dtype(np.float32), np.dtype(np.float64)):
+        raise ValueError(f"dtype: {dtype} is not float32 or float64")
+    return dtype == np.dtype(np.float64)
+
+
+def _seed(seed, who="seed"):
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, float)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{who}: expected an integer in [0, 2^64), got {seed!r}")
+    seed = int(seed)
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"{who}: value {seed} is out of range [0, 2^64)")
+    return seed
+
+
+@dataclass
+class Spec:
+    """What an env says of itself (valverl's EnvSpec, with Gymnasium's spec fields)."""
+
+    id: str
+    entry_point: str = "valverl.envs:ValverlEnv"
+    max_episode_steps: int = 100
+    kwargs: dict = field(default_factory=dict)
+    name: str = ""
+    observation_names: list = field(default_factory=list)
+    control_min: float = 0.0
+    control_max: float = 0.8
+    period_s: float = 0.05
+    metadata: dict = field(default_factory=dict)  # published numbers (pi.r0, arx.a, ...)
+
+
+def _spaces(spec, dtype):
+    n = len(spec["observation_names"])
+    obs = Box(low=-np.inf, high=np.inf, shape=(n,), dtype=dtype)
+    act = Box(
+        low=np.float32(spec["control_min"]),
+        high=np.float32(spec["control_max"]),
+        shape=(1,),
+        dtype=np.float32,
+    )
+    return obs, act
+
+
+class ValverlEnv(_EnvBase):
+    """One valverl env (any registered type) with Gymnasium's API.
+
+    Observations are float32 arrays (dtype=np.float64 gives the env's doubles exactly);
+    reward = -cost; info has reference, angle (the true angle), error (the error the MSE
+    squares), clamped, control and step. A step after the episode ended raises RuntimeError.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, name="valve1", dtype=np.float32, **keys):
+        self._core = _core.Env(str(name), overrides(keys), _float64(dtype))
+        s = self._core.spec
+        self.valverl_spec = s
+        self.observation_space, self.action_space = _spaces(s, dtype)
+        self.metadata = {"render_modes": [], "render_fps": 1.0 / s["period_s"]}
+        self.render_mode = None
+        self.spec = Spec(
+            id=f"valverl/{name}",
+            max_episode_steps=s["max_episode_steps"],
+            kwargs=dict(keys),
+            name=s["name"],
+            observation_names=list(s["observation_names"]),
+            control_min=s["control_min"],
+            control_max=s["control_max"],
+            period_s=s["period_s"],
+            metadata=dict(s["metadata"]),
+        )
+        # One call into C++ a step: the bound method itself, no Python frame around it.
+        self.step = self._core.step
+
+    def reset(self, *, seed=None, options=None):
+        """(obs, info). A seed restarts the env's streams (as `valverl eval --seed`)."""
+        if options:
+            raise ValueError(f"reset: options {sorted(options)} are not supported (none are)")
+        seed = _seed(seed)
+        if HAVE_GYMNASIUM:
+            super().reset(seed=seed)  # seeds self.np_random, as Gymnasium's envs do
+        return self._core.reset(seed)
+
+    def step(self, action):
+        """(obs, reward, terminated, truncated, info) for an action of shape (1,)."""
+        return self._core.step(action)
+
+    def config(self):
+        """The env's config with every default filled in, as YAML text."""
+        return self._core.resolved_config()
+
+    def close(self):
+        pass
+
+    def __repr__(self):
+        return f"<ValverlEnv {self.valverl_spec['name']}>"
+
+
+def make(name_or_file="valve1", dtype=np.float32, **keys):
+    """An env by registered type ("valve", "arx"), valve ("valve1"), or YAML file (an
+    experiment's `env:` section, a valve parameter file, an env section); keyword arguments
+    set env keys (schedule="5s", episode_steps=400, noise={"output_std": 0.01}). A tracking
+    schedule without episode_steps runs 400 steps, as `valverl eval --schedule` does."""
+    return ValverlEnv(name_or_file, dtype=dtype, **keys)
+
+
+class ValverlVectorEnv(_VectorBase):
+    """num_envs envs stepped in C++ in one call, numpy arrays in and out, with Gymnasium
+    1.x's next-step autoreset. reset(seed=S) seeds env i with S + i (a list: one each)."""
+
+    def __init__(self, name="valve1", num_envs=1, dtype=np.float32, **keys):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        self._core = _core.VecEnv(str(name), int(num_envs), overrides(keys), _float64(dtype))
+        s = self._core.spec
+        self.valverl_spec = s
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(s, dtype)
+        n, d = self.num_envs, len(s["observation_names"])
+        self.observation_space = Box(-np.inf, np.inf, shape=(n, d), dtype=dtype)
+        self.action_space = Box(
+            low=np.float32(s["control_min"]),
+            high=np.float32(s["control_max"]),
+            shape=(n, 1),
+            dtype=np.float32,
+        )
+        self.metadata = {"render_modes": [], "render_fps": 1.0 / s["period_s"]}
+        if HAVE_GYMNASIUM:
+            self.metadata["autoreset_mode"] = gymnasium.vector.AutoresetMode.NEXT_STEP
+        self.render_mode = None
+        self.spec = None
+        self.closed = False
+        self.step = self._core.step
+
+    def reset(self, *, seed=None, options=None):
+        if options:
+            raise ValueError(f"reset: options {sorted(options)} are not supported (none are)")
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: {len(seed)} seeds for {self.num_envs} envs")
+            seeds = [_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+        else:
+            base = _seed(seed)
+            seeds = [_seed(base + i, f"seed + {i}") for i in range(self.num_envs)]
+        return self._core.reset(seeds)
+
+    def step(self, actions):
+        return self._core.step(actions)
+
+    def close(self):
+        self.closed = True
+
+    def __repr__(self):
+        return f"<ValverlVectorEnv {self.valverl_spec['name']} x {self.num_envs}>"
+
+
+def make_vec(name_or_file="valve1", num_envs=1, dtype=np.float32, **keys):
+    """num_envs copies of make(name_or_file, **keys) stepped together in C++."""
+    return ValverlVectorEnv(name_or_file, num_envs, dtype=dtype, **keys)
