@@ -48,4 +48,9 @@ if(VALVERL_BUILD_TESTS)
     set_tests_properties(python.${name} PROPERTIES LABELS python
       ENVIRONMENT "${VALVERL_PY_ENV}")
   endforeach()
+  # A learning run (3 seeds, about 5 CPU-s each): its own label too.
+  add_test(NAME python.td3_example COMMAND ${Python_EXECUTABLE} -m unittest -v test_td3_example
+    WORKING_DIRECTORY ${VALVERL_PY_TESTS})
+  set_tests_properties(python.td3_example PROPERTIES LABELS "python;learning"
+    ENVIRONMENT "${VALVERL_PY_ENV}" TIMEOUT 900)
 endif()

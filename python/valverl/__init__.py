@@ -10,7 +10,7 @@ in C++, guides, trained policies, training and run files. docs/python.md is the 
 
 from . import _core
 from ._core import BackendError, ConfigError, EvalTally, UnknownNameError
-from .envs import Spec, ValverlEnv, ValverlVectorEnv, make, make_vec
+from .envs import Spec, Task, ValverlEnv, ValverlVectorEnv, make, make_vec
 from .runs import Guide, Policy, Run, guide, load_policy, read_run, train
 from .spaces import HAVE_GYMNASIUM, FallbackBox
 
@@ -23,6 +23,7 @@ __all__ = [
     "Policy",
     "Run",
     "Spec",
+    "Task",
     "UnknownNameError",
     "ValverlEnv",
     "ValverlVectorEnv",

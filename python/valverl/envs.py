@@ -80,19 +80,45 @@ def _seed(seed, who="seed"):
 
 
 @dataclass
+class Task:
+    """What a valverl env says of itself (its EnvSpec): observation names, U, period, time
+    limit and the numbers it publishes for guides (pi.r0, pi.r1, arx.a, ...)."""
+
+    name: str
+    observation_names: list
+    control_min: float
+    control_max: float
+    period_s: float
+    max_episode_steps: int
+    metadata: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, spec):
+        return cls(spec["name"], list(spec["observation_names"]), spec["control_min"],
+                   spec["control_max"], spec["period_s"], spec["max_episode_steps"],
+                   dict(spec["metadata"]))
+
+
+@dataclass
 class Spec:
-    """What an env says of itself (valverl's EnvSpec, with Gymnasium's spec fields)."""
+    """Gymnasium's EnvSpec fields, where gymnasium does not import (else its EnvSpec)."""
 
     id: str
-    entry_point: str = "valverl.envs:ValverlEnv"
-    max_episode_steps: int = 100
+    entry_point: str = "valverl.envs:make"
+    max_episode_steps: int = None
     kwargs: dict = field(default_factory=dict)
-    name: str = ""
-    observation_names: list = field(default_factory=list)
-    control_min: float = 0.0
-    control_max: float = 0.8
-    period_s: float = 0.05
-    metadata: dict = field(default_factory=dict)  # published numbers (pi.r0, arx.a, ...)
+    nondeterministic: bool = False
+    vector_entry_point: str = "valverl.envs:make_vec"
+
+
+def _gym_spec(name, keys, steps):
+    kwargs = {"name_or_file": name, **keys}
+    gym_id = f"valverl/{name}" if isinstance(name, str) else "valverl/env"
+    if HAVE_GYMNASIUM:
+        return gymnasium.envs.registration.EnvSpec(
+            id=gym_id, entry_point="valverl.envs:make", vector_entry_point="valverl.envs:make_vec",
+            max_episode_steps=steps, kwargs=kwargs)
+    return Spec(id=gym_id, max_episode_steps=steps, kwargs=kwargs)
 
 
 def _spaces(spec, dtype):
@@ -110,7 +136,8 @@ def _spaces(spec, dtype):
 class ValverlEnv(_EnvBase):
     """One valverl env (any registered type) with Gymnasium's API.
 
-    Observations are float32 arrays (dtype=np.float64 gives the env's doubles exactly);
+    env.task describes it (observation names, U, period, time limit, published numbers);
+    env.spec is Gymnasium's EnvSpec. Observations are float32 arrays (dtype=np.float64 gives the env's doubles exactly);
     reward = -cost; info has reference, angle (the true angle), error (the error the MSE
     squares), clamped, control and step. A step after the episode ended raises RuntimeError.
     """
@@ -120,21 +147,11 @@ class ValverlEnv(_EnvBase):
     def __init__(self, name="valve1", dtype=np.float32, **keys):
         self._core = _core.Env(str(name), overrides(keys), _float64(dtype))
         s = self._core.spec
-        self.valverl_spec = s
+        self.task = Task.of(s)
         self.observation_space, self.action_space = _spaces(s, dtype)
         self.metadata = {"render_modes": [], "render_fps": 1.0 / s["period_s"]}
         self.render_mode = None
-        self.spec = Spec(
-            id=f"valverl/{name}",
-            max_episode_steps=s["max_episode_steps"],
-            kwargs=dict(keys),
-            name=s["name"],
-            observation_names=list(s["observation_names"]),
-            control_min=s["control_min"],
-            control_max=s["control_max"],
-            period_s=s["period_s"],
-            metadata=dict(s["metadata"]),
-        )
+        self.spec = _gym_spec(name, keys, s["max_episode_steps"])
         # One call into C++ a step: the bound method itself, no Python frame around it.
         self.step = self._core.step
 
@@ -159,7 +176,7 @@ class ValverlEnv(_EnvBase):
         pass
 
     def __repr__(self):
-        return f"<ValverlEnv {self.valverl_spec['name']}>"
+        return f"<ValverlEnv {self.task.name}>"
 
 
 def make(name_or_file="valve1", dtype=np.float32, **keys):
@@ -179,7 +196,7 @@ class ValverlVectorEnv(_VectorBase):
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         self._core = _core.VecEnv(str(name), int(num_envs), overrides(keys), _float64(dtype))
         s = self._core.spec
-        self.valverl_spec = s
+        self.task = Task.of(s)
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = _spaces(s, dtype)
         n, d = self.num_envs, len(s["observation_names"])
@@ -219,7 +236,7 @@ class ValverlVectorEnv(_VectorBase):
         self.closed = True
 
     def __repr__(self):
-        return f"<ValverlVectorEnv {self.valverl_spec['name']} x {self.num_envs}>"
+        return f"<ValverlVectorEnv {self.task.name} x {self.num_envs}>"
 
 
 def make_vec(name_or_file="valve1", num_envs=1, dtype=np.float32, **keys):

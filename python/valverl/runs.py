@@ -5,7 +5,7 @@ import os
 import numpy as np
 
 from . import _core
-from .envs import ValverlEnv, ValverlVectorEnv, overrides
+from .envs import Task, ValverlEnv, ValverlVectorEnv, overrides
 
 
 def _core_env(env):
@@ -48,7 +48,7 @@ class Policy:
     def __init__(self, run_dir):
         self.run_dir = os.fspath(run_dir)
         self._core = _core.Policy(self.run_dir)
-        self.spec = self._core.spec  # the spec of the env it was trained on (what it observes)
+        self.task = Task.of(self._core.spec)  # the env it was trained on (what it observes)
 
     def __call__(self, obs):
         return self._core(obs)

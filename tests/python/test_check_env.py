@@ -54,12 +54,12 @@ class CheckEveryEnv(unittest.TestCase):
         for space in (obs_space, act_space):
             for attr in ("low", "high", "shape", "dtype", "sample", "contains"):
                 self.assertTrue(hasattr(space, attr), (label, attr))
-        n = len(env.spec.observation_names)
+        n = len(env.task.observation_names)
         self.assertEqual(obs_space.shape, (n,))
         self.assertEqual(act_space.shape, (1,))
         self.assertEqual(act_space.dtype, np.float32)
-        self.assertEqual(float(act_space.low[0]), np.float32(env.spec.control_min))
-        self.assertEqual(float(act_space.high[0]), np.float32(env.spec.control_max))
+        self.assertEqual(float(act_space.low[0]), np.float32(env.task.control_min))
+        self.assertEqual(float(act_space.high[0]), np.float32(env.task.control_max))
         self.assertIn("render_fps", env.metadata)
 
         obs, info = env.reset(seed=123)
@@ -79,7 +79,7 @@ class CheckEveryEnv(unittest.TestCase):
             self.assertIn(key, info)
 
         # Same seed, same episode; another seed, another one.
-        steps = env.spec.max_episode_steps + 5
+        steps = env.task.max_episode_steps + 5
         a, b = rollout(env, 9, steps), rollout(env, 9, steps)
         c = rollout(env, 10, steps)
         self.assertEqual(len(a), len(b))
@@ -89,10 +89,10 @@ class CheckEveryEnv(unittest.TestCase):
 
         # The time limit ends the episode truncated, never terminated.
         env.reset(seed=0)
-        for k in range(env.spec.max_episode_steps):
+        for k in range(env.task.max_episode_steps):
             _, _, terminated, truncated, _ = env.step(act_space.sample())
             self.assertFalse(terminated)
-            self.assertEqual(truncated, k == env.spec.max_episode_steps - 1)
+            self.assertEqual(truncated, k == env.task.max_episode_steps - 1)
         env.close()
 
     def test_bench_env_refuses_cleanly(self):

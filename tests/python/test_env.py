@@ -13,10 +13,10 @@ import valverl
 def python_pi(env):
     """The paper's PI in velocity form (agents/guides/pi_guide.h), written here in Python:
     u_t = u_{t-1} - r0 alpha_t - r1 alpha_{t-1} + (r0 + r1) alpha_ref_t, clamped to U."""
-    r0 = env.spec.metadata["pi.r0"]
-    r1 = env.spec.metadata["pi.r1"]
-    lo, hi = env.spec.control_min, env.spec.control_max
-    names = env.spec.observation_names
+    r0 = env.task.metadata["pi.r0"]
+    r1 = env.task.metadata["pi.r1"]
+    lo, hi = env.task.control_min, env.task.control_max
+    names = env.task.observation_names
     ref, prev, ang, up = (names.index(n) for n in
                           ("reference", "previous_angle", "angle", "previous_control"))
 
@@ -92,7 +92,7 @@ class Episodes(unittest.TestCase):
 
     def test_step_types_reward_and_info(self):
         env = valverl.make("valve1", schedule="5s")
-        self.assertEqual(env.spec.max_episode_steps, 400)  # as `eval --schedule 5s`
+        self.assertEqual(env.task.max_episode_steps, 400)  # as `eval --schedule 5s`
         obs, info = env.reset(seed=0)
         self.assertEqual(obs.dtype, np.float32)
         self.assertEqual(obs.shape, (4,))
@@ -129,10 +129,10 @@ class Episodes(unittest.TestCase):
         np.testing.assert_array_equal(a.reset(seed=2)[0], b.reset(seed=2)[0])
         valve_file = os.path.join(SOURCE_DIR, "envs", "valves", "valve2.yaml")
         c = valverl.make(valve_file)
-        self.assertEqual(c.spec.metadata, valverl.make("valve2").spec.metadata)
+        self.assertEqual(c.task.metadata, valverl.make("valve2").task.metadata)
         arx = valverl.make("arx", preset="valve1", episode_steps=50)
-        self.assertEqual(arx.spec.max_episode_steps, 50)
-        self.assertIn("pi.r0", arx.spec.metadata)
+        self.assertEqual(arx.task.max_episode_steps, 50)
+        self.assertIn("pi.r0", arx.task.metadata)
         self.assertIn("episode_steps: 50", arx.config())
 
 

@@ -2,7 +2,7 @@
 
 Debian 12 has no gymnasium package, so here the registration runs against a stand-in module
 that records gymnasium.register()'s arguments (and the entry points it names are then called
-for real). Against the real gymnasium it is not tested on this machine.
+for real). Against a real gymnasium: tests/python/check_with_gymnasium.py, by hand.
 """
 
 import os
@@ -30,6 +30,10 @@ STAND_IN = textwrap.dedent(
     class _Mode: NEXT_STEP = "next_step"
     class VectorEnv: pass
     vector = types.SimpleNamespace(VectorEnv=VectorEnv, AutoresetMode=_Mode)
+    class EnvSpec:
+        def __init__(self, **kw):
+            self.__dict__.update(kw)
+    envs = types.SimpleNamespace(registration=types.SimpleNamespace(EnvSpec=EnvSpec))
     """
 )
 
