@@ -13,8 +13,8 @@ PACKAGES=(
   libopenblas0-pthread
   # Plotting and the Python peer benchmark run on Debian's interpreter.
   python3 python3-numpy python3-matplotlib python3-h5py python3-yaml python3-torch
-  # The Python module (pybind11) and its tests: runs read into pandas.
-  pybind11-dev python3-pybind11 python3-dev python3-pandas
+  # The Python module (pybind11), its pip install (offline) and tests: runs read into pandas.
+  pybind11-dev python3-pybind11 python3-dev python3-pandas python3-pip python3-setuptools python3-wheel
   # valverl tune-hp drives its training runs through Optuna (TPE, median pruner, SQLite).
   python3-optuna
   # Firmware and firmware-in-the-loop.

@@ -48,6 +48,11 @@ if(VALVERL_BUILD_TESTS)
     set_tests_properties(python.${name} PROPERTIES LABELS python
       ENVIRONMENT "${VALVERL_PY_ENV}")
   endforeach()
+  # pip runs a no-op build of the module: alone, so no other test loads it meanwhile.
+  add_test(NAME python.pip_install COMMAND ${Python_EXECUTABLE} -m unittest -v test_pip_install
+    WORKING_DIRECTORY ${VALVERL_PY_TESTS})
+  set_tests_properties(python.pip_install PROPERTIES LABELS python RUN_SERIAL ON
+    ENVIRONMENT "${VALVERL_PY_ENV}")
   # A learning run (3 seeds, about 5 CPU-s each): its own label too.
   add_test(NAME python.td3_example COMMAND ${Python_EXECUTABLE} -m unittest -v test_td3_example
     WORKING_DIRECTORY ${VALVERL_PY_TESTS})

@@ -19,10 +19,13 @@ class CMakeBuild(build_ext):
         build = Path(os.environ.get("VALVERL_BUILD_DIR") or Path(self.build_temp) / "cmake").resolve()
         if not (build / "CMakeCache.txt").exists():
             generator = ["-G", "Ninja"] if shutil.which("ninja") else []
+            if shutil.which("ccache"):
+                generator += ["-DCMAKE_C_COMPILER_LAUNCHER=ccache", "-DCMAKE_CXX_COMPILER_LAUNCHER=ccache"]
             subprocess.run(["cmake", "-S", str(ROOT), "-B", str(build), *generator,
                             "-DCMAKE_BUILD_TYPE=RelWithDebInfo", f"-DPython_EXECUTABLE={sys.executable}",
                             "-DVALVERL_BUILD_TESTS=OFF", "-DVALVERL_BUILD_BENCHMARKS=OFF",
-                            "-DVALVERL_BUILD_FIRMWARE=OFF", "-DVALVERL_BUILD_SIMAVR=OFF"], check=True)
+                            "-DVALVERL_BUILD_FIRMWARE=OFF", "-DVALVERL_BUILD_SIMAVR=OFF",
+                            "-DCMAKE_DISABLE_PRECOMPILE_HEADERS=ON"], check=True)
         subprocess.run(["cmake", "--build", str(build), "--target", "valverl_python",
                         "-j", str(os.cpu_count() or 2)], check=True)
         built = sorted((build / "python" / "valverl").glob("_core*.so"))
@@ -32,4 +35,11 @@ class CMakeBuild(build_ext):
         shutil.copyfile(built[-1], out)
 
 
-setup(ext_modules=[Extension("valverl._core", sources=[])], cmdclass={"build_ext": CMakeBuild})
+# setuptools' own scratch (build/, *.egg-info) under build/pip, not beside the sources.
+SCRATCH = ROOT / "build" / "pip"
+SCRATCH.mkdir(parents=True, exist_ok=True)
+setup(
+    ext_modules=[Extension("valverl._core", sources=[])],
+    cmdclass={"build_ext": CMakeBuild},
+    options={"build": {"build_base": str(SCRATCH)}, "egg_info": {"egg_base": str(SCRATCH)}},
+)

@@ -163,8 +163,15 @@ class PyEnv {
         u = *static_cast<const float*>(a.data());
       else
         u = py::array_t<double, py::array::forcecast>::ensure(a).at(0);
-    } else if (PyLong_Check(action.ptr())) {
-      u = PyLong_AsDouble(action.ptr());
+    } else if (PyNumber_Check(action.ptr()) && !PyBool_Check(action.ptr()) &&
+               !PySequence_Check(action.ptr())) {
+      // An int or a numpy scalar (np.float32(0.3)): its float value.
+      u = PyFloat_AsDouble(action.ptr());
+      if (u == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        throw py::value_error("action: " + std::string(py::str(action)) +
+                              " is not a control (range " + range(spec) + ")");
+      }
     } else if (PySequence_Check(action.ptr()) && !PyUnicode_Check(action.ptr()) &&
                !PyBytes_Check(action.ptr())) {
       const auto a = py::array_t<double, py::array::forcecast>::ensure(action);

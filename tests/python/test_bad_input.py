@@ -28,6 +28,8 @@ class BadInput(unittest.TestCase):
             self.assertIn("expected shape (1,)", str(e.exception))
         with self.assertRaises(ValueError):
             self.env.step("0.3")
+        with self.assertRaises(ValueError):
+            self.env.step(10**400)  # no float holds it
 
     def test_non_finite_action(self):
         for u in (math.nan, math.inf, -math.inf):

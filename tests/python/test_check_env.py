@@ -95,6 +95,17 @@ class CheckEveryEnv(unittest.TestCase):
             self.assertEqual(truncated, k == env.task.max_episode_steps - 1)
         env.close()
 
+    def test_every_guide_on_every_env(self):
+        for label, kwargs in every_env():
+            env = valverl.make(dtype=np.float64, **kwargs)
+            obs, _ = env.reset(seed=1)
+            for g in valverl.guide_types():
+                with self.subTest(env=label, guide=g):
+                    u = valverl.guide(g, env)(obs)
+                    self.assertEqual(u.shape, (1,))
+                    self.assertTrue(env.task.control_min <= u[0] <= env.task.control_max)
+                    env.step(u)
+
     def test_bench_env_refuses_cleanly(self):
         for t in sorted(NEEDS_A_BENCH & set(valverl.env_types())):
             with self.subTest(env=t), self.assertRaises(Exception) as e:

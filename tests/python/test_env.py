@@ -109,6 +109,9 @@ class Episodes(unittest.TestCase):
         self.assertEqual(info["step"], 1)
         self.assertEqual(info["control"], float(np.float32(0.3)))
         self.assertFalse(info["clamped"])
+        for action in (np.float32(0.25), np.float64(0.25), 0.25, [0.25], np.array(0.25), 1):
+            _, _, _, _, info = env.step(action)  # scalars, lists and 0-d arrays too
+            self.assertEqual(info["control"], 0.25 if action != 1 else 0.8)
         _, _, _, _, info = env.step(np.array([0.95], np.float32))
         self.assertTrue(info["clamped"])
         self.assertEqual(info["control"], 0.8)
