@@ -7,6 +7,8 @@ so N episodes from Python are `valverl eval --episodes N --seed S`'s N episodes.
 
 import json
 import math
+import os
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -112,8 +114,11 @@ class Spec:
 
 
 def _gym_spec(name, keys, steps):
+    """The env's EnvSpec: id valverl/<name>-v0 (a file: its base name), as the registry's."""
     kwargs = {"name_or_file": name, **keys}
-    gym_id = f"valverl/{name}" if isinstance(name, str) else "valverl/env"
+    stem = os.path.splitext(os.path.basename(os.fspath(name)))[0]
+    stem = re.sub(r"[^A-Za-z0-9_]", "_", stem) or "env"
+    gym_id = f"valverl/{stem[0].upper()}{stem[1:]}-v0"
     if HAVE_GYMNASIUM:
         return gymnasium.envs.registration.EnvSpec(
             id=gym_id, entry_point="valverl.envs:make", vector_entry_point="valverl.envs:make_vec",

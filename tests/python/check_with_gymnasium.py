@@ -24,6 +24,7 @@ for gym_id in valverl.gym_ids():
     venv.reset(seed=0)
     venv.step(venv.action_space.sample())
 print("gymnasium.make and make_vec:", len(valverl.gym_ids()), "ids")
+gymnasium.make(valverl.make("experiments/td3_valve1.yaml").spec)  # a file's spec, remade
 
 # Gymnasium's own vector env over single valverl envs steps exactly as make_vec (next-step
 # autoreset, env i seeded S + i).

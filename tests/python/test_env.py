@@ -133,6 +133,10 @@ class Episodes(unittest.TestCase):
         valve_file = os.path.join(SOURCE_DIR, "envs", "valves", "valve2.yaml")
         c = valverl.make(valve_file)
         self.assertEqual(c.task.metadata, valverl.make("valve2").task.metadata)
+        # Ids of Gymnasium's form (its registration.ENV_ID_RE), a file's from its base name.
+        env_id_re = r"^(?:(?P<namespace>[\w:-]+)\/)?(?:(?P<name>[\w:.-]+?))(?:-v(?P<version>\d+))?$"
+        self.assertEqual(c.spec.id, "valverl/Valve2-v0")
+        self.assertRegex(a.spec.id, env_id_re)
         arx = valverl.make("arx", preset="valve1", episode_steps=50)
         self.assertEqual(arx.task.max_episode_steps, 50)
         self.assertIn("pi.r0", arx.task.metadata)
