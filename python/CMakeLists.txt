@@ -41,7 +41,7 @@ if(VALVERL_BUILD_TESTS)
     "VALVERL_BIN=$<TARGET_FILE:valverl>" "VALVERL_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
     "OMP_NUM_THREADS=1")
   # One ctest entry per test file: python -m unittest, Debian's interpreter.
-  foreach(name env vec_env bad_input check_env guide_policy package)
+  foreach(name env vec_env bad_input check_env guide_policy package sweep_curves)
     add_test(NAME python.${name}
       COMMAND ${Python_EXECUTABLE} -m unittest -v test_${name}
       WORKING_DIRECTORY ${VALVERL_PY_TESTS})

@@ -17,6 +17,8 @@ class CMakeBuild(build_ext):
     def build_extension(self, ext):
         out = Path(self.get_ext_fullpath(ext.name)).resolve()
         build = Path(os.environ.get("VALVERL_BUILD_DIR") or Path(self.build_temp) / "cmake").resolve()
+        if build == ROOT:
+            raise RuntimeError(f"VALVERL_BUILD_DIR={build} is the source tree: name a build tree")
         if not (build / "CMakeCache.txt").exists():
             generator = ["-G", "Ninja"] if shutil.which("ninja") else []
             if shutil.which("ccache"):

@@ -9,6 +9,7 @@ seeds of the periodic evaluation MSE), and the PI's MSE on the same evaluation r
 
 import argparse
 import glob
+import json
 import os
 
 import matplotlib
@@ -59,6 +60,7 @@ def main():
     p.add_argument("sweep_dir")
     p.add_argument("--out", default="curves.png", help="the figure (PNG)")
     p.add_argument("--csv", help="also write the table of every evaluation here")
+    p.add_argument("--json", help="also write each experiment's PI MSE here")
     args = p.parse_args()
     df = read_sweep(args.sweep_dir)
     if args.csv:
@@ -66,12 +68,14 @@ def main():
     curves = df.groupby(["experiment", "episode"])["mse"].agg(["median", "min", "max", "count"])
     print(curves.to_string(float_format=lambda x: f"{x:.6f}"))
     fig, ax = plt.subplots(figsize=(7, 4))
+    pis = {}
     for name, c in curves.groupby(level="experiment"):
         episodes = c.index.get_level_values("episode")
         line, = ax.plot(episodes, c["median"], label=f"{name} ({int(c['count'].max())} seeds)")
         ax.fill_between(episodes, c["min"], c["max"], color=line.get_color(), alpha=0.2)
         first = df[df.experiment == name].run_dir.iloc[0]
-        ax.axhline(pi_mse(first), color=line.get_color(), ls="--", lw=0.8)
+        pis[name] = pi_mse(first)
+        ax.axhline(pis[name], color=line.get_color(), ls="--", lw=0.8)
     ax.set_yscale("log")
     ax.set_xlabel("training episode")
     ax.set_ylabel("evaluation MSE (dashed: the PI's)")
@@ -79,6 +83,9 @@ def main():
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"pi_mse": pis, "evaluations": len(df)}, f, indent=2)
 
 
 if __name__ == "__main__":

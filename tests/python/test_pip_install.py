@@ -9,12 +9,12 @@ import subprocess
 import sys
 import unittest
 
-from common import SOURCE_DIR, tmpdir
+from common import BIN, SOURCE_DIR, tmpdir
 
 
 class PipInstall(unittest.TestCase):
     def test_install_and_import(self):
-        build = os.path.dirname(os.path.dirname(os.path.dirname(os.environ["VALVERL_BIN"])))
+        build = os.path.dirname(os.path.dirname(BIN))  # BUILD/experiments/valverl
         target = tmpdir()
         try:
             p = subprocess.run(

@@ -3,6 +3,7 @@ its stated budget (80 episodes), on its evaluation references and on held-out on
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import unittest
@@ -16,6 +17,7 @@ SEEDS = (1, 2, 3)
 class Td3Example(unittest.TestCase):
     def test_beats_the_pi_within_the_budget(self):
         out = tmpdir()
+        self.addCleanup(shutil.rmtree, out, True)
         for seed in SEEDS:
             with self.subTest(seed=seed):
                 path = os.path.join(out, f"seed{seed}.json")
@@ -23,7 +25,8 @@ class Td3Example(unittest.TestCase):
                                    capture_output=True, text=True, env=os.environ)
                 self.assertEqual(p.returncode, 0, p.stderr)
                 print(p.stdout.strip().splitlines()[-1], file=sys.stderr)
-                r = json.load(open(path))
+                with open(path) as f:
+                    r = json.load(f)
                 self.assertEqual(r["budget_episodes"], 80)
                 self.assertIsNotNone(r["beat_pi_at_episode"], p.stdout)
                 self.assertLess(r["eval_mse"], r["pi_eval_mse"])
