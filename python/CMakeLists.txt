@@ -53,7 +53,7 @@ if(VALVERL_BUILD_TESTS)
     WORKING_DIRECTORY ${VALVERL_PY_TESTS})
   set_tests_properties(python.pip_install PROPERTIES LABELS python RUN_SERIAL ON
     ENVIRONMENT "${VALVERL_PY_ENV}")
-  # A learning run (3 seeds, about 5 CPU-s each): its own label too.
+  # A learning run (3 seeds of at most 80 episodes): its own label too.
   add_test(NAME python.td3_example COMMAND ${Python_EXECUTABLE} -m unittest -v test_td3_example
     WORKING_DIRECTORY ${VALVERL_PY_TESTS})
   set_tests_properties(python.td3_example PROPERTIES LABELS "python;learning"

@@ -95,14 +95,12 @@ class PyEnv {
   PyEnv(const std::string& name, const std::vector<std::string>& overrides, bool float64)
       : float64_(float64) {
     const EnvSource s = env_source(name, overrides);
-    source_ = s.file;
     env_ = make_env(EnvContext{s.node, s.file, s.key});
     spec_ = env_->spec();
     obs_size_ = spec_.observation_size();
   }
 
   const EnvSpec& spec() const { return spec_; }
-  Env& env() { return *env_; }
   int obs_size() const { return obs_size_; }
   bool float64() const { return float64_; }
   std::string resolved_config() const { return yaml_to_string(env_->resolved_config()); }
@@ -202,7 +200,6 @@ class PyEnv {
  private:
   std::unique_ptr<Env> env_;
   EnvSpec spec_;
-  std::string source_;
   int obs_size_ = 0;
   bool float64_ = false;
   bool started_ = false, done_ = false;

@@ -59,8 +59,8 @@ class PiLoopMatchesEval(unittest.TestCase):
 
     def test_float32_observations_round_the_pi_inputs_only(self):
         # A PI on float32 observations is another controller (its inputs rounded to 24 bits,
-        # the valve's hysteresis carries the difference on): its MSE is near eval's (0.6 %
-        # off on this case), not eval's. dtype=np.float64 is what gives the bits.
+        # the valve's hysteresis carries the difference on): its MSE is near eval's, not
+        # eval's. dtype=np.float64 is what gives the bits.
         args, keys, episodes, seed = self.CASES[0]
         want = eval_json("--valve", "valve1", "--controller", "pi", "--episodes", episodes,
                          "--seed", seed, *args)
