@@ -18,6 +18,7 @@
 
 #include "agents/guides/guide.h"
 #include "agents/runtime.h"
+#include "cli/command.h"
 #include "core/agent.h"
 #include "core/config.h"
 #include "core/env.h"
@@ -25,7 +26,6 @@
 #include "core/trainer.h"
 #include "envs/embedded_valves.h"
 #include "envs/valve_backend.h"
-#include "experiments/src/command.h"
 
 namespace py = pybind11;
 
