@@ -115,67 +115,24 @@ void write_acting_state(const std::string& path, const GuidedActingState& s,
 
 std::string acting_state_path(const std::string& policy) { return policy + ".guided"; }
 
-// PAG's own keys; every other key of the section is the base learner's.
-struct PagConfig {
-  static constexpr const char* kDocNote =
-      "every other key of the section goes to the base learner named by `base` (see base.*); "
-      "the guide is the experiment's `guide:` section (see guide.*)";
-  std::string type = "pag";
-  std::string base = "td3";
-  double phi = 0.5;  // reference grid: 0.5, 0.7, 0.9 (the paper's eta)
-  BetaSchedule beta;
-  double target_mixing = 1.0;  // reference: lambda = use_local = 1 where the guide is trusted
-
-  template <class V>
-  void visit(V& v) {
-    v("type", type, "agent type (registered name)");
-    v("base", base, "the base learner (a registered base: td3, sac)");
-    v("phi", phi, "perturbation half-range as a fraction of |U|/2 (reference: 0.5-0.9)",
-      Range{0.0, 1.0});
-    v("beta", beta, "the perturbation's ramp: acting uses (1 - beta) phi");
-    v("target_mixing", target_mixing, "weight of the guide's next action in the critic target",
-      Range{0.0, 1.0});
-  }
-};
-
-// PI-RL (section IV): TD3's keys and eta, flat in one mapping, as the paper runs it, and
-// the safety mechanisms of issue 12 (agents/guided.h), each off by default.
-struct PiRlConfig {
-  static constexpr const char* kDocNote =
-      "td3's keys with PI-RL's defaults, eta, and the safety mechanisms (critic_warmup, beta, "
-      "trust_region, q_filter, target_mixing: all off by default, the paper's PI-RL); the "
-      "guide is the experiment's `guide:` section (see guide.*)";
-  Td3Config td3;
-  double eta = 0.5;           // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)
+// The safety mechanisms (agents/guided.h), flat in either form's section.
+struct Safety {
   int64_t critic_warmup = 0;  // Silver et al. 2018: critic-only steps before the actor's
-  BetaSchedule beta;          // PAG's ramp; initial 0: the whole S(U) from the start
   TrustRegion trust_region;
   bool q_filter = false;
-  double target_mixing = 0.0;
-  PiRlConfig() {
-    td3.type = "pirl";
-    td3.zero_init_output = true;  // the output layer starts at zero: PI-RL starts as the PI
-    beta.initial = 0.0;           // the paper applies the whole perturbation from the start
-  }
+
   template <class V>
   void visit(V& v) {
-    td3.visit(v);
-    v("eta", eta, "perturbation half-range as a fraction of |U|/2", Range{0.0, 1.0});
     v("critic_warmup", critic_warmup,
       "gradient steps training only the critics before the first actor step; meanwhile the "
       "agent acts as its actor (the guide) plus exploration noise, not uniformly (0: off)",
       Range{0, 1e12});
-    v("beta", beta, "PAG's ramp of S(U): acting uses (1 - beta) eta (initial 0: off)");
     v("trust_region", trust_region,
       "S(U) opens only while evaluations stay at most ratio x the guide's MSE (step 0: off)");
     v("q_filter", q_filter,
       "act as the guide wherever the critics expect no lower cost-to-go from the perturbation");
-    v("target_mixing", target_mixing,
-      "weight of the guide's next action in the critic target (PAG's lambda; 0: off)",
-      Range{0.0, 1.0});
   }
-  void validate(const YamlReader& r) const {
-    td3.validate(r);
+  void validate(const YamlReader& r, const BetaSchedule& beta) const {
     const TrustRegion& t = trust_region;
     if (t.enabled() && beta.initial > 0.0)
       r.fail("trust_region",
@@ -189,25 +146,97 @@ struct PiRlConfig {
   }
 };
 
+// The guided agent's own keys; every other key of the section is the base learner's.
+struct PagConfig {
+  static constexpr const char* kDocNote =
+      "every other key of the section goes to the base learner named by `base` (see base.*); "
+      "the guide is the experiment's `guide:` section (see guide.*)";
+  std::string type = "pag";
+  std::string base = "td3";
+  double phi = 0.5;  // reference grid: 0.5, 0.7, 0.9 (the paper's eta)
+  BetaSchedule beta;
+  double target_mixing = 1.0;  // reference: lambda = use_local = 1 where the guide is trusted
+  Safety safety;
+
+  template <class V>
+  void visit(V& v) {
+    v("type", type, "agent type (registered name)");
+    v("base", base, "the base learner (a registered base: td3, sac, crossq, ...)");
+    v("phi", phi, "perturbation half-range as a fraction of |U|/2 (reference: 0.5-0.9)",
+      Range{0.0, 1.0});
+    v("beta", beta, "the perturbation's ramp: acting uses (1 - beta) phi");
+    v("target_mixing", target_mixing, "weight of the guide's next action in the critic target",
+      Range{0.0, 1.0});
+    safety.visit(v);
+  }
+  void validate(const YamlReader& r) const { safety.validate(r, beta); }
+};
+
+// The preset PI-RL (section IV): the guided agent over td3, td3's keys and eta flat in one
+// mapping as the paper runs it, beta 0 and no target mixing unless the section says so.
+struct PiRlConfig {
+  static constexpr const char* kDocNote =
+      "the guided agent (pag) over td3 with PI-RL's defaults: td3's keys, eta (pag's phi), and "
+      "the safety mechanisms (critic_warmup, beta, trust_region, q_filter, target_mixing: all "
+      "off by default, the paper's PI-RL); the guide is the experiment's `guide:` section "
+      "(see guide.*)";
+  Td3Config td3;
+  double eta = 0.5;   // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)
+  BetaSchedule beta;  // PAG's ramp; initial 0: the whole S(U) from the start
+  double target_mixing = 0.0;
+  Safety safety;
+  PiRlConfig() {
+    td3.type = "pirl";
+    td3.zero_init_output = true;  // the output layer starts at zero: PI-RL starts as the PI
+    beta.initial = 0.0;           // the paper applies the whole perturbation from the start
+  }
+  template <class V>
+  void visit(V& v) {
+    td3.visit(v);
+    v("eta", eta, "perturbation half-range as a fraction of |U|/2 (pag's phi)", Range{0.0, 1.0});
+    v("beta", beta, "PAG's ramp of S(U): acting uses (1 - beta) eta (initial 0: off)");
+    v("target_mixing", target_mixing,
+      "weight of the guide's next action in the critic target (PAG's lambda; 0: off)",
+      Range{0.0, 1.0});
+    safety.visit(v);
+  }
+  void validate(const YamlReader& r) const {
+    td3.validate(r);
+    safety.validate(r, beta);
+  }
+  // The guided agent's keys this preset stands for.
+  PagConfig guided() const {
+    PagConfig g;
+    g.type = "pirl";
+    g.phi = eta;
+    g.beta = beta;
+    g.target_mixing = target_mixing;
+    g.safety = safety;
+    return g;
+  }
+};
+
 // The base learner built with the guided map, recorded under the guided agent's own config.
 class GuidedAgent : public Agent {
  public:
-  GuidedAgent(std::unique_ptr<Agent> base, std::shared_ptr<GuidedMap> map, YAML::Node resolved,
-              TrustRegion trust = {})
+  GuidedAgent(std::unique_ptr<OffPolicyAgent> base, std::shared_ptr<GuidedMap> map,
+              YAML::Node resolved, const Safety& safety)
       : base_(std::move(base)),
         map_(std::move(map)),
         resolved_(std::move(resolved)),
-        trust_(trust),
-        open_(trust.enabled() ? trust.initial : 0.0) {
-    if (trust_.enabled()) map_->hold_beta(1.0 - open_);
+        safety_(safety),
+        open_(trust().enabled() ? trust().initial : 0.0) {
+    base_->set_critic_warmup(safety.critic_warmup);
+    if (safety.q_filter) base_->set_action_filter(q_filter(*base_, *map_));
+    if (trust().enabled()) map_->hold_beta(1.0 - open_);
   }
   double act(const Observation& x, bool explore) override { return base_->act(x, explore); }
   void observe(const Transition& t) override { base_->observe(t); }
   UpdateStats update() override { return base_->update(); }
   void on_evaluation(const EvalSummary& e) override {
     base_->on_evaluation(e);
-    if (!trust_.enabled() || std::isnan(e.guide_mse)) return;
-    open_ = trust_.next(open_, e.mse, e.guide_mse);
+    if (!trust().enabled() || std::isnan(e.guide_mse)) return;
+    open_ = trust().next(open_, e.mse, e.guide_mse);
     map_->hold_beta(1.0 - open_);
   }
   // The acting state rides after the base learner's record.
@@ -219,24 +248,33 @@ class GuidedAgent : public Agent {
     base_->load_checkpoint(p);  // restores a scheduled beta from the env steps
     const auto s = get_acting_state(p);
     if (!s) {
-      if (!trust_.enabled()) return;  // checkpoints from before the record: nothing else to restore
+      if (!trust().enabled()) return;  // checkpoints from before the record: nothing to restore
       throw ConfigError(p + ": no guided acting state at its end: the checkpoint was written " +
                         "before valverl recorded the trust region's state this way (retrain " +
                         "the run)");
     }
-    if (!trust_.enabled()) return;
+    if (!trust().enabled()) return;
     open_ = s->open;
     map_->hold_beta(1.0 - open_);
   }
   // The base learner's policy file, and beside it the acting state: without it a reloaded PAG
-  // policy would act as the guide alone (beta back at its start).
+  // policy would act as the guide alone (beta back at its start). A Q-filtered policy acts on
+  // its critics too, so it carries them (`POLICY.critics`, the base's networks).
   void save_policy(const std::string& p) const override {
     base_->save_policy(p);
-    const std::string state = acting_state_path(p);
-    write_acting_state(state, {map_->beta(), open_}, std::ios::trunc);
+    write_acting_state(acting_state_path(p), {map_->beta(), open_}, std::ios::trunc);
+    if (safety_.q_filter) base_->save_state_file(p + ".critics");
   }
   void load_policy(const std::string& p) override {
     base_->load_policy(p);
+    if (safety_.q_filter) {
+      const std::string critics = p + ".critics";
+      if (!fs::exists(critics))
+        throw ConfigError(critics + ": missing; a policy with agent.q_filter acts on its " +
+                          "critics, saved beside it (retrain, or evaluate with " +
+                          "agent.q_filter: false for the actor alone)");
+      base_->load_state_file(critics);
+    }
     if (const auto s = read_guided_acting_state(p)) {
       map_->restore_beta(s->beta);
       open_ = s->open;
@@ -259,20 +297,15 @@ class GuidedAgent : public Agent {
   }
   std::string describe() const override { return base_->describe(); }
   YAML::Node resolved_config() const override { return resolved_; }
-  Agent& base() { return *base_; }
-  const GuidedMap& map() const { return *map_; }
 
  private:
-  std::unique_ptr<Agent> base_;
+  const TrustRegion& trust() const { return safety_.trust_region; }
+  std::unique_ptr<OffPolicyAgent> base_;
   std::shared_ptr<GuidedMap> map_;
   YAML::Node resolved_;
-  TrustRegion trust_;
+  Safety safety_;
   double open_;  // the trust region's open fraction of S(U)
 };
-
-std::shared_ptr<Guide> guide_for(const AgentContext& ctx) {
-  return make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
-}
 
 TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
   if (weight <= 0.0) return {};
@@ -280,6 +313,24 @@ TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
     guide->control_batch(x, n, obs, u);
     for (int i = 0; i < n; ++i) lambda[i] = static_cast<float>(weight);
   };
+}
+
+// The guided agent of either form: the guide from the experiment, the guided map, the base
+// built by `make_base` with that map and the target mix, and the safety mechanisms on it.
+// `resolved` empty: the base's resolved config with the guided keys over it.
+using BaseFactory =
+    std::function<std::unique_ptr<OffPolicyAgent>(std::shared_ptr<ControlMap>, TargetMix)>;
+std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
+                                   const BaseFactory& make_base, YAML::Node resolved) {
+  const int obs = ctx.spec.observation_size();
+  std::shared_ptr<Guide> guide = make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
+  auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control, obs);
+  auto base = make_base(map, mixing(guide, c.target_mixing, obs));
+  if (!resolved || resolved.IsNull()) {
+    resolved = base->resolved_config();
+    for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
+  }
+  return std::make_unique<GuidedAgent>(std::move(base), map, resolved, c.safety);
 }
 
 }  // namespace
@@ -292,13 +343,23 @@ std::optional<GuidedActingState> read_guided_acting_state(const std::string& pol
   return s;
 }
 
+ActionFilter q_filter(OffPolicyAgent& base, const ControlMap& map) {
+  return [&base, &map](const Observation& x, const float* xf, float a) {
+    // The acting controls of a and of a = 0, judged by the pessimistic (cost) estimate.
+    float u[2] = {static_cast<float>(map.to_control(x, a)),
+                  static_cast<float>(map.to_control(x, 0.0))};
+    float q[2];
+    for (int k = 0; k < 2; ++k) base.q_value(xf, &u[k], 1, &q[k]);
+    return q[0] < q[1] ? a : 0.0f;
+  };
+}
+
 VALVERL_REGISTER_CONFIG(AgentRegistry, "pag", PagConfig,
                         [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
-                          // PAG's keys are read here; the rest of the section goes to the base
-                          // learner.
+                          // The guided agent's keys are read here; the rest of the section goes to
+                          // the base.
                           YAML::Node own(YAML::NodeType::Map), rest(YAML::NodeType::Map);
-                          const PagConfig defaults;
-                          const auto own_keys = to_yaml(defaults);
+                          const auto own_keys = to_yaml(PagConfig{});
                           for (const auto& kv : ctx.config) {
                             const std::string k = kv.first.Scalar();
                             (own_keys[k] ? own : rest)[k] = kv.second;
@@ -308,28 +369,26 @@ VALVERL_REGISTER_CONFIG(AgentRegistry, "pag", PagConfig,
                           AgentContext base_ctx = ctx;
                           base_ctx.config.reset(
                               rest);  // rebinds: `=` would write into the experiment's own node
-                          auto guide = guide_for(ctx);
-                          auto map = std::make_shared<GuidedMap>(
-                              guide, c.phi, c.beta, ctx.spec.control, ctx.spec.observation_size());
-                          auto base = BaseLearnerRegistry::instance().create(
-                              c.base, ctx.file + ": key '" + ctx.key + ".base'", base_ctx, map,
-                              mixing(guide, c.target_mixing, ctx.spec.observation_size()));
-                          YAML::Node resolved = base->resolved_config();
-                          for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
-                          return std::make_unique<GuidedAgent>(std::move(base), map, resolved);
+                          return make_guided(
+                              ctx, c,
+                              [&](std::shared_ptr<ControlMap> map, TargetMix mix) {
+                                return BaseLearnerRegistry::instance().create(
+                                    c.base, ctx.file + ": key '" + ctx.key + ".base'", base_ctx,
+                                    std::move(map), std::move(mix));
+                              },
+                              YAML::Node());
                         });
 
+// PI-RL: the guided agent's preset over td3.
 VALVERL_REGISTER_CONFIG(
     AgentRegistry, "pirl", PiRlConfig, [](const AgentContext& ctx) -> std::unique_ptr<Agent> {
       const auto c = read_config<PiRlConfig>(ctx.config, ctx.file, ctx.key);
-      auto guide = guide_for(ctx);
-      auto map = std::make_shared<GuidedMap>(guide, c.eta, c.beta, ctx.spec.control,
-                                             ctx.spec.observation_size());
-      auto base = std::make_unique<Td3Agent>(c.td3, ctx.spec, ctx.seed, map, ctx.file);
-      base->set_target_mix(mixing(guide, c.target_mixing, ctx.spec.observation_size()));
-      base->set_critic_warmup(c.critic_warmup);
-      base->set_q_filter(c.q_filter);
-      return std::make_unique<GuidedAgent>(std::move(base), map, to_yaml(c), c.trust_region);
+      return make_guided(
+          ctx, c.guided(),
+          [&](std::shared_ptr<ControlMap> map, TargetMix mix) -> std::unique_ptr<OffPolicyAgent> {
+            return std::make_unique<Td3Agent>(c.td3, ctx, std::move(map), std::move(mix));
+          },
+          to_yaml(c));
     });
 
 }  // namespace valverl

@@ -9,11 +9,16 @@
 //   target      y = c + gamma (1 - d) [lambda(x') Q'(x', guide(x')) + (1 - lambda(x')) Q'(x', u')]
 //               with lambda(x') = target_mixing * guide.confidence(x')
 //
-//   agent: {type: pag, base: td3, phi: 0.5, beta: {initial: 1, decay: 0.9, every_steps: 5000},
-//           target_mixing: 1, ...base learner's keys...}
-//   agent: {type: pirl, eta: 0.5, ...td3's keys...}   # the paper: base td3, beta 0, no mixing
+// One guided agent over any base learner (agents/off_policy.h: td3, sac, crossq, ...); `pirl`
+// is its preset with the paper's settings (base td3, beta fixed at 0, no target mixing, the
+// actor's output layer zeroed so that it starts as the guide), `eta` its name for phi:
 //
-// PI-RL's safety mechanisms (issue 12), each one key, all off by default (today's PI-RL):
+//   agent: {type: pag, base: sac, phi: 0.5, beta: {initial: 1, decay: 0.9, every_steps: 5000},
+//           target_mixing: 1, ...base learner's keys...}
+//   agent: {type: pirl, eta: 0.5, ...td3's keys...}
+//
+// The safety mechanisms, each one key of either form, all off by default (the paper's PI-RL),
+// over any base through its Q-function interface (OffPolicyAgent::q_value):
 //   critic_warmup   N critic-only gradient steps before the first actor step, acting as the
 //                   guide plus exploration noise meanwhile (residual RL, Silver et al. 2018)
 //   beta            PAG's ramp of S(U), as above
@@ -31,6 +36,7 @@
 
 #include "agents/control_map.h"
 #include "agents/guides/guide.h"
+#include "agents/off_policy.h"
 #include "core/agent.h"
 #include "core/config.h"
 #include "core/registry.h"
@@ -156,9 +162,9 @@ class GuidedMap : public ControlMap {
   mutable std::vector<float> g_;
 };
 
-// Base learners a guided agent can wrap: the base's config section, the guided map, and the
-// target mixing (empty: none). TD3 and SAC register here with one line each.
-using BaseLearnerRegistry =
-    Registry<Agent, const AgentContext&, std::shared_ptr<ControlMap>, TargetMix>;
+// The Q-filter over any base learner (agents/off_policy.h): act with a = 0 (the guide)
+// wherever the base's critics do not expect the actor's a to lower the cost-to-go,
+// Q(x, u(x, a)) >= Q(x, u(x, 0)), Q the base's pessimistic estimate (q_value).
+ActionFilter q_filter(OffPolicyAgent& base, const ControlMap& map);
 
 }  // namespace valverl

@@ -342,7 +342,7 @@ TEST(PiRl, QFilterActsAsTheGuideWhereTheCriticsSayNo) {
   Td3Config c = small_config();
   c.zero_init_output = false;
   auto agent = make_pirl(valve, c);
-  agent->set_q_filter(true);
+  agent->set_action_filter(q_filter(*agent.agent, *agent.map));
   Rng rng(6);
   int gated = 0, perturbed = 0;
   for (int k = 0; k < 400; ++k) {
