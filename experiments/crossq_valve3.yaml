@@ -13,8 +13,8 @@ env:
   initial: random
 agent:
   type: crossq
-  actor_network: {type: batch_renorm_mlp, hidden: [64, 64]}     # the paper's 2 x 64 (section V)
-  critic_network: {type: batch_renorm_mlp, hidden: [128, 128]}  # wider than the actor (CrossQ), CPU-sized
+  network: {type: batch_renorm_mlp, hidden: [64, 64]}  # actor and critics: the paper's 2 x 64
+                        # (section V), CPU-sized (SB3-contrib's critics: 1024 x 1024)
   gamma: 0.99           # section II-C
   actor_lr: 1.0e-3      # SB3-contrib's defaults
   critic_lr: 1.0e-3

@@ -1,4 +1,4 @@
-# Every learner at one budget: TD3, PI-RL, SAC and PAG on SAC on the 3 valves, 5 seeds,
+# Every learner at one budget: TD3, PI-RL, SAC, PAG on SAC and CrossQ on the 3 valves, 5 seeds,
 # 300 single-reference episodes each (the paper's budget is 2500: paper_study.yaml), then the
 # tracking evaluations of Fig. 4 (changes every 5 s and 2.5 s) next to the PI and the oracle.
 # SAC trains on the autograd path (~500 steps per CPU-second here, TD3's fast path ~2,000),
@@ -19,6 +19,9 @@ experiments:
   - ../pag_sac_valve1.yaml
   - ../pag_sac_valve2.yaml
   - ../pag_sac_valve3.yaml
+  - ../crossq_valve1.yaml
+  - ../crossq_valve2.yaml
+  - ../crossq_valve3.yaml
 seeds: [0, 1, 2, 3, 4]
 set: [episodes=300, eval.every=10, checkpoint_every=100]
 evaluations:
