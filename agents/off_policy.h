@@ -66,7 +66,8 @@ struct OffPolicyConfig {
   void visit(V& v) {
     v("type", type, "agent type (registered name)");
     v("network", network,
-      "network of actor and critics (type and its keys; default mlp 2x64 ReLU)");
+      "network of actor and critics (type and its keys; default: the algorithm's, mlp "
+      "2x64 ReLU for td3 and sac)");
     v("actor_network", actor_network, "the actor's network, if not `network`");
     v("critic_network", critic_network, "the critics' network, if not `network`");
     v("hidden", hidden, "shorthand: hidden widths of the default network", Range{1, 4096});

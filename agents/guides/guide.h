@@ -14,6 +14,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/env.h"
 #include "core/registry.h"
@@ -51,5 +52,15 @@ using GuideRegistry = Registry<Guide, const GuideContext&>;
 
 // Creates the guide named by `ctx.config["type"]` (default "pi").
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx);
+
+// Example sections of a registered guide beyond its defaults, one per way its keys change
+// what it computes: the tests that iterate the guide registry drive every env with each
+// (tests/agents/test_every_agent.cpp), and fail for a guide that registers none. Beside the
+// guide's registration: VALVERL_GUIDE_EXAMPLES("pi", "{type: pi, gains: design}", ...);
+const std::vector<std::string>& guide_examples(const std::string& name);
+bool add_guide_examples(const std::string& name, std::vector<std::string> examples);
+#define VALVERL_GUIDE_EXAMPLES(name, ...)                                                \
+  static const bool VALVERL_CONCAT(valverl_guide_examples_, __LINE__) [[maybe_unused]] = \
+      ::valverl::add_guide_examples(name, {__VA_ARGS__})
 
 }  // namespace valverl

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <map>
+
 namespace valverl {
 
 PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std::string& who) {
@@ -47,6 +49,25 @@ std::string PiGuide::describe() const {
                      at_.supply >= 0 ? ", supply-compensated" : "");
 }
 
+namespace {
+std::map<std::string, std::vector<std::string>>& examples() {
+  static std::map<std::string, std::vector<std::string>> m;
+  return m;
+}
+}  // namespace
+
+const std::vector<std::string>& guide_examples(const std::string& name) {
+  static const std::vector<std::string> none;
+  const auto it = examples().find(name);
+  return it == examples().end() ? none : it->second;
+}
+
+bool add_guide_examples(const std::string& name, std::vector<std::string> e) {
+  auto& v = examples()[name];
+  v.insert(v.end(), e.begin(), e.end());
+  return true;
+}
+
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   std::string type = "pi";
   if (ctx.config && ctx.config.IsMap() && ctx.config["type"])
@@ -62,5 +83,7 @@ VALVERL_REGISTER_CONFIG(GuideRegistry, "pi", PiGuideConfig,
                               resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
                               PiLayout::from(ctx.spec, who, c.supply_compensation));
                         });
+VALVERL_GUIDE_EXAMPLES("pi", "{type: pi, gains: design, zeta: 0.8, rise_time_s: 0.5}",
+                       "{type: pi, gains: manual, r0: 0.3, r1: -0.25}");
 
 }  // namespace valverl

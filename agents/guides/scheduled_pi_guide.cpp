@@ -80,5 +80,8 @@ VALVERL_REGISTER_CONFIG(GuideRegistry, "scheduled_pi", ScheduledPiConfig,
                               c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
                               PiLayout::from(ctx.spec, who));
                         });
+VALVERL_GUIDE_EXAMPLES(
+    "scheduled_pi", "{type: scheduled_pi, angles: [0.0, 0.5, 1.0], scales: [0.6, 1.0, 1.0]}",
+    "{type: scheduled_pi, gains: design, angles: [0.0, 1.0], scales: [0.5, 2.0]}");
 
 }  // namespace valverl

@@ -88,30 +88,46 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
   }
 }
 
-TEST(EveryGuide, DrivesEveryEnvWithinUAndItsBatchFormAgrees) {
-  for (const auto& env : env_sections()) {
-    auto e = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"});
-    const EnvSpec& spec = e->spec();
-    for (const auto& name : GuideRegistry::instance().names()) {
+// The controls of a guide over one episode of `e` (reset with seed 3), each within U, and the
+// guide's batch form on the same observations agreeing with them.
+std::vector<double> drive(Env& e, const Guide& guide) {
+  const EnvSpec& spec = e.spec();
+  Observation x = e.reset(3);
+  std::vector<float> rows;
+  std::vector<double> scalar;
+  for (int t = 0; t < 30; ++t) {
+    const double u = guide.control(x);
+    EXPECT_TRUE(spec.control.contains(u)) << u;
+    rows.insert(rows.end(), x.begin(), x.end());
+    scalar.push_back(u);
+    const StepResult s = e.step(u);
+    if (s.truncated || s.terminated) break;
+    x = s.observation;
+  }
+  std::vector<float> batch(scalar.size());
+  guide.control_batch(rows.data(), static_cast<int>(scalar.size()), spec.observation_size(),
+                      batch.data());
+  for (std::size_t i = 0; i < scalar.size(); ++i) EXPECT_NEAR(batch[i], scalar[i], 1e-5) << i;
+  return scalar;
+}
+
+// Every guide with its defaults and with each of its registered examples (agents/guides/
+// guide.h), on every env: an example's keys must change what the guide computes.
+TEST(EveryGuide, DrivesEveryEnvWithinUWithItsDefaultsAndExamplesAndItsBatchFormAgrees) {
+  for (const auto& name : GuideRegistry::instance().names()) {
+    const auto& examples = guide_examples(name);
+    EXPECT_FALSE(examples.empty())
+        << "guide '" << name << "' registers no VALVERL_GUIDE_EXAMPLES (agents/guides/guide.h)";
+    for (const auto& env : env_sections()) {
       SCOPED_TRACE(name + " on " + env);
-      const auto guide =
-          make_guide({YAML::Load("{type: " + name + "}"), "every.yaml", "guide", spec});
-      Observation x = e->reset(3);
-      std::vector<float> rows;
-      std::vector<double> scalar;
-      for (int t = 0; t < 30; ++t) {
-        const double u = guide->control(x);
-        EXPECT_TRUE(spec.control.contains(u)) << u;
-        rows.insert(rows.end(), x.begin(), x.end());
-        scalar.push_back(u);
-        const StepResult s = e->step(u);
-        if (s.truncated || s.terminated) break;
-        x = s.observation;
+      auto e = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"});
+      const auto defaults = drive(
+          *e, *make_guide({YAML::Load("{type: " + name + "}"), "every.yaml", "guide", e->spec()}));
+      for (const auto& example : examples) {
+        SCOPED_TRACE(example);
+        const auto guide = make_guide({YAML::Load(example), "every.yaml", "guide", e->spec()});
+        EXPECT_NE(drive(*e, *guide), defaults) << "the example's keys change nothing";
       }
-      std::vector<float> batch(scalar.size());
-      guide->control_batch(rows.data(), static_cast<int>(scalar.size()), spec.observation_size(),
-                           batch.data());
-      for (std::size_t i = 0; i < scalar.size(); ++i) EXPECT_NEAR(batch[i], scalar[i], 1e-5) << i;
     }
   }
 }
