@@ -205,7 +205,9 @@ TEST(GuidedOverEveryBase, CriticWarmupLeavesTheActorAlone) {
     Rng rng(3);
     for (int k = 0; k < 60; ++k) {  // gradient steps 1..40 after learning_starts 20
       feed(*g.base, rng, 1);
-      if (g.base->gradient_steps() <= 40) EXPECT_EQ(g.base->act(probe, false), u0) << name;
+      if (g.base->gradient_steps() <= 40) {
+        EXPECT_EQ(g.base->act(probe, false), u0) << name;
+      }
     }
     feed(*g.base, rng, 20);
     EXPECT_NE(g.base->act(probe, false), u0) << name << ": the actor never stepped";
