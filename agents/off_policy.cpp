@@ -38,8 +38,15 @@ std::string get_string(std::istream& i, uint64_t max, const std::string& path) {
 }  // namespace
 
 YAML::Node OffPolicyConfig::section(const YAML::Node& own) const {
-  if (given(own)) return own;
-  if (given(network)) return network;
+  const YAML::Node& chosen = given(own) ? own : network;
+  if (given(chosen)) {
+    if (!chosen.IsMap() || chosen["type"]) return chosen;
+    // A section that names no type is of the algorithm's network (CrossQ's is batch-renormalised,
+    // and a plain MLP in its place would silently be another algorithm).
+    YAML::Node n = YAML::Clone(chosen);
+    n["type"] = default_network;
+    return n;
+  }
   YAML::Node n(YAML::NodeType::Map);  // a new node: assigning into a config's would alias it
   n["type"] = default_network;
   if (!hidden.empty()) n["hidden"] = hidden;
@@ -50,6 +57,14 @@ std::shared_ptr<Network> make_side_network(const OffPolicyConfig& c, const Agent
                                            bool actor, int in, int out) {
   return make_network({actor ? c.actor_section() : c.critic_section(), ctx.file,
                        ctx.key + "." + (actor ? c.actor_key() : c.critic_key()), in, out});
+}
+
+YAML::Node with_built_networks(YAML::Node n, const Network& actor, const Network& critic) {
+  n.remove("network");
+  n.remove("hidden");
+  n["actor_network"] = actor.resolved_config();
+  n["critic_network"] = critic.resolved_config();
+  return n;
 }
 
 OffPolicyAgent::OffPolicyAgent(const OffPolicyConfig& c, const AgentContext& ctx, uint64_t salt,

@@ -20,8 +20,9 @@
 //                                                   train_step(batch); divergence check
 //
 // Network sections, one rule for every algorithm: each side (actor, critics) takes its own key
-// (`actor_network`, `critic_network`) if given, else `network`, else the default mlp with
-// `hidden` as its widths if given (agents/networks/: mlp 2 x 64 ReLU, section V).
+// (`actor_network`, `critic_network`) if given, else `network`, else the algorithm's default
+// network (mlp 2 x 64 ReLU, section V; CrossQ's batch_renorm_mlp) with `hidden` as its widths
+// if given. A section without a `type` is of the algorithm's default network too.
 #pragma once
 
 #include <cstdint>
@@ -100,6 +101,9 @@ struct OffPolicyConfig {
 // A network for one side, from the section rule: `in` features to `out` outputs.
 std::shared_ptr<Network> make_side_network(const OffPolicyConfig& c, const AgentContext& ctx,
                                            bool actor, int in, int out);
+// A config `n` with the networks as built (defaults filled in) in place of the keys that named
+// them (`network`, `hidden`), so the recorded config rebuilds the same networks.
+YAML::Node with_built_networks(YAML::Node n, const Network& actor, const Network& critic);
 
 // What one gradient step measured (the update statistics average them).
 struct StepLosses {

@@ -129,12 +129,7 @@ std::string SacAgent::describe() const {
 }
 
 YAML::Node SacAgent::resolved_config() const {
-  YAML::Node n = to_yaml(c_);
-  n.remove("network");  // resolved into both sides
-  n.remove("hidden");
-  n["actor_network"] = actor_->resolved_config();
-  n["critic_network"] = q1_->resolved_config();
-  return n;
+  return with_built_networks(to_yaml(c_), *actor_, *q1_);
 }
 
 VALVERL_REGISTER_OFF_POLICY("sac", SacConfig, SacAgent);

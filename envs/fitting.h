@@ -46,8 +46,8 @@
 
 namespace valverl {
 
-constexpr double kFitPeriod = 0.05;    // the bench's sample period [s] (section II-A)
-constexpr int kFitWarmupSamples = 40;  // PWM 0 before each replayed episode (2 s: at rest)
+constexpr double kFitPeriod = kValvePeriodS;  // the logs' sample period: the control period
+constexpr int kFitWarmupSamples = 40;         // PWM 0 before each replayed episode (2 s: at rest)
 // A log episode must start within this of the rest angle (1).
 constexpr double kFitRestTolerance = 0.05;
 // A sample within this of a stop (0 or 1) is "at a stop".

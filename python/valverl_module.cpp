@@ -251,6 +251,11 @@ class PyVecEnv {
     if (num_envs < 1)
       throw py::value_error("num_envs: value " + std::to_string(num_envs) +
                             " is out of range [1, inf)");
+    // A bench has one valve: N envs on its port would interleave their commands to it.
+    const EnvSource s = env_source(name, overrides);
+    if (num_envs > 1 && s.node["type"] && s.node["type"].as<std::string>() == "hardware")
+      throw py::value_error("num_envs: value " + std::to_string(num_envs) +
+                            " for the hardware env, which drives one real valve: use 1");
     for (int i = 0; i < num_envs; ++i)
       envs_.push_back(std::make_unique<PyEnv>(name, overrides, float64));
     obs_size_ = envs_[0]->obs_size();

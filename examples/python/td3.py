@@ -103,7 +103,7 @@ def main():
     pi = valverl.guide("pi", eval_env)
     pi_mse = evaluate(eval_env, pi, args.eval_episodes, args.eval_seed)
     print(f"PI: eval mse {pi_mse:.6f} ({args.eval_episodes} episodes, seed {args.eval_seed})")
-    t0, step, beat_at = time.time(), 0, None
+    t0, step, beat_at, mse = time.time(), 0, None, float("nan")
     for episode in range(1, args.episodes + 1):
         obs, _ = env.reset(seed=args.seed * 100003 + episode)  # every episode its own references
         done = False

@@ -80,7 +80,11 @@ int record(const cxxopts::ParseResult& args, const HardwareConfig& h, int argc, 
   if (repeats < 1 || repeats > 100)
     throw ConfigError("--repeats: value " + std::to_string(repeats) + " is out of range [1, 100]");
   const uint64_t seed = args["seed"].as<uint64_t>();
-  SerialValve board(h, valve);
+  // A log for a fit must hold every tick: a late host leaves the last PWM on for a tick the log
+  // would not show, shifting the replay, so one missed sample fails the recording instead.
+  HardwareConfig strict = h;
+  strict.max_missed_samples = 0;
+  SerialValve board(strict, valve);
   RecordingValve rec(board);
   YAML::Node resolved;
   resolved["command"] = "board record";

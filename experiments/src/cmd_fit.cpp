@@ -235,10 +235,11 @@ int run_fit(int argc, char** argv) {
     f << fitted_valve_yaml(fit.valve, header);
     f.close();
     if (!f) throw std::runtime_error(out + ": cannot write the fitted valve file");
+    // It must read back as a valve (every command takes it with --valve) before it replaces
+    // whatever file was there.
+    load_valve(tmp);
     fs::rename(tmp, out);
   }
-  // It must read back as a valve: every command takes it with --valve.
-  load_valve(out);
 
   // The report.
   std::string report = r.count("report") ? r["report"].as<std::string>() : "";

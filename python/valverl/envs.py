@@ -218,13 +218,16 @@ class ValverlVectorEnv(_VectorBase):
         self.render_mode = None
         self.spec = None
         self.closed = False
+        self._seeded = False
         self.step = self._core.step
 
     def reset(self, *, seed=None, options=None):
         if options:
             raise ValueError(f"reset: options {sorted(options)} are not supported (none are)")
         if seed is None:
-            seeds = [None] * self.num_envs
+            # Envs never seeded start as seed=0 would (env i from i), not all from the same
+            # streams: N copies of one episode would be N times the work for one sample.
+            seeds = [None] * self.num_envs if self._seeded else list(range(self.num_envs))
         elif isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed: {len(seed)} seeds for {self.num_envs} envs")
@@ -232,6 +235,7 @@ class ValverlVectorEnv(_VectorBase):
         else:
             base = _seed(seed)
             seeds = [_seed(base + i, f"seed + {i}") for i in range(self.num_envs)]
+        self._seeded = True
         return self._core.reset(seeds)
 
     def step(self, actions):
