@@ -206,6 +206,20 @@ PlantState trial_state(const ValvePlant& plant, const PlantParams& p, const Epis
       std::isnan(start.winding_rise) ? 0.5 * p.winding_temp_spread : start.winding_rise;
   return s;
 }
+
+// The replay every form shares: the warm-up at rest, then the log's PWM sample by sample,
+// each sample's output read by `read(state)`.
+template <class Read>
+std::vector<double> replay(const ValvePlant& plant, PlantState s, const LogEpisode& ep, Rng& rng,
+                           Read read) {
+  for (int k = 0; k < kFitWarmupSamples; ++k) s = plant.step(s, 0.0, kFitPeriod, rng);
+  std::vector<double> out(ep.pwm.size());
+  for (std::size_t t = 0; t < ep.pwm.size(); ++t) {
+    s = plant.step(s, ep.pwm[t], kFitPeriod, rng);
+    out[t] = read(s);
+  }
+  return out;
+}
 }  // namespace
 
 std::vector<double> replay_mean(const PlantParams& p, const LogEpisode& ep,
@@ -215,13 +229,7 @@ std::vector<double> replay_mean(const PlantParams& p, const LogEpisode& ep,
   const ValvePlant plant(q);
   PlantState s = trial_state(plant, p, start);
   Rng rng(0);  // unused: the walk is off
-  for (int k = 0; k < kFitWarmupSamples; ++k) s = plant.step(s, 0.0, kFitPeriod, rng);
-  std::vector<double> out(ep.pwm.size());
-  for (std::size_t t = 0; t < ep.pwm.size(); ++t) {
-    s = plant.step(s, ep.pwm[t], kFitPeriod, rng);
-    out[t] = plant.normalised_angle(s);
-  }
-  return out;
+  return replay(plant, s, ep, rng, [&](const PlantState& x) { return plant.normalised_angle(x); });
 }
 
 std::vector<double> replay_walk(const PlantParams& p, const LogEpisode& ep,
@@ -231,13 +239,8 @@ std::vector<double> replay_walk(const PlantParams& p, const LogEpisode& ep,
   PlantState s = trial_state(plant, p, start);
   s.friction_walk = p.friction_walk_std * rng.normal();  // the walk's stationary start
   s.friction_scale = std::exp(s.friction_trial + s.friction_walk);
-  for (int k = 0; k < kFitWarmupSamples; ++k) s = plant.step(s, 0.0, kFitPeriod, rng);
-  std::vector<double> out(ep.pwm.size());
-  for (std::size_t t = 0; t < ep.pwm.size(); ++t) {
-    s = plant.step(s, ep.pwm[t], kFitPeriod, rng);
-    out[t] = plant.sensor_reading(s, rng);
-  }
-  return out;
+  return replay(plant, s, ep, rng,
+                [&](const PlantState& x) { return plant.sensor_reading(x, rng); });
 }
 
 std::vector<double> replay_noisy(const PlantParams& p, const LogEpisode& ep, uint64_t seed) {
@@ -245,13 +248,8 @@ std::vector<double> replay_noisy(const PlantParams& p, const LogEpisode& ep, uin
   Rng rng(seed);
   PlantState s = plant.rest_state();
   plant.begin_episode(s, rng);
-  for (int k = 0; k < kFitWarmupSamples; ++k) s = plant.step(s, 0.0, kFitPeriod, rng);
-  std::vector<double> out(ep.pwm.size());
-  for (std::size_t t = 0; t < ep.pwm.size(); ++t) {
-    s = plant.step(s, ep.pwm[t], kFitPeriod, rng);
-    out[t] = plant.sensor_reading(s, rng);
-  }
-  return out;
+  return replay(plant, s, ep, rng,
+                [&](const PlantState& x) { return plant.sensor_reading(x, rng); });
 }
 
 double rmse(const std::vector<double>& a, const std::vector<double>& b) {
@@ -472,8 +470,8 @@ double nlopt_cost(unsigned n, const double* x, double*, void* data) {
   return static_cast<Problem*>(data)->cost(std::vector<double>(x, x + n));
 }
 
-// BOBYQA from `z0` inside the unit box; the best point seen (an NLopt stop by roundoff still
-// leaves a usable point).
+// The NLopt local method (`algorithm`) from `z0` inside the unit box; the best point seen (an NLopt
+// stop by roundoff still leaves a usable point).
 std::vector<double> local_fit(Problem& pr, const std::vector<double>& z0, int max_evals,
                               const std::string& algorithm) {
   const unsigned n = static_cast<unsigned>(z0.size());

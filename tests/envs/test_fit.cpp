@@ -15,6 +15,7 @@
 #include "envs/fitting.h"
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
+#include "tests/common/error_message.h"
 
 namespace valverl {
 namespace {
@@ -172,12 +173,7 @@ TEST_F(FitTest, AParameterTheLogsDoNotMoveIsFlaggedAndLeftAtTheBase) {
 }
 
 std::string error_of(const std::string& p) {
-  try {
-    read_valve_log(p);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::error_message([&] { read_valve_log(p); }, "");
 }
 
 TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {

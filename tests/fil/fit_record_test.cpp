@@ -72,7 +72,7 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   ASSERT_EQ(r.code, 0) << r.text;
   const auto j = nlohmann::json::parse(r.text.substr(r.text.find('{')));
   // The spring is what these logs pin down through the firmware (docs/fitting.md, "Through
-  // the emulator"): within 15 % of the emulated valve's (measured +12 % and +3 %).
+  // the emulator"): within 15 % of the emulated valve's.
   int checked = 0;
   for (const auto& par : j["parameters"]) {
     const std::string name = par["name"];
@@ -87,10 +87,10 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   EXPECT_EQ(checked, 2);
   ASSERT_EQ(j["validation_logs"].size(), 1u);
   const auto& val = j["validation_logs"][0];
-  // Through the emulator the issue's 1.5x of the floor is not met (measured 2.38), but the
-  // simulated true valve does worse against the emulated log (2.91x): what is left is the
-  // emulator against the simulator (the board's oversampled sensor, the firmware's timing), not
-  // the fit (docs/fitting.md, "Through the emulator").
+  // Through the emulator the fit need not reach the simulator's floor, but it must match the
+  // emulated log better than the simulated true valve does: what is left is then the emulator
+  // against the simulator (the board's oversampled sensor, the firmware's timing), not the fit
+  // (docs/fitting.md, "Through the emulator").
   std::printf("[ measured ] validation on the tracking run: %s\n", val.dump().c_str());
   EXPECT_LT(val["rmse_realisation"].get<double>(), val["rmse_realisation_true"].get<double>())
       << val.dump();
