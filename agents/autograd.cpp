@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "agents/sac_nets.h"
 #include "core/config.h"
 
 namespace valverl {
@@ -19,12 +20,17 @@ torch::Tensor control_of(const ControlMap& map, const float* x, const torch::Ten
 }
 
 SquashedSample squashed_gaussian(const torch::Tensor& out, Rng& rng) {
-  const auto mean = out.narrow(1, 0, 1);
-  // log sigma squashed into [-5, 2] (CleanRL's bounds), smooth where a clamp is not.
-  const auto log_std = -5.0 + 0.5 * (2.0 - -5.0) * (torch::tanh(out.narrow(1, 1, 1)) + 1.0);
   std::vector<float> eps(out.size(0));
   for (auto& e : eps) e = static_cast<float>(rng.normal());
-  const auto noise = torch::from_blob(eps.data(), {out.size(0), 1}).clone();
+  return squashed_gaussian(out, eps.data());
+}
+
+SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps) {
+  const auto mean = out.narrow(1, 0, 1);
+  // log sigma squashed into [-5, 2] (CleanRL's bounds), smooth where a clamp is not.
+  const auto log_std = kSacLogStdMin + 0.5 * (kSacLogStdMax - kSacLogStdMin) *
+                                           (torch::tanh(out.narrow(1, 1, 1)) + 1.0);
+  const auto noise = torch::from_blob(const_cast<float*>(eps), {out.size(0), 1}).clone();
   const auto z = mean + log_std.exp() * noise;
   // log N(z; mu, sigma) with (z - mu) / sigma = noise, minus log |da/dz| = log(1 - tanh^2 z),
   // written as 2 (log 2 - z - softplus(-2 z)) so it stays finite where tanh saturates.

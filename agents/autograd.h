@@ -28,6 +28,8 @@ struct SquashedSample {
 // The sample of a squashed Gaussian whose network outputs (mean, raw log std) per row; the
 // noise comes from `rng` (the run's seed, not torch's generator).
 SquashedSample squashed_gaussian(const torch::Tensor& out, Rng& rng);
+// The same with the noise given: eps[i] ~ N(0, 1) for row i.
+SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps);
 
 // target <- (1 - tau) target + tau online, parameter by parameter.
 void polyak(torch::nn::Module& target, torch::nn::Module& online, double tau);

@@ -1,6 +1,8 @@
 // Soft Actor-Critic (Haarnoja et al. 2018, arXiv:1812.05905) on the off-policy base
 // (agents/off_policy.h): twin critics, a squashed Gaussian actor a = tanh(z),
-// z ~ N(mu(x), sigma(x)), automatic temperature, Polyak targets, on LibTorch autograd.
+// z ~ N(mu(x), sigma(x)), automatic temperature, Polyak targets. The arithmetic runs on
+// SacNets (agents/sac_nets.h): the fast kernels for plain ReLU MLPs, LibTorch autograd for
+// any other network, or either one when the config says so.
 //
 // Cost convention (section II-C): the critics estimate the discounted soft cost-to-go. With
 // reward r = -c and Q_r = -Q, SAC's min over twin returns is the max over twin costs and its
@@ -11,13 +13,18 @@
 // With PAG's target mix: y = c + gamma (1 - d) [lambda maxQ'(x', u_g') + (1 - lambda) soft Q'].
 #pragma once
 
-#include "agents/autograd.h"
-#include "agents/networks/network.h"
+#include <memory>
+#include <vector>
+
 #include "agents/off_policy.h"
 
 namespace valverl {
 
+class SacNets;
+
 struct SacConfig : OffPolicyConfig {
+  // auto: the fast kernels when every network is a plain ReLU MLP, autograd otherwise.
+  std::string backend = "auto";
   double alpha_lr = 3e-4;
   double initial_alpha = 1.0;
   bool autotune = true;
@@ -31,6 +38,7 @@ struct SacConfig : OffPolicyConfig {
   template <class V>
   void visit(V& v) {
     OffPolicyConfig::visit(v);
+    v("backend", backend, "training arithmetic", OneOf{"auto", "fast", "autograd"});
     v("alpha_lr", alpha_lr, "Adam learning rate of log alpha", Range{0.0, 1.0});
     v("initial_alpha", initial_alpha, "initial temperature alpha", Range{1e-12, 1e6});
     v("autotune", autotune, "learn alpha towards the target entropy (else alpha stays fixed)");
@@ -43,6 +51,7 @@ class SacAgent : public OffPolicyAgent {
  public:
   SacAgent(const SacConfig& config, const AgentContext& ctx,
            std::shared_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
+  ~SacAgent() override;
 
   float action(const Observation& x, const float* xf, bool explore) override;
   StepLosses train_step(const BatchView& batch) override;
@@ -54,31 +63,19 @@ class SacAgent : public OffPolicyAgent {
   std::string describe() const override;
   YAML::Node resolved_config() const override;
 
-  // The critics' soft Bellman target for a batch (n x 1), without gradient.
-  torch::Tensor critic_target(const BatchView& batch);
-  Network& q1_target() { return *q1_target_; }
-  Network& q2_target() { return *q2_target_; }
-  double alpha() const { return log_alpha_.exp().item<double>(); }
+  // The critics' soft Bellman targets y for a batch (n floats).
+  void critic_target(const BatchView& batch, float* y);
+  double alpha() const;
+  SacNets& nets() { return *nets_; }
+  const char* backend() const;  // "fast" or "autograd"
 
  private:
-  torch::Tensor max_q(Network& q1, Network& q2, const torch::Tensor& x, const torch::Tensor& u);
-  NamedModules modules() const {
-    return {{"actor", actor_.get()},
-            {"q1", q1_.get()},
-            {"q2", q2_.get()},
-            {"q1_target", q1_target_.get()},
-            {"q2_target", q2_target_.get()}};
-  }
-  NamedOptimizers optimizers() const {
-    return {{"actor_opt", actor_opt_.get()},
-            {"critic_opt", critic_opt_.get()},
-            {"alpha_opt", alpha_opt_.get()}};
-  }
+  // n draws of N(0, 1) from the run's stream: the policy's noise, the same on both paths.
+  const float* noise(int n);
 
   SacConfig c_;
-  std::shared_ptr<Network> actor_, q1_, q2_, q1_target_, q2_target_;
-  torch::Tensor log_alpha_;
-  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_, alpha_opt_;
+  std::unique_ptr<SacNets> nets_;
+  std::vector<float> eps_, y_, a_next_, u_next_, q_next_, log_prob_, lambda_, u_guide_, q_guide_;
 };
 
 }  // namespace valverl

@@ -110,15 +110,14 @@ TEST(Sac, TargetStopsAtTerminalsAndMixesTheGuideAtTheNextState) {
   batch.u = {0.1f, 0.2f, 0.3f, 0.4f};
   batch.cost = {0.5f, 0.25f, 0.125f, 0.0625f};
   batch.not_terminal = {1.0f, 0.0f, 0.0f, 1.0f};
-  const auto y = agent->critic_target(batch.view());
-  const auto nx = torch::from_blob(batch.next_x.data(), {4, 4});
-  const auto xu = torch::cat({nx, torch::full({4, 1}, u_guide)}, 1);
-  torch::NoGradGuard no_grad;
-  const auto q = torch::max(agent->q1_target().forward(xu), agent->q2_target().forward(xu));
-  EXPECT_FLOAT_EQ(y[0][0].item<float>(), 0.5f + 0.99f * q[0][0].item<float>());
-  EXPECT_EQ(y[1][0].item<float>(), 0.25f);  // terminal: the cost alone
-  EXPECT_EQ(y[2][0].item<float>(), 0.125f);
-  EXPECT_NE(y[3][0].item<float>(), 0.0625f);  // bootstraps through the soft value
+  float y[4], q[4];
+  agent->critic_target(batch.view(), y);
+  const std::vector<float> ug(4, u_guide);
+  agent->q_value(batch.next_x.data(), ug.data(), 4, q);  // max Q' of the target critics
+  EXPECT_FLOAT_EQ(y[0], 0.5f + 0.99f * q[0]);
+  EXPECT_EQ(y[1], 0.25f);  // terminal: the cost alone
+  EXPECT_EQ(y[2], 0.125f);
+  EXPECT_NE(y[3], 0.0625f);  // bootstraps through the soft value
 }
 
 TEST(Sac, SameSeedSameNumbers) {

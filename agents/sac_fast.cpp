@@ -1,0 +1,339 @@
+// SAC's fast path: the modules' parameters live in one flat buffer per network (the twin
+// critics in one, q1 then q2, as the autograd path's critic optimiser holds them) and the
+// hand-written kernels of agents/fast/ train them: the MLP forward and backward, flat Adam and
+// Polyak. The squashed Gaussian's element-wise arithmetic and its backward are written out
+// here (agents/sac_nets.h gives the formulas).
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <istream>
+#include <ostream>
+
+#include "agents/fast/mlp_kernel.h"
+#include "agents/fast/simd.h"
+#include "agents/sac_nets.h"
+#include "agents/serialize.h"
+
+namespace valverl {
+
+namespace {
+
+// The twin critics as one module, so that FlatParams puts q1's and q2's parameters in one
+// buffer, in that order.
+struct TwinModule : torch::nn::Module {
+  TwinModule(const std::shared_ptr<Network>& a, const std::shared_ptr<Network>& b) {
+    register_module("q1", a);
+    register_module("q2", b);
+  }
+};
+
+void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
+  for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
+    for (int k = 0; k < obs; ++k) xu[k] = x[k];
+    xu[obs] = u[i];
+  }
+}
+
+// softplus(v) = log(1 + e^v), as torch::softplus computes it (beta 1, threshold 20).
+float softplus(float v) { return v > 20.0f ? v : std::log1p(std::exp(v)); }
+
+// The squashed Gaussian of one row of the actor's output (mu, s) and its noise eps.
+struct Squashed {
+  float t;        // tanh s
+  float log_std;  // log sigma
+  float std;      // sigma
+  float z, a, log_prob;
+};
+Squashed squash(float mu, float s, float eps) {
+  constexpr float kLo = static_cast<float>(kSacLogStdMin);
+  constexpr float kHalfRange = static_cast<float>(0.5 * (kSacLogStdMax - kSacLogStdMin));
+  const float log_2pi_half = static_cast<float>(0.5 * std::log(2.0 * 3.141592653589793));
+  const float log_2 = static_cast<float>(std::log(2.0));
+  Squashed q;
+  q.t = std::tanh(s);
+  q.log_std = kLo + kHalfRange * (q.t + 1.0f);
+  q.std = std::exp(q.log_std);
+  q.z = mu + q.std * eps;
+  q.a = std::tanh(q.z);
+  q.log_prob =
+      -0.5f * eps * eps - q.log_std - log_2pi_half - 2.0f * (log_2 - q.z - softplus(-2.0f * q.z));
+  return q;
+}
+
+// A network's weights as the native forward reads them (MlpKernel::pack), packed again
+// after anything changed the weights; empty on blas (agents/td3_fast.cpp has the same).
+struct PackedWeights {
+  std::vector<float> wt;
+  bool stale = true;
+  const float* get(const MlpKernel& kernel, const float* params, int copies, int64_t stride) {
+    if (kernel.packed_size() == 0) return nullptr;
+    if (stale) {
+      wt.resize(static_cast<std::size_t>(copies * kernel.packed_size()));
+      for (int c = 0; c < copies; ++c)
+        kernel.pack(params + c * stride, wt.data() + c * kernel.packed_size());
+      stale = false;
+    }
+    return wt.data();
+  }
+};
+
+class FastSacNets : public SacNets {
+ public:
+  FastSacNets(SacModules m, const SacNetsOptions& o, const std::vector<int>& actor_hidden,
+              const std::vector<int>& critic_hidden)
+      : m_(std::move(m)),
+        obs_(o.obs_size),
+        critic_(std::make_shared<TwinModule>(m_.q1, m_.q2)),
+        critic_target_(std::make_shared<TwinModule>(m_.q1_target, m_.q2_target)),
+        actor_flat_(*m_.actor),
+        critic_flat_(*critic_),
+        critic_target_flat_(*critic_target_),
+        actor_kernel_(o.obs_size, actor_hidden, 2, false,
+                      o.native_kernels ? Gemm::native : Gemm::blas),
+        critic_kernel_(o.obs_size + 1, critic_hidden, 1, false,
+                       o.native_kernels ? Gemm::native : Gemm::blas),
+        actor_adam_(actor_kernel_.num_params(), o.actor_lr),
+        critic_adam_(2 * critic_kernel_.num_params(), o.critic_lr),
+        alpha_adam_(1, o.alpha_lr),
+        log_alpha_(static_cast<float>(std::log(o.initial_alpha))) {
+    critic_half_ = critic_kernel_.num_params();
+    if (actor_flat_.size() != actor_kernel_.num_params() || critic_flat_.size() != 2 * critic_half_)
+      throw std::logic_error("FastSacNets: module layout differs from the kernel's");
+    std::memcpy(critic_target_flat_.data(), critic_flat_.data(),
+                sizeof(float) * critic_flat_.size());  // the targets start as copies
+    for (torch::nn::Module* mod : {static_cast<torch::nn::Module*>(m_.actor.get()),
+                                   static_cast<torch::nn::Module*>(critic_.get()),
+                                   static_cast<torch::nn::Module*>(critic_target_.get())})
+      for (auto& p : mod->parameters()) p.set_requires_grad(false);  // trained by the kernels
+    const int n = o.batch_size;
+    aw_ = actor_kernel_.make_work(n);
+    cw1_ = critic_kernel_.make_work(n);
+    cw2_ = critic_kernel_.make_work(n);
+    for (auto* v : {&a_, &u_, &du_da_}) v->resize(n);
+    pi_.resize(n);
+    actor_grad_.resize(actor_flat_.size());
+    critic_grad_.resize(critic_flat_.size());
+  }
+
+  void sample(const float* x, int n, const float* eps, float* a, float* log_prob) override {
+    const float* out = actor_forward(x, n);
+    for (int i = 0; i < n; ++i) {
+      const Squashed q = squash(out[2 * i], out[2 * i + 1], eps[i]);
+      a[i] = q.a;
+      log_prob[i] = q.log_prob;
+    }
+  }
+
+  void mean_action(const float* x, int n, float* a) override {
+    const float* out = actor_forward(x, n);
+    for (int i = 0; i < n; ++i) a[i] = std::tanh(out[2 * i]);
+  }
+
+  void target_q_max(const float* x, const float* u, int n, float* q) override {
+    MlpKernel::Work& w1 = n == cw1_.n ? cw1_ : cq1_;
+    MlpKernel::Work& w2 = n == cw1_.n ? cw2_ : cq2_;
+    if (w1.n != n) {
+      w1 = critic_kernel_.make_work(n);
+      w2 = critic_kernel_.make_work(n);
+    }
+    critic_forward(critic_target_flat_.data(), critic_packed(true), x, u, n, w1, w2);
+    const float* q1 = w1.act.back().data();
+    const float* q2 = w2.act.back().data();
+    for (int i = 0; i < n; ++i) q[i] = std::max(q1[i], q2[i]);
+  }
+
+  std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
+                                        int n) override {
+    critic_forward(critic_flat_.data(), critic_packed(false), x, u, n, cw1_, cw2_);
+    const float* q1 = cw1_.act.back().data();
+    const float* q2 = cw2_.act.back().data();
+    float* g1 = cw1_.grad.back().data();
+    float* g2 = cw2_.grad.back().data();
+    double loss = 0.0, q_sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const float e1 = q1[i] - y[i], e2 = q2[i] - y[i];
+      loss += double{e1} * e1 + double{e2} * e2;
+      q_sum += q1[i];
+      g1[i] = 2.0f * e1 / n;
+      g2[i] = 2.0f * e2 / n;
+    }
+    critic_kernel_.backward(critic_flat_.data(), cw1_, critic_grad_.data());
+    critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_,
+                            critic_grad_.data() + critic_half_);
+    critic_adam_.step(critic_flat_.data(), critic_grad_.data());
+    critic_packed_.stale = true;
+    return {loss / n, q_sum / n};
+  }
+
+  double actor_step(const float* x, int n, const float* eps, const ControlMap& map, float alpha,
+                    float* log_prob) override {
+    // Forward: a = tanh(mu + sigma eps), u = map(x, a), Q_k(x, u).
+    const float* out = actor_forward(x, n);
+    for (int i = 0; i < n; ++i) {
+      pi_[i] = squash(out[2 * i], out[2 * i + 1], eps[i]);
+      log_prob[i] = pi_[i].log_prob;
+      a_[i] = pi_[i].a;
+    }
+    map.to_control(x, a_.data(), n, u_.data(), du_da_.data());
+    critic_forward(critic_flat_.data(), critic_packed(false), x, u_.data(), n, cw1_, cw2_);
+    // Loss L = mean_i [max(Q1, Q2)_i + alpha log pi_i]; dL/dQ_k goes to the larger twin
+    // (half to each on a tie, as torch::max's backward).
+    const float* q1 = cw1_.act.back().data();
+    const float* q2 = cw2_.act.back().data();
+    float* g1 = cw1_.grad.back().data();
+    float* g2 = cw2_.grad.back().data();
+    const float inv_n = 1.0f / n;
+    double loss = 0.0;
+    for (int i = 0; i < n; ++i) {
+      loss += double{std::max(q1[i], q2[i]) + alpha * log_prob[i]};
+      g1[i] = q1[i] > q2[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
+      g2[i] = q2[i] > q1[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
+    }
+    // dL/du through both critics, the input gradient's last column only; no critic step.
+    for (MlpKernel::Work* w : {&cw1_, &cw2_}) {
+      w->input_grad = true;
+      w->input_grad_from = obs_;
+    }
+    critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);
+    critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_, nullptr);
+    for (MlpKernel::Work* w : {&cw1_, &cw2_}) w->input_grad = false;
+    const float* du1 = cw1_.grad[0].data();
+    const float* du2 = cw2_.grad[0].data();
+    // Back through the squash to (mu, s): with eps fixed,
+    //   dz = dL/da (1 - a^2) + alpha/n d log pi/dz,  d log pi/dz = 2 tanh z = 2 a
+    //   dmu = dz,  d log sigma = dz sigma eps - alpha/n,  ds = d log sigma (hi - lo)/2 (1 - t^2)
+    constexpr float kHalfRange = static_cast<float>(0.5 * (kSacLogStdMax - kSacLogStdMin));
+    const float alpha_n = alpha * inv_n;
+    float* gout = aw_.grad.back().data();
+    for (int i = 0; i < n; ++i) {
+      const Squashed& q = pi_[i];
+      const int k = (obs_ + 1) * i + obs_;
+      const float da = (du1[k] + du2[k]) * du_da_[i];
+      const float dz = da * (1.0f - q.a * q.a) + alpha_n * 2.0f * q.a;
+      const float dlog_std = dz * q.std * eps[i] - alpha_n;
+      gout[2 * i] = dz;
+      gout[2 * i + 1] = dlog_std * kHalfRange * (1.0f - q.t * q.t);
+    }
+    actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
+    actor_adam_.step(actor_flat_.data(), actor_grad_.data());
+    actor_packed_.stale = true;
+    return loss / n;
+  }
+
+  float alpha() const override { return std::exp(log_alpha_); }
+
+  void temperature_step(const float* log_prob, int n, double target_entropy) override {
+    // d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
+    const float h = static_cast<float>(target_entropy);
+    float sum = 0.0f;
+    for (int i = 0; i < n; ++i) sum += log_prob[i] + h;
+    const float grad = -alpha() * (sum / n);
+    alpha_adam_.step(&log_alpha_, &grad);
+  }
+
+  void polyak(double tau_d) override {
+    const float tau = static_cast<float>(tau_d), keep = 1.0f - tau;
+    simd::kernels().polyak(critic_target_flat_.size(), critic_target_flat_.data(),
+                           critic_flat_.data(), keep, tau);
+    // The targets' packed W^T take the same element-wise mix (agents/td3_fast.cpp).
+    if (critic_target_packed_.stale || !critic_packed(false)) {
+      critic_target_packed_.stale = true;
+      return;
+    }
+    simd::kernels().polyak(static_cast<int64_t>(critic_target_packed_.wt.size()),
+                           critic_target_packed_.wt.data(), critic_packed(false), keep, tau);
+  }
+
+  void save(std::ostream& o) const override {
+    put_floats(o, actor_flat_.data(), actor_flat_.size());
+    put_floats(o, critic_flat_.data(), critic_flat_.size());
+    put_floats(o, critic_target_flat_.data(), critic_target_flat_.size());
+    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_, &alpha_adam_}) {
+      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
+      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
+      put(o, adam->t);
+    }
+    put_floats(o, &log_alpha_, 1);
+  }
+
+  void load(std::istream& i, const std::string& path) override {
+    get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
+    get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
+    get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");
+    for (FlatAdam* adam : {&actor_adam_, &critic_adam_, &alpha_adam_}) {
+      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
+      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
+      get(i, adam->t);
+    }
+    get_floats(i, &log_alpha_, 1, path, "log alpha");
+    weights_changed();
+  }
+
+  void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
+  void load_policy(const std::string& path) override {
+    load_module(m_.actor, path, "SAC policy");
+    actor_flat_.rebind(*m_.actor);
+    for (auto& p : m_.actor->parameters()) p.set_requires_grad(false);
+    weights_changed();
+  }
+  const SacModules& modules() const override { return m_; }
+  const char* path() const override { return "fast"; }
+
+ private:
+  // The actor's (mu, s) rows for x, in the work buffer of n rows.
+  const float* actor_forward(const float* x, int n) {
+    MlpKernel::Work& w = n == aw_.n ? aw_ : act_w_;
+    if (w.n != n) w = actor_kernel_.make_work(n);
+    std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
+    actor_kernel_.forward(actor_flat_.data(), w,
+                          actor_packed_.get(actor_kernel_, actor_flat_.data(), 1, 0));
+    return w.act.back().data();
+  }
+  // Both critics (q1 at params, q2 after it) on the rows [x, u].
+  void critic_forward(const float* params, const float* packed, const float* x, const float* u,
+                      int n, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
+    fill_critic_input(x, u, n, obs_, w1.act[0].data());
+    std::memcpy(w2.act[0].data(), w1.act[0].data(), sizeof(float) * w1.act[0].size());
+    critic_kernel_.forward(params, w1, packed);
+    critic_kernel_.forward(params + critic_half_, w2,
+                           packed ? packed + critic_kernel_.packed_size() : nullptr);
+  }
+  const float* critic_packed(bool target) {
+    return target ? critic_target_packed_.get(critic_kernel_, critic_target_flat_.data(), 2,
+                                              critic_half_)
+                  : critic_packed_.get(critic_kernel_, critic_flat_.data(), 2, critic_half_);
+  }
+  void weights_changed() {
+    for (PackedWeights* p : {&actor_packed_, &critic_packed_, &critic_target_packed_})
+      p->stale = true;
+  }
+
+  SacModules m_;
+  int obs_;
+  std::shared_ptr<TwinModule> critic_, critic_target_;
+  FlatParams actor_flat_, critic_flat_, critic_target_flat_;
+  MlpKernel actor_kernel_, critic_kernel_;
+  int64_t critic_half_ = 0;  // parameters of one critic; q2 starts there in the flat buffer
+  FlatAdam actor_adam_, critic_adam_, alpha_adam_;
+  float log_alpha_;
+  MlpKernel::Work aw_, act_w_, cw1_, cw2_, cq1_, cq2_;
+  PackedWeights actor_packed_, critic_packed_, critic_target_packed_;
+  std::vector<Squashed> pi_;
+  std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
+};
+
+}  // namespace
+
+bool sac_fast_path_applies(const SacModules& m) {
+  return m.actor->plain_relu_widths() && m.q1->plain_relu_widths() && m.q2->plain_relu_widths() &&
+         *m.q1->plain_relu_widths() == *m.q2->plain_relu_widths();
+}
+
+std::unique_ptr<SacNets> make_fast_sac_nets(SacModules m, const SacNetsOptions& o) {
+  if (!sac_fast_path_applies(m)) return nullptr;
+  const auto actor_hidden = *m.actor->plain_relu_widths();
+  const auto critic_hidden = *m.q1->plain_relu_widths();
+  return std::make_unique<FastSacNets>(std::move(m), o, actor_hidden, critic_hidden);
+}
+
+}  // namespace valverl
