@@ -1,8 +1,9 @@
 // SAC's fast path: the modules' parameters live in one flat buffer per network (the twin
 // critics in one, q1 then q2, as the autograd path's critic optimiser holds them) and the
 // hand-written kernels of agents/fast/ train them: the MLP forward and backward, flat Adam and
-// Polyak. The squashed Gaussian's element-wise arithmetic and its backward are written out
-// here (agents/sac_nets.h gives the formulas).
+// Polyak, and the squashed Gaussian (simd::Kernels::squash: its own exp and log1p, so the bits
+// depend on neither the CPU nor the libm). The squash's backward is written out below
+// (agents/sac_nets.h gives the formulas).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -32,32 +33,6 @@ void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu
     for (int k = 0; k < obs; ++k) xu[k] = x[k];
     xu[obs] = u[i];
   }
-}
-
-// softplus(v) = log(1 + e^v), as torch::softplus computes it (beta 1, threshold 20).
-float softplus(float v) { return v > 20.0f ? v : std::log1p(std::exp(v)); }
-
-// The squashed Gaussian of one row of the actor's output (mu, s) and its noise eps.
-struct Squashed {
-  float t;        // tanh s
-  float log_std;  // log sigma
-  float std;      // sigma
-  float z, a, log_prob;
-};
-Squashed squash(float mu, float s, float eps) {
-  constexpr float kLo = static_cast<float>(kSacLogStdMin);
-  constexpr float kHalfRange = static_cast<float>(0.5 * (kSacLogStdMax - kSacLogStdMin));
-  const float log_2pi_half = static_cast<float>(0.5 * std::log(2.0 * 3.141592653589793));
-  const float log_2 = static_cast<float>(std::log(2.0));
-  Squashed q;
-  q.t = std::tanh(s);
-  q.log_std = kLo + kHalfRange * (q.t + 1.0f);
-  q.std = std::exp(q.log_std);
-  q.z = mu + q.std * eps;
-  q.a = std::tanh(q.z);
-  q.log_prob =
-      -0.5f * eps * eps - q.log_std - log_2pi_half - 2.0f * (log_2 - q.z - softplus(-2.0f * q.z));
-  return q;
 }
 
 // A network's weights as the native forward reads them (MlpKernel::pack), packed again
@@ -110,23 +85,18 @@ class FastSacNets : public SacNets {
     cw1_ = critic_kernel_.make_work(n);
     cw2_ = critic_kernel_.make_work(n);
     for (auto* v : {&a_, &u_, &du_da_}) v->resize(n);
-    pi_.resize(n);
     actor_grad_.resize(actor_flat_.size());
     critic_grad_.resize(critic_flat_.size());
   }
 
   void sample(const float* x, int n, const float* eps, float* a, float* log_prob) override {
-    const float* out = actor_forward(x, n);
-    for (int i = 0; i < n; ++i) {
-      const Squashed q = squash(out[2 * i], out[2 * i + 1], eps[i]);
-      a[i] = q.a;
-      log_prob[i] = q.log_prob;
-    }
+    squash(x, n, eps, a, log_prob);
   }
 
   void mean_action(const float* x, int n, float* a) override {
     const float* out = actor_forward(x, n);
-    for (int i = 0; i < n; ++i) a[i] = std::tanh(out[2 * i]);
+    for (int i = 0; i < n; ++i) a[i] = out[2 * i];
+    simd::kernels().tanh(n, a, a);
   }
 
   void target_q_max(const float* x, const float* u, int n, float* q) override {
@@ -168,12 +138,7 @@ class FastSacNets : public SacNets {
   double actor_step(const float* x, int n, const float* eps, const ControlMap& map, float alpha,
                     float* log_prob) override {
     // Forward: a = tanh(mu + sigma eps), u = map(x, a), Q_k(x, u).
-    const float* out = actor_forward(x, n);
-    for (int i = 0; i < n; ++i) {
-      pi_[i] = squash(out[2 * i], out[2 * i + 1], eps[i]);
-      log_prob[i] = pi_[i].log_prob;
-      a_[i] = pi_[i].a;
-    }
+    squash(x, n, eps, a_.data(), log_prob);
     map.to_control(x, a_.data(), n, u_.data(), du_da_.data());
     critic_forward(critic_flat_.data(), critic_packed(false), x, u_.data(), n, cw1_, cw2_);
     // Loss L = mean_i [max(Q1, Q2)_i + alpha log pi_i]; dL/dQ_k goes to the larger twin
@@ -202,17 +167,15 @@ class FastSacNets : public SacNets {
     // Back through the squash to (mu, s): with eps fixed,
     //   dz = dL/da (1 - a^2) + alpha/n d log pi/dz,  d log pi/dz = 2 tanh z = 2 a
     //   dmu = dz,  d log sigma = dz sigma eps - alpha/n,  ds = d log sigma (hi - lo)/2 (1 - t^2)
-    constexpr float kHalfRange = static_cast<float>(0.5 * (kSacLogStdMax - kSacLogStdMin));
     const float alpha_n = alpha * inv_n;
     float* gout = aw_.grad.back().data();
     for (int i = 0; i < n; ++i) {
-      const Squashed& q = pi_[i];
       const int k = (obs_ + 1) * i + obs_;
-      const float da = (du1[k] + du2[k]) * du_da_[i];
-      const float dz = da * (1.0f - q.a * q.a) + alpha_n * 2.0f * q.a;
-      const float dlog_std = dz * q.std * eps[i] - alpha_n;
+      const float a = a_[i], da = (du1[k] + du2[k]) * du_da_[i];
+      const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
+      const float dlog_std = dz * sigma_[i] * eps[i] - alpha_n;
       gout[2 * i] = dz;
-      gout[2 * i + 1] = dlog_std * kHalfRange * (1.0f - q.t * q.t);
+      gout[2 * i + 1] = dlog_std * simd::kSquashHalfRange * (1.0f - t_[i] * t_[i]);
     }
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
@@ -220,7 +183,8 @@ class FastSacNets : public SacNets {
     return loss / n;
   }
 
-  float alpha() const override { return std::exp(log_alpha_); }
+  // In double, then rounded: the same float whichever libm's expf (a correctly rounded exp).
+  float alpha() const override { return static_cast<float>(std::exp(double{log_alpha_})); }
 
   void temperature_step(const float* log_prob, int n, double target_entropy) override {
     // d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
@@ -289,6 +253,16 @@ class FastSacNets : public SacNets {
                           actor_packed_.get(actor_kernel_, actor_flat_.data(), 1, 0));
     return w.act.back().data();
   }
+  // The actor's forward on n rows and the squashed Gaussian of its (mu, s), eps given.
+  void squash(const float* x, int n, const float* eps, float* a, float* log_prob) {
+    const float* out = actor_forward(x, n);
+    for (auto* v : {&mu_, &s_, &t_, &sigma_}) v->resize(n);
+    for (int i = 0; i < n; ++i) {
+      mu_[i] = out[2 * i];
+      s_[i] = out[2 * i + 1];
+    }
+    simd::kernels().squash(n, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a, log_prob);
+  }
   // Both critics (q1 at params, q2 after it) on the rows [x, u].
   void critic_forward(const float* params, const float* packed, const float* x, const float* u,
                       int n, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
@@ -318,7 +292,8 @@ class FastSacNets : public SacNets {
   float log_alpha_;
   MlpKernel::Work aw_, act_w_, cw1_, cw2_, cq1_, cq2_;
   PackedWeights actor_packed_, critic_packed_, critic_target_packed_;
-  std::vector<Squashed> pi_;
+  // The squash's rows (its backward reads t = tanh s, sigma and a of the actor step's).
+  std::vector<float> mu_, s_, t_, sigma_;
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
 };
 

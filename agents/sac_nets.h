@@ -25,11 +25,13 @@
 #include <utility>
 
 #include "agents/control_map.h"
+#include "agents/fast/simd.h"
 #include "agents/networks/network.h"
 
 namespace valverl {
 
-inline constexpr double kSacLogStdMin = -5.0, kSacLogStdMax = 2.0;
+inline constexpr double kSacLogStdMin = simd::kSquashLogStdMin,
+                        kSacLogStdMax = simd::kSquashLogStdMax;
 
 // SAC's five modules, built in this order from torch's generator (the order the autograd
 // agent has always drawn them in): actor (outputs mu and s), q1, q2, and the targets.

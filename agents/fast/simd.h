@@ -56,7 +56,20 @@ struct Kernels {
   // moved from std::tanh to this and no number changed (benchmarks/check_tanh.cpp compares
   // all 2^32 floats); on another libc, std::tanh may differ from this.
   void (*tanh)(int64_t n, const float* x, float* y);
+  // SAC's squashed Gaussian (agents/sac_nets.h) on n rows: from mu, s (the actor's outputs)
+  // and the noise eps, t = tanh s, sigma = exp(lo + (hi - lo)(t + 1) / 2), a = tanh(mu + sigma
+  // eps) and log pi(a|x). tanh as above; exp and log1p are this file's own (simd_impl.inc),
+  // so the bits do not depend on the libm either.
+  void (*squash)(int n, const float* mu, const float* s, const float* eps, float* t, float* sigma,
+                 float* a, float* log_prob);
+  // 12 independent chains of `iters` vector fused multiply-adds (12 iters W FMAs): a loop at
+  // the core's FMA peak for this ISA. Returns a sum of the chains (so they are computed).
+  float (*fma_loop)(int64_t iters);
+  int width;  // floats per vector
 };
+// The log sigma bounds of squash (CleanRL's).
+inline constexpr float kSquashLogStdMin = -5.0f, kSquashLogStdMax = 2.0f;
+inline constexpr float kSquashHalfRange = 0.5f * (kSquashLogStdMax - kSquashLogStdMin);
 const Kernels& kernels(Isa isa);
 // The kernels of best_isa(), chosen once.
 const Kernels& kernels();

@@ -677,5 +677,97 @@ void tanh_n(int64_t n, const float* x, float* y) {
   }
 }
 
-const Kernels table{&gemm, &gemm_relu_back, &gemm_dot,  &dot_rows, &lane_tree,
-                    &adam, &polyak,         &transpose, &tanh_n};
+// e^x for x <= 88 (Cephes' expf: x = k ln2 + r, |r| <= ln2 / 2, a degree-7 polynomial in r,
+// then 2^k by an add to the exponent); 0 below -87.3 (where e^x is a denormal).
+inline typename V::T exp_v(typename V::T x) {
+  using T = typename V::T;
+  const T k = V::trunc(V::add(V::mul(V::bcast(1.44269504088896341f), x),
+                              V::select(V::lt(x, V::zero()), V::bcast(-0.5f), V::bcast(0.5f))));
+  const T r =
+      V::sub(V::sub(x, V::mul(k, V::bcast(0.693359375f))), V::mul(k, V::bcast(-2.12194440e-4f)));
+  T p = V::bcast(1.9875691500e-4f);
+  p = V::add(V::mul(p, r), V::bcast(1.3981999507e-3f));
+  p = V::add(V::mul(p, r), V::bcast(8.3334519073e-3f));
+  p = V::add(V::mul(p, r), V::bcast(4.1665795894e-2f));
+  p = V::add(V::mul(p, r), V::bcast(1.6666665459e-1f));
+  p = V::add(V::mul(p, r), V::bcast(5.0000001201e-1f));
+  const T y = V::add(V::add(V::mul(V::mul(p, r), r), r), V::bcast(1.0f));
+  return V::select(V::lt(x, V::bcast(-87.3f)), V::zero(), V::add_exponent(y, k));
+}
+
+// log(1 + w) for w in [0, 1]: 2 atanh(s), s = w / (2 + w) in [0, 1/3], by its series to s^17
+// (the next term is below 2^-30 of the sum).
+inline typename V::T log1p_unit(typename V::T w) {
+  using T = typename V::T;
+  const T s = V::div(w, V::add(V::bcast(2.0f), w)), s2 = V::mul(s, s);
+  T p = V::bcast(1.0f / 17);
+  for (float d : {15.0f, 13.0f, 11.0f, 9.0f, 7.0f, 5.0f, 3.0f})
+    p = V::add(V::mul(p, s2), V::bcast(1.0f / d));
+  p = V::add(V::mul(p, s2), V::bcast(1.0f));
+  return V::mul(V::mul(V::bcast(2.0f), s), p);
+}
+
+// SAC's squashed Gaussian on W rows (agents/sac_nets.h has the formulas).
+inline void squash_v(const float* mu, const float* s, const float* eps, float* t, float* sigma,
+                     float* a, float* log_prob) {
+  using T = typename V::T;
+  const T e = V::load(eps);
+  const T th = tanhf_glibc(V::load(s));
+  const T log_std = V::add(V::bcast(kSquashLogStdMin),
+                           V::mul(V::bcast(kSquashHalfRange), V::add(th, V::bcast(1.0f))));
+  const T sd = exp_v(log_std);
+  const T z = V::add(V::load(mu), V::mul(sd, e));
+  // softplus(-2 z) = max(-2 z, 0) + log(1 + e^-|2 z|)
+  const T z2 = V::mul(V::bcast(-2.0f), z);
+  const T sp = V::add(V::max0(z2), log1p_unit(exp_v(V::sub(V::zero(), V::abs(z2)))));
+  const T lp =
+      V::sub(V::sub(V::sub(V::mul(V::mul(V::bcast(-0.5f), e), e), log_std),
+                    V::bcast(0.918938533204672742f)),  // log(2 pi) / 2
+             V::mul(V::bcast(2.0f), V::sub(V::sub(V::bcast(0.693147180559945309f), z), sp)));
+  V::store(t, th);
+  V::store(sigma, sd);
+  V::store(a, tanhf_glibc(z));
+  V::store(log_prob, lp);
+}
+
+void squash_n(int n, const float* mu, const float* s, const float* eps, float* t, float* sigma,
+              float* a, float* log_prob) {
+  int i = 0;
+  for (; i + V::W <= n; i += V::W)
+    squash_v(mu + i, s + i, eps + i, t + i, sigma + i, a + i, log_prob + i);
+  if (i < n) {  // the last n % W through one vector: the same operations on each
+    float in[3][V::W] = {}, out[4][V::W];
+    std::copy(mu + i, mu + n, in[0]);
+    std::copy(s + i, s + n, in[1]);
+    std::copy(eps + i, eps + n, in[2]);
+    squash_v(in[0], in[1], in[2], out[0], out[1], out[2], out[3]);
+    const int left = n - i;
+    std::copy(out[0], out[0] + left, t + i);
+    std::copy(out[1], out[1] + left, sigma + i);
+    std::copy(out[2], out[2] + left, a + i);
+    std::copy(out[3], out[3] + left, log_prob + i);
+  }
+}
+
+// 12 independent chains of vector fused multiply-adds, `iters` steps each: enough chains in
+// flight to fill two FMA units of latency up to 6 cycles, so the loop runs at the core's FMA
+// peak for this ISA (the floor of `valverl bench train`, study/throughput.h). Without
+// -ffast-math the compiler must round every step, so it cannot fold a chain.
+float fma_loop(int64_t iters) {
+  using T = typename V::T;
+  T acc[12];
+  for (int c = 0; c < 12; ++c) acc[c] = V::bcast(1.0f + 1e-3f * c);
+  const T mul = V::bcast(0.999999f), add = V::bcast(1e-7f);
+  for (int64_t i = 0; i < iters; ++i) {
+#pragma GCC unroll 12
+    for (int c = 0; c < 12; ++c) acc[c] = V::fma(acc[c], mul, add);
+  }
+  float out[V::W];
+  T sum = acc[0];
+  for (int c = 1; c < 12; ++c) sum = V::add(sum, acc[c]);
+  V::store(out, sum);
+  return out[0];
+}
+
+const Kernels table{&gemm,   &gemm_relu_back, &gemm_dot, &dot_rows, &lane_tree, &adam,
+                    &polyak, &transpose,      &tanh_n,   &squash_n, &fma_loop,  V::W};

@@ -342,5 +342,53 @@ TEST(Simd, TanhHasTheBitsOfGlibc) {
   }
 }
 
+// SAC's squashed Gaussian (simd::Kernels::squash): every ISA the same bits (its exp and log1p
+// are the kernels' own), and each output within a few float ulps of the formulas in double,
+// over the range training sees (mu, s in [-8, 8], eps in [-5, 5]) and past tanh's saturation.
+TEST(Simd, SquashIsTheSameOnEveryIsaAndMatchesDouble) {
+  Rng rng(21);
+  const int n = 10'001;  // odd: the vector tails too
+  std::vector<float> mu(n), s(n), eps(n);
+  for (int i = 0; i < n; ++i) {
+    const double span = i < 100 ? 40.0 : 8.0;  // the first rows far into saturation
+    mu[i] = static_cast<float>(rng.uniform(-span, span));
+    s[i] = static_cast<float>(rng.uniform(-span, span));
+    eps[i] = static_cast<float>(rng.normal());
+  }
+  std::vector<Isa> isas = vector_isas();
+  isas.push_back(Isa::plain);
+  std::vector<std::vector<float>> first;
+  for (Isa isa : isas) {
+    std::vector<std::vector<float>> out(4, std::vector<float>(n));
+    simd::kernels(isa).squash(n, mu.data(), s.data(), eps.data(), out[0].data(), out[1].data(),
+                              out[2].data(), out[3].data());
+    if (first.empty()) {
+      first = out;
+    } else {
+      for (int k = 0; k < 4; ++k) EXPECT_TRUE(same_bits(out[k], first[k])) << simd::isa_name(isa);
+    }
+  }
+  // Each stage against double on the float the stage before gave (the float rounding of the
+  // inputs is the formula's, not the kernel's).
+  double worst_t = 0, worst_sigma = 0, worst_a = 0, worst_lp = 0;
+  for (int i = 0; i < n; ++i) {
+    worst_t = std::max(worst_t, std::abs(first[0][i] - std::tanh(double{s[i]})));
+    const float log_std = -5.0f + 3.5f * (first[0][i] + 1.0f);
+    const double sigma = std::exp(double{log_std});
+    const float z = mu[i] + first[1][i] * eps[i];
+    const double lp = -0.5 * eps[i] * eps[i] - log_std - 0.5 * std::log(2 * M_PI) -
+                      2.0 * (std::log(2.0) - z - std::log1p(std::exp(-2.0 * z)));
+    worst_sigma = std::max(worst_sigma, std::abs(first[1][i] - sigma) / sigma);
+    worst_a = std::max(worst_a, std::abs(first[2][i] - std::tanh(double{z})));
+    worst_lp = std::max(worst_lp, std::abs(first[3][i] - lp) / std::max(1.0, std::abs(lp)));
+  }
+  std::printf("squash against double: tanh s %.3g, sigma %.3g (relative), a %.3g, log pi %.3g\n",
+              worst_t, worst_sigma, worst_a, worst_lp);
+  EXPECT_LT(worst_t, 1e-6);
+  EXPECT_LT(worst_sigma, 1e-6);
+  EXPECT_LT(worst_a, 1e-6);
+  EXPECT_LT(worst_lp, 1e-6);
+}
+
 }  // namespace
 }  // namespace valverl
