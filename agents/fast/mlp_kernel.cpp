@@ -18,6 +18,9 @@ namespace valverl {
 
 namespace {
 
+// Native: an output layer this narrow runs as dot products, one per output (forward_native).
+constexpr int kFewOutputs = 4;
+
 // Row-major C (m x n) = op(A) op(B) + beta C, through column-major sgemm on the transposes.
 // trans_a: A is stored (k x m) row-major instead of (m x k).
 void gemm_rm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, const float* b,
@@ -120,7 +123,8 @@ MlpKernel::MlpKernel(int in, const std::vector<int>& hidden, int out, bool tanh_
     num_params_ += int64_t{sizes_[l]} * sizes_[l + 1];
     bias_offset_.push_back(num_params_);
     num_params_ += sizes_[l + 1];
-    const bool transposed = gemm_ == Gemm::native && sizes_[l + 1] > 1;
+    const bool last = l + 2 == sizes_.size();
+    const bool transposed = gemm_ == Gemm::native && sizes_[l + 1] > (last ? kFewOutputs : 1);
     packed_offset_.push_back(transposed ? packed_size_ : -1);
     if (transposed) packed_size_ += int64_t{sizes_[l]} * sizes_[l + 1];
   }
@@ -252,6 +256,14 @@ void MlpKernel::forward_native(const float* params, Work& w, const float* packed
       lanes_ready = false;
       if (hidden)
         for (int i = 0; i < n; ++i) y[i] = y[i] > 0.0f ? y[i] : 0.0f;
+    } else if (!hidden && out <= kFewOutputs) {
+      // A few outputs (SAC's mu and s): a 16-lane dot product each, into w.lanes, then to its
+      // column (a product this narrow would leave the vectors of gemm's columns empty).
+      float* col = w.lanes.data();
+      for (int j = 0; j < out; ++j) {
+        k.dot_rows(n, in, x, wt + static_cast<int64_t>(j) * in, b[j], col);
+        for (int i = 0; i < n; ++i) y[i * out + j] = col[i];
+      }
     } else {
       // y = x W^T + b, ReLU'd, in one pass: W^T (in x out) puts a row of outputs in a few
       // vector registers, and the activations never leave them before bias and ReLU. Before

@@ -54,9 +54,10 @@ class MlpKernel {
   };
   Work make_work(int n) const;
   // Native: the forward's products read the weights transposed (W^T, in x out, for every
-  // layer with more than one output). pack() writes them to a buffer of packed_size()
-  // floats; a caller that keeps one up to date with its weights passes it to forward(), which
-  // otherwise transposes into w.scratch on each call. 0 and nothing on blas.
+  // layer with more than one output but an output layer of at most 4, which dots the rows). pack()
+  // writes them to a buffer of packed_size() floats; a caller that keeps one up to date with its
+  // weights passes it to forward(), which otherwise transposes into w.scratch on each call. 0 and
+  // nothing on blas.
   int64_t packed_size() const;
   void pack(const float* params, float* packed) const;
   // Writes the output to w.act.back(); reads the input from w.act[0]; `packed`: pack() of
