@@ -19,51 +19,29 @@
 #include <string>
 #include <type_traits>
 
+// The generic vectors' functions are this file's own: the calling convention GCC warns
+// about, for 32-byte vectors without AVX, does not matter.
+#pragma GCC diagnostic ignored "-Wpsabi"
+
 namespace valverl::simd {
 
+// The portable path: generic vectors, lowered by the compiler to what the target has.
 namespace plain {
-struct V {
-  using T = float;
-  static constexpr int W = 1, R = 4, NV = 4;
-  static T zero() { return 0.0f; }
-  static T load(const float* p) { return *p; }
-  static void store(float* p, T v) { *p = v; }
-  static T bcast(float x) { return x; }
-  static T add(T a, T b) { return a + b; }
-  static T sub(T a, T b) { return a - b; }
-  static T mul(T a, T b) { return a * b; }
-  static T div(T a, T b) { return a / b; }
-  static T sqrt(T a) { return __builtin_sqrtf(a); }
-  static T fma(T a, T b, T c) { return __builtin_fmaf(a, b, c); }
-  static T max0(T a) { return a > 0.0f ? a : 0.0f; }
-  static T mask_gt0(T d, T y) { return y > 0.0f ? d : 0.0f; }
-  static T nonzero_or(T s, T x) { return x != 0.0f ? 1.0f : s; }  // NaN: non-zero
-  // tanh's branches (simd_impl.inc) as masks and selects; the compares are ordered (false
-  // for a NaN).
-  using M = bool;
-  static M lt(T a, T b) { return a < b; }
-  static M le(T a, T b) { return a <= b; }
-  static M eq(T a, T b) { return a == b; }
-  static M and_mask(M a, M b) { return a && b; }
-  static M or_mask(M a, M b) { return a || b; }
-  static T select(M m, T a, T b) { return m ? a : b; }
-  static T abs(T a) { return __builtin_fabsf(a); }
-  // a, its sign flipped where s's sign bit is set.
-  static T xor_sign(T a, T s) {
-    return __builtin_bit_cast(
-        float, __builtin_bit_cast(uint32_t, a) ^ (__builtin_bit_cast(uint32_t, s) & 0x80000000u));
-  }
-  // a (|a| < 2^31) to an integer toward zero, as C's float-to-int conversion, and back.
-  static T trunc(T a) { return static_cast<float>(static_cast<int32_t>(a)); }
-  // The integer k (a float) added to y's exponent field: y's bits + k << 23, no checks.
-  static T add_exponent(T y, T k) {
-    return __builtin_bit_cast(float, __builtin_bit_cast(uint32_t, y) +
-                                         (static_cast<uint32_t>(static_cast<int32_t>(k)) << 23));
-  }
-  static constexpr bool kRowTree = false, kTranspose16 = false, kCompress = false;
-};
+#include "agents/fast/simd_generic.inc"
 #include "agents/fast/simd_impl.inc"
 }  // namespace plain
+
+#if VALVERL_SIMD_X86
+// The same source where x86's FMA instruction may be used: baseline x86-64 has none, and its
+// lanes' fmaf would be calls into libm. Every x86 CPU with FMA (2012 on) runs it.
+#pragma GCC push_options
+#pragma GCC target("fma")
+namespace plain_fma {
+#include "agents/fast/simd_generic.inc"
+#include "agents/fast/simd_impl.inc"
+}  // namespace plain_fma
+#pragma GCC pop_options
+#endif
 
 #if VALVERL_SIMD_X86
 #pragma GCC push_options
@@ -295,7 +273,7 @@ const Kernels& kernels(Isa isa) {
     case Isa::avx2:
       return avx2::table;
     default:
-      return plain::table;
+      return __builtin_cpu_supports("fma") ? plain_fma::table : plain::table;
   }
 #else
   return plain::table;
