@@ -25,6 +25,8 @@ PACKAGES=(
   libnlopt-cxx-dev
   # Decoder fuzzing (libFuzzer, ASan, UBSan); the format check CI runs.
   clang libclang-rt-dev clang-format
+  # The native kernels cross-built for AArch64 and run under qemu (tests/agents/test_aarch64_fast.cpp).
+  g++-aarch64-linux-gnu libc6-dev-arm64-cross qemu-user
 )
 
 missing=()

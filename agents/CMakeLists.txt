@@ -10,9 +10,11 @@ valverl_layer(agents HEADERS agents SOURCES ${VALVERL_AGENT_SOURCES} ${VALVERL_G
   LAYERS core LIBRARIES ${TORCH_LIBRARIES} ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
 target_precompile_headers(valverl_agents PRIVATE <torch/torch.h>)
 set_source_files_properties(${VALVERL_GUIDE_SOURCES} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
-# The kernels' element-wise loops (Polyak, copies) need the vectoriser.
+# The kernels' element-wise loops (Polyak, copies) need the vectoriser; no contraction, which
+# GCC does by default where FMA is baseline (AArch64) and would round otherwise than x86.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/fast/mlp_kernel.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/td3_fast.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+  ${CMAKE_CURRENT_SOURCE_DIR}/td3_fast.cpp ${CMAKE_CURRENT_SOURCE_DIR}/sac_fast.cpp
+  PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 # The native kernels: no fusing of multiply and add behind our back (every ISA must round
 # alike, agents/fast/simd.h); no torch, so no precompiled header (its flags would differ).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/fast/simd.cpp PROPERTIES

@@ -13,6 +13,7 @@
 #include <istream>
 #include <ostream>
 
+#include "agents/fast/flat_params.h"
 #include "agents/fast/mlp_kernel.h"
 #include "agents/fast/simd.h"
 #include "agents/serialize.h"

@@ -6,13 +6,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <stdexcept>
 
 #include "agents/fast/simd.h"
 
-// Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh).
+// Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh). A build
+// of the kernels alone (VALVERL_NO_BLAS: benchmarks/check_aarch64.sh) has the native ones only.
+#ifndef VALVERL_NO_BLAS
 extern "C" void sgemm_(const char* transa, const char* transb, const int* m, const int* n,
                        const int* k, const float* alpha, const float* a, const int* lda,
                        const float* b, const int* ldb, const float* beta, float* c, const int* ldc);
+#endif
 
 namespace valverl {
 
@@ -29,7 +34,12 @@ void gemm_rm(bool trans_a, bool trans_b, int m, int n, int k, const float* a, co
   const char ta = trans_b ? 'T' : 'N', tb = trans_a ? 'T' : 'N';
   const int lda = trans_b ? k : n, ldb = trans_a ? m : k, ldc = n;
   const float one = 1.0f;
+#ifdef VALVERL_NO_BLAS
+  (void)ta, (void)tb, (void)lda, (void)ldb, (void)ldc, (void)one, (void)a, (void)b, (void)c;
+  throw std::logic_error("MlpKernel: blas kernels in a build without BLAS (VALVERL_NO_BLAS)");
+#else
   sgemm_(&ta, &tb, &n, &m, &k, &one, b, &lda, a, &ldb, &beta, c, &ldc);
+#endif
 }
 
 // Element-wise passes over the activations, four floats at a time (SSE2 is baseline on
@@ -94,27 +104,12 @@ void relu_mask(float* dz, const float* y, int total) {
 
 }  // namespace
 
-FlatParams::FlatParams(torch::nn::Module& module) {
-  int64_t total = 0;
-  for (const auto& p : module.parameters()) total += p.numel();
-  flat_ = torch::zeros({total}, torch::kFloat32);
-  rebind(module);
-}
-
-void FlatParams::rebind(torch::nn::Module& module) {
-  torch::NoGradGuard no_grad;
-  int64_t offset = 0;
-  for (auto& p : module.parameters()) {
-    const int64_t n = p.numel();
-    auto view = flat_.narrow(0, offset, n).view(p.sizes());
-    view.copy_(p);
-    p.set_data(view);
-    offset += n;
-  }
-}
-
 MlpKernel::MlpKernel(int in, const std::vector<int>& hidden, int out, bool tanh_output, Gemm gemm)
     : tanh_output_(tanh_output), gemm_(gemm) {
+#ifdef VALVERL_NO_BLAS
+  if (gemm_ == Gemm::blas)
+    throw std::invalid_argument("MlpKernel: this build has no BLAS (VALVERL_NO_BLAS): native only");
+#endif
   sizes_.push_back(in);
   sizes_.insert(sizes_.end(), hidden.begin(), hidden.end());
   sizes_.push_back(out);
@@ -372,6 +367,11 @@ void FlatAdam::step(float* p, const float* g) {
   // any |p| > 1e-29; the moments do (their denormals become 0).
   const unsigned csr = _mm_getcsr();
   _mm_setcsr(csr | 0x8040);  // FTZ | DAZ
+#elif defined(__aarch64__)
+  // FPCR.FZ: denormal inputs and results flushed to zero, x86's FTZ and DAZ in one bit.
+  uint64_t fpcr;
+  asm volatile("mrs %0, fpcr" : "=r"(fpcr));
+  asm volatile("msr fpcr, %0" : : "r"(fpcr | (uint64_t{1} << 24)));
 #endif
   simd::kernels().adam(i, p, g, mm, vv, b1, b2, step_size, inv_bc2, eps);
   for (; i < n; ++i) {
@@ -381,6 +381,8 @@ void FlatAdam::step(float* p, const float* g) {
   }
 #if defined(__SSE2__)
   _mm_setcsr(csr);
+#elif defined(__aarch64__)
+  asm volatile("msr fpcr, %0" : : "r"(fpcr));
 #endif
 }
 

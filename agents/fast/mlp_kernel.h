@@ -1,33 +1,16 @@
 // The fast path's kernels: a hand-written forward/backward of plain ReLU MLPs on flat float
-// buffers with BLAS sgemm, and a flat Adam. On 256 x 64 x 64 products LibTorch's dispatch,
+// buffers with BLAS sgemm or the native kernels, and a flat Adam. No LibTorch here (the
+// modules' flat buffers are flat_params.h), so the kernels build where LibTorch does not
+// (benchmarks/check_aarch64.sh). On 256 x 64 x 64 products LibTorch's dispatch,
 // autograd and allocation cost more than the arithmetic (issue 3); these kernels are what
 // TD3 and PI-RL run on when their networks are plain ReLU MLPs. The autograd path on the
 // same modules is the reference they are tested against (tests/agents/test_td3.cpp).
 #pragma once
 
-#include <torch/torch.h>
-
 #include <cstdint>
 #include <vector>
 
 namespace valverl {
-
-// All parameters of a module in one contiguous float32 buffer; the module's parameters are
-// re-pointed to views of it, so Adam and Polyak run as one loop each.
-class FlatParams {
- public:
-  explicit FlatParams(torch::nn::Module& module);
-  float* data() { return flat_.data_ptr<float>(); }
-  const float* data() const { return flat_.data_ptr<float>(); }
-  int64_t size() const { return flat_.numel(); }
-  torch::Tensor& tensor() { return flat_; }
-  // After something replaced the module's parameter storage (torch::load), copies the
-  // values back into the flat buffer and re-points the parameters.
-  void rebind(torch::nn::Module& module);
-
- private:
-  torch::Tensor flat_;
-};
 
 // How the kernels multiply matrices: through BLAS sgemm (the numbers of every run so far),
 // or with the native kernels (agents/fast/simd.h: bias and ReLU fused into the product, the

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "agents/fast/flat_params.h"
 #include "agents/fast/mlp_kernel.h"
 #include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
