@@ -120,38 +120,72 @@ TEST(Sac, TargetStopsAtTerminalsAndMixesTheGuideAtTheNextState) {
   EXPECT_NE(y[3], 0.0625f);  // bootstraps through the soft value
 }
 
+// The small config on each path (agents/sac_nets.h).
+SacConfig small_on(const char* backend) {
+  SacConfig c = small();
+  c.backend = backend;
+  return c;
+}
+
 TEST(Sac, SameSeedSameNumbers) {
   torch::set_num_threads(1);
-  auto a = make(small(), 5), b = make(small(), 5), other = make(small(), 6);
-  const auto x = drive(*a, 80, 1), y = drive(*b, 80, 1), z = drive(*other, 80, 1);
-  expect_same(x, y);
-  EXPECT_NE(x, z);
+  for (const char* backend : {"fast", "autograd"}) {
+    SCOPED_TRACE(backend);
+    const SacConfig c = small_on(backend);
+    auto a = make(c, 5), b = make(c, 5), other = make(c, 6);
+    ASSERT_STREQ(a->backend(), backend);
+    const auto x = drive(*a, 80, 1), y = drive(*b, 80, 1), z = drive(*other, 80, 1);
+    expect_same(x, y);
+    EXPECT_NE(x, z);
+  }
 }
 
 TEST(Sac, CheckpointRoundTripContinuesBitForBit) {
-  const fs::path path = fs::temp_directory_path() / "valverl_test_sac.ckpt";
-  auto a = make(small(), 3);
-  drive(*a, 50, 1);
-  a->save_checkpoint(path.string());
-  const auto rest_a = drive(*a, 40, 2);
-  auto b = make(small(), 4);  // another seed: everything must come from the file
-  b->load_checkpoint(path.string());
-  expect_same(rest_a, drive(*b, 40, 2));
+  for (const char* backend : {"fast", "autograd"}) {
+    SCOPED_TRACE(backend);
+    const fs::path path = fs::temp_directory_path() / "valverl_test_sac.ckpt";
+    auto a = make(small_on(backend), 3);
+    drive(*a, 50, 1);
+    a->save_checkpoint(path.string());
+    const auto rest_a = drive(*a, 40, 2);
+    auto b = make(small_on(backend), 4);  // another seed: everything must come from the file
+    b->load_checkpoint(path.string());
+    expect_same(rest_a, drive(*b, 40, 2));
+  }
 }
 
 TEST(Sac, ReloadedPolicyActsIdentically) {
-  const fs::path path = fs::temp_directory_path() / "valverl_test_sac_policy.pt";
-  auto a = make(small(), 3);
-  drive(*a, 60, 1);
-  a->save_policy(path.string());
-  auto b = make(small(), 8);
+  for (const char* backend : {"fast", "autograd"}) {
+    SCOPED_TRACE(backend);
+    const fs::path path = fs::temp_directory_path() / "valverl_test_sac_policy.pt";
+    auto a = make(small_on(backend), 3);
+    drive(*a, 60, 1);
+    a->save_policy(path.string());
+    auto b = make(small_on(backend), 8);
+    Rng rng(4);
+    const Observation probe = random_obs(rng);
+    EXPECT_NE(a->act(probe, false), b->act(probe, false));
+    b->load_policy(path.string());
+    for (int k = 0; k < 100; ++k) {
+      const Observation x = random_obs(rng);
+      ASSERT_EQ(a->act(x, false), b->act(x, false));
+    }
+  }
+}
+
+// A policy saved by one path acts the same loaded by the other (policy.pt is the LibTorch
+// module on both: `valverl eval` and the exports read it whichever path trained it).
+TEST(Sac, PolicyFileIsTheSameOnBothPaths) {
+  const fs::path path = fs::temp_directory_path() / "valverl_test_sac_policy_both.pt";
+  auto fast = make(small_on("fast"), 3);
+  drive(*fast, 60, 1);
+  fast->save_policy(path.string());
+  auto autograd = make(small_on("autograd"), 8);
+  autograd->load_policy(path.string());
   Rng rng(4);
-  const Observation probe = random_obs(rng);
-  EXPECT_NE(a->act(probe, false), b->act(probe, false));
-  b->load_policy(path.string());
   for (int k = 0; k < 100; ++k) {
     const Observation x = random_obs(rng);
-    ASSERT_EQ(a->act(x, false), b->act(x, false));
+    ASSERT_NEAR(fast->act(x, false), autograd->act(x, false), 1e-6);
   }
 }
 
