@@ -52,8 +52,9 @@ double sgemm_peak_gflops();
 // The arithmetic floor's peak: what one core can do at most, in GFLOP per CPU second, the
 // largest of
 //   fma      lanes x 2 FLOP x FMA units x clock: lanes of the widest vector the native
-//            kernels run (agents/fast/simd.h), 2 FMA units (not readable from the CPU; no x86
-//            or Arm core has more, so the peak errs high and the floor stays a floor), the
+//            kernels run (agents/fast/simd.h), 2 FMA units (not readable from the CPU: the
+//            most an x86 core has at its widest vector, so the peak errs high; on AArch64 the
+//            portable path's 8 lanes are two NEON registers, the widest cores' four pipes), the
 //            clock measured by a chain of dependent integer adds (one a cycle on every
 //            x86-64 and AArch64 core; boost clocks included, which the VM's "cpu MHz" is not)
 //            or cpufreq's cpuinfo_max_freq, whichever is higher;
