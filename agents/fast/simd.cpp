@@ -280,6 +280,8 @@ const Kernels& kernels(Isa isa) {
 #endif
 }
 
+const Kernels& plain_baseline_kernels() { return plain::table; }
+
 const Kernels& kernels() {
   static const Kernels& k = kernels(best_isa());
   return k;

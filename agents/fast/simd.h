@@ -73,5 +73,9 @@ inline constexpr float kSquashHalfRange = 0.5f * (kSquashLogStdMax - kSquashLogS
 const Kernels& kernels(Isa isa);
 // The kernels of best_isa(), chosen once.
 const Kernels& kernels();
+// The plain kernels as compiled for baseline x86-64, whose fused multiply-add is a call into
+// libm: what an x86 CPU without FMA runs (kernels(Isa::plain) is them with the FMA instruction
+// where the CPU has one). Elsewhere plain's. For the tests: the same bits, slowly.
+const Kernels& plain_baseline_kernels();
 
 }  // namespace valverl::simd

@@ -6,6 +6,8 @@
 #include <cfloat>
 #include <cmath>
 #include <cstring>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "agents/fast/simd.h"
@@ -56,11 +58,22 @@ void relu_back_reference(int n, int m, float* dz, const float* y, float* db) {
     }
 }
 
+// The compilations compared with plain: the vector ISAs this CPU runs and plain's baseline
+// x86-64 one (its fused multiply-adds through libm).
+std::vector<std::pair<std::string, const simd::Kernels*>> other_compilations() {
+  std::vector<std::pair<std::string, const simd::Kernels*>> out;
+  for (Isa isa : vector_isas()) out.emplace_back(simd::isa_name(isa), &simd::kernels(isa));
+  if (&simd::plain_baseline_kernels() != &simd::kernels(Isa::plain))
+    out.emplace_back("plain (baseline x86-64)", &simd::plain_baseline_kernels());
+  return out;
+}
+
 TEST(Simd, EveryIsaComputesTheSameBits) {
   Rng rng(11);
   const simd::Kernels& plain = simd::kernels(Isa::plain);
-  for (Isa isa : vector_isas()) {
-    const simd::Kernels& vec = simd::kernels(isa);
+  for (const auto& [isa_name, vec_kernels] : other_compilations()) {
+    const simd::Kernels& vec = *vec_kernels;
+    const char* isa = isa_name.c_str();
     for (const Shape s : kShapes)
       for (bool relu : {false, true}) {
         const auto a = normals(rng, s.m * s.k), b = normals(rng, s.k * s.n),
@@ -73,12 +86,12 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
                      relu ? bias.data() : nullptr, relu, false);
           vec.gemm(s.m, s.n, s.k, a.data(), rs, cs, b.data(), s.n, c1.data(), s.n,
                    relu ? bias.data() : nullptr, relu, false);
-          EXPECT_EQ(c0, c1) << simd::isa_name(isa) << " gemm " << s.m << "x" << s.n << "x" << s.k;
+          EXPECT_EQ(c0, c1) << isa << " gemm " << s.m << "x" << s.n << "x" << s.k;
         }
         std::vector<float> y0(s.m), y1(s.m);
         plain.dot_rows(s.m, s.k, a.data(), b.data(), 0.25f, y0.data());
         vec.dot_rows(s.m, s.k, a.data(), b.data(), 0.25f, y1.data());
-        EXPECT_EQ(y0, y1) << simd::isa_name(isa) << " dot_rows k=" << s.k;
+        EXPECT_EQ(y0, y1) << isa << " dot_rows k=" << s.k;
         const auto y = normals(rng, s.m * s.n);
         std::vector<float> db0(s.n);
         // The fused form: the product, then the ReLU's backward on it, in one pass; every
@@ -90,7 +103,7 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
         for (const simd::Kernels* k : {&plain, &vec}) {
           k->gemm_relu_back(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n,
                             y.data(), fdb1.data(), false);
-          EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_relu_back " << s.m << "x" << s.n;
+          EXPECT_EQ(c0, f1) << isa << " gemm_relu_back " << s.m << "x" << s.n;
           EXPECT_EQ(db0, fdb1);
         }
         // A last hidden layer and the one-output layer after it begun in its pass: equal to
@@ -104,15 +117,15 @@ TEST(Simd, EveryIsaComputesTheSameBits) {
           k->gemm_dot(s.m, s.n, s.k, a.data(), s.k, 1, b.data(), s.n, f1.data(), s.n, bias.data(),
                       w2.data(), lanes.data(), false);
           k->lane_tree(s.m, lanes.data(), -0.5f, q1.data());
-          EXPECT_EQ(c0, f1) << simd::isa_name(isa) << " gemm_dot " << s.m << "x" << s.n;
-          EXPECT_EQ(q0, q1) << simd::isa_name(isa) << " lane_tree " << s.m << "x" << s.n;
+          EXPECT_EQ(c0, f1) << isa << " gemm_dot " << s.m << "x" << s.n;
+          EXPECT_EQ(q0, q1) << isa << " lane_tree " << s.m << "x" << s.n;
         }
         // Transposes: exact copies, whatever the blocking.
         std::vector<float> t0(s.m * s.n), t1(s.m * s.n);
         vec.transpose(s.m, s.n, y.data(), t1.data());
         for (int i = 0; i < s.m; ++i)
           for (int j = 0; j < s.n; ++j) t0[j * s.m + i] = y[i * s.n + j];
-        EXPECT_EQ(t0, t1) << simd::isa_name(isa) << " transpose " << s.m << "x" << s.n;
+        EXPECT_EQ(t0, t1) << isa << " transpose " << s.m << "x" << s.n;
       }
     for (int n : {1, 17, 9285}) {
       auto p0 = normals(rng, n), p1 = p0, m0 = normals(rng, n), m1 = m0;
@@ -355,17 +368,17 @@ TEST(Simd, SquashIsTheSameOnEveryIsaAndMatchesDouble) {
     s[i] = static_cast<float>(rng.uniform(-span, span));
     eps[i] = static_cast<float>(rng.normal());
   }
-  std::vector<Isa> isas = vector_isas();
-  isas.push_back(Isa::plain);
+  auto all = other_compilations();
+  all.emplace_back("plain", &simd::kernels(Isa::plain));
   std::vector<std::vector<float>> first;
-  for (Isa isa : isas) {
+  for (const auto& [isa, kernels] : all) {
     std::vector<std::vector<float>> out(4, std::vector<float>(n));
-    simd::kernels(isa).squash(n, mu.data(), s.data(), eps.data(), out[0].data(), out[1].data(),
-                              out[2].data(), out[3].data());
+    kernels->squash(n, mu.data(), s.data(), eps.data(), out[0].data(), out[1].data(), out[2].data(),
+                    out[3].data());
     if (first.empty()) {
       first = out;
     } else {
-      for (int k = 0; k < 4; ++k) EXPECT_TRUE(same_bits(out[k], first[k])) << simd::isa_name(isa);
+      for (int k = 0; k < 4; ++k) EXPECT_TRUE(same_bits(out[k], first[k])) << isa;
     }
   }
   // Each stage against double on the float the stage before gave (the float rounding of the
