@@ -222,6 +222,16 @@ class FastSacNets : public SacNets {
   }
 
   void load(std::istream& i, const std::string& path) override {
+    // The autograd path's state is a LibTorch archive, a zip file: say which path wrote it.
+    char magic[4] = {};
+    const auto start = i.tellg();
+    i.read(magic, 4);
+    if (i && std::memcmp(magic, "PK\x03\x04", 4) == 0)
+      throw ConfigError(path +
+                        ": written by SAC's autograd path (agent.backend: autograd, the "
+                        "only one before the fast path); resume it with agent.backend: autograd");
+    i.clear();
+    i.seekg(start);
     get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
     get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
     get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");

@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "agents/sac.h"
 #include "agents/sac_nets.h"
@@ -161,6 +162,23 @@ TEST(SacFast, ChosenForPlainReluMlpsOnly) {
     EXPECT_NE(std::string(e.what()).find("agent.backend"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("plain ReLU MLP"), std::string::npos) << e.what();
   }
+}
+
+// A checkpoint of the autograd path (every SAC run before the fast path) loaded on the fast
+// one: an error that names the file and the key that reads it, not a count mismatch.
+TEST(SacFast, AnAutogradCheckpointOnTheFastPathSaysSo) {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "valverl_test_sac_paths.ckpt").string();
+  SacConfig c = paper_shapes();
+  make(c, "autograd", 3)->save_checkpoint(path);
+  try {
+    make(c, "fast", 3)->load_checkpoint(path);
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("agent.backend: autograd"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(path);
 }
 
 }  // namespace
