@@ -24,6 +24,24 @@ bool parse_or_help(cxxopts::Options& options, int argc, char** argv, cxxopts::Pa
   return true;
 }
 
+void add_protocol_options(cxxopts::Options& options) {
+  options.add_options()(
+      "selection-seeds",
+      "Seeds configurations were chosen on, e.g. 0-4 (default: the sweep's selection_seeds, "
+      "else 0-4)",
+      cxxopts::value<std::string>())(
+      "held-out-seeds",
+      "Seeds nothing was chosen on, e.g. 10-19 (default: the sweep's held_out_seeds, else 10-19)",
+      cxxopts::value<std::string>());
+}
+
+std::optional<SeedProtocol> protocol_from_options(const cxxopts::ParseResult& r) {
+  if (!r.count("selection-seeds") && !r.count("held-out-seeds")) return std::nullopt;
+  return make_protocol(
+      r.count("selection-seeds") ? r["selection-seeds"].as<std::string>() : "", "--selection-seeds",
+      r.count("held-out-seeds") ? r["held-out-seeds"].as<std::string>() : "", "--held-out-seeds");
+}
+
 void add_env_options(cxxopts::Options& options) {
   options.add_options("Environment")("valve", "Valve: valve1, valve2, valve3 or a parameter file",
                                      cxxopts::value<std::string>()->default_value("valve1"))(

@@ -3,10 +3,12 @@
 
 #include <cxxopts.hpp>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "envs/valve_env.h"
+#include "study/protocol.h"
 
 namespace valverl {
 
@@ -20,6 +22,11 @@ bool parse_or_help(cxxopts::Options& options, int argc, char** argv, cxxopts::Pa
 void add_env_options(cxxopts::Options& options);
 // The env config the options describe, and the file name to cite in errors.
 EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source);
+
+// --selection-seeds, --held-out-seeds: the study's protocol (study/protocol.h) over the
+// sweep's own; nullopt when neither is given.
+void add_protocol_options(cxxopts::Options& options);
+std::optional<SeedProtocol> protocol_from_options(const cxxopts::ParseResult& r);
 
 void print_json(const nlohmann::json& j);
 // Writes `j` to `path` through a temporary file and a rename: never a half-written file.

@@ -32,6 +32,36 @@ const std::map<std::string, std::string> kLabel = {
 
 std::string label(const std::string& a) { return kLabel.count(a) ? kLabel.at(a) : a; }
 
+// Whether a row of the statistics is the report's row `r`.
+bool is_row(const nlohmann::json& e, const ReportRow& r) {
+  return e["agent"] == r.label && e["seed_set"] == r.seed_set;
+}
+
+// The seeds a row of the statistics pools: "held-out 10-19"; "–" for a controller.
+std::string seeds_cell(const std::string& set, const std::vector<int>& seeds) {
+  if (set == kNoTrainingSeed) return "–";
+  return set + " " + seed_list_text(seeds);
+}
+std::string seeds_cell(const nlohmann::json& e) {
+  return seeds_cell(e["seed_set"], e["seeds"].get<std::vector<int>>());
+}
+
+// The seeds of the report's row `r` over the entries of `section` that `keep` admits.
+template <class Keep>
+std::vector<int> row_seeds(const nlohmann::json& section, const ReportRow& r, Keep keep) {
+  std::set<int> seeds;
+  for (const auto& e : section)
+    if (is_row(e, r) && keep(e))
+      for (int k : e["seeds"].get<std::vector<int>>()) seeds.insert(k);
+  return {seeds.begin(), seeds.end()};
+}
+
+// A row as a column heading: "PI-RL (held-out 10-19)"; a controller by its name alone.
+std::string row_heading(const ReportRow& r, const std::vector<int>& seeds) {
+  if (r.seed_set == kNoTrainingSeed) return label(r.label);
+  return label(r.label) + " (" + seeds_cell(r.seed_set, seeds) + ")";
+}
+
 std::string sci(const nlohmann::json& j) {
   if (!j.is_number()) return "–";
   return fmt::format("{:.2e}", j.get<double>());
@@ -74,16 +104,20 @@ std::string scenario_heading(const nlohmann::json& manifest, const std::string& 
 const std::vector<std::string> kReportFigures = {"fig2_hysteresis.png", "fig3_robustness.png",
                                                  "fig4_tracking.png", "fig5_learning_curves.png"};
 
-std::vector<std::string> report_rows(const nlohmann::json& manifest, const nlohmann::json& s) {
-  std::set<std::string> present;
-  for (const auto& f : s["final"]) present.insert(f["agent"].get<std::string>());
-  std::vector<std::string> order;
-  auto add = [&](const std::string& row) {
-    if (present.count(row) && std::find(order.begin(), order.end(), row) == order.end())
-      order.push_back(row);
+std::vector<ReportRow> report_rows(const nlohmann::json& manifest, const nlohmann::json& s) {
+  std::set<std::pair<std::string, std::string>> present;
+  for (const auto& f : s["final"])
+    present.insert({f["agent"].get<std::string>(), f["seed_set"].get<std::string>()});
+  std::vector<std::string> labels;
+  auto add = [&](const std::string& l) {
+    if (std::find(labels.begin(), labels.end(), l) == labels.end()) labels.push_back(l);
   };
   for (const auto& job : manifest["jobs"]) add(tag_label(job["tags"]));
-  for (const auto& row : present) add(row);
+  for (const auto& [l, set] : present) add(l);
+  std::vector<ReportRow> order;
+  for (const auto& l : labels)
+    for (const char* set : {"selection", "held-out", "other", kNoTrainingSeed})
+      if (present.count({l, set})) order.push_back({l, set});
   return order;
 }
 
@@ -169,18 +203,23 @@ std::string sweep_commands(const std::string& dir, const std::string& fallback) 
   return out.empty() ? fallback + "\n" : out;
 }
 
-std::string tracking_table(const nlohmann::json& s, const std::vector<std::string>& rows,
+std::string tracking_table(const nlohmann::json& s, const std::vector<ReportRow>& rows,
                            const std::string& scenario, const std::vector<std::string>& valves) {
   std::ostringstream o;
-  o << "| agent |";
+  o << "| agent | seeds |";
   for (const auto& v : valves) o << " " << v << " |";
-  o << "\n|---|";
+  o << "\n|---|---|";
   for (std::size_t i = 0; i < valves.size(); ++i) o << "---|";
   o << "\n";
-  for (const auto& agent : rows) {
+  for (const auto& r : rows) {
+    const std::string& agent = r.label;
     std::ostringstream row;
     bool any = false;
-    row << "| " << label(agent) << " |";
+    row << "| " << label(agent) << " | "
+        << seeds_cell(r.seed_set,
+                      row_seeds(s["final"], r,
+                                [&](const nlohmann::json& f) { return f["scenario"] == scenario; }))
+        << " |";
     for (const auto& v : valves) {
       std::string cell = " – |";
       double oracle = NAN;
@@ -188,7 +227,7 @@ std::string tracking_table(const nlohmann::json& s, const std::vector<std::strin
         if (f["agent"] == "oracle" && f["valve"] == v && f["scenario"] == scenario)
           oracle = f["mean"];
       for (const auto& f : s["final"])
-        if (f["agent"] == agent && f["valve"] == v && f["scenario"] == scenario) {
+        if (is_row(f, r) && f["valve"] == v && f["scenario"] == scenario) {
           // How far from the oracle, in every cell: most of the MSE is the reference's jump itself.
           const std::string ratio =
               agent != "oracle" && std::isfinite(oracle) && oracle > 0
@@ -209,21 +248,22 @@ std::string tracking_table(const nlohmann::json& s, const std::vector<std::strin
 
 std::string efficiency_table(const nlohmann::json& s) {
   std::ostringstream o;
-  o << "| agent | valve | PI's MSE | oracle's MSE | final eval MSE [95 % CI] | episodes to beat "
-       "the PI (median) "
+  o << "| agent | seeds | valve | PI's MSE | oracle's MSE | final eval MSE [95 % CI] | episodes "
+       "to beat the PI (median) "
        "| runs never beating it | episodes to within 10 % of the oracle (median) | runs never "
        "within |\n"
-       "|---|---|---|---|---|---|---|---|---|\n";
+       "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& e : s["sample_efficiency"]) {
     const auto& f = e["final_eval_mse"];
     auto med = [](const nlohmann::json& j) {
       return j.is_number() ? fmt::format("{:.0f}", j.get<double>()) : "–";
     };
-    o << fmt::format("| {} | {} | {} | {} | {} [{}, {}] | {} | {} of {} | {} | {} of {} |\n",
-                     label(e["agent"]), e["valve"].get<std::string>(), sci(e["pi_mse"]),
-                     sci(e["oracle_mse"]), sci(f["mean"]), sci(f["ci_lo"]), sci(f["ci_hi"]),
-                     med(e["episodes_to_pi_median"]), e["runs_never_reaching_pi"].get<int>(),
-                     e["runs"].size(), med(e["episodes_to_oracle_10pct_median"]),
+    o << fmt::format("| {} | {} | {} | {} | {} | {} [{}, {}] | {} | {} of {} | {} | {} of {} |\n",
+                     label(e["agent"]), seeds_cell(e), e["valve"].get<std::string>(),
+                     sci(e["pi_mse"]), sci(e["oracle_mse"]), sci(f["mean"]), sci(f["ci_lo"]),
+                     sci(f["ci_hi"]), med(e["episodes_to_pi_median"]),
+                     e["runs_never_reaching_pi"].get<int>(), e["runs"].size(),
+                     med(e["episodes_to_oracle_10pct_median"]),
                      e["runs_never_within_10pct_of_oracle"].get<int>(), e["runs"].size());
   }
   return o.str();
@@ -232,14 +272,14 @@ std::string efficiency_table(const nlohmann::json& s) {
 // Safety against the guide on the same references, per agent x valve.
 std::string safety_table(const nlohmann::json& s) {
   std::ostringstream o;
-  o << "| agent | valve | runs | guide's eval MSE | worst eval MSE / guide's: max (median) | "
-       "runs above the bound | training episodes costing more than the guide (mean per run) | "
-       "final eval MSE / guide's [95 % CI] |\n|---|---|---|---|---|---|---|---|\n";
+  o << "| agent | seeds | valve | runs | guide's eval MSE | worst eval MSE / guide's: max "
+       "(median) | runs above the bound | training episodes costing more than the guide (mean per "
+       "run) | final eval MSE / guide's [95 % CI] |\n|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& e : s["safety"]) {
     o << fmt::format(
-        "| {} | {} | {} | {} | {:.2f} ({:.2f}) | {} of {} (> {:.2f}×) | {:.1f} | {:.2f} "
+        "| {} | {} | {} | {} | {} | {:.2f} ({:.2f}) | {} of {} (> {:.2f}×) | {:.1f} | {:.2f} "
         "[{:.2f}, {:.2f}] |\n",
-        label(e["agent"]), e["valve"].get<std::string>(), e["runs"].size(),
+        label(e["agent"]), seeds_cell(e), e["valve"].get<std::string>(), e["runs"].size(),
         sci(e["runs"][0]["guide_eval_mse"]), e["worst_ratio_max"].get<double>(),
         e["worst_ratio_median"].get<double>(), e["runs_exceeding_bound"].get<int>(),
         e["runs"].size(), e["bound"].get<double>(),
@@ -262,7 +302,7 @@ std::string cumulative_table(const nlohmann::json& s) {
   o << "---|\n";
   for (const auto& e : s["cumulative_cost"]) {
     o << fmt::format("| {} | {} | {} |", label(e["agent"]), e["valve"].get<std::string>(),
-                     e["seeds"].get<int>());
+                     seeds_cell(e));
     for (const auto& t : e["to"])
       o << (t["measured"].get<bool>()
                 ? fmt::format(" {:.0f} [{:.0f}, {:.0f}] ({:.0f}) |", t["mean"].get<double>(),
@@ -278,7 +318,7 @@ std::string cumulative_table(const nlohmann::json& s) {
   return o.str();
 }
 
-std::string probability_table(const nlohmann::json& s, const std::vector<std::string>& rows) {
+std::string probability_table(const nlohmann::json& s, const std::vector<ReportRow>& all_rows) {
   auto p = [](const nlohmann::json& j) {
     return j.is_number() ? fmt::format("{:.2f}", j.get<double>()) : "–";
   };
@@ -287,7 +327,14 @@ std::string probability_table(const nlohmann::json& s, const std::vector<std::st
     const auto& beats = r.contains("beats") ? r["beats"] : nlohmann::json::object();
     const auto& ratio =
         r.contains("mse_over_oracle") ? r["mse_over_oracle"] : nlohmann::json::object();
-    o << "Scenario `" << r["scenario"].get<std::string>() << "`:\n\n| P(row beats column) |";
+    // The rows of this comparison: its seed set's learners and the controllers.
+    std::vector<std::string> rows;
+    for (const auto& row : all_rows)
+      if (row.seed_set == r["seed_set"] || row.seed_set == kNoTrainingSeed)
+        rows.push_back(row.label);
+    o << "Scenario `" << r["scenario"].get<std::string>() << "`, "
+      << seed_set_text(r["seed_set"], r["seeds"].get<std::vector<int>>())
+      << ":\n\n| P(row beats column) |";
     for (const auto& c : rows) o << " " << label(c) << " |";
     o << " MSE / oracle's |\n|---|";
     for (std::size_t k = 0; k <= rows.size(); ++k) o << "---|";
@@ -304,22 +351,25 @@ std::string probability_table(const nlohmann::json& s, const std::vector<std::st
   return o.str();
 }
 
-std::string robustness_table(const nlohmann::json& s, const std::vector<std::string>& rows) {
+std::string robustness_table(const nlohmann::json& s, const std::vector<ReportRow>& rows) {
   std::set<std::string> scenarios;
   for (const auto& r : s["across_valves"]) scenarios.insert(r["scenario"].get<std::string>());
   std::ostringstream o;
-  const std::vector<std::string>& order = rows;
   o << "| scenario |";
-  for (const auto& a : order) o << " " << label(a) << " |";
+  for (const auto& a : rows)
+    o << " "
+      << row_heading(a,
+                     row_seeds(s["across_valves"], a, [](const nlohmann::json&) { return true; }))
+      << " |";
   o << "\n|---|";
-  for (std::size_t i = 0; i < order.size(); ++i) o << "---|";
+  for (std::size_t i = 0; i < rows.size(); ++i) o << "---|";
   o << "\n";
   for (const auto& sc : scenarios) {
     o << "| " << sc << " |";
-    for (const auto& a : order) {
+    for (const auto& a : rows) {
       std::string cell = " – |";
       for (const auto& r : s["across_valves"])
-        if (r["agent"] == a && r["scenario"] == sc)
+        if (is_row(r, a) && r["scenario"] == sc)
           cell = fmt::format(" {} ± {} |", sci(r["mean"]), sci(r["std"]));
       o << cell;
     }
@@ -365,7 +415,7 @@ void make_report_figures(const std::string& dir, const std::string& out, const n
 
 Report build_report(const std::string& dir, const nlohmann::json& s, const std::string& command) {
   const nlohmann::json manifest = nlohmann::json::parse(std::ifstream(dir + "/manifest.json"));
-  const std::vector<std::string> rows = report_rows(manifest, s);
+  const std::vector<ReportRow> rows = report_rows(manifest, s);
   std::set<std::string> valve_set;
   for (const auto& f : s["final"]) valve_set.insert(f["valve"].get<std::string>());
   const std::vector<std::string> valves(valve_set.begin(), valve_set.end());
@@ -379,7 +429,13 @@ Report build_report(const std::string& dir, const nlohmann::json& s, const std::
           << "). MSE is the mean squared tracking error over "
           << "the sweep's evaluation episodes, on the same references for every controller; for "
              "the learners the "
-          << "mean over training seeds with its 95 % bootstrap CI.\n\n";
+          << "mean over training seeds with its 95 % bootstrap CI.\n\n"
+          << "Protocol: configurations are chosen on the selection seeds ("
+          << seed_list_text(s["protocol"]["selection_seeds"].get<std::vector<int>>())
+          << ") and reported on the held-out seeds ("
+          << seed_list_text(s["protocol"]["held_out_seeds"].get<std::vector<int>>())
+          << "), which nothing is chosen on; every row names the seeds it pools, and never pools "
+             "the two.\n\n";
   for (const auto& scenario : report_scenarios(manifest, s))
     summary << scenario_heading(manifest, scenario) << ":\n\n"
             << tracking_table(s, rows, scenario, valves) << "\n";

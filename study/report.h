@@ -1,33 +1,45 @@
 // The report of a sweep directory: the paper's Figs. 2-5 for its runs, the statistics tables
 // (study_stats.h), the machine, the versions, the sweep's wall time and its commands. The
 // tables' rows are the sweep's own (its manifest's labels, in the order the sweep lists
-// them) and their columns its valves and scenarios.
+// them, one per seed set of the protocol, study/protocol.h) and their columns its valves and
+// scenarios. Every row says which seeds it pools and whether they are selection or held-out.
 #pragma once
 
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "study/protocol.h"
+
 namespace valverl {
+
+// A row of the report's tables: a label's runs on one seed set.
+struct ReportRow {
+  std::string label;     // the sweep's label of the runs, or a controller's type
+  std::string seed_set;  // selection, held-out, other, or kNoTrainingSeed (a controller)
+  bool operator==(const ReportRow& o) const { return label == o.label && seed_set == o.seed_set; }
+};
 
 // The rows of the report's tables: the labels of the manifest's jobs (training runs, then
 // controllers) in the order the sweep file lists them, then any label the statistics hold
-// that the manifest does not (a manifest written before labels).
-std::vector<std::string> report_rows(const nlohmann::json& manifest, const nlohmann::json& stats);
+// that the manifest does not (a manifest written before labels); a label's seed sets in the
+// order selection, held-out, other.
+std::vector<ReportRow> report_rows(const nlohmann::json& manifest, const nlohmann::json& stats);
 // The evaluation scenarios, in the order of the sweep's `evaluations:`.
 std::vector<std::string> report_scenarios(const nlohmann::json& manifest,
                                           const nlohmann::json& stats);
 
 // Markdown tables of the statistics of sweep_statistics().
-std::string tracking_table(const nlohmann::json& stats, const std::vector<std::string>& rows,
+std::string tracking_table(const nlohmann::json& stats, const std::vector<ReportRow>& rows,
                            const std::string& scenario, const std::vector<std::string>& valves);
 std::string efficiency_table(const nlohmann::json& stats);
 std::string safety_table(const nlohmann::json& stats);
 std::string cumulative_table(const nlohmann::json& stats);
 // P(row beats column) for every pair of rows, per scenario, and each row's MSE over the
 // oracle's.
-std::string probability_table(const nlohmann::json& stats, const std::vector<std::string>& rows);
-std::string robustness_table(const nlohmann::json& stats, const std::vector<std::string>& rows);
+// Rows of another seed set than a comparison's are left out of it.
+std::string probability_table(const nlohmann::json& stats, const std::vector<ReportRow>& rows);
+std::string robustness_table(const nlohmann::json& stats, const std::vector<ReportRow>& rows);
 
 // "N cores (model), M GiB memory, Linux release", from /proc/cpuinfo, sysconf and uname(2).
 std::string machine_description();

@@ -1,5 +1,6 @@
 #include "study/study_stats.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -89,9 +90,18 @@ double first_reaching(const std::vector<double>& episode, const std::vector<doub
 
 nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
   const nlohmann::json manifest = read_json(dir + "/manifest.json");
-  // (agent, valve, scenario) -> values over seeds
-  std::map<std::tuple<std::string, std::string, std::string>, std::vector<double>> finals;
-  std::set<std::string> agents, valves, scenarios;
+  const SeedProtocol protocol = o.protocol ? *o.protocol : manifest_protocol(manifest);
+  // The seed set of a job's tags: a controller has no training seed.
+  auto set_of = [&](const nlohmann::json& tags) -> std::string {
+    if (!tags.contains("seed") || tags["seed"].is_null()) return kNoTrainingSeed;
+    return protocol.role(tags["seed"].get<int>());
+  };
+  // (agent, valve, scenario, seed set) -> values over seeds, and those seeds
+  using Key = std::tuple<std::string, std::string, std::string, std::string>;
+  std::map<Key, std::vector<double>> finals;
+  std::map<Key, std::vector<int>> final_seeds;
+  std::set<std::pair<std::string, std::string>> rows;  // (agent, seed set)
+  std::set<std::string> valves, scenarios, learner_sets;
   int missing = 0;
   for (const auto& job : manifest["jobs"]) {
     if (job["kind"] != "eval") continue;
@@ -102,14 +112,27 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     }
     const auto& t = job["tags"];
     const auto r = read_json(done);
-    const std::string agent = tag_label(t), valve = t["valve"], scenario = t["scenario"];
-    finals[{agent, valve, scenario}].push_back(r["mse"].get<double>());
-    agents.insert(agent);
+    const std::string agent = tag_label(t), valve = t["valve"], scenario = t["scenario"],
+                      set = set_of(t);
+    const Key key{agent, valve, scenario, set};
+    finals[key].push_back(r["mse"].get<double>());
+    if (set != kNoTrainingSeed) {
+      final_seeds[key].push_back(t["seed"].get<int>());
+      learner_sets.insert(set);
+    }
+    rows.insert({agent, set});
     valves.insert(valve);
     scenarios.insert(scenario);
   }
+  auto seeds_of = [&](const Key& k) {
+    auto it = final_seeds.find(k);
+    std::vector<int> v = it == final_seeds.end() ? std::vector<int>{} : it->second;
+    std::sort(v.begin(), v.end());
+    return v;
+  };
   nlohmann::json out;
   out["sweep"] = manifest["name"];
+  out["protocol"] = protocol.to_json();
   out["missing_evaluations"] = missing;
   out["final"] = nlohmann::json::array();
   uint64_t seed = 0;
@@ -118,6 +141,8 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     s["agent"] = std::get<0>(key);
     s["valve"] = std::get<1>(key);
     s["scenario"] = std::get<2>(key);
+    s["seed_set"] = std::get<3>(key);
+    s["seeds"] = seeds_of(key);
     out["final"].push_back(s);
   }
 
@@ -125,21 +150,28 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
   // resamples seeds within each valve (stratified bootstrap).
   out["across_valves"] = nlohmann::json::array();
   out["probabilities"] = nlohmann::json::array();
+  // The rows compared with one another: one seed set's learners and every controller.
+  std::vector<std::string> compared_sets(learner_sets.begin(), learner_sets.end());
+  if (compared_sets.empty()) compared_sets.push_back(kNoTrainingSeed);
   for (const auto& scenario : scenarios) {
-    for (const auto& agent : agents) {
+    for (const auto& [agent, set] : rows) {
       std::vector<std::vector<double>> strata;
       std::vector<double> valve_means, pooled;
+      std::set<int> seeds;
       for (const auto& valve : valves) {
-        auto it = finals.find({agent, valve, scenario});
+        auto it = finals.find({agent, valve, scenario, set});
         if (it == finals.end()) continue;
         strata.push_back(it->second);
         valve_means.push_back(mean(it->second));
         pooled.insert(pooled.end(), it->second.begin(), it->second.end());
+        for (int k : seeds_of({agent, valve, scenario, set})) seeds.insert(k);
       }
       if (strata.empty()) continue;
       const Interval ci = stratified_bootstrap_ci(strata, o.confidence, o.resamples, ++seed);
       out["across_valves"].push_back({{"agent", agent},
                                       {"scenario", scenario},
+                                      {"seed_set", set},
+                                      {"seeds", std::vector<int>(seeds.begin(), seeds.end())},
                                       {"valves", strata.size()},
                                       {"mean", mean(valve_means)},
                                       {"std", standard_deviation(valve_means)},
@@ -147,45 +179,61 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
                                       {"ci_hi", ci.hi},
                                       {"iqm", interquartile_mean(pooled)}});
     }
-    // P(X beats Y) on a valve, averaged over the valves where both were run.
-    auto prob = [&](const std::string& x, const std::string& y) -> nlohmann::json {
-      std::vector<double> per_valve;
-      for (const auto& valve : valves) {
-        auto a = finals.find({x, valve, scenario}), b = finals.find({y, valve, scenario});
-        if (a != finals.end() && b != finals.end())
-          per_valve.push_back(probability_less(a->second, b->second));
+    for (const auto& compared : compared_sets) {
+      // label -> its seed set in this comparison
+      std::map<std::string, std::string> members;
+      std::set<int> seeds;
+      for (const auto& [agent, set] : rows)
+        if (set == compared || set == kNoTrainingSeed) members[agent] = set;
+      for (const auto& [key, values] : final_seeds)
+        if (std::get<2>(key) == scenario && std::get<3>(key) == compared)
+          seeds.insert(values.begin(), values.end());
+      auto find = [&](const std::string& x, const std::string& valve) {
+        auto m = members.find(x);
+        return m == members.end() ? finals.end() : finals.find({x, valve, scenario, m->second});
+      };
+      // P(X beats Y) on a valve, averaged over the valves where both were run.
+      auto prob = [&](const std::string& x, const std::string& y) -> nlohmann::json {
+        std::vector<double> per_valve;
+        for (const auto& valve : valves) {
+          auto a = find(x, valve), b = find(y, valve);
+          if (a != finals.end() && b != finals.end())
+            per_valve.push_back(probability_less(a->second, b->second));
+        }
+        if (per_valve.empty()) return nullptr;
+        return mean(per_valve);
+      };
+      nlohmann::json p = {{"scenario", scenario},
+                          {"seed_set", compared},
+                          {"seeds", std::vector<int>(seeds.begin(), seeds.end())}};
+      p["pirl_beats_td3"] = prob("pirl", "td3");
+      p["pirl_beats_pi"] = prob("pirl", "pi");
+      p["td3_beats_pi"] = prob("td3", "pi");
+      p["oracle_beats_pi"] = prob("oracle", "pi");
+      // Every ordered pair of the compared rows, whatever their names.
+      for (const auto& [x, xs] : members)
+        for (const auto& [y, ys] : members)
+          if (x != y) p["beats"][x][y] = prob(x, y);
+      // How far from the oracle: mean MSE / oracle MSE, per valve, averaged.
+      for (const auto& [agent, set] : members) {
+        if (agent == "oracle") continue;
+        std::vector<double> ratio;
+        for (const auto& valve : valves) {
+          auto a = find(agent, valve), b = find("oracle", valve);
+          if (a != finals.end() && b != finals.end())
+            ratio.push_back(mean(a->second) / mean(b->second));
+        }
+        if (!ratio.empty()) p["mse_over_oracle"][agent] = mean(ratio);
       }
-      if (per_valve.empty()) return nullptr;
-      return mean(per_valve);
-    };
-    nlohmann::json p = {{"scenario", scenario}};
-    p["pirl_beats_td3"] = prob("pirl", "td3");
-    p["pirl_beats_pi"] = prob("pirl", "pi");
-    p["td3_beats_pi"] = prob("td3", "pi");
-    p["oracle_beats_pi"] = prob("oracle", "pi");
-    // Every ordered pair of the sweep's rows, whatever their names.
-    for (const auto& x : agents)
-      for (const auto& y : agents)
-        if (x != y) p["beats"][x][y] = prob(x, y);
-    // How far from the oracle: mean MSE / oracle MSE, per valve, averaged.
-    for (const auto& agent : agents) {
-      if (agent == "oracle") continue;
-      std::vector<double> ratio;
-      for (const auto& valve : valves) {
-        auto a = finals.find({agent, valve, scenario}),
-             b = finals.find({"oracle", valve, scenario});
-        if (a != finals.end() && b != finals.end())
-          ratio.push_back(mean(a->second) / mean(b->second));
-      }
-      if (!ratio.empty()) p["mse_over_oracle"][agent] = mean(ratio);
+      out["probabilities"].push_back(p);
     }
-    out["probabilities"].push_back(p);
   }
 
   // Sample efficiency from the training runs' learning curves.
   out["sample_efficiency"] = nlohmann::json::array();
-  std::map<std::string, Reference> references;  // by valve and eval set
-  std::map<std::pair<std::string, std::string>, std::vector<nlohmann::json>> by_agent_valve;
+  std::map<std::string, Reference> references;                       // by valve and eval set
+  using RunKey = std::tuple<std::string, std::string, std::string>;  // label, valve, seed set
+  std::map<RunKey, std::vector<nlohmann::json>> by_agent_valve;
   for (const auto& job : manifest["jobs"]) {
     if (job["kind"] != "train") continue;
     const std::string run_dir = job["args"][5];
@@ -202,7 +250,7 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     const Reference ref = references[key];
     const auto episode = read_column(h5, "tables/eval/episode");
     const auto mse = read_column(h5, "tables/eval/mse");
-    by_agent_valve[{tag_label(job["tags"]), env.valve}].push_back(
+    by_agent_valve[{tag_label(job["tags"]), env.valve, set_of(job["tags"])}].push_back(
         {{"seed", job["tags"]["seed"]},
          {"pi_mse", ref.pi},
          {"oracle_mse", ref.oracle},
@@ -214,6 +262,7 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
   }
   for (const auto& [key, runs] : by_agent_valve) {
     std::vector<double> to_pi, to_oracle, final_mse;
+    std::vector<int> seeds;
     int pi_missed = 0, oracle_missed = 0;
     for (const auto& r : runs) {
       const double a = r["episodes_to_pi"], b = r["episodes_to_oracle_10pct"];
@@ -226,10 +275,14 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
       else
         ++oracle_missed;
       final_mse.push_back(r["final_eval_mse"]);
+      seeds.push_back(r["seed"]);
     }
+    std::sort(seeds.begin(), seeds.end());
     out["sample_efficiency"].push_back(
-        {{"agent", key.first},
-         {"valve", key.second},
+        {{"agent", std::get<0>(key)},
+         {"valve", std::get<1>(key)},
+         {"seed_set", std::get<2>(key)},
+         {"seeds", seeds},
          {"runs", runs},
          {"pi_mse", runs.front()["pi_mse"]},
          {"oracle_mse", runs.front()["oracle_mse"]},
@@ -243,25 +296,31 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
   }
 
   // Each training run against its guide on its own references: safety and cumulative cost.
-  std::map<std::pair<std::string, std::string>, std::vector<GuidedRun>> guided;
+  std::map<RunKey, std::vector<GuidedRun>> guided;
   for (const auto& job : manifest["jobs"]) {
     if (job["kind"] != "train") continue;
     const std::string run_dir = job["args"][5];
     if (!fs::exists(run_dir + "/DONE") || !fs::exists(run_dir + "/run.h5")) continue;
     GuidedRun g = read_guided_run(run_dir + "/run.h5");
-    guided[{g.label, g.valve}].push_back(std::move(g));
+    guided[{g.label, g.valve, protocol.role(static_cast<int>(g.seed))}].push_back(std::move(g));
   }
   out["safety"] = nlohmann::json::array();
   out["cumulative_cost"] = nlohmann::json::array();
   for (const auto& [key, runs] : guided) {
+    std::vector<int> seeds;
+    for (const auto& r : runs) seeds.push_back(static_cast<int>(r.seed));
+    std::sort(seeds.begin(), seeds.end());
     auto s = safety_summary(runs, o.safety_bound, o.resamples, ++seed);
-    s["agent"] = key.first;
-    s["valve"] = key.second;
+    s["agent"] = std::get<0>(key);
+    s["valve"] = std::get<1>(key);
+    s["seed_set"] = std::get<2>(key);
+    s["seeds"] = seeds;
     out["safety"].push_back(s);
     auto c = cumulative_cost_summary(runs, o.cumulative_at, 10, o.resamples, ++seed);
-    c["agent"] = key.first;
-    c["valve"] = key.second;
-    c["seeds"] = runs.size();
+    c["agent"] = std::get<0>(key);
+    c["valve"] = std::get<1>(key);
+    c["seed_set"] = std::get<2>(key);
+    c["seeds"] = seeds;
     out["cumulative_cost"].push_back(c);
   }
   return out;

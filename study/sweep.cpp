@@ -134,6 +134,8 @@ SweepConfig load_sweep(const std::string& path) {
   if (s.experiments.empty() && s.controllers.types.empty())
     throw ConfigError(path + ": key 'experiments': a sweep needs experiments or controllers");
   if (s.seeds.empty()) throw ConfigError(path + ": key 'seeds': needs at least one seed");
+  s.protocol = make_protocol(s.selection_seeds, path + ": key 'selection_seeds'", s.held_out_seeds,
+                             path + ": key 'held_out_seeds'");
   return s;
 }
 
@@ -142,6 +144,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
   Manifest m;
   m.name = s.name;
   m.dir = fs::absolute(dir).string();
+  m.protocol = s.protocol;
   const fs::path base = fs::absolute(sweep_path).parent_path();
   std::vector<SweepEvaluation> evaluations;
   if (s.evaluations && !s.evaluations.IsNull()) {
@@ -300,7 +303,8 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
 }
 
 nlohmann::json Manifest::to_json() const {
-  nlohmann::json j = {{"name", name}, {"dir", dir}, {"groups", groups}};
+  nlohmann::json j = {
+      {"name", name}, {"dir", dir}, {"groups", groups}, {"protocol", protocol.to_json()}};
   j["jobs"] = nlohmann::json::array();
   for (const auto& job : jobs)
     j["jobs"].push_back({{"id", job.id},

@@ -8,6 +8,8 @@
 //     paper: []
 //     warmup: [agent.critic_warmup=2000]
 //   seeds: [0, 1, 2, 3, 4]
+//   selection_seeds: 0-4                  # the protocol (study/protocol.h): rows of stats and
+//   held_out_seeds: 10-19                 # report pool one set; these are the defaults
 //   set: [eval.every=50]                  # overrides applied to every training run
 //   evaluations:                          # every trained policy is evaluated on each
 //     - {name: track5s, schedule: 5s, episodes: 10, seed: 1000}
@@ -29,6 +31,7 @@
 
 #include "core/config.h"
 #include "core/schedule.h"
+#include "study/protocol.h"
 
 namespace valverl {
 
@@ -81,6 +84,8 @@ struct SweepConfig {
   YAML::Node evaluations;
   SweepControllers controllers;
   bool batch_seeds = false;
+  std::string selection_seeds, held_out_seeds;  // empty: SeedProtocol's defaults
+  SeedProtocol protocol;                        // the two above, read by load_sweep
 
   template <class V>
   void visit(V& v) {
@@ -97,6 +102,11 @@ struct SweepConfig {
     v("batch_seeds", batch_seeds,
       "train the runs that differ only in their seed in one --batched process (TD3, PI-RL and "
       "PAG over TD3 on the fast path; others fail with the reason in the log)");
+    v("selection_seeds", selection_seeds,
+      "the seeds configurations are chosen on, e.g. 0-4 (empty: 0-4); valverl stats and report "
+      "never pool them with others");
+    v("held_out_seeds", held_out_seeds,
+      "the seeds results are reported on, which nothing is chosen on, e.g. 10-19 (empty: 10-19)");
   }
 };
 
@@ -124,6 +134,7 @@ struct Manifest {
   std::string dir;
   std::vector<SweepJob> jobs;
   std::vector<std::string> groups;  // in order; Slurm task k and MPI sharding use this order
+  SeedProtocol protocol;            // recorded for valverl stats and report
   nlohmann::json to_json() const;
 };
 

@@ -24,6 +24,7 @@ int run_report(int argc, char** argv) {
       "readme", "Replace the block between this Markdown file's results markers with the summary",
       cxxopts::value<std::string>())("figures-to", "Copy the figures here too (e.g. docs/figures)",
                                      cxxopts::value<std::string>());
+  add_protocol_options(options);
   options.parse_positional({"dir"});
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
@@ -35,7 +36,9 @@ int run_report(int argc, char** argv) {
   fs::create_directories(out);
 
   std::cerr << "[report] statistics\n";
-  const nlohmann::json s = sweep_statistics(dir);
+  StatsOptions so;
+  so.protocol = protocol_from_options(r);
+  const nlohmann::json s = sweep_statistics(dir, so);
   write_json_file(out + "/stats.json", s);
   std::cerr << "[report] staircase tests and figures\n";
   make_report_figures(dir, out, s,

@@ -3,6 +3,7 @@
 
 #include "cli/cli_common.h"
 #include "cli/command.h"
+#include "study/protocol.h"
 #include "study/study_stats.h"
 
 namespace valverl {
@@ -15,6 +16,13 @@ std::string num(const nlohmann::json& j, const char* fmt = "%.5f") {
   return buf;
 }
 
+// The seeds a row pools: "held-out 10-19", "selection 0-4", "-" for a controller.
+std::string seeds_column(const nlohmann::json& row) {
+  const std::string set = row["seed_set"];
+  if (set == kNoTrainingSeed) return "-";
+  return set + " " + seed_list_text(row["seeds"].get<std::vector<int>>());
+}
+
 int run_stats(int argc, char** argv) {
   cxxopts::Options options("valverl stats",
                            "Statistics of a sweep directory: final MSE with CIs, IQM, "
@@ -24,6 +32,7 @@ int run_stats(int argc, char** argv) {
       "resamples", "Bootstrap resamples", cxxopts::value<int>()->default_value("2000"))(
       "no-oracle", "Skip the oracle on the training runs' evaluation set (faster)")(
       "json", "Print one JSON object on stdout");
+  add_protocol_options(options);
   options.parse_positional({"dir"});
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
@@ -31,42 +40,55 @@ int run_stats(int argc, char** argv) {
   StatsOptions o;
   o.resamples = r["resamples"].as<int>();
   o.reference_controllers = !r.count("no-oracle");
+  o.protocol = protocol_from_options(r);
   const nlohmann::json s = sweep_statistics(r["dir"].as<std::string>(), o);
   if (r.count("json")) {
     print_json(s);
     return 0;
   }
-  std::printf("%-8s %-8s %-14s %3s %10s %23s %10s\n", "agent", "valve", "scenario", "n", "MSE mean",
-              "95% CI", "IQM");
+  std::printf("protocol: selection seeds %s, held-out seeds %s\n",
+              seed_list_text(s["protocol"]["selection_seeds"].get<std::vector<int>>()).c_str(),
+              seed_list_text(s["protocol"]["held_out_seeds"].get<std::vector<int>>()).c_str());
+  std::printf("%-8s %-8s %-14s %-18s %3s %10s %23s %10s\n", "agent", "valve", "scenario", "seeds",
+              "n", "MSE mean", "95% CI", "IQM");
   for (const auto& f : s["final"])
-    std::printf("%-8s %-8s %-14s %3d %10s [%10s, %10s] %10s\n",
+    std::printf("%-8s %-8s %-14s %-18s %3d %10s [%10s, %10s] %10s\n",
                 f["agent"].get<std::string>().c_str(), f["valve"].get<std::string>().c_str(),
-                f["scenario"].get<std::string>().c_str(), f["n"].get<int>(), num(f["mean"]).c_str(),
-                num(f["ci_lo"]).c_str(), num(f["ci_hi"]).c_str(), num(f["iqm"]).c_str());
-  for (const auto& p : s["probabilities"])
-    std::printf("%-14s P(PI-RL<TD3) %s  P(PI-RL<PI) %s  P(TD3<PI) %s\n",
-                p["scenario"].get<std::string>().c_str(), num(p["pirl_beats_td3"], "%.2f").c_str(),
-                num(p["pirl_beats_pi"], "%.2f").c_str(), num(p["td3_beats_pi"], "%.2f").c_str());
+                f["scenario"].get<std::string>().c_str(), seeds_column(f).c_str(),
+                f["n"].get<int>(), num(f["mean"]).c_str(), num(f["ci_lo"]).c_str(),
+                num(f["ci_hi"]).c_str(), num(f["iqm"]).c_str());
+  // P(row < column) for every ordered pair of the rows compared (one seed set's learners and
+  // the controllers).
+  for (const auto& p : s["probabilities"]) {
+    if (!p.contains("beats")) continue;
+    std::printf("%-14s %-18s", p["scenario"].get<std::string>().c_str(), seeds_column(p).c_str());
+    for (const auto& [x, row] : p["beats"].items())
+      for (const auto& [y, v] : row.items())
+        std::printf("  P(%s<%s) %s", x.c_str(), y.c_str(), num(v, "%.2f").c_str());
+    std::printf("\n");
+  }
   for (const auto& e : s["sample_efficiency"])
     std::printf(
-        "%-6s %-8s episodes to the PI's MSE (median) %s, never %d; to within 10%% of the oracle "
-        "%s, never %d\n",
+        "%-6s %-8s %-18s episodes to the PI's MSE (median) %s, never %d; to within 10%% of the "
+        "oracle %s, never %d\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
-        num(e["episodes_to_pi_median"], "%.0f").c_str(), e["runs_never_reaching_pi"].get<int>(),
+        seeds_column(e).c_str(), num(e["episodes_to_pi_median"], "%.0f").c_str(),
+        e["runs_never_reaching_pi"].get<int>(),
         num(e["episodes_to_oracle_10pct_median"], "%.0f").c_str(),
         e["runs_never_within_10pct_of_oracle"].get<int>());
   for (const auto& e : s["safety"])
     std::printf(
-        "%-14s %-8s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of %zu; "
-        "training episodes costing more than the guide: %s per run; final / guide %s\n",
+        "%-14s %-8s %-18s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of "
+        "%zu; training episodes costing more than the guide: %s per run; final / guide %s\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
-        num(e["worst_ratio_max"], "%.2f").c_str(), num(e["worst_ratio_median"], "%.2f").c_str(),
-        num(e["bound"], "%.2f").c_str(), e["runs_exceeding_bound"].get<int>(), e["runs"].size(),
+        seeds_column(e).c_str(), num(e["worst_ratio_max"], "%.2f").c_str(),
+        num(e["worst_ratio_median"], "%.2f").c_str(), num(e["bound"], "%.2f").c_str(),
+        e["runs_exceeding_bound"].get<int>(), e["runs"].size(),
         num(e["train_episodes_above_guide_mean"], "%.1f").c_str(),
         num(e["final_ratio_mean"], "%.2f").c_str());
   for (const auto& e : s["cumulative_cost"]) {
-    std::printf("%-14s %-8s cumulative training cost", e["agent"].get<std::string>().c_str(),
-                e["valve"].get<std::string>().c_str());
+    std::printf("%-14s %-8s %-18s cumulative training cost", e["agent"].get<std::string>().c_str(),
+                e["valve"].get<std::string>().c_str(), seeds_column(e).c_str());
     for (const auto& t : e["to"]) {
       if (t["measured"].get<bool>())
         std::printf("  to %d: %s [%s, %s] (guide %s)", t["episodes"].get<int>(),

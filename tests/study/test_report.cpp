@@ -42,51 +42,75 @@ nlohmann::json stats() {
   double mse = 1e-3;
   for (const std::string a : {"oracle", "pi", "pirl", "td3"})
     for (const std::string sc : {"noisy", "track5s"})
-      s["final"].push_back({{"agent", a},
-                            {"valve", "valve1"},
-                            {"scenario", sc},
-                            {"mean", mse *= 1.5},
-                            {"ci_lo", mse},
-                            {"ci_hi", mse},
-                            {"n", 1}});
+      s["final"].push_back(
+          {{"agent", a},
+           {"valve", "valve1"},
+           {"scenario", sc},
+           {"mean", mse *= 1.5},
+           {"ci_lo", mse},
+           {"ci_hi", mse},
+           {"n", 1},
+           {"seed_set", a == "pi" || a == "oracle" ? "none" : "selection"},
+           {"seeds", a == "pi" || a == "oracle" ? std::vector<int>{} : std::vector<int>{0}}});
   return s;
 }
 
 TEST(Report, RowsAndScenariosAreTheSweepsInItsOrder) {
-  EXPECT_EQ(report_rows(manifest(), stats()),
-            (std::vector<std::string>{"td3", "pirl", "pi", "oracle"}));
+  using Rows = std::vector<ReportRow>;
+  EXPECT_EQ(
+      report_rows(manifest(), stats()),
+      (Rows{{"td3", "selection"}, {"pirl", "selection"}, {"pi", "none"}, {"oracle", "none"}}));
   EXPECT_EQ(report_scenarios(manifest(), stats()), (std::vector<std::string>{"track5s", "noisy"}));
   // A row the statistics hold that the manifest does not name comes last; a label of the
   // manifest without statistics is no row.
   nlohmann::json s = stats();
-  s["final"].push_back({{"agent", "sac"}, {"valve", "valve1"}, {"scenario", "track5s"}});
+  s["final"].push_back({{"agent", "sac"},
+                        {"valve", "valve1"},
+                        {"scenario", "track5s"},
+                        {"seed_set", "held-out"},
+                        {"seeds", {10}}});
+  s["final"].push_back({{"agent", "td3"},
+                        {"valve", "valve1"},
+                        {"scenario", "track5s"},
+                        {"seed_set", "held-out"},
+                        {"seeds", {10}}});
   nlohmann::json m = manifest();
   m["jobs"].push_back(job("train", {{"agent", "crossq"}, {"label", "crossq"}}));
-  EXPECT_EQ(report_rows(m, s), (std::vector<std::string>{"td3", "pirl", "pi", "oracle", "sac"}));
+  // A label's seed sets are rows of their own, selection first.
+  EXPECT_EQ(report_rows(m, s), (Rows{{"td3", "selection"},
+                                     {"td3", "held-out"},
+                                     {"pirl", "selection"},
+                                     {"pi", "none"},
+                                     {"oracle", "none"},
+                                     {"sac", "held-out"}}));
 }
 
 TEST(Report, TrackingTableHasOneRowPerLabelAndTheOraclesRatio) {
   const std::string t =
       tracking_table(stats(), report_rows(manifest(), stats()), "track5s", {"valve1"});
-  const auto td3 = t.find("| TD3 |"), pirl = t.find("| PI-RL |"), pi = t.find("| PI |"),
-             oracle = t.find("| oracle (MPC) |");
+  const auto td3 = t.find("| TD3 | selection 0 |"), pirl = t.find("| PI-RL | selection 0 |"),
+             pi = t.find("| PI | – |"), oracle = t.find("| oracle (MPC) | – |");
   ASSERT_NE(td3, std::string::npos) << t;
   EXPECT_LT(td3, pirl);
   EXPECT_LT(pirl, pi);
   EXPECT_LT(pi, oracle);
   EXPECT_NE(t.find("× oracle"), std::string::npos) << t;
   // A scenario the statistics lack has no rows.
-  EXPECT_EQ(tracking_table(stats(), {"td3"}, "absent", {"valve1"}).find("| TD3 |"),
+  EXPECT_EQ(tracking_table(stats(), {{"td3", "selection"}}, "absent", {"valve1"}).find("| TD3 |"),
             std::string::npos);
 }
 
 TEST(Report, ProbabilitiesAreBetweenTheSweepsOwnRows) {
   nlohmann::json s = stats();
   s["probabilities"] = {{{"scenario", "track5s"},
+                         {"seed_set", "held-out"},
+                         {"seeds", {10, 11, 12}},
                          {"beats", {{"sac", {{"pi", 0.75}}}, {"pi", {{"sac", 0.25}}}}},
                          {"mse_over_oracle", {{"sac", 1.5}}}}};
-  const std::string t = probability_table(s, {"sac", "pi"});
-  EXPECT_NE(t.find("Scenario `track5s`"), std::string::npos) << t;
+  // A row of another seed set is no row of this comparison.
+  const std::string t =
+      probability_table(s, {{"sac", "selection"}, {"sac", "held-out"}, {"pi", "none"}});
+  EXPECT_NE(t.find("Scenario `track5s`, held-out seeds 10-12:"), std::string::npos) << t;
   EXPECT_NE(t.find("| P(row beats column) | SAC | PI | MSE / oracle's |"), std::string::npos) << t;
   EXPECT_NE(t.find("| SAC | – | 0.75 | 1.50 |"), std::string::npos) << t;
   EXPECT_NE(t.find("| PI | 0.25 | – | – |"), std::string::npos) << t;
