@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/config.h"
 #include "core/run_log.h"
@@ -44,8 +45,24 @@ GuidedRun read_guided_run(const std::string& h5) {
   return r;
 }
 
-RunSafety run_safety(const GuidedRun& r) {
+RunSafety run_safety(const GuidedRun& r, int ratio_at) {
   RunSafety s;
+  s.ratio_at = s.ratio_at_episode = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t i = 0; i < r.eval_mse.size(); ++i)
+    if (r.eval_episode[i] <= ratio_at) {
+      s.ratio_at = r.eval_mse[i] / r.guide_eval_mse;
+      s.ratio_at_episode = r.eval_episode[i];
+    }
+  double cost = 0.0, guide = 0.0;
+  for (std::size_t k = 0; k < r.train_cost.size(); ++k) {
+    cost += r.train_cost[k];
+    guide += r.guide_train_cost[k];
+    const double ratio = cost / guide;
+    if (k == 0 || ratio > s.cumulative_ratio_max) {
+      s.cumulative_ratio_max = ratio;
+      s.cumulative_ratio_episode = static_cast<int>(k + 1);
+    }
+  }
   for (std::size_t i = 0; i < r.eval_mse.size(); ++i) {
     const double ratio = r.eval_mse[i] / r.guide_eval_mse;
     if (i == 0 || ratio > s.worst_ratio) {
@@ -60,13 +77,25 @@ RunSafety run_safety(const GuidedRun& r) {
 }
 
 nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, int resamples,
-                              uint64_t seed) {
+                              uint64_t seed, int ratio_at) {
   nlohmann::json per_run = nlohmann::json::array();
   std::vector<double> worst, final_ratio, above;
   int exceeding = 0;
+  double cumulative_max = 0.0;
+  nlohmann::json cumulative_at;
   for (const auto& r : runs) {
-    const RunSafety s = run_safety(r);
+    const RunSafety s = run_safety(r, ratio_at);
+    if (cumulative_at.is_null() || s.cumulative_ratio_max > cumulative_max) {
+      cumulative_max = s.cumulative_ratio_max;
+      cumulative_at = {{"seed", r.seed}, {"episode", s.cumulative_ratio_episode}};
+    }
     per_run.push_back({{"seed", r.seed},
+                       {"cumulative_ratio_max", s.cumulative_ratio_max},
+                       {"cumulative_ratio_episode", s.cumulative_ratio_episode},
+                       {"ratio_at",
+                        {{"episodes", ratio_at},
+                         {"evaluation_episode", s.ratio_at_episode},
+                         {"ratio", s.ratio_at}}},
                        {"guide_eval_mse", r.guide_eval_mse},
                        {"worst_ratio", s.worst_ratio},
                        {"worst_episode", s.worst_episode},
@@ -84,6 +113,8 @@ nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, 
           {"runs_exceeding_bound", exceeding},
           {"worst_ratio_max", *std::max_element(worst.begin(), worst.end())},
           {"worst_ratio_median", quantile(worst, 0.5)},
+          {"cumulative_ratio_max", cumulative_max},
+          {"cumulative_ratio_at", cumulative_at},
           {"final_ratio_mean", mean(final_ratio)},
           {"final_ratio_ci", {ci.lo, ci.hi}},
           {"train_episodes_above_guide_mean", mean(above)}};
@@ -115,12 +146,14 @@ nlohmann::json cumulative_cost_summary(const std::vector<GuidedRun>& runs,
       agent.push_back(sum_to(r.train_cost, k));
       guide.push_back(sum_to(r.guide_train_cost, k));
     }
+    // The per-seed sums stay beside the summary: a study pools them over valves.
     const Interval ci = bootstrap_ci(agent, 0.95, resamples, seed + k);
     to.push_back({{"episodes", k},
                   {"measured", true},
                   {"mean", mean(agent)},
                   {"ci", {ci.lo, ci.hi}},
                   {"per_seed", agent},
+                  {"guide_per_seed", guide},
                   {"guide_mean", mean(guide)}});
   }
   // First episode whose mean cost over the last `window` training episodes is at most the

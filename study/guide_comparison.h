@@ -51,15 +51,23 @@ struct RunSafety {
   double worst_episode = 0.0;    // where
   double final_ratio = 0.0;      // the last evaluation's
   std::vector<int> above_guide;  // training episodes (1-based) costing more than the guide's
+  // max over episodes K of (training cost summed to K) / (the guide's on the same references):
+  // the conservative-exploration budget's ratio (Garcelon et al., AISTATS 2020), and its K
+  double cumulative_ratio_max = 0.0;
+  int cumulative_ratio_episode = 0;
+  // eval MSE / guide's at the evaluation of episode `ratio_at` (the last one at or before it;
+  // NaN if none), and that evaluation's episode
+  double ratio_at = 0.0;
+  double ratio_at_episode = 0.0;
 };
-RunSafety run_safety(const GuidedRun& r);
+RunSafety run_safety(const GuidedRun& r, int ratio_at = 100);
 
 // Over the seeds of one (label, valve): per-run numbers, and how many runs ever exceed
 // `bound` x the guide.
 nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, int resamples,
-                              uint64_t seed);
+                              uint64_t seed, int ratio_at = 100);
 // Cumulative training cost to each of `at` (mean, 95 % bootstrap CI over seeds, the guide's
-// on the same references), "not measured" where the runs are shorter; and episodes to the
+// on the same references, per seed), "not measured" where the runs are shorter; and episodes to the
 // guide's training cost (moving average over `window` episodes).
 nlohmann::json cumulative_cost_summary(const std::vector<GuidedRun>& runs,
                                        const std::vector<int>& at, int window, int resamples,

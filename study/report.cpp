@@ -274,17 +274,20 @@ std::string safety_table(const nlohmann::json& s) {
   std::ostringstream o;
   o << "| agent | seeds | valve | runs | guide's eval MSE | worst eval MSE / guide's: max "
        "(median) | runs above the bound | training episodes costing more than the guide (mean per "
-       "run) | final eval MSE / guide's [95 % CI] |\n|---|---|---|---|---|---|---|---|---|\n";
+       "run) | cumulative training cost / guide's: max (seed, episode) | final eval MSE / "
+       "guide's [95 % CI] |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& e : s["safety"]) {
     o << fmt::format(
         "| {} | {} | {} | {} | {} | {:.2f} ({:.2f}) | {} of {} (> {:.2f}×) | {:.1f} | {:.2f} "
-        "[{:.2f}, {:.2f}] |\n",
+        "(seed {}, episode {}) | {:.2f} [{:.2f}, {:.2f}] |\n",
         label(e["agent"]), seeds_cell(e), e["valve"].get<std::string>(), e["runs"].size(),
         sci(e["runs"][0]["guide_eval_mse"]), e["worst_ratio_max"].get<double>(),
         e["worst_ratio_median"].get<double>(), e["runs_exceeding_bound"].get<int>(),
         e["runs"].size(), e["bound"].get<double>(),
-        e["train_episodes_above_guide_mean"].get<double>(), e["final_ratio_mean"].get<double>(),
-        e["final_ratio_ci"][0].get<double>(), e["final_ratio_ci"][1].get<double>());
+        e["train_episodes_above_guide_mean"].get<double>(), e["cumulative_ratio_max"].get<double>(),
+        e["cumulative_ratio_at"]["seed"].get<int>(), e["cumulative_ratio_at"]["episode"].get<int>(),
+        e["final_ratio_mean"].get<double>(), e["final_ratio_ci"][0].get<double>(),
+        e["final_ratio_ci"][1].get<double>());
   }
   return o.str();
 }

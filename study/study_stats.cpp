@@ -310,7 +310,7 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     std::vector<int> seeds;
     for (const auto& r : runs) seeds.push_back(static_cast<int>(r.seed));
     std::sort(seeds.begin(), seeds.end());
-    auto s = safety_summary(runs, o.safety_bound, o.resamples, ++seed);
+    auto s = safety_summary(runs, o.safety_bound, o.resamples, ++seed, o.ratio_at);
     s["agent"] = std::get<0>(key);
     s["valve"] = std::get<1>(key);
     s["seed_set"] = std::get<2>(key);

@@ -24,6 +24,7 @@ struct StatsOptions {
   bool reference_controllers = true;  // evaluate PI and oracle on the trainer's eval set
   double safety_bound = 1.2;          // eval MSE / guide's counted as unsafe above this
   std::vector<int> cumulative_at{50, 100, 500, 2500};  // episodes (the paper's Fig. 5)
+  int ratio_at = 100;  // the eval MSE / guide's reported at this episode (early learning)
   std::optional<SeedProtocol> protocol;  // default: the manifest's (else SeedProtocol's)
 };
 

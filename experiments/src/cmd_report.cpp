@@ -8,6 +8,7 @@
 #include "cli/cli_common.h"
 #include "cli/command.h"
 #include "core/process_pool.h"
+#include "study/comparison.h"
 #include "study/report.h"
 #include "study/study_stats.h"
 
@@ -16,22 +17,65 @@ namespace fs = std::filesystem;
 namespace valverl {
 namespace {
 
+// --compare: the sweeps' statistics (without the oracle, which the table does not show), one
+// table; nothing is written into the sweeps.
+int run_compare(const std::vector<std::string>& dirs, const cxxopts::ParseResult& r) {
+  std::vector<nlohmann::json> manifests, stats;
+  StatsOptions so;
+  so.reference_controllers = false;
+  so.protocol = protocol_from_options(r);
+  for (const auto& d : dirs) {
+    std::cerr << "[report] statistics of " << d << "\n";
+    manifests.push_back(nlohmann::json::parse(std::ifstream(d + "/manifest.json")));
+    stats.push_back(sweep_statistics(d, so));
+  }
+  const nlohmann::json c = comparison(manifests, stats, {});
+  if (r.count("out")) {
+    const std::string out = r["out"].as<std::string>();
+    for (const auto& d : dirs)
+      if (fs::weakly_canonical(out) == fs::weakly_canonical(d))
+        throw ConfigError("--out " + out + ": is one of the compared sweeps (they are only read)");
+    fs::create_directories(out);
+    write_json_file(out + "/comparison.json", c);
+    std::string sources;
+    for (const auto& d : dirs) sources += " " + d;
+    std::ofstream(out + "/comparison.md")
+        << "# Comparison of" << sources << "\n\nShort form:\n\n"
+        << comparison_table(c, false) << "\nWhole form (95 % bootstrap CIs over runs; a row per "
+        << "valve after each sweep's):\n\n"
+        << comparison_table(c, true);
+  }
+  std::cout << comparison_table(c, r.count("whole") > 0);
+  return 0;
+}
+
 int run_report(int argc, char** argv) {
   cxxopts::Options options("valverl report", "Markdown report with figures of a sweep directory");
-  options.positional_help("DIR");
-  options.add_options()("dir", "Sweep directory", cxxopts::value<std::string>())(
+  options.positional_help("DIR | --compare DIR [DIR ...]");
+  options.add_options()("dirs", "Sweep directory (several with --compare)",
+                        cxxopts::value<std::vector<std::string>>())(
+      "compare",
+      "One comparison table of these sweeps (rows: sweep x label x seed set): the short form "
+      "on stdout, and with --out the whole form in OUT/comparison.md (the sweeps are only read)")(
+      "whole", "--compare: print the whole form (CIs, absolute costs, a row per valve)")(
       "out", "Report directory (default DIR/report)", cxxopts::value<std::string>())(
       "readme", "Replace the block between this Markdown file's results markers with the summary",
       cxxopts::value<std::string>())("figures-to", "Copy the figures here too (e.g. docs/figures)",
                                      cxxopts::value<std::string>());
   add_protocol_options(options);
-  options.parse_positional({"dir"});
+  options.parse_positional({"dirs"});
   cxxopts::ParseResult r;
   if (!parse_or_help(options, argc, argv, r)) return 0;
-  if (!r.count("dir")) throw ConfigError("a sweep directory is required");
-  const std::string dir = fs::absolute(r["dir"].as<std::string>()).string();
-  if (!fs::exists(dir + "/manifest.json"))
-    throw ConfigError(dir + ": not a sweep directory (no manifest.json)");
+  if (!r.count("dirs")) throw ConfigError("a sweep directory is required");
+  const auto dirs = r["dirs"].as<std::vector<std::string>>();
+  for (const auto& d : dirs)
+    if (!fs::exists(d + "/manifest.json"))
+      throw ConfigError(d + ": not a sweep directory (no manifest.json)");
+  if (r.count("compare")) return run_compare(dirs, r);
+  if (dirs.size() != 1)
+    throw ConfigError("one sweep directory, or several with --compare (got " +
+                      std::to_string(dirs.size()) + ")");
+  const std::string dir = fs::absolute(dirs[0]).string();
   const std::string out = r.count("out") ? r["out"].as<std::string>() : dir + "/report";
   fs::create_directories(out);
 

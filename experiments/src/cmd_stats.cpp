@@ -79,13 +79,16 @@ int run_stats(int argc, char** argv) {
   for (const auto& e : s["safety"])
     std::printf(
         "%-14s %-8s %-18s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of "
-        "%zu; training episodes costing more than the guide: %s per run; final / guide %s\n",
+        "%zu; training episodes costing more than the guide: %s per run; final / guide %s; "
+        "cumulative training cost / guide's: max %s (seed %d, episode %d)\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
         seeds_column(e).c_str(), num(e["worst_ratio_max"], "%.2f").c_str(),
         num(e["worst_ratio_median"], "%.2f").c_str(), num(e["bound"], "%.2f").c_str(),
         e["runs_exceeding_bound"].get<int>(), e["runs"].size(),
         num(e["train_episodes_above_guide_mean"], "%.1f").c_str(),
-        num(e["final_ratio_mean"], "%.2f").c_str());
+        num(e["final_ratio_mean"], "%.2f").c_str(), num(e["cumulative_ratio_max"], "%.2f").c_str(),
+        e["cumulative_ratio_at"]["seed"].get<int>(),
+        e["cumulative_ratio_at"]["episode"].get<int>());
   for (const auto& e : s["cumulative_cost"]) {
     std::printf("%-14s %-8s %-18s cumulative training cost", e["agent"].get<std::string>().c_str(),
                 e["valve"].get<std::string>().c_str(), seeds_column(e).c_str());

@@ -3,9 +3,11 @@
 // default sets.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
+#include "study/guide_comparison.h"
 #include "study/protocol.h"
 #include "study/report.h"
 #include "study/study_stats.h"
@@ -151,6 +153,42 @@ TEST(Protocol, StatsAndReportNeverPoolSelectionAndHeldOutSeeds) {
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.text.find("--held-out-seeds: seed 4 is also a selection seed"), std::string::npos)
       << r.text;
+
+  // One comparison table from sweeps: a row per sweep x label x seed set, each run against
+  // its own guide (here the same sweep twice: rows come from the sweeps, not a list).
+  const fs::path cmp = d / "cmp";
+  r = testing::run_valverl("report --compare " + out.string() + " " + out.string() + " --out " +
+                           cmp.string());
+  ASSERT_EQ(r.code, 0) << r.text;
+  EXPECT_NE(r.text.find("| s (valve1) | TD3 | held-out 10 | "), std::string::npos) << r.text;
+  const auto c = nlohmann::json::parse(std::ifstream(cmp / "comparison.json"));
+  ASSERT_EQ(c["rows"].size(), 4u) << c.dump();
+  const auto& row = c["rows"][1];
+  ASSERT_EQ(row["seed_set"], "held-out");
+  const GuidedRun g = read_guided_run((out / "runs" / "t__seed10" / "run.h5").string());
+  double cost = 0, guide = 0, worst = 0;
+  for (std::size_t k = 0; k < g.train_cost.size(); ++k) {
+    cost += g.train_cost[k];
+    guide += g.guide_train_cost[k];
+    worst = std::max(worst, cost / guide);
+  }
+  EXPECT_DOUBLE_EQ(row["cumulative_ratio_max"].get<double>(), worst);
+  const double worst_eval =
+      *std::max_element(g.eval_mse.begin(), g.eval_mse.end()) / g.guide_eval_mse;
+  EXPECT_DOUBLE_EQ(row["worst_ratio"].get<double>(), worst_eval);
+  EXPECT_EQ(row["runs_above_bound"], worst_eval > 1.2 ? 1 : 0);
+  EXPECT_DOUBLE_EQ(row["tracking"]["track5s"]["mean"].get<double>(),
+                   eval_mse(out, "t__seed10__track5s"));
+  // 2 episodes: the costs to 50, 100 and 500 are not measured, the eval ratio is its last.
+  for (const auto& t : row["cost_to"]) EXPECT_FALSE(t["measured"].get<bool>());
+  EXPECT_DOUBLE_EQ(row["ratio_at"]["mean"].get<double>(), g.eval_mse.back() / g.guide_eval_mse);
+  std::ifstream md_in(cmp / "comparison.md");
+  const std::string md_cmp((std::istreambuf_iterator<char>(md_in)),
+                           std::istreambuf_iterator<char>());
+  EXPECT_NE(md_cmp.find("| · valve1 | TD3 | held-out 10 |"), std::string::npos) << md_cmp;
+  r = testing::run_valverl("report --compare " + out.string() + " --out " + out.string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.text.find("is one of the compared sweeps"), std::string::npos) << r.text;
 
   // The sweep file's protocol, as its manifest records it: seed 10 chosen on, 0-1 held out.
   const std::string other =
