@@ -51,7 +51,9 @@ void add_env_options(cxxopts::Options& options) {
       "Reference schedule: random (one per 5 s episode), 5s or 2.5s (changes every 5 s / 2.5 s), "
       "or any registered spec: steps:1.5s, sine:4s, chirp, ramp:2s, csv:FILE (docs/schedules.md)",
       cxxopts::value<std::string>())(
-      "steps", "Steps per episode (default 100 for random, 400 = 20 s for the others)",
+      "steps",
+      "Steps per episode (default: with --schedule other than random 400 = 20 s, else the "
+      "env's)",
       cxxopts::value<int>())("output-noise", "Std of noise on the observed angle",
                              cxxopts::value<double>())(
       "control-noise", "Std of noise on the applied PWM", cxxopts::value<double>())(
@@ -60,19 +62,21 @@ void add_env_options(cxxopts::Options& options) {
       cxxopts::value<std::vector<std::string>>());
 }
 
-EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {
+EnvSection env_section_from_options(const cxxopts::ParseResult& r) {
   YAML::Node node(YAML::NodeType::Map);
-  *source = "command line";
+  std::string source = "command line";
   if (r.count("env")) {
-    *source = r["env"].as<std::string>();
-    YAML::Node file = load_yaml_file(*source);
+    source = r["env"].as<std::string>();
+    YAML::Node file = load_yaml_file(source);
     node = file["env"] ? file["env"] : file;
   } else {
     node["valve"] = r["valve"].as<std::string>();
   }
   if (r.count("schedule")) {
     node["schedule"] = r["schedule"].as<std::string>();
-    if (!r.count("steps") && !node["episode_steps"] && r["schedule"].as<std::string>() != "random")
+    // A schedule that changes the reference is evaluated over its own default length (20 s),
+    // whatever the section's episode length was for training.
+    if (!r.count("steps") && r["schedule"].as<std::string>() != "random")
       node["episode_steps"] = 400;
   }
   if (r.count("steps")) node["episode_steps"] = r["steps"].as<int>();
@@ -80,7 +84,13 @@ EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* so
   if (r.count("control-noise")) node["noise"]["control_std"] = r["control-noise"].as<double>();
   if (r.count("initial")) node["initial"] = r["initial"].as<std::string>();
   if (r.count("set")) apply_overrides(node, r["set"].as<std::vector<std::string>>());
-  return read_config<EnvConfig>(node, *source, r.count("env") ? "env" : "");
+  return {node, source, r.count("env") ? "env" : ""};
+}
+
+EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {
+  const EnvSection env = env_section_from_options(r);
+  *source = env.source;
+  return read_config<EnvConfig>(env.node, env.source, env.key);
 }
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }

@@ -8,8 +8,25 @@
 #include "core/run_log.h"
 #include "core/statistics.h"
 #include "core/trainer.h"
+#include "envs/valve_env.h"
 
 namespace valverl {
+
+std::string env_key(const Env& env) {
+  if (const auto* valve = dynamic_cast<const ValveEnv*>(&env)) return valve->config().valve;
+  return env.spec().name;
+}
+
+std::string env_key(const YAML::Node& env, const std::string& file) {
+  if (env && env.IsMap() && env["valve"] && env["valve"].IsScalar()) return env["valve"].Scalar();
+  const YAML::Node section = env && env.IsMap() ? env : YAML::Node(YAML::NodeType::Map);
+  return env_key(*make_env(EnvContext{section, file, "env"}));
+}
+
+bool is_valve_section(const YAML::Node& env) {
+  if (!env || !env.IsMap() || !env["type"]) return true;
+  return env["type"].IsScalar() && env["type"].Scalar() == "valve";
+}
 
 std::string agent_name(const YAML::Node& agent) {
   if (!agent || !agent.IsMap() || !agent["type"]) return "?";
@@ -33,7 +50,7 @@ GuidedRun read_guided_run(const std::string& h5) {
   const YAML::Node root = parse_yaml(read_string_dataset(h5, "config"), h5);
   const auto c = read_config<ExperimentConfig>(root, h5);
   r.agent = agent_name(c.agent);
-  r.valve = c.env && c.env["valve"] ? c.env["valve"].as<std::string>() : "valve1";
+  r.valve = env_key(c.env, h5);
   r.label = run_label(experiment_label(c), c.name);
   r.seed = c.seed;
   r.train_episode = read_column(h5, "tables/train/episode");

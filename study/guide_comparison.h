@@ -8,9 +8,9 @@
 //               first episode whose moving-average cost is at most the guide's over the same
 //               episodes.
 //
-// The guide is the run's `guide:` section, or the valve's preset PI (the paper's published
+// The guide is the run's `guide:` section, or the env's preset PI (the paper's published
 // gains unless the valve file has its own) for an agent without one (core/trainer.h,
-// experiment_guide).
+// experiment_guide). A run's env is keyed by env_key: the valve, or the env's spec name.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -22,11 +22,12 @@
 namespace valverl {
 
 struct ExperimentConfig;
+class Env;
 
 struct GuidedRun {
-  std::string path;   // run.h5
-  std::string label;  // agent type, ":variant" for a sweep variant (name "<exp>__<variant>")
-  std::string agent, valve;
+  std::string path;          // run.h5
+  std::string label;         // agent type, ":variant" for a sweep variant (name "<exp>__<variant>")
+  std::string agent, valve;  // valve: the env's key (env_key)
   uint64_t seed = 0;
   std::vector<double> train_episode, train_cost, eval_episode, eval_mse;
   double guide_eval_mse = 0.0;
@@ -35,6 +36,15 @@ struct GuidedRun {
 
 // Reads a run and evaluates its guide on the run's references.
 GuidedRun read_guided_run(const std::string& run_h5);
+
+// The name a study keys an env's results by: a valve task's `valve` (valve1, a parameter
+// file), else the env's spec name (arx(valve1), ...).
+std::string env_key(const Env& env);
+// The same from an `env:` section (its `valve` key if it has one; else the env it builds).
+std::string env_key(const YAML::Node& env, const std::string& file);
+// Whether an `env:` section is the valve task (type valve, the default), which the valve-only
+// commands (`eval --valve`, the controllers of a sweep) describe by its valve alone.
+bool is_valve_section(const YAML::Node& env);
 
 // The agent an experiment's `agent:` section names: its type, PAG with its base learner
 // (pag_sac, pag_td3: different rows of a study); "?" without a type.

@@ -20,6 +20,7 @@
 #include "core/process_pool.h"
 #include "core/run_log.h"
 #include "core/version.h"
+#include "envs/valve_params.h"
 
 namespace fs = std::filesystem;
 
@@ -384,7 +385,15 @@ std::string robustness_table(const nlohmann::json& s, const std::vector<ReportRo
 void make_report_figures(const std::string& dir, const std::string& out, const nlohmann::json& s,
                          const ReportFigures& how) {
   std::set<std::string> valve_set;
-  for (const auto& f : s["final"]) valve_set.insert(f["valve"].get<std::string>());
+  // The staircase test (Fig. 2) is of a valve: the envs of the sweep that are one.
+  for (const auto& f : s["final"]) {
+    const std::string v = f["valve"];
+    try {
+      load_valve(v);
+      valve_set.insert(v);
+    } catch (const ConfigError&) {
+    }
+  }
   std::vector<Job> jobs;
   std::vector<std::string> hyst;
   for (const auto& v : valve_set) {

@@ -7,7 +7,6 @@
 #include <map>
 #include <set>
 
-#include "agents/guides/pi_guide.h"
 #include "core/config.h"
 #include "core/evaluation.h"
 #include "core/run_log.h"
@@ -37,34 +36,28 @@ nlohmann::json summary(const std::vector<double>& x, const StatsOptions& o, uint
           {"values", x}};
 }
 
-// MSE of the valve's PI (its preset: the paper's published gains, or a variant valve's own)
-// and of the oracle on a training run's evaluation set.
+// MSE of the run's own guide (the reference controller: its `guide:` section, or the env's
+// preset PI for an agent without one, core/trainer.h experiment_guide) and of the oracle (a
+// valve task on the simulator: it reads the plant's state) on a training run's evaluation set.
 struct Reference {
   double pi = NAN, oracle = NAN;
 };
 
 Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& file, bool oracle) {
-  EnvConfig env = read_valve_env_config(c.env, file);
-  if (!c.eval.schedule.empty()) env.schedule = c.eval.schedule;
   Reference out;
-  const ValveParams valve = load_valve(env.valve);
-  {
-    auto e = make_env(env, file);
-    const PiGuide pi({valve.preset_r0(), valve.preset_r1()}, valve.control_range());
-    out.pi =
-        evaluate(
-            *e, [&](const Observation& x) { return pi.control(x); }, c.eval.episodes, c.eval.seed)
-            .mse;
-  }
-  if (oracle) {
-    ValveEnv e(env, valve, std::make_unique<SimulatedValve>(valve));
-    auto& sim = dynamic_cast<SimulatedValve&>(e.backend());
-    MpcOracle mpc(valve.plant, valve.control_min, valve.control_max, e.period_s());
-    out.oracle = evaluate(
-                     e, [&](const Observation&) { return mpc.control(sim.state(), e.reference()); },
-                     c.eval.episodes, c.eval.seed)
-                     .mse;
-  }
+  out.pi = guide_evaluation(c, file).mse;
+  if (!oracle) return out;
+  auto e = make_experiment_env(c, file, c.eval.schedule);
+  auto* valve_env = dynamic_cast<ValveEnv*>(e.get());
+  auto* sim = valve_env ? dynamic_cast<SimulatedValve*>(&valve_env->backend()) : nullptr;
+  if (!sim) return out;
+  const ValveParams& valve = valve_env->valve();
+  MpcOracle mpc(valve.plant, valve.control_min, valve.control_max, e->period_s());
+  out.oracle =
+      evaluate(
+          *e, [&](const Observation&) { return mpc.control(sim->state(), valve_env->reference()); },
+          c.eval.episodes, c.eval.seed)
+          .mse;
   return out;
 }
 
@@ -241,16 +234,17 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     if (!fs::exists(run_dir + "/DONE") || !fs::exists(h5)) continue;
     const std::string cfg_file = run_dir + "/config.yaml";
     const ExperimentConfig c = load_experiment(load_yaml_file(cfg_file), cfg_file);
-    const EnvConfig env = read_valve_env_config(c.env, cfg_file);
-    const std::string key = env.valve + "|" + c.eval.schedule + "|" +
-                            std::to_string(c.eval.episodes) + "|" + std::to_string(c.eval.seed) +
-                            "|" + std::to_string(env.episode_steps);
+    const std::string env = env_key(c.env, cfg_file);
+    // The runs that share an env, a guide and an evaluation set share their references.
+    const std::string key = yaml_to_string(c.env) + "|" + yaml_to_string(experiment_guide(c)) +
+                            "|" + c.eval.schedule + "|" + std::to_string(c.eval.episodes) + "|" +
+                            std::to_string(c.eval.seed);
     if (!references.count(key))
       references[key] = reference_on_eval_set(c, cfg_file, o.reference_controllers);
     const Reference ref = references[key];
     const auto episode = read_column(h5, "tables/eval/episode");
     const auto mse = read_column(h5, "tables/eval/mse");
-    by_agent_valve[{tag_label(job["tags"]), env.valve, set_of(job["tags"])}].push_back(
+    by_agent_valve[{tag_label(job["tags"]), env, set_of(job["tags"])}].push_back(
         {{"seed", job["tags"]["seed"]},
          {"pi_mse", ref.pi},
          {"oracle_mse", ref.oracle},

@@ -1,8 +1,9 @@
 // Statistics of a sweep directory (the paper's section V, measured): final evaluation MSE
 // per agent x valve x scenario with bootstrap CIs and IQM over seeds, across-valve
 // aggregates with stratified bootstrap, probabilities of improvement, distance to the
-// oracle, and sample efficiency (episodes to reach the PI's MSE and to come within 10 %
-// of the oracle on the training runs' own evaluation references), and each training run
+// oracle, and sample efficiency (episodes to reach the run's own guide's MSE, "pi_mse", and
+// to come within 10 % of the oracle on the training runs' own evaluation references; the
+// oracle only on a simulated valve), and each training run
 // against its guide (guide_comparison.h): safety ratio and cumulative training cost, per
 // label (agent, or agent:variant) x valve. Every row pools the training seeds of one set of
 // the protocol (study/protocol.h) and says which: "seed_set" (selection, held-out, other, or

@@ -72,19 +72,16 @@ std::vector<std::pair<std::string, std::vector<std::string>>> variant_sets(
   return out;
 }
 
-std::string node_or(const YAML::Node& root, const std::string& a, const std::string& b,
-                    const std::string& fallback) {
-  const YAML::Node n = root[a];
-  if (n && n.IsMap() && n[b] && n[b].IsScalar()) return n[b].Scalar();
-  return fallback;
-}
-
-std::vector<std::string> eval_args(const SweepEvaluation& e) {
-  std::vector<std::string> a = {"--schedule",      e.schedule,
-                                "--episodes",      std::to_string(e.episodes),
-                                "--seed",          std::to_string(e.seed),
-                                "--output-noise",  shortest_repr(e.output_noise),
-                                "--control-noise", shortest_repr(e.control_noise)};
+// The evaluation's options; the noises are the valve task's keys, given to another env only
+// when the scenario sets them (an env without them refuses the key, naming it).
+std::vector<std::string> eval_args(const SweepEvaluation& e, bool valve_task) {
+  std::vector<std::string> a = {"--schedule", e.schedule,
+                                "--episodes", std::to_string(e.episodes),
+                                "--seed",     std::to_string(e.seed)};
+  if (valve_task || e.output_noise != 0.0)
+    a.insert(a.end(), {"--output-noise", shortest_repr(e.output_noise)});
+  if (valve_task || e.control_noise != 0.0)
+    a.insert(a.end(), {"--control-noise", shortest_repr(e.control_noise)});
   if (e.steps > 0) a.insert(a.end(), {"--steps", std::to_string(e.steps)});
   return a;
 }
@@ -101,13 +98,13 @@ nlohmann::json eval_tags(const SweepEvaluation& e) {
 // after job `after` ("" = none).
 SweepJob eval_job(const std::string& dir, const std::string& group, const std::string& after,
                   std::vector<std::string> args, const SweepEvaluation& e,
-                  const nlohmann::json& tags) {
+                  const nlohmann::json& tags, bool valve_task = true) {
   SweepJob ev;
   ev.id = group + "__" + e.name;
   ev.kind = "eval";
   ev.group = group;
   ev.after = after;
-  const auto more = eval_args(e);
+  const auto more = eval_args(e, valve_task);
   args.insert(args.end(), more.begin(), more.end());
   ev.done = dir + "/evals/" + ev.id + ".json";
   args.insert(args.end(), {"--out", dir + "/evals/" + ev.id + ".h5", "--json-out", ev.done});
@@ -185,7 +182,9 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
           sets.insert(sets.end(), overrides.set.begin(), overrides.set.end());
           YAML::Node root = load_yaml_file(exp.string());
           apply_overrides(root, sets);
-          const std::string valve = node_or(root, "env", "valve", "valve1");
+          // The runs' env in the study's tables: the valve, or the env's spec name.
+          const std::string valve = env_key(root["env"], exp.string());
+          const bool valve_task = is_valve_section(root["env"]);
           const std::string agent = agent_name(root["agent"]);
           // The runs' row in valverl stats, report and curves: the experiment's label (else the
           // agent), with the grid's values other than the valve (a grid over agent.tau is as
@@ -260,9 +259,16 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
                         {"grid", grid}};
           m.groups.push_back(id);
           m.jobs.push_back(train);
-          for (const auto& e : evaluations)
-            m.jobs.push_back(eval_job(
-                m.dir, id, id, {"eval", "--policy", run_dir, "--valve", valve}, e, train.tags));
+          // A valve task is evaluated on its valve alone, as the paper's study does; another
+          // env on the run's own env section (its config.yaml, written by the training run).
+          const std::vector<std::string> env_args =
+              valve_task ? std::vector<std::string>{"--valve", valve}
+                         : std::vector<std::string>{"--env", run_dir + "/config.yaml"};
+          for (const auto& e : evaluations) {
+            std::vector<std::string> args = {"eval", "--policy", run_dir};
+            args.insert(args.end(), env_args.begin(), env_args.end());
+            m.jobs.push_back(eval_job(m.dir, id, id, args, e, train.tags, valve_task));
+          }
         }
       }
     }

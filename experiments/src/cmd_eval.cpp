@@ -1,4 +1,5 @@
-// valverl eval: runs a controller on a valve and prints the paper's metric (section V).
+// valverl eval: runs a controller on an env (a valve, the ARX model, any registered env) and
+// prints the paper's metric (section V).
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include "core/trainer.h"
 #include "envs/oracle.h"
 #include "envs/simulated_valve.h"
+#include "study/guide_comparison.h"
 
 namespace valverl {
 namespace {
@@ -114,7 +116,8 @@ class OracleTrace {
 
 int run_eval(int argc, char** argv) {
   cxxopts::Options options("valverl eval",
-                           "Evaluate a controller on a valve: MSE, L2 and mean cost");
+                           "Evaluate a controller on an env (--valve, or --env FILE's `env:` "
+                           "section as written): MSE, L2 and mean cost");
   add_env_options(options);
   options.add_options()(
       "controller",
@@ -127,6 +130,10 @@ int run_eval(int argc, char** argv) {
       "oracle-set",
       "Oracle: set any key of its config, e.g. --oracle-set iterations=8 (repeatable; keys: "
       "envs/oracle.h)",
+      cxxopts::value<std::vector<std::string>>())(
+      "guide-set",
+      "The controller (a registered guide): set any key of its section, e.g. --guide-set "
+      "gains=design (repeatable; keys: valverl config guide TYPE)",
       cxxopts::value<std::vector<std::string>>())("r0", "PI gain r0 (with --r1: manual gains)",
                                                   cxxopts::value<double>())(
       "r1", "PI gain r1", cxxopts::value<double>())("episodes", "Number of episodes",
@@ -150,8 +157,9 @@ int run_eval(int argc, char** argv) {
                       " is out of range [1, inf)");
   const uint64_t seed = r["seed"].as<uint64_t>();
 
-  std::string source;
-  EnvConfig env_config = env_config_from_options(r, &source);
+  // The env as its section is written (a valve, the ARX model, any registered type), the
+  // options over it.
+  EnvSection section = env_section_from_options(r);
   // A trained policy's observation is part of it: what its run observed (the supply too, if
   // it did), whatever valve and schedule this evaluation runs.
   std::shared_ptr<Agent> agent;
@@ -163,18 +171,24 @@ int run_eval(int argc, char** argv) {
     policy_observes = built_for.observation_names;
     if (std::find(policy_observes.begin(), policy_observes.end(), "supply") !=
         policy_observes.end())
-      env_config.observe_supply = true;
+      section.node["observe_supply"] = true;
   }
-  auto env = make_env(env_config, source);
+  auto env = make_env(EnvContext{section.node, section.source, section.key});
   if (r.count("policy") && env->spec().observation_names != policy_observes)
     throw ConfigError("--policy " + r["policy"].as<std::string>() + ": the policy observes [" +
                       fmt::format("{}", fmt::join(policy_observes, ", ")) + "], this env [" +
                       fmt::format("{}", fmt::join(env->spec().observation_names, ", ")) + "]");
-  const ValveParams valve = load_valve(env_config.valve);
+  auto* venv = dynamic_cast<ValveEnv*>(env.get());  // the valve task, if it is one
+  const YAML::Node env_resolved = env->resolved_config();
+  const std::string env_name = env_key(*env);
+  const std::string schedule =
+      env_resolved["schedule"] ? env_resolved["schedule"].as<std::string>() : "";
 
   const std::string controller = r["controller"].as<std::string>();
   if (r.count("oracle-trace") && (controller != "oracle" || r.count("policy")))
     throw ConfigError("--oracle-trace: only with --controller oracle");
+  if (r.count("guide-set") && (controller == "oracle" || r.count("policy")))
+    throw ConfigError("--guide-set: configures a guide controller (--oracle-set the oracle)");
   YAML::Node guide_node(YAML::NodeType::Map);
   guide_node["type"] = controller;
   PolicyFn policy;
@@ -184,11 +198,11 @@ int run_eval(int argc, char** argv) {
   std::unique_ptr<OracleTrace> trace;
   if (controller == "oracle") {
     // Privileged: the oracle reads the simulator's true state (envs/oracle.h).
-    auto* venv = dynamic_cast<ValveEnv*>(env.get());
     auto* sim = venv ? dynamic_cast<SimulatedValve*>(&venv->backend()) : nullptr;
     if (!sim)
       throw ConfigError(
           "--controller oracle needs the simulated valve (it reads the plant's state)");
+    const ValveParams& valve = venv->valve();
     YAML::Node oc(YAML::NodeType::Map);
     if (r.count("oracle-set")) apply_overrides(oc, r["oracle-set"].as<std::vector<std::string>>());
     const auto cfg = read_config<OracleConfig>(oc, "--oracle-set", "oracle");
@@ -222,20 +236,24 @@ int run_eval(int argc, char** argv) {
       guide_node["r1"] = r["r1"].as<double>();
     }
   }
+  if (r.count("guide-set"))
+    apply_overrides(guide_node, r["guide-set"].as<std::vector<std::string>>());
   if (agent) {
     policy = [agent](const Observation& x) { return agent->act(x, false); };
     described = agent->describe();
     guide_node = YAML::Node(YAML::NodeType::Map);
     guide_node["policy"] = r["policy"].as<std::string>();
   } else if (!oracle) {
-    guide = make_guide({guide_node, "--controller", "controller", env->spec()});
+    guide =
+        make_guide({guide_node, r.count("guide-set") ? "--controller/--guide-set" : "--controller",
+                    "controller", env->spec()});
     policy = [&](const Observation& x) { return guide->control(x); };
     described = guide->describe();
   }
 
   YAML::Node resolved;
   resolved["command"] = "eval";
-  resolved["env"] = to_yaml(env_config);
+  resolved["env"] = env_resolved;
   resolved["controller"] = guide_node;
   resolved["controller_resolved"] = described;
   resolved["episodes"] = episodes;
@@ -255,25 +273,28 @@ int run_eval(int argc, char** argv) {
                              {"clamp_count", double(e.clamp_count)}});
     log->flush();
   }
-  const nlohmann::json result = {{"valve", valve.name},
-                                 {"controller", described},
-                                 {"schedule", env_config.schedule},
-                                 {"episodes", e.episodes},
-                                 {"steps", e.steps},
-                                 {"seed", seed},
-                                 {"mse", e.mse},
-                                 {"l2", e.l2},
-                                 {"mean_cost", e.mean_cost},
-                                 {"clamp_count", e.clamp_count},
-                                 {"output_noise", env_config.noise.output_std},
-                                 {"control_noise", env_config.noise.control_std}};
+  nlohmann::json result = {{"env", env_name},
+                           {"controller", described},
+                           {"schedule", schedule},
+                           {"episodes", e.episodes},
+                           {"steps", e.steps},
+                           {"seed", seed},
+                           {"mse", e.mse},
+                           {"l2", e.l2},
+                           {"mean_cost", e.mean_cost},
+                           {"clamp_count", e.clamp_count}};
+  if (venv) {
+    result["valve"] = venv->valve().name;
+    result["output_noise"] = venv->config().noise.output_std;
+    result["control_noise"] = venv->config().noise.control_std;
+  }
   if (r.count("json-out")) write_json_file(r["json-out"].as<std::string>(), result);
   if (r.count("json")) {
     print_json(result);
   } else {
-    std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n", valve.name.c_str(),
-                described.c_str(), env_config.schedule.c_str(), e.episodes,
-                env_config.episode_steps, static_cast<unsigned long long>(seed));
+    std::printf("%s, %s, schedule %s, %d episodes of %d steps, seed %llu\n",
+                (venv ? venv->valve().name : env_name).c_str(), described.c_str(), schedule.c_str(),
+                e.episodes, env->spec().max_episode_steps, static_cast<unsigned long long>(seed));
     std::printf("mse %.6f   l2 %.4f   mean_cost %.5f   clamped %lld\n", e.mse, e.l2, e.mean_cost,
                 static_cast<long long>(e.clamp_count));
   }
@@ -281,5 +302,5 @@ int run_eval(int argc, char** argv) {
 }
 
 }  // namespace
-VALVERL_COMMAND(eval, "Evaluate a controller on a valve (MSE, L2, mean cost)", run_eval);
+VALVERL_COMMAND(eval, "Evaluate a controller on an env (MSE, L2, mean cost)", run_eval);
 }  // namespace valverl
