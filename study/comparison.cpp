@@ -119,11 +119,6 @@ std::string with_ci(const nlohmann::json& m) {
   return fixed(m["mean"]) + " [" + fixed(m["ci"][0]) + ", " + fixed(m["ci"][1]) + "]";
 }
 
-const std::map<std::string, std::string> kLabel = {
-    {"pi", "PI"},   {"td3", "TD3"},           {"pirl", "PI-RL"},        {"sac", "SAC"},
-    {"pag", "PAG"}, {"pag_sac", "PAG (SAC)"}, {"pag_td3", "PAG (TD3)"}, {"oracle", "oracle (MPC)"}};
-std::string label(const std::string& a) { return kLabel.count(a) ? kLabel.at(a) : a; }
-
 }  // namespace
 
 nlohmann::json comparison(const std::vector<nlohmann::json>& manifests,
@@ -204,7 +199,7 @@ std::string comparison_table(const nlohmann::json& c, bool whole) {
   o << "\n";
   auto line = [&](const nlohmann::json& row, const std::string& set_name,
                   const std::string& seed_set) {
-    o << "| " << set_name << " | " << label(row.value("agent", std::string())) << " | "
+    o << "| " << set_name << " | " << display_label(row.value("agent", std::string())) << " | "
       << (seed_set == kNoTrainingSeed
               ? std::string("–")
               : seed_set + " " + seed_list_text(row["seeds"].get<std::vector<int>>()))

@@ -44,6 +44,13 @@ std::string run_label(const std::string& label, const std::string& name) {
   return k == std::string::npos ? label : label + ":" + name.substr(k + 2);
 }
 
+std::string tag_label(const nlohmann::json& tags) {
+  if (tags.contains("label")) return tags["label"];
+  const std::string agent = tags["agent"];
+  if (!tags.contains("variant") || tags["variant"].get<std::string>().empty()) return agent;
+  return agent + ":" + tags["variant"].get<std::string>();
+}
+
 GuidedRun read_guided_run(const std::string& h5) {
   GuidedRun r;
   r.path = h5;

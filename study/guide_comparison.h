@@ -55,6 +55,10 @@ std::string experiment_label(const ExperimentConfig& c);
 // "<experiment>__<variant>" (sweep variants).
 std::string run_label(const std::string& label, const std::string& name);
 
+// A sweep job's row from its manifest tags: its `label` (sweep.cpp); in manifests written
+// before labels, the agent, "agent:variant" for a sweep variant.
+std::string tag_label(const nlohmann::json& tags);
+
 // The safety numbers of one run.
 struct RunSafety {
   double worst_ratio = 0.0;      // max over evaluations of eval MSE / guide's

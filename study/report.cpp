@@ -21,6 +21,7 @@
 #include "core/run_log.h"
 #include "core/version.h"
 #include "envs/valve_params.h"
+#include "study/guide_comparison.h"
 
 namespace fs = std::filesystem;
 
@@ -31,7 +32,7 @@ const std::map<std::string, std::string> kLabel = {
     {"pi", "PI"},   {"td3", "TD3"},           {"pirl", "PI-RL"},        {"sac", "SAC"},
     {"pag", "PAG"}, {"pag_sac", "PAG (SAC)"}, {"pag_td3", "PAG (TD3)"}, {"oracle", "oracle (MPC)"}};
 
-std::string label(const std::string& a) { return kLabel.count(a) ? kLabel.at(a) : a; }
+std::string label(const std::string& a) { return display_label(a); }
 
 // Whether a row of the statistics is the report's row `r`.
 bool is_row(const nlohmann::json& e, const ReportRow& r) {
@@ -68,14 +69,6 @@ std::string sci(const nlohmann::json& j) {
   return fmt::format("{:.2e}", j.get<double>());
 }
 
-// The label of a job's tags, as study_stats.cpp reads it.
-std::string tag_label(const nlohmann::json& tags) {
-  if (tags.contains("label")) return tags["label"];
-  const std::string agent = tags["agent"];
-  if (!tags.contains("variant") || tags["variant"].get<std::string>().empty()) return agent;
-  return agent + ":" + tags["variant"].get<std::string>();
-}
-
 // The first line of /proc/cpuinfo that starts with `key`, after its colon.
 std::string cpuinfo(const std::string& key) {
   std::ifstream in("/proc/cpuinfo");
@@ -101,6 +94,8 @@ std::string scenario_heading(const nlohmann::json& manifest, const std::string& 
 }
 
 }  // namespace
+
+std::string display_label(const std::string& a) { return kLabel.count(a) ? kLabel.at(a) : a; }
 
 const std::vector<std::string> kReportFigures = {"fig2_hysteresis.png", "fig3_robustness.png",
                                                  "fig4_tracking.png", "fig5_learning_curves.png"};

@@ -29,6 +29,9 @@ std::vector<ReportRow> report_rows(const nlohmann::json& manifest, const nlohman
 std::vector<std::string> report_scenarios(const nlohmann::json& manifest,
                                           const nlohmann::json& stats);
 
+// A label as the tables print it: PI-RL for pirl, PAG (SAC) for pag_sac, ...; else itself.
+std::string display_label(const std::string& label);
+
 // Markdown tables of the statistics of sweep_statistics().
 std::string tracking_table(const nlohmann::json& stats, const std::vector<ReportRow>& rows,
                            const std::string& scenario, const std::vector<std::string>& valves);

@@ -61,15 +61,6 @@ Reference reference_on_eval_set(const ExperimentConfig& c, const std::string& fi
   return out;
 }
 
-// A run's row: the sweep's label tag (sweep.cpp); in manifests written before it, the agent,
-// "agent:variant" for a sweep variant (the label guide_comparison.h gives them).
-std::string tag_label(const nlohmann::json& tags) {
-  if (tags.contains("label")) return tags["label"];
-  const std::string agent = tags["agent"];
-  if (!tags.contains("variant") || tags["variant"].get<std::string>().empty()) return agent;
-  return agent + ":" + tags["variant"].get<std::string>();
-}
-
 // First training episode whose evaluation MSE is below target (-1: never). Strictly below:
 // PI-RL starts as the PI and would otherwise "reach" it at episode 0.
 double first_reaching(const std::vector<double>& episode, const std::vector<double>& mse,

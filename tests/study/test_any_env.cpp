@@ -101,5 +101,30 @@ TEST(AnyEnv, TrainEvalSweepStatsReportAndCurvesOnTheArxModel) {
   for (const auto& g : c) EXPECT_EQ(g["valve"], "arx(valve1)") << g.dump().substr(0, 200);
 }
 
+// The reference a run's episodes to the PI are counted against is the run's own guide, not
+// the valve's preset gains.
+TEST(AnyEnv, StatsMeasureARunAgainstItsOwnGuide) {
+  const fs::path d = testing::scratch_dir("any_env", "own_guide");
+  write_file(d / "t.yaml",
+             "name: t\nepisodes: 2\nenv: {valve: valve1}\n"
+             "agent: {type: td3, hidden: [8, 8], batch_size: 16, learning_starts: 50}\n"
+             "guide: {type: pi, gains: design}\neval: {every: 1, episodes: 2, seed: 1000}\n");
+  const std::string sweep =
+      write_file(d / "s.yaml", "name: s\nexperiments: [t.yaml]\nseeds: [0]\n");
+  auto r = run_valverl("sweep " + sweep + " --out " + (d / "o").string());
+  ASSERT_EQ(r.code, 0) << r.text;
+  r = run_valverl("stats " + (d / "o").string() + " --json --no-oracle --resamples 100");
+  ASSERT_EQ(r.code, 0) << r.text;
+  const double reference = json_of(r.text)["sample_efficiency"][0]["pi_mse"];
+  auto eval = [&](const std::string& gains) {
+    const auto e =
+        run_valverl("eval --valve valve1 --episodes 2 --seed 1000 --json --gains " + gains);
+    EXPECT_EQ(e.code, 0) << e.text;
+    return json_of(e.text)["mse"].get<double>();
+  };
+  EXPECT_EQ(reference, eval("design"));
+  EXPECT_NE(reference, eval("preset"));
+}
+
 }  // namespace
 }  // namespace valverl
