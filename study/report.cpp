@@ -244,8 +244,8 @@ std::string tracking_table(const nlohmann::json& s, const std::vector<ReportRow>
 
 std::string efficiency_table(const nlohmann::json& s) {
   std::ostringstream o;
-  o << "| agent | seeds | valve | PI's MSE | oracle's MSE | final eval MSE [95 % CI] | episodes "
-       "to beat the PI (median) "
+  o << "| agent | seeds | valve | guide's MSE | oracle's MSE | final eval MSE [95 % CI] | "
+       "episodes to beat the guide (median) "
        "| runs never beating it | episodes to within 10 % of the oracle (median) | runs never "
        "within |\n"
        "|---|---|---|---|---|---|---|---|---|---|\n";
@@ -301,7 +301,7 @@ std::string cumulative_table(const nlohmann::json& s) {
   o << "---|\n";
   for (const auto& e : s["cumulative_cost"]) {
     o << fmt::format("| {} | {} | {} |", label(e["agent"]), e["valve"].get<std::string>(),
-                     seeds_cell(e));
+                     seeds_cell(e["seed_set"], e["seed_list"].get<std::vector<int>>()));
     for (const auto& t : e["to"])
       o << (t["measured"].get<bool>()
                 ? fmt::format(" {:.0f} [{:.0f}, {:.0f}] ({:.0f}) |", t["mean"].get<double>(),

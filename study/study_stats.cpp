@@ -305,7 +305,8 @@ nlohmann::json sweep_statistics(const std::string& dir, const StatsOptions& o) {
     c["agent"] = std::get<0>(key);
     c["valve"] = std::get<1>(key);
     c["seed_set"] = std::get<2>(key);
-    c["seeds"] = seeds;
+    c["seeds"] = runs.size();  // a count here, as tools/compare_sweeps.py reads it
+    c["seed_list"] = seeds;
     out["cumulative_cost"].push_back(c);
   }
   return out;

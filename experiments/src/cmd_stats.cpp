@@ -20,7 +20,9 @@ std::string num(const nlohmann::json& j, const char* fmt = "%.5f") {
 std::string seeds_column(const nlohmann::json& row) {
   const std::string set = row["seed_set"];
   if (set == kNoTrainingSeed) return "-";
-  return set + " " + seed_list_text(row["seeds"].get<std::vector<int>>());
+  // cumulative_cost keeps "seeds" as a count and the list in "seed_list"
+  const auto& seeds = row.contains("seed_list") ? row["seed_list"] : row["seeds"];
+  return set + " " + seed_list_text(seeds.get<std::vector<int>>());
 }
 
 int run_stats(int argc, char** argv) {
@@ -49,10 +51,10 @@ int run_stats(int argc, char** argv) {
   std::printf("protocol: selection seeds %s, held-out seeds %s\n",
               seed_list_text(s["protocol"]["selection_seeds"].get<std::vector<int>>()).c_str(),
               seed_list_text(s["protocol"]["held_out_seeds"].get<std::vector<int>>()).c_str());
-  std::printf("%-8s %-8s %-14s %-18s %3s %10s %23s %10s\n", "agent", "valve", "scenario", "seeds",
+  std::printf("%-8s %-14s %-14s %-18s %3s %10s %23s %10s\n", "agent", "env", "scenario", "seeds",
               "n", "MSE mean", "95% CI", "IQM");
   for (const auto& f : s["final"])
-    std::printf("%-8s %-8s %-14s %-18s %3d %10s [%10s, %10s] %10s\n",
+    std::printf("%-8s %-14s %-14s %-18s %3d %10s [%10s, %10s] %10s\n",
                 f["agent"].get<std::string>().c_str(), f["valve"].get<std::string>().c_str(),
                 f["scenario"].get<std::string>().c_str(), seeds_column(f).c_str(),
                 f["n"].get<int>(), num(f["mean"]).c_str(), num(f["ci_lo"]).c_str(),
@@ -69,7 +71,7 @@ int run_stats(int argc, char** argv) {
   }
   for (const auto& e : s["sample_efficiency"])
     std::printf(
-        "%-6s %-8s %-18s episodes to the PI's MSE (median) %s, never %d; to within 10%% of the "
+        "%-6s %-14s %-18s episodes to the guide's MSE (median) %s, never %d; to within 10%% of the "
         "oracle %s, never %d\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
         seeds_column(e).c_str(), num(e["episodes_to_pi_median"], "%.0f").c_str(),
@@ -78,7 +80,7 @@ int run_stats(int argc, char** argv) {
         e["runs_never_within_10pct_of_oracle"].get<int>());
   for (const auto& e : s["safety"])
     std::printf(
-        "%-14s %-8s %-18s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of "
+        "%-14s %-14s %-18s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of "
         "%zu; training episodes costing more than the guide: %s per run; final / guide %s; "
         "cumulative training cost / guide's: max %s (seed %d, episode %d)\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
@@ -90,7 +92,7 @@ int run_stats(int argc, char** argv) {
         e["cumulative_ratio_at"]["seed"].get<int>(),
         e["cumulative_ratio_at"]["episode"].get<int>());
   for (const auto& e : s["cumulative_cost"]) {
-    std::printf("%-14s %-8s %-18s cumulative training cost", e["agent"].get<std::string>().c_str(),
+    std::printf("%-14s %-14s %-18s cumulative training cost", e["agent"].get<std::string>().c_str(),
                 e["valve"].get<std::string>().c_str(), seeds_column(e).c_str());
     for (const auto& t : e["to"]) {
       if (t["measured"].get<bool>())

@@ -114,7 +114,11 @@ TEST(Protocol, StatsAndReportNeverPoolSelectionAndHeldOutSeeds) {
   for (const char* section : {"across_valves", "sample_efficiency", "safety", "cumulative_cost"}) {
     ASSERT_TRUE(find_row(s[section], "td3", "selection")) << section;
     ASSERT_TRUE(find_row(s[section], "td3", "held-out")) << section;
-    EXPECT_EQ((*find_row(s[section], "td3", "held-out"))["seeds"], std::vector<int>{10}) << section;
+    // cumulative_cost keeps "seeds" as the count, its list in "seed_list"
+    const auto& row = *find_row(s[section], "td3", "held-out");
+    EXPECT_EQ(row[std::string(section) == "cumulative_cost" ? "seed_list" : "seeds"],
+              std::vector<int>{10})
+        << section;
   }
   EXPECT_EQ((*find_row(s["safety"], "td3", "selection"))["runs"].size(), 2u);
   // One comparison per scenario and seed set, each of its set's learners and the controllers.
