@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <limits>
 #include <map>
+#include <tuple>
 
 #include "core/config.h"
 #include "core/statistics.h"
@@ -74,29 +75,38 @@ nlohmann::json learning_curves(const std::string& dir, const CurvesOptions& o) {
   const auto runs = find_runs(dir);
   if (runs.empty()) throw ConfigError(dir + ": no run.h5 files found");
 
-  std::map<std::pair<std::string, std::string>, Group> groups;  // (valve, agent)
-  for (const auto& run : runs) groups[{run.valve, run.label}].runs.push_back(run);
+  // (valve, agent, seed set)
+  std::map<std::tuple<std::string, std::string, std::string>, Group> groups;
+  for (const auto& run : runs)
+    groups[{run.valve, run.label, o.protocol.role(static_cast<int>(run.seed))}].runs.push_back(run);
   const double bound = o.bound;
 
-  // The guide's final evaluation MSE per valve: the default bar to reach.
+  // The guide's final evaluation MSE per valve, over all its runs (it does not learn): the
+  // default bar to reach.
   std::map<std::string, double> guide_mse;
-  for (const auto& [key, g] : groups)
-    if (key.second == "guide") {
-      std::vector<double> v;
-      for (const auto& run : g.runs) v.push_back(run.eval_mse.back());
-      guide_mse[key.first] = mean(v);
-    }
+  {
+    std::map<std::string, std::vector<double>> v;
+    for (const auto& [key, g] : groups)
+      if (std::get<1>(key) == "guide")
+        for (const auto& run : g.runs) v[std::get<0>(key)].push_back(run.eval_mse.back());
+    for (const auto& [valve, x] : v) guide_mse[valve] = mean(x);
+  }
 
   nlohmann::json out = nlohmann::json::array();
   for (const auto& [key, g] : groups) {
     std::vector<double> finals;
-    for (const auto& run : g.runs) finals.push_back(run.eval_mse.back());
+    std::vector<int> seed_list;
+    for (const auto& run : g.runs) {
+      finals.push_back(run.eval_mse.back());
+      seed_list.push_back(static_cast<int>(run.seed));
+    }
+    std::sort(seed_list.begin(), seed_list.end());
     const Interval ci = bootstrap_ci(finals, 0.95, 2000, 0);
     double target = std::numeric_limits<double>::quiet_NaN();
     if (o.target_mse)
       target = *o.target_mse;
-    else if (guide_mse.count(key.first))
-      target = guide_mse[key.first];
+    else if (guide_mse.count(std::get<0>(key)))
+      target = guide_mse[std::get<0>(key)];
     // First evaluation at or below the target, per seed.
     std::vector<double> reach;
     for (const auto& run : g.runs)
@@ -124,9 +134,11 @@ nlohmann::json learning_curves(const std::string& dir, const CurvesOptions& o) {
     const nlohmann::json cumulative =
         cumulative_cost_summary(g.runs, {50, 100, 500, 2500}, 10, 2000, 0);
     nlohmann::json j = {
-        {"valve", key.first},
-        {"agent", key.second},
+        {"valve", std::get<0>(key)},
+        {"agent", std::get<1>(key)},
         {"seeds", g.runs.size()},
+        {"seed_set", std::get<2>(key)},
+        {"seed_list", seed_list},
         {"episodes", episodes},
         {"final_eval_mse",
          {{"mean", mean(finals)}, {"lo", ci.lo}, {"hi", ci.hi}, {"per_seed", finals}}},

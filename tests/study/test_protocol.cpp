@@ -145,6 +145,16 @@ TEST(Protocol, StatsAndReportNeverPoolSelectionAndHeldOutSeeds) {
         "Scenario `track5s`, selection seeds 0-1:", "TD3 (held-out 10)"})
     EXPECT_NE(md.find(row), std::string::npos) << row << "\n" << md;
 
+  // curves, which reads runs without a manifest, groups them by seed set too.
+  r = testing::run_valverl("curves " + (out / "runs").string() + " --json");
+  ASSERT_EQ(r.code, 0) << r.text;
+  const auto curves = nlohmann::json::parse(r.text.substr(r.text.find('[')));
+  ASSERT_EQ(curves.size(), 2u) << r.text.substr(0, 400);
+  EXPECT_EQ(curves[0]["seed_set"], "held-out");
+  EXPECT_EQ(curves[0]["seed_list"], std::vector<int>{10});
+  EXPECT_EQ(curves[1]["seed_set"], "selection");
+  EXPECT_EQ(curves[1]["seeds"], 2);
+
   // The command line's protocol over the sweep's: seeds 1 and 10 held out, 0 chosen on.
   r = testing::run_valverl("stats " + out.string() +
                            " --no-oracle --resamples 200 --json --selection-seeds 0 "
