@@ -133,7 +133,7 @@ int run_eval(int argc, char** argv) {
       cxxopts::value<std::vector<std::string>>())(
       "guide-set",
       "The controller (a registered guide): set any key of its section, e.g. --guide-set "
-      "gains=design (repeatable; keys: valverl config guide TYPE)",
+      "gains=design (repeatable; keys: valverl config --describe guide.TYPE)",
       cxxopts::value<std::vector<std::string>>())("r0", "PI gain r0 (with --r1: manual gains)",
                                                   cxxopts::value<double>())(
       "r1", "PI gain r1", cxxopts::value<double>())("episodes", "Number of episodes",
