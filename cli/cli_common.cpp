@@ -24,6 +24,24 @@ bool parse_or_help(cxxopts::Options& options, int argc, char** argv, cxxopts::Pa
   return true;
 }
 
+void add_protocol_options(cxxopts::Options& options) {
+  options.add_options()(
+      "selection-seeds",
+      "Seeds configurations were chosen on, e.g. 0-4 (default: the sweep's selection_seeds, "
+      "else 0-4)",
+      cxxopts::value<std::string>())(
+      "held-out-seeds",
+      "Seeds nothing was chosen on, e.g. 10-19 (default: the sweep's held_out_seeds, else 10-19)",
+      cxxopts::value<std::string>());
+}
+
+std::optional<SeedProtocol> protocol_from_options(const cxxopts::ParseResult& r) {
+  if (!r.count("selection-seeds") && !r.count("held-out-seeds")) return std::nullopt;
+  return make_protocol(
+      r.count("selection-seeds") ? r["selection-seeds"].as<std::string>() : "", "--selection-seeds",
+      r.count("held-out-seeds") ? r["held-out-seeds"].as<std::string>() : "", "--held-out-seeds");
+}
+
 void add_env_options(cxxopts::Options& options) {
   options.add_options("Environment")("valve", "Valve: valve1, valve2, valve3 or a parameter file",
                                      cxxopts::value<std::string>()->default_value("valve1"))(
@@ -33,7 +51,9 @@ void add_env_options(cxxopts::Options& options) {
       "Reference schedule: random (one per 5 s episode), 5s or 2.5s (changes every 5 s / 2.5 s), "
       "or any registered spec: steps:1.5s, sine:4s, chirp, ramp:2s, csv:FILE (docs/schedules.md)",
       cxxopts::value<std::string>())(
-      "steps", "Steps per episode (default 100 for random, 400 = 20 s for the others)",
+      "steps",
+      "Steps per episode (default: with --schedule other than random 400 = 20 s, else the "
+      "env's)",
       cxxopts::value<int>())("output-noise", "Std of noise on the observed angle",
                              cxxopts::value<double>())(
       "control-noise", "Std of noise on the applied PWM", cxxopts::value<double>())(
@@ -42,19 +62,21 @@ void add_env_options(cxxopts::Options& options) {
       cxxopts::value<std::vector<std::string>>());
 }
 
-EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {
+EnvSection env_section_from_options(const cxxopts::ParseResult& r) {
   YAML::Node node(YAML::NodeType::Map);
-  *source = "command line";
+  std::string source = "command line";
   if (r.count("env")) {
-    *source = r["env"].as<std::string>();
-    YAML::Node file = load_yaml_file(*source);
+    source = r["env"].as<std::string>();
+    YAML::Node file = load_yaml_file(source);
     node = file["env"] ? file["env"] : file;
   } else {
     node["valve"] = r["valve"].as<std::string>();
   }
   if (r.count("schedule")) {
     node["schedule"] = r["schedule"].as<std::string>();
-    if (!r.count("steps") && !node["episode_steps"] && r["schedule"].as<std::string>() != "random")
+    // A schedule that changes the reference is evaluated over its own default length (20 s),
+    // whatever the section's episode length was for training.
+    if (!r.count("steps") && r["schedule"].as<std::string>() != "random")
       node["episode_steps"] = 400;
   }
   if (r.count("steps")) node["episode_steps"] = r["steps"].as<int>();
@@ -62,7 +84,13 @@ EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* so
   if (r.count("control-noise")) node["noise"]["control_std"] = r["control-noise"].as<double>();
   if (r.count("initial")) node["initial"] = r["initial"].as<std::string>();
   if (r.count("set")) apply_overrides(node, r["set"].as<std::vector<std::string>>());
-  return read_config<EnvConfig>(node, *source, r.count("env") ? "env" : "");
+  return {node, source, r.count("env") ? "env" : ""};
+}
+
+EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {
+  const EnvSection env = env_section_from_options(r);
+  *source = env.source;
+  return read_config<EnvConfig>(env.node, env.source, env.key);
 }
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump(2) << std::endl; }
