@@ -25,16 +25,6 @@ void put_string(std::ostream& o, const std::string& s) {
   put(o, static_cast<uint64_t>(s.size()));
   o.write(s.data(), static_cast<std::streamsize>(s.size()));
 }
-std::string get_string(std::istream& i, uint64_t max, const std::string& path) {
-  uint64_t n = 0;
-  get(i, n);
-  if (!i || n > max) throw ConfigError(path + ": the checkpoint is truncated or damaged");
-  std::string s(n, '\0');
-  i.read(s.data(), static_cast<std::streamsize>(n));
-  if (!i) throw ConfigError(path + ": the checkpoint is truncated or damaged");
-  return s;
-}
-
 }  // namespace
 
 YAML::Node OffPolicyConfig::section(const YAML::Node& own) const {
@@ -157,11 +147,11 @@ void OffPolicyAgent::read_head(std::istream& i, const std::string& path, const c
         "{}: a {} of format version {}; this valverl reads version {} (written by another "
         "version of valverl, or damaged)",
         path, what, version, kVersion));
-  const std::string algorithm = get_string(i, 256, path);
+  const std::string algorithm = get_sized(i, path, "agent name");
   if (algorithm != algorithm_)
     throw ConfigError(fmt::format("{}: a {} of agent '{}', this agent is '{}'", path, what,
                                   algorithm, algorithm_));
-  std::istringstream blob(get_string(i, uint64_t{1} << 40, path), std::ios::binary);
+  std::istringstream blob(get_sized(i, path, "networks"), std::ios::binary);
   load_state(blob, path);
 }
 

@@ -119,6 +119,11 @@ void ReplayBuffer::load(std::istream& in) {
   if (!in || header[0] != capacity_ || header[1] < 0 || header[1] > capacity_)
     throw std::runtime_error("replay buffer checkpoint does not match (capacity " +
                              std::to_string(header[0]) + " vs " + std::to_string(capacity_) + ")");
+  // The next slot is written by add(): outside [0, capacity) it would write past the buffer.
+  if (header[2] < 0 || header[2] >= capacity_ || (header[1] < capacity_ && header[2] != header[1]))
+    throw std::runtime_error("replay buffer checkpoint is damaged (next slot " +
+                             std::to_string(header[2]) + " of " + std::to_string(header[1]) +
+                             " stored, capacity " + std::to_string(capacity_) + ")");
   size_ = header[1];
   next_ = header[2];
   auto field = [&](int offset, int width) {

@@ -25,6 +25,13 @@ inline void put_floats(std::ostream& o, const float* p, int64_t n) {
   put(o, n);
   o.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(sizeof(float) * n));
 }
+// The bytes left in `i` from its read position (its end found by seeking; the position kept),
+// or -1 if the stream cannot seek.
+int64_t bytes_left(std::istream& i);
+// A length-prefixed byte string (a uint64 count, then the bytes). The count is checked
+// against the bytes the stream holds before anything is allocated, so a damaged or hostile
+// length is a ConfigError naming `path`, never a huge allocation.
+std::string get_sized(std::istream& i, const std::string& path, const char* what);
 // Reads n floats stored by put_floats; ConfigError naming `path` if the file ends early or
 // holds another count (another network size, another version, or damage).
 void get_floats(std::istream& i, float* p, int64_t n, const std::string& path, const char* what);

@@ -134,16 +134,12 @@ class AutogradTd3Nets : public Td3Nets {
 
   void load(std::istream& i, const std::string& path) override {
     uint64_t magic = 0;
-    int64_t size = -1;
     get(i, magic);
-    get(i, size);
-    if (!i || magic != kAutogradMagic || size < 0)
+    if (!i || magic != kAutogradMagic)
       throw ConfigError(path +
                         ": not an autograd-path TD3 checkpoint (written by the fast path, "
                         "another version, or damaged)");
-    std::string s(static_cast<std::size_t>(size), '\0');
-    i.read(s.data(), size);
-    if (!i) throw ConfigError(path + ": the checkpoint is truncated or damaged");
+    const std::string s = get_sized(i, path, "networks archive");
     try {
       std::istringstream blob(s);
       torch::serialize::InputArchive archive;

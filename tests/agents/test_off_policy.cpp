@@ -3,6 +3,7 @@
 // version), and the guided agent's safety mechanisms through the base's Q-function interface.
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -142,6 +143,62 @@ TEST(OffPolicy, AnotherVersionOrAlgorithmIsRefusedByNameAndVersion) {
   EXPECT_NE(e.find(p.string()), std::string::npos) << e;
   EXPECT_NE(e.find("format version 0"), std::string::npos) << e;
   fs::remove(p);
+}
+
+std::string read_bytes(const fs::path& p) {
+  std::ifstream i(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(i), std::istreambuf_iterator<char>()};
+}
+void write_bytes(const fs::path& p, const std::string& s) {
+  std::ofstream o(p, std::ios::binary | std::ios::trunc);
+  o.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+// A real checkpoint, damaged: cut short, or with a length field (the agent's name, the
+// algorithm blob, the buffer's next slot) overwritten. Each is a ConfigError naming the file,
+// never a huge allocation, a crash or a silent load.
+TEST(OffPolicy, ADamagedCheckpointIsRefusedNamingTheFile) {
+  const fs::path good = fs::temp_directory_path() / "valverl_off_policy_good.ckpt";
+  const fs::path bad = fs::temp_directory_path() / "valverl_off_policy_bad.ckpt";
+  for (const auto& name : base_learners()) {
+    auto a = make_agent(context(tiny(name)));
+    Rng rng(5);
+    feed(*a, rng, 30);
+    a->save_checkpoint(good.string());
+    const std::string file = read_bytes(good);
+    // The envelope: magic (8), version (4), name length (8), name, blob length (8), blob, ...
+    const std::size_t name_len_at = 12, blob_len_at = name_len_at + 8 + name.size();
+    uint64_t blob_len = 0;
+    std::memcpy(&blob_len, file.data() + blob_len_at, 8);
+    const std::size_t tail_at = blob_len_at + 8 + blob_len;  // generator, counters, buffer
+    ASSERT_LT(tail_at, file.size()) << name;
+    auto with = [&](std::size_t at, uint64_t v) {
+      std::string s = file;
+      std::memcpy(s.data() + at, &v, 8);
+      return s;
+    };
+    const std::size_t buffer_at = tail_at + sizeof(Rng::State) + 16;
+    const std::vector<std::pair<std::string, std::string>> damaged = {
+        {"empty", ""},
+        {"cut in the name", file.substr(0, name_len_at + 10)},
+        {"cut in the blob", file.substr(0, blob_len_at + 8 + blob_len / 2)},
+        {"cut in the counters", file.substr(0, tail_at + 4)},
+        {"cut in the buffer", file.substr(0, file.size() - 100)},
+        {"name length 2^62", with(name_len_at, uint64_t{1} << 62)},
+        {"blob length 2^62", with(blob_len_at, uint64_t{1} << 62)},
+        {"blob length -1", with(blob_len_at, ~uint64_t{0})},
+        {"blob length 2^39", with(blob_len_at, uint64_t{1} << 39)},
+        {"buffer next slot 10^12", with(buffer_at + 16, uint64_t{1000000000000})},
+    };
+    for (const auto& [what, bytes] : damaged) {
+      write_bytes(bad, bytes);
+      auto b = make_agent(context(tiny(name), 9));
+      const std::string e = load_error(*b, bad);
+      EXPECT_NE(e.find(bad.string()), std::string::npos) << name << ", " << what << ": " << e;
+    }
+  }
+  fs::remove(good);
+  fs::remove(bad);
 }
 
 // TD3's checkpoints before the envelope (format version 0): its magic, the networks, the
