@@ -32,6 +32,7 @@ struct CrossQConfig : OffPolicyConfig {
   CrossQConfig() {
     type = "crossq";
     default_network = "batch_renorm_mlp";
+    takes_batch_statistics = true;
     tau = 1.0;  // no target networks
   }
   template <class V>

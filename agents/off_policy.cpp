@@ -45,8 +45,29 @@ YAML::Node OffPolicyConfig::section(const YAML::Node& own) const {
 
 std::shared_ptr<Network> make_side_network(const OffPolicyConfig& c, const AgentContext& ctx,
                                            bool actor, int in, int out) {
-  return make_network({actor ? c.actor_section() : c.critic_section(), ctx.file,
-                       ctx.key + "." + (actor ? c.actor_key() : c.critic_key()), in, out});
+  auto net = make_network({actor ? c.actor_section() : c.critic_section(), ctx.file,
+                           ctx.key + "." + (actor ? c.actor_key() : c.critic_key()), in, out});
+  check_side_network(c, ctx, actor, *net);
+  return net;
+}
+
+void check_side_network(const OffPolicyConfig& c, const AgentContext& ctx, bool actor,
+                        const Network& net) {
+  if (c.takes_batch_statistics || !keeps_batch_statistics(net)) return;
+  std::string takes;  // the registered networks without batch statistics, each built once
+  for (const auto& name : NetworkRegistry::instance().names()) {
+    YAML::Node n(YAML::NodeType::Map);
+    n["type"] = name;
+    if (!keeps_batch_statistics(*make_network({n, ctx.file, "network", 2, 1})))
+      takes += (takes.empty() ? "" : ", ") + name;
+  }
+  const YAML::Node section = actor ? c.actor_section() : c.critic_section();
+  throw ConfigError(fmt::format(
+      "{}: key '{}.{}.type': {} cannot run network '{}': it normalises by batch statistics, and "
+      "{} acts and bootstraps in training mode (one observation's statistics are NaN); {} takes: "
+      "{} (crossq runs batch-statistics networks)",
+      ctx.file, ctx.key, actor ? c.actor_key() : c.critic_key(), c.type, section["type"].Scalar(),
+      c.type, c.type, takes));
 }
 
 YAML::Node with_built_networks(YAML::Node n, const Network& actor, const Network& critic) {

@@ -62,6 +62,10 @@ struct OffPolicyConfig {
   double max_loss = 1e6;  // a critic loss above this (or NaN) is a divergence
   // The network type of a side no section names (not a key: the algorithm's choice).
   std::string default_network = "mlp";
+  // The algorithm runs networks with batch statistics (not a key: CrossQ switches training and
+  // evaluation mode where its paper says; TD3 and SAC act and bootstrap in training mode, where
+  // one observation's batch statistics are NaN).
+  bool takes_batch_statistics = false;
 
   template <class V>
   void visit(V& v) {
@@ -101,6 +105,10 @@ struct OffPolicyConfig {
 // A network for one side, from the section rule: `in` features to `out` outputs.
 std::shared_ptr<Network> make_side_network(const OffPolicyConfig& c, const AgentContext& ctx,
                                            bool actor, int in, int out);
+// Refuses `net`, built for one side, if it keeps batch statistics and the algorithm does not
+// take them: a ConfigError naming the file, the key and the networks the algorithm takes.
+void check_side_network(const OffPolicyConfig& c, const AgentContext& ctx, bool actor,
+                        const Network& net);
 // A config `n` with the networks as built (defaults filled in) in place of the keys that named
 // them (`network`, `hidden`), so the recorded config rebuilds the same networks.
 YAML::Node with_built_networks(YAML::Node n, const Network& actor, const Network& critic);
@@ -142,7 +150,8 @@ class OffPolicyAgent : public Agent {
   // The algorithm blob of the checkpoint: networks, optimisers, anything else it learns.
   virtual void save_state(std::ostream& out) const = 0;
   virtual void load_state(std::istream& in, const std::string& path) = 0;
-  // The first word of this algorithm's checkpoints before the envelope (0: none it reads).
+  // The first word of this algorithm's format-version-0 checkpoints, which have no envelope
+  // (0: none it reads).
   virtual uint64_t legacy_magic() const { return 0; }
 
   // ---- what a guided agent sets (agents/guided.h) ---------------------------------------

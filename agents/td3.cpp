@@ -19,6 +19,8 @@ Td3Agent::Td3Agent(const Td3Config& c, const AgentContext& ctx, std::shared_ptr<
   Td3Modules m =
       make_td3_modules({c.actor_section(), ctx.file, key + c.actor_key(), obs_, 1},
                        {c.critic_section(), ctx.file, key + c.critic_key(), obs_ + 1, 1});
+  check_side_network(c, ctx, true, *m.actor->net);
+  check_side_network(c, ctx, false, *m.critic->q1);
   const Td3NetsOptions o{obs_, c.batch_size, c.actor_lr, c.critic_lr, c.kernels == "native"};
   const bool fast = c.backend != "autograd" && fast_path_applies(m);
   if (c.backend == "fast" && !fast)
@@ -91,7 +93,7 @@ void Td3Agent::q_value(const float* x, const float* u, int n, float* q) {
 
 // ---- plumbing ----------------------------------------------------------------------------
 
-// Checkpoints before the envelope began with this word, then the networks (version 0).
+// TD3's format-version-0 checkpoints (no envelope) begin with this word, then the networks.
 uint64_t Td3Agent::legacy_magic() const { return 0x31334454564c4156ULL; }  // "VALVTD31"
 void Td3Agent::save_state(std::ostream& o) const { nets_->save(o); }
 void Td3Agent::load_state(std::istream& i, const std::string& path) { nets_->load(i, path); }

@@ -55,6 +55,11 @@ using NetworkRegistry = Registry<Network, const NetworkContext&>;
 // registered names if it is unknown. Shared, as torch::nn::Module::register_module takes it.
 std::shared_ptr<Network> make_network(const NetworkContext& ctx);
 
+// True if the network keeps state besides its parameters (running batch statistics, as
+// batch_renorm_mlp does): its output then depends on the batch and on training mode, which only
+// an algorithm that switches modes where its paper says can run (CrossQ, section 3.2).
+inline bool keeps_batch_statistics(const Network& n) { return !n.buffers().empty(); }
+
 // ---- building blocks for architectures -------------------------------------------------
 
 // The hidden activations every architecture offers.

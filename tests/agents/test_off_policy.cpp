@@ -3,6 +3,7 @@
 // version), and the guided agent's safety mechanisms through the base's Q-function interface.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,7 @@
 
 #include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
+#include "agents/networks/network.h"
 #include "agents/off_policy.h"
 #include "agents/serialize.h"
 #include "agents/td3.h"
@@ -63,6 +65,40 @@ TEST(OffPolicy, NetworkSectionsResolveByOneRuleForEveryAlgorithm) {
       const auto agent = make_agent(context("{type: " + name + ", " + keys + "}"));
       EXPECT_EQ(widths(*agent), std::make_pair(actor, critic)) << name << ": " << keys;
     }
+}
+
+// Every base learner with every registered network on each side: it trains to finite
+// losses, or it refuses the network at construction, naming the file, the key and the networks
+// it takes (a network with batch statistics under an algorithm that acts in training mode).
+std::vector<double> feed(Agent& a, Rng& rng, int steps);
+TEST(OffPolicy, ABatchStatisticsNetworkRunsOrIsRefusedByKeyForEveryAlgorithm) {
+  for (const auto& name : base_learners())
+    for (const auto& net : NetworkRegistry::instance().names())
+      for (const std::string key : {"network", "actor_network", "critic_network"}) {
+        const std::string keys = ", batch_size: 8, buffer_size: 400, learning_starts: 20, " + key +
+                                 ": {type: " + net + ", hidden: [8, 8]}}";
+        std::unique_ptr<Agent> agent;
+        std::string refused;
+        try {
+          agent = make_agent(context("{type: " + name + keys));
+        } catch (const ConfigError& e) {
+          refused = e.what();
+        }
+        const std::string where = name + ", " + key + ": " + net;
+        if (agent) {
+          Rng rng(5);
+          const auto seen = feed(*agent, rng, 40);
+          for (std::size_t k = 3 * 20; k < seen.size(); ++k)  // after learning starts
+            EXPECT_TRUE(std::isfinite(seen[k])) << where << ", value " << k;
+          continue;
+        }
+        EXPECT_NE(name, "crossq") << refused;  // it takes every network
+        EXPECT_NE(refused.find("exp.yaml: key 'agent." + key + ".type'"), std::string::npos)
+            << where << ": " << refused;
+        const auto takes = refused.find(" takes: ");
+        ASSERT_NE(takes, std::string::npos) << where << ": " << refused;
+        EXPECT_NE(refused.find("mlp", takes), std::string::npos) << where << ": " << refused;
+      }
 }
 
 // Fills a learner with transitions and updates; returns what it measured.
