@@ -2,6 +2,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "agents/autograd.h"
 #include "agents/serialize.h"
 #include "agents/td3_nets.h"
 
@@ -25,10 +26,6 @@ Td3Modules make_td3_modules(const NetworkContext& actor, const NetworkContext& c
 namespace {
 
 constexpr uint64_t kAutogradMagic = 0x4441524754445456ULL;  // "VTDTGRAD"
-
-torch::Tensor rows(const float* p, int n, int width) {
-  return torch::from_blob(const_cast<float*>(p), {n, width}, torch::kFloat32);
-}
 
 void copy_params(torch::nn::Module& to, const torch::nn::Module& from) {
   torch::NoGradGuard no_grad;
@@ -93,14 +90,8 @@ class AutogradTd3Nets : public Td3Nets {
   }
 
   void polyak(double tau) override {
-    torch::NoGradGuard no_grad;
-    auto mix = [tau](torch::nn::Module& target, const torch::nn::Module& online) {
-      auto t = target.parameters();
-      const auto o = online.parameters();
-      for (std::size_t k = 0; k < t.size(); ++k) t[k].mul_(1.0 - tau).add_(o[k], tau);
-    };
-    mix(*m_.actor_target, *m_.actor);
-    mix(*m_.critic_target, *m_.critic);
+    valverl::polyak(*m_.actor_target, *m_.actor, tau);
+    valverl::polyak(*m_.critic_target, *m_.critic, tau);
   }
 
   void zero_actor_output() override {
