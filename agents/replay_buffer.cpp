@@ -40,7 +40,7 @@ void ReplayBuffer::add(const Transition& t) {
 }
 
 void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
-  // In chunks: the chunk's indices drawn first (the draws in the order of before, nothing
+  // In chunks: the chunk's indices drawn first (in index order, one draw a row; nothing
   // else reads the generator), their rows prefetched, then copied, so that the misses of a
   // buffer larger than the cache overlap.
   constexpr int kChunk = 32;
@@ -92,9 +92,9 @@ void read_vec(std::istream& in, std::vector<T>& v, int64_t n) {
 }
 }  // namespace
 
-// The checkpoint keeps the array-per-field layout of before (x, u, cost, next_x, terminated,
-// truncated), so older checkpoints load; only the filled part is written: a 1M-transition
-// buffer after 10k steps stays small.
+// The checkpoint is one array per field (x, u, cost, next_x, terminated, truncated), the
+// layout of TD3's format-version-0 checkpoints too, so those load; only the filled part is written:
+// a 1M-transition buffer after 10k steps stays small.
 void ReplayBuffer::save(std::ostream& out) const {
   const int64_t header[3] = {capacity_, size_, next_};
   out.write(reinterpret_cast<const char*>(header), sizeof(header));

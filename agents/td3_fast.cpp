@@ -1,6 +1,6 @@
 // TD3's fast path: the modules' parameters live in one flat buffer per network and the
 // hand-written kernels (agents/fast/mlp_kernel.h) train them. The arithmetic and its order
-// are those of the TD3 agent before the autograd path existed, so runs reproduce bit for bit.
+// are fixed (the published runs depend on them), so runs reproduce bit for bit.
 //
 // Every call goes through lockstep::kernel (core/lockstep.h): alone it runs at once; with
 // `valverl train --seeds --batched` the calls of all seeds run in one pass, seed by seed, so
@@ -182,7 +182,7 @@ class FastTd3Nets : public Td3Nets {
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
     // Another n than the batch's (the Q-filter's one row): on native, buffers of n rows, not
     // the batch's 256 (a row's numbers do not depend on the other rows there). On blas,
-    // sgemm may take another kernel for another shape: the batch's buffers, as before.
+    // sgemm may take another kernel for another shape: the batch's buffers, the batch's kernel.
     const bool own = n != cw1_.n && critic_kernel_.gemm() == Gemm::native;
     MlpKernel::Work& w1 = own ? cq1_ : cw1_;
     MlpKernel::Work& w2 = own ? cq2_ : cw2_;

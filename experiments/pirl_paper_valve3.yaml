@@ -1,6 +1,6 @@
 # PI-RL (section IV) as the paper has it: the PI plus a learned bounded perturbation on valve 3.
 # The paper study (experiments/sweeps/paper_study.yaml) runs this one; the shipped PI-RL,
-# experiments/pirl_valve3.yaml, adds issue 12's safety mechanisms to it.
+# experiments/pirl_valve3.yaml, adds the safety mechanisms (warm-up, Q-filter, trust region).
 #   valverl train experiments/pirl_paper_valve3.yaml --seeds 0-4 --jobs 2 --out runs/paper
 name: pirl_paper_valve3
 seed: 0

@@ -63,7 +63,7 @@ void relu_mask(float* dz, const float* y, int total) {
   for (; i < total; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
 }
 // Dot product and axpy for the single-output layers (Q and the actor's output), where an
-// sgemm call costs 3-8 us of packing for 16k multiply-adds (measured, OpenBLAS 0.3.21).
+// sgemm call costs 3-8 us of packing for 16k multiply-adds (OpenBLAS 0.3.21).
 float dot(const float* a, const float* b, int n) {
   __m128 s0 = _mm_setzero_ps(), s1 = _mm_setzero_ps();
   int k = 0;
@@ -355,14 +355,14 @@ void FlatAdam::step(float* p, const float* g) {
   const int64_t n = static_cast<int64_t>(m.size());
   float* mm = m.data();
   float* vv = v.data();
-  // The first n - n % 4 elements as vectors (the widest the CPU has: the same bits as the
-  // SSE loop this replaced), the rest in the scalar order of before.
+  // The first n - n % 4 elements as vectors (the widest the CPU has; every width gives the
+  // bits of 4-wide SSE), the rest in scalar order.
   int64_t i = n - n % 4;
 #if defined(__SSE2__)
   // Denormals flushed to zero, read as zero, in this loop only. The moments of a dead ReLU
   // unit's weights (g = 0) decay by b1 each step until they stick at the smallest denormals
   // (0.9 x 1 ulp rounds back to 1 ulp), and every operation on a denormal costs a microcode
-  // assist: Adam was 11 % of a native TD3 step (perf). The parameters do not change: an
+  // assist, many times an ordinary operation's cost. The parameters do not change: an
   // update step_size m / (sqrt(v) inv_bc2 + eps) with |m| < 1.2e-38 is below half an ulp of
   // any |p| > 1e-29; the moments do (their denormals become 0).
   const unsigned csr = _mm_getcsr();

@@ -2,7 +2,7 @@
 // buffers with BLAS sgemm or the native kernels, and a flat Adam. No LibTorch here (the
 // modules' flat buffers are flat_params.h), so the kernels build where LibTorch does not
 // (benchmarks/check_aarch64.sh). On 256 x 64 x 64 products LibTorch's dispatch,
-// autograd and allocation cost more than the arithmetic (issue 3); these kernels are what
+// autograd and allocation cost more than the arithmetic; these kernels are what
 // TD3 and PI-RL run on when their networks are plain ReLU MLPs. The autograd path on the
 // same modules is the reference they are tested against (tests/agents/test_td3.cpp).
 #pragma once

@@ -1,4 +1,4 @@
-# Issue 12, part 5: TD3 against the paper's PI on the bench-like valves (docs/valve-model.md,
+# TD3 against the paper's PI on the bench-like valves (docs/valve-model.md,
 # "Bench-like valves"). The measure is the first evaluation episode at which a run's
 # evaluation MSE beats the PI's on the same references, median over seeds:
 #   valverl sweep experiments/sweeps/benchlike.yaml --out runs/benchlike --jobs 2

@@ -1,4 +1,4 @@
-# Issue 12's ablation: PI-RL as the paper runs it, each safety mechanism alone, and combined,
+# The safety ablation: PI-RL as the paper runs it, each safety mechanism alone, and combined,
 # on the 3 valves x 5 seeds, 100 episodes, evaluated every 5 episodes from episode 0 (what the
 # safety ratio needs: worst eval MSE / the guide's on the same references).
 #   valverl sweep experiments/sweeps/guided_ablation.yaml --out runs/guided_ablation --jobs 1
@@ -29,8 +29,8 @@ variants:
                    agent.trust_region.floor=0.05, agent.q_filter=true]
   reopen_all: [agent.trust_region.growth=2, agent.trust_region.initial=0.05,
                agent.trust_region.floor=0.05, agent.critic_warmup=1000, agent.q_filter=true]
-  # Nocedal & Wright's x1/4 after a bad evaluation, with the Q-filter: the nearest to issue
-  # 12's target (README, Ablation), not shipped: one run of 15 above 1.2x, tracking worse
+  # Nocedal & Wright's x1/4 after a bad evaluation, with the Q-filter: the nearest to the safety
+  # target (README, Ablation), not shipped: one run of 15 above 1.2x, tracking worse
   reopen_qfilter_quarter: [agent.trust_region.growth=2, agent.trust_region.shrink=0.25,
                            agent.trust_region.initial=0.05, agent.trust_region.floor=0.05,
                            agent.q_filter=true]

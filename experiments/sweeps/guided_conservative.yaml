@@ -1,4 +1,4 @@
-# Issue 12, item 3, a second ablation: can a more conservative actor keep PI-RL at its PI's
+# A second ablation: can a more conservative actor keep PI-RL at its PI's
 # level while it learns? The first ablation (guided_ablation.yaml, blas kernels) tried the
 # mechanisms alone and combined; this one, on the native kernels, tries slowing the actor's
 # first steps instead: a longer critic warm-up, a quarter of the actor's learning rate, a

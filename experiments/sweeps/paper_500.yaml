@@ -1,4 +1,4 @@
-# Issue 12, item 6: the paper's settings side of the fair fight. TD3 and PI-RL as the paper
+# The paper's settings side of the fair fight. TD3 and PI-RL as the paper
 # sets them (td3_valveN.yaml, pirl_paper_valveN.yaml) on the 3 valves x 5 seeds, 500 episodes,
 # evaluated every 5 episodes from episode 0 (the safety ratio and "episodes to beat the PI"
 # need that grid). tuned_comparison.yaml is the same protocol with each agent's tuned config.

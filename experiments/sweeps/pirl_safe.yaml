@@ -1,4 +1,4 @@
-# Issue 12, item 3: the safe PI-RL, shipped as experiments/pirl_valve{1,2,3}.yaml (critic
+# The safe PI-RL, shipped as experiments/pirl_valve{1,2,3}.yaml (critic
 # warm-up 2000, Q-filter, reopening trust region) at the paper's budget, 3 valves x 5 seeds, 2500
 # episodes evaluated every 5 from episode 0, then the tracking tests. Compare with the paper
 # study's PI-RL and TD3 (README, Results).

@@ -1,4 +1,4 @@
-# Issue 12, item 6: the tuned side of the fair fight. Each agent's best trial of an
+# The tuned side of the fair fight. Each agent's best trial of an
 # equal-budget search on valve 1 (experiments/tune/fair_{td3,pirl}_valve1.yaml: 24 trials of
 # 300 episodes, seeds 100 and 101), trained on the 3 valves x 5 seeds with the protocol of
 # paper_500.yaml: 500 episodes, evaluated every 5 episodes from episode 0.

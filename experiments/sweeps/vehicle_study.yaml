@@ -1,4 +1,4 @@
-# Issue 12, part 5: TD3 and the paper's PI-RL on the vehicle-supply valves (envs/valves/
+# TD3 and the paper's PI-RL on the vehicle-supply valves (envs/valves/
 # valveN_vehicle.yaml: the paper's valves on a 6-16 V supply drawn per episode, each with a PI
 # tuned for it; docs/valve-model.md, "Vehicle-supply valves"). 3 valves x 5 seeds, 1000
 # episodes evaluated every 5 from episode 0, then the tracking tests and the valves' PIs.
