@@ -51,8 +51,7 @@ struct PiDesign {
   double dominant_pole_radius = 0.0;
   double third_pole = 0.0;
 };
-PiDesign design_pi(const ArxModel& m, double zeta = 1.0, double rise_time_s = 0.8,
-                   double period_s = 0.05);
+PiDesign design_pi(const ArxModel& m, double zeta, double rise_time_s, double period_s);
 
 // The ARX loop under a PI: closed-loop poles (moduli) and the step response's properties.
 struct StepMetrics {

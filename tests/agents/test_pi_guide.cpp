@@ -87,8 +87,22 @@ TEST(PiGuide, GainsFromPresetDesignOrManual) {
   auto manual = make_guide(context("{type: pi, gains: manual, r0: -1, r1: 0.5}"));
   EXPECT_EQ(dynamic_cast<PiGuide&>(*manual).gains().r1, 0.5);
   auto designed = make_guide(context("{type: pi, gains: design, rise_time_s: 0.8}"));
-  const PiGains d = design_pi({0.78, -0.18, -0.23}, 1.0, 0.8).gains;
+  const PiGains d = design_pi({0.78, -0.18, -0.23}, 1.0, 0.8, 0.05).gains;
   EXPECT_DOUBLE_EQ(dynamic_cast<PiGuide&>(*designed).gains().r0, d.r0);
+}
+
+// `gains: design` places the poles for the env's own sample time (eq. 1 is discrete).
+TEST(PiGuide, DesignedGainsFollowTheEnvPeriod) {
+  GuideContext ctx = context("{type: pi, gains: design, rise_time_s: 0.8}");
+  ASSERT_EQ(ctx.spec.period_s, 0.05);
+  const PiGains at_50ms = dynamic_cast<PiGuide&>(*make_guide(ctx)).gains();
+  ctx.spec.period_s = 0.1;
+  const PiGains at_100ms = dynamic_cast<PiGuide&>(*make_guide(ctx)).gains();
+  const ArxModel m{0.78, -0.18, -0.23};  // valve 1's published model
+  EXPECT_EQ(at_50ms.r0, design_pi(m, 1.0, 0.8, 0.05).gains.r0);
+  EXPECT_EQ(at_100ms.r0, design_pi(m, 1.0, 0.8, 0.1).gains.r0);
+  EXPECT_EQ(at_100ms.r1, design_pi(m, 1.0, 0.8, 0.1).gains.r1);
+  EXPECT_NE(at_100ms.r0, at_50ms.r0);
 }
 
 TEST(GuideRegistry, UnknownNamesAndKeysAreClearErrors) {

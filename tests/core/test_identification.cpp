@@ -56,7 +56,7 @@ class PiDesignTest : public ::testing::TestWithParam<PaperValve> {};
 TEST_P(PiDesignTest, MeetsRiseTimeWithoutOvershoot) {
   const ArxModel m{GetParam().a, GetParam().b1, GetParam().b2};
   for (double rise : {0.4, 0.8, 1.5}) {
-    const PiDesign d = design_pi(m, 1.0, rise);
+    const PiDesign d = design_pi(m, 1.0, rise, 0.05);
     const StepMetrics s = arx_step_response(m, d.gains);
     EXPECT_NEAR(s.rise_time_s, rise, 0.051) << "t_R " << rise;
     EXPECT_LT(s.overshoot, 0.005) << "t_R " << rise;
@@ -67,7 +67,7 @@ TEST_P(PiDesignTest, MeetsRiseTimeWithoutOvershoot) {
 
 TEST_P(PiDesignTest, UnderdampedDesignOvershootsAsZetaSays) {
   const ArxModel m{GetParam().a, GetParam().b1, GetParam().b2};
-  const PiDesign d = design_pi(m, 0.5, 0.8);
+  const PiDesign d = design_pi(m, 0.5, 0.8, 0.05);
   const StepMetrics s = arx_step_response(m, d.gains);
   // A pure second-order system with zeta = 0.5 overshoots 16.3 %; the third pole shifts it.
   EXPECT_GT(s.overshoot, 0.08);
