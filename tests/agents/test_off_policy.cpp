@@ -237,39 +237,40 @@ TEST(OffPolicy, ADamagedCheckpointIsRefusedNamingTheFile) {
   fs::remove(bad);
 }
 
-// TD3's checkpoints before the envelope (format version 0): its magic, the networks, the
-// generator, the counters, the last two losses, the buffer. They load.
+// TD3's checkpoints of format version 0 (no envelope: its magic "VALVTD31", the networks, the
+// generator, the counters, the last two losses, the buffer) load. The fixture is a real one,
+// written by valverl before the envelope existed: tests/agents/data/pirl_v0.ckpt is the
+// checkpoint of a 30-episode PI-RL run of experiments/pirl_paper_valve1.yaml with hidden
+// [48, 48] (the firmware tests' training run, agent section below), and pirl_v0_policy.pt
+// (+ .guided) the policy that run saved beside it, read by LibTorch alone.
 TEST(OffPolicy, ATd3CheckpointOfVersion0Loads) {
-  const fs::path p = fs::temp_directory_path() / "valverl_td3_v0.ckpt";
-  const ValveParams valve = load_valve("valve1");
-  Td3Config c;
-  c.hidden = {8, 8};
-  c.batch_size = 8;
-  c.buffer_size = 400;
-  c.learning_starts = 20;
-  Td3Agent a(c, valve_spec(valve), 4);
-  Rng rng(5);
-  feed(a, rng, 50);
-  Rng generator(77);
+  const std::string data = std::string(VALVERL_SOURCE_DIR) + "/tests/agents/data/";
+  const std::string agent =
+      "{type: pirl, hidden: [48, 48], buffer_size: 250000, zero_init_output: true, eta: 0.5}";
   {
-    std::ofstream o(p, std::ios::binary);
-    put(o, uint64_t{0x31334454564c4156ULL});  // "VALVTD31"
-    a.save_state(o);
-    put(o, generator.state());
-    put(o, a.env_steps());
-    put(o, a.gradient_steps());
-    put(o, 0.5);
-    put(o, 0.25);
-    a.buffer().save(o);
+    std::ifstream f(data + "pirl_v0.ckpt", std::ios::binary);
+    uint64_t magic = 0;
+    get(f, magic);
+    ASSERT_EQ(magic, 0x31334454564c4156ULL) << "the fixture is not of format version 0";
   }
-  Td3Agent b(c, valve_spec(valve), 9);
-  b.load_checkpoint(p.string());
-  EXPECT_EQ(b.env_steps(), 50);
-  EXPECT_EQ(b.gradient_steps(), a.gradient_steps());
-  EXPECT_EQ(b.buffer().size(), 50);
-  const Observation x{0.4, 0.5, 0.45, 0.3};
-  EXPECT_EQ(b.act(x, false), a.act(x, false));  // the networks came from the file
-  fs::remove(p);
+  auto from_checkpoint = make_agent(context(agent, 4));
+  from_checkpoint->load_checkpoint(data + "pirl_v0.ckpt");
+  auto from_policy = make_agent(context(agent, 9));
+  from_policy->load_policy(data + "pirl_v0_policy.pt");
+  auto fresh = make_agent(context(agent, 4));
+  int moved = 0;
+  Rng rng(5);
+  for (int k = 0; k < 20; ++k) {
+    const Observation x{rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1),
+                        rng.uniform(0, 0.8)};
+    // The networks came from the file: the policy the run saved with them, bit for bit.
+    EXPECT_EQ(from_checkpoint->act(x, false), from_policy->act(x, false)) << k;
+    moved += from_checkpoint->act(x, false) != fresh->act(x, false);
+  }
+  EXPECT_GT(moved, 10);  // and they are not the initial networks (the run trained 2000 steps)
+  // The counters and the buffer: 3000 env steps of the run, so learning continues at once.
+  EXPECT_FALSE(std::isnan(from_checkpoint->update().critic_loss));
+  EXPECT_TRUE(std::isnan(fresh->update().critic_loss));
 }
 
 // ---- the guided agent's mechanisms over every base ---------------------------------------
