@@ -39,6 +39,19 @@ SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps) {
   return {torch::tanh(z), log_prob};
 }
 
+torch::Tensor squashed_mean(const torch::Tensor& out) { return torch::tanh(out.narrow(1, 0, 1)); }
+
+Temperature::Temperature(double initial_alpha, double lr, double beta1)
+    : log_alpha_(torch::full({1}, std::log(initial_alpha), torch::kFloat32).requires_grad_(true)),
+      opt_(adam({log_alpha_}, lr, beta1)) {}
+
+void Temperature::step(const torch::Tensor& log_prob, double target_entropy) {
+  const auto loss = -(log_alpha_.exp() * (log_prob.detach() + target_entropy)).mean();
+  opt_->zero_grad();
+  loss.backward();
+  opt_->step();
+}
+
 void polyak(torch::nn::Module& target, torch::nn::Module& online, double tau) {
   torch::NoGradGuard no_grad;
   auto t = target.parameters(), o = online.parameters();

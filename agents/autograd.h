@@ -1,5 +1,6 @@
-// LibTorch pieces the autograd learners share (SAC, CrossQ): batches as tensors, the control
-// map under autograd, the squashed Gaussian policy, Polyak averaging, and module archives.
+// LibTorch pieces the autograd learners share (TD3, SAC, CrossQ): batches as tensors, the
+// control map under autograd, the squashed Gaussian policy and its temperature, Polyak
+// averaging, and module archives.
 #pragma once
 
 #include <torch/torch.h>
@@ -30,6 +31,28 @@ struct SquashedSample {
 SquashedSample squashed_gaussian(const torch::Tensor& out, Rng& rng);
 // The same with the noise given: eps[i] ~ N(0, 1) for row i.
 SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps);
+
+// The squashed Gaussian's deterministic action tanh(mean), n x 1.
+torch::Tensor squashed_mean(const torch::Tensor& out);
+
+// The automatic temperature of a squashed Gaussian actor (Haarnoja et al. 2018, section 5;
+// SAC's autograd path and CrossQ): log alpha, learnt by Adam. In costs, it minimises
+// E[ -alpha (log pi(a|x) + H) ] over a batch's log pi, H the target entropy.
+class Temperature {
+ public:
+  Temperature(double initial_alpha, double lr, double beta1 = 0.9);
+  torch::Tensor alpha() const { return log_alpha_.detach().exp(); }
+  // One Adam step on a batch's log pi (n x 1; no gradient flows into it).
+  void step(const torch::Tensor& log_prob, double target_entropy);
+  torch::optim::Optimizer* optimizer() const { return opt_.get(); }
+  // log alpha in a checkpoint archive (its optimiser goes with the others, as "alpha_opt").
+  void save(torch::serialize::OutputArchive& ar) const { ar.write("log_alpha", log_alpha_); }
+  void load(torch::serialize::InputArchive& ar) { ar.read("log_alpha", log_alpha_); }
+
+ private:
+  torch::Tensor log_alpha_;
+  std::unique_ptr<torch::optim::Adam> opt_;
+};
 
 // target <- (1 - tau) target + tau online, parameter by parameter.
 void polyak(torch::nn::Module& target, torch::nn::Module& online, double tau);

@@ -11,17 +11,17 @@ namespace valverl {
 
 CrossQAgent::CrossQAgent(const CrossQConfig& c, const AgentContext& ctx,
                          std::shared_ptr<ControlMap> map, TargetMix mix)
-    : OffPolicyAgent(c, ctx, 0xc7055, std::move(map), std::move(mix)), c_(c) {
+    : OffPolicyAgent(c, ctx, 0xc7055, std::move(map), std::move(mix)),
+      c_(c),
+      temperature_(c.initial_alpha, c.alpha_lr, c.adam_beta1) {
   torch::manual_seed(ctx.seed);
   actor_ = make_side_network(c, ctx, true, obs_, 2);  // mean and log std of z
   q1_ = make_side_network(c, ctx, false, obs_ + 1, 1);
   q2_ = make_side_network(c, ctx, false, obs_ + 1, 1);
-  log_alpha_ = torch::full({1}, std::log(c.initial_alpha), torch::kFloat32).requires_grad_(true);
   std::vector<torch::Tensor> critic_params = q1_->parameters();
   for (const auto& p : q2_->parameters()) critic_params.push_back(p);
   actor_opt_ = adam(actor_->parameters(), c.actor_lr, c.adam_beta1);
   critic_opt_ = adam(critic_params, c.critic_lr, c.adam_beta1);
-  alpha_opt_ = adam({log_alpha_}, c.alpha_lr, c.adam_beta1);
 }
 
 torch::Tensor CrossQAgent::max_q(const torch::Tensor& x, const torch::Tensor& u, bool training) {
@@ -42,15 +42,14 @@ float CrossQAgent::action(const Observation& x, const float* xf, bool explore) {
   torch::NoGradGuard no_grad;
   actor_->eval();
   const auto out = actor_->forward(rows(xf, 1, obs_));
-  const float a =
-      explore ? squashed_gaussian(out, rng_).a.item<float>() : torch::tanh(out[0][0]).item<float>();
+  const float a = (explore ? squashed_gaussian(out, rng_).a : squashed_mean(out)).item<float>();
   return filtered(x, xf, a);
 }
 
 StepLosses CrossQAgent::train_step(const BatchView& b) {
   const int n = b.n;
   const auto x = rows(b.x, n, obs_), u = rows(b.u, n, 1), next_x = rows(b.next_x, n, obs_);
-  const auto alpha = log_alpha_.detach().exp();
+  const auto alpha = temperature_.alpha();
   StepLosses l;
 
   // Critics: one joint pass over (x, u) and (x', u'), a' ~ pi(.|x').
@@ -94,13 +93,7 @@ StepLosses CrossQAgent::train_step(const BatchView& b) {
     actor_loss.backward();
     actor_opt_->step();
     l.actor = actor_loss.item<double>();
-    if (c_.autotune) {
-      const auto alpha_loss =
-          -(log_alpha_.exp() * (pi.log_prob.detach() + c_.target_entropy)).mean();
-      alpha_opt_->zero_grad();
-      alpha_loss.backward();
-      alpha_opt_->step();
-    }
+    if (c_.autotune) temperature_.step(pi.log_prob, c_.target_entropy);
   }
   return l;
 }
@@ -114,11 +107,11 @@ void CrossQAgent::q_value(const float* x, const float* u, int n, float* q) {
 // ---- plumbing ----------------------------------------------------------------------------
 
 void CrossQAgent::save_state(std::ostream& o) const {
-  save_archive(o, modules(), optimizers(), [&](auto& ar) { ar.write("log_alpha", log_alpha_); });
+  save_archive(o, modules(), optimizers(), [&](auto& ar) { temperature_.save(ar); });
 }
 void CrossQAgent::load_state(std::istream& i, const std::string& path) {
   load_archive(i, path, "CrossQ", modules(), optimizers(),
-               [&](auto& ar) { ar.read("log_alpha", log_alpha_); });
+               [&](auto& ar) { temperature_.load(ar); });
 }
 void CrossQAgent::save_policy(const std::string& path) const { torch::save(actor_, path); }
 void CrossQAgent::load_policy(const std::string& path) {

@@ -77,13 +77,13 @@ class CrossQAgent : public OffPolicyAgent {
   NamedOptimizers optimizers() const {
     return {{"actor_opt", actor_opt_.get()},
             {"critic_opt", critic_opt_.get()},
-            {"alpha_opt", alpha_opt_.get()}};
+            {"alpha_opt", temperature_.optimizer()}};
   }
 
   CrossQConfig c_;
   std::shared_ptr<Network> actor_, q1_, q2_;
-  torch::Tensor log_alpha_;
-  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_, alpha_opt_;
+  Temperature temperature_;
+  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
 };
 
 }  // namespace valverl

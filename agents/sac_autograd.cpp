@@ -13,18 +13,17 @@ namespace {
 
 class AutogradSacNets : public SacNets {
  public:
-  AutogradSacNets(SacModules m, const SacNetsOptions& o) : m_(std::move(m)), obs_(o.obs_size) {
+  AutogradSacNets(SacModules m, const SacNetsOptions& o)
+      : m_(std::move(m)), obs_(o.obs_size), temperature_(o.initial_alpha, o.alpha_lr) {
     // The targets start as copies.
     valverl::polyak(*m_.q1_target, *m_.q1, 1.0);
     valverl::polyak(*m_.q2_target, *m_.q2, 1.0);
     for (auto* t : {m_.q1_target.get(), m_.q2_target.get()})
       for (auto& p : t->parameters()) p.set_requires_grad(false);
-    log_alpha_ = torch::full({1}, std::log(o.initial_alpha), torch::kFloat32).requires_grad_(true);
     std::vector<torch::Tensor> critic_params = m_.q1->parameters();
     for (const auto& p : m_.q2->parameters()) critic_params.push_back(p);
     actor_opt_ = adam(m_.actor->parameters(), o.actor_lr);
     critic_opt_ = adam(critic_params, o.critic_lr);
-    alpha_opt_ = adam({log_alpha_}, o.alpha_lr);
   }
 
   void sample(const float* x, int n, const float* eps, float* a, float* log_prob) override {
@@ -36,7 +35,7 @@ class AutogradSacNets : public SacNets {
 
   void mean_action(const float* x, int n, float* a) override {
     torch::NoGradGuard no_grad;
-    copy_out(torch::tanh(m_.actor->forward(rows(x, n, obs_)).narrow(1, 0, 1)), a);
+    copy_out(squashed_mean(m_.actor->forward(rows(x, n, obs_))), a);
   }
 
   void target_q_max(const float* x, const float* u, int n, float* q) override {
@@ -70,13 +69,10 @@ class AutogradSacNets : public SacNets {
     return loss.item<double>();
   }
 
-  float alpha() const override { return log_alpha_.detach().exp().item<float>(); }
+  float alpha() const override { return temperature_.alpha().item<float>(); }
 
   void temperature_step(const float* log_prob, int n, double target_entropy) override {
-    const auto loss = -(log_alpha_.exp() * (rows(log_prob, n, 1) + target_entropy)).mean();
-    alpha_opt_->zero_grad();
-    loss.backward();
-    alpha_opt_->step();
+    temperature_.step(rows(log_prob, n, 1), target_entropy);
   }
 
   void polyak(double tau) override {
@@ -86,12 +82,11 @@ class AutogradSacNets : public SacNets {
 
   // One LibTorch archive of the networks, the optimisers and log alpha.
   void save(std::ostream& o) const override {
-    save_archive(o, named_modules(), optimizers(),
-                 [&](auto& ar) { ar.write("log_alpha", log_alpha_); });
+    save_archive(o, named_modules(), optimizers(), [&](auto& ar) { temperature_.save(ar); });
   }
   void load(std::istream& i, const std::string& path) override {
     load_archive(i, path, "SAC", named_modules(), optimizers(),
-                 [&](auto& ar) { ar.read("log_alpha", log_alpha_); });
+                 [&](auto& ar) { temperature_.load(ar); });
   }
   void save_policy(const std::string& path) const override { torch::save(m_.actor, path); }
   void load_policy(const std::string& path) override { load_module(m_.actor, path, "SAC policy"); }
@@ -117,13 +112,13 @@ class AutogradSacNets : public SacNets {
   NamedOptimizers optimizers() const {
     return {{"actor_opt", actor_opt_.get()},
             {"critic_opt", critic_opt_.get()},
-            {"alpha_opt", alpha_opt_.get()}};
+            {"alpha_opt", temperature_.optimizer()}};
   }
 
   SacModules m_;
   int obs_;
-  torch::Tensor log_alpha_;
-  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_, alpha_opt_;
+  Temperature temperature_;
+  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
 };
 
 }  // namespace
