@@ -7,7 +7,7 @@ file(GLOB VALVERL_AGENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 # The training kernels call sgemm_ of the system's libblas.so.3 (OpenBLAS after setup.sh).
 find_library(VALVERL_BLAS_LIBRARY NAMES blas REQUIRED)
 valverl_layer(agents HEADERS agents SOURCES ${VALVERL_AGENT_SOURCES} ${VALVERL_GUIDE_SOURCES}
-  LAYERS core LIBRARIES ${TORCH_LIBRARIES} ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
+  LAYERS core firmware_logic LIBRARIES ${TORCH_LIBRARIES} ${VALVERL_BLAS_LIBRARY} ${CMAKE_DL_LIBS})
 target_precompile_headers(valverl_agents PRIVATE <torch/torch.h>)
 set_source_files_properties(${VALVERL_GUIDE_SOURCES} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 # The kernels' element-wise loops (Polyak, copies) need the vectoriser.

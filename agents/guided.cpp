@@ -7,7 +7,9 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <sstream>
 
+#include "agents/assurance.h"
 #include "agents/serialize.h"
 #include "agents/td3.h"
 
@@ -68,6 +70,7 @@ namespace {
 constexpr uint64_t kStateMagic = 0x4554415453444755ull;  // "UGDSTATE"
 constexpr uint32_t kStateVersion = 1;
 constexpr std::streamoff kStateBytes = 2 * sizeof(double) + sizeof(uint32_t) + sizeof(uint64_t);
+constexpr uint64_t kAssuranceMagic = 0x5255534153534152ull;  // "RASSASUR"
 
 void put_acting_state(std::ostream& o, const GuidedActingState& s) {
   put(o, s.beta);
@@ -120,6 +123,7 @@ struct Safety {
   int64_t critic_warmup = 0;  // Silver et al. 2018: critic-only steps before the actor's
   TrustRegion trust_region;
   bool q_filter = false;
+  AssuranceConfig assurance;
 
   template <class V>
   void visit(V& v) {
@@ -131,6 +135,10 @@ struct Safety {
       "S(U) opens only while evaluations stay at most ratio x the guide's MSE (step 0: off)");
     v("q_filter", q_filter,
       "act as the guide wherever the critics expect no lower cost-to-go from the perturbation");
+    v("assurance", assurance,
+      "runtime assurance (Simplex with a conservative cost budget; agents/assurance.h): an ARX "
+      "identified from the run's first episodes predicts the guide's cost, and the guide takes "
+      "over for the rest of any episode whose cost leaves (1 + alpha) of it");
   }
   void validate(const YamlReader& r, const BetaSchedule& beta) const {
     const TrustRegion& t = trust_region;
@@ -220,18 +228,29 @@ struct PiRlConfig {
 class GuidedAgent : public Agent {
  public:
   GuidedAgent(std::unique_ptr<OffPolicyAgent> base, std::shared_ptr<GuidedMap> map,
-              YAML::Node resolved, const Safety& safety)
+              YAML::Node resolved, const Safety& safety,
+              std::unique_ptr<RuntimeAssurance> assurance)
       : base_(std::move(base)),
         map_(std::move(map)),
         resolved_(std::move(resolved)),
         safety_(safety),
-        open_(trust().enabled() ? trust().initial : 0.0) {
+        open_(trust().enabled() ? trust().initial : 0.0),
+        assurance_(std::move(assurance)) {
     base_->set_critic_warmup(safety.critic_warmup);
     if (safety.q_filter) base_->set_action_filter(q_filter(*base_, *map_));
     if (trust().enabled()) map_->hold_beta(1.0 - open_);
   }
-  double act(const Observation& x, bool explore) override { return base_->act(x, explore); }
-  void observe(const Transition& t) override { base_->observe(t); }
+  double act(const Observation& x, bool explore) override {
+    if (!assurance_) return base_->act(x, explore);
+    const auto learner = [&] { return base_->act(x, explore); };
+    const auto guide = [&] { return map_->to_control(x, 0.0); };
+    return explore ? assurance_->act_training(x, learner, guide)
+                   : assurance_->act_greedy(x, learner, guide);
+  }
+  void observe(const Transition& t) override {
+    base_->observe(t);
+    if (assurance_) assurance_->observe(t);
+  }
   UpdateStats update() override { return base_->update(); }
   void on_evaluation(const EvalSummary& e) override {
     base_->on_evaluation(e);
@@ -240,12 +259,25 @@ class GuidedAgent : public Agent {
     map_->hold_beta(1.0 - open_);
   }
   // The acting state rides after the base learner's record.
+  // With runtime assurance its record sits between the two: its payload, its size, a magic.
   void save_checkpoint(const std::string& p) const override {
     base_->save_checkpoint(p);
+    if (assurance_) {
+      std::ostringstream record;
+      assurance_->save(record);
+      const std::string bytes = record.str();
+      std::ofstream o(p, std::ios::binary | std::ios::app);
+      o.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+      put(o, static_cast<uint64_t>(bytes.size()));
+      put(o, kAssuranceMagic);
+      o.close();
+      if (!o) throw ConfigError(p + ": the runtime-assurance record cannot be written");
+    }
     write_acting_state(p, {map_->beta(), open_}, std::ios::app);
   }
   void load_checkpoint(const std::string& p) override {
     base_->load_checkpoint(p);  // restores a scheduled beta from the env steps
+    if (assurance_) load_assurance(p);
     const auto s = get_acting_state(p);
     if (!s) {
       if (!trust().enabled()) return;  // checkpoints from before the record: nothing to restore
@@ -260,13 +292,36 @@ class GuidedAgent : public Agent {
   // The base learner's policy file, and beside it the acting state: without it a reloaded PAG
   // policy would act as the guide alone (beta back at its start). A Q-filtered policy acts on
   // its critics too, so it carries them (`POLICY.critics`, the base's networks).
+  // With runtime assurance the decision module's parameters too (`POLICY.assurance`): the
+  // module is part of the deployed controller.
   void save_policy(const std::string& p) const override {
     base_->save_policy(p);
     write_acting_state(acting_state_path(p), {map_->beta(), open_}, std::ios::trunc);
     if (safety_.q_filter) base_->save_state_file(p + ".critics");
+    if (assurance_) {
+      const std::string path = p + ".assurance";
+      if (assurance_->assured()) {
+        RuntimeAssurance::write_params(path, assurance_->params());
+      } else {
+        std::ofstream o(path);
+        o << "calibrated: false  # saved before the calibration ended: the policy acts as the "
+             "guide\n";
+        if (!o) throw ConfigError(path + ": cannot be written");
+      }
+    }
   }
   void load_policy(const std::string& p) override {
     base_->load_policy(p);
+    if (assurance_) {
+      const std::string path = p + ".assurance";
+      if (!fs::exists(path))
+        throw ConfigError(path + ": missing; a policy trained with agent.assurance acts with " +
+                          "its decision module, whose parameters are saved beside it (retrain, " +
+                          "or evaluate with agent.assurance.enabled: false for the actor alone)");
+      const YAML::Node n = load_yaml_file(path);
+      if (!(n["calibrated"] && !n["calibrated"].as<bool>(true)))
+        assurance_->set_params(RuntimeAssurance::read_params(path));
+    }
     if (safety_.q_filter) {
       const std::string critics = p + ".critics";
       if (!fs::exists(critics))
@@ -300,11 +355,30 @@ class GuidedAgent : public Agent {
 
  private:
   const TrustRegion& trust() const { return safety_.trust_region; }
+  void load_assurance(const std::string& p) {
+    std::ifstream i(p, std::ios::binary);
+    if (!i) throw ConfigError(p + ": cannot be read");
+    i.seekg(0, std::ios::end);
+    const std::streamoff end = i.tellg();
+    const std::streamoff tail = kStateBytes + 2 * static_cast<std::streamoff>(sizeof(uint64_t));
+    uint64_t size = 0, magic = 0;
+    if (end >= tail) {
+      i.seekg(end - tail);
+      get(i, size);
+      get(i, magic);
+    }
+    if (!i || magic != kAssuranceMagic || static_cast<std::streamoff>(size) > end - tail)
+      throw ConfigError(p + ": no runtime-assurance record before its end: the checkpoint was " +
+                        "written without agent.assurance (resume with the run's own config)");
+    i.seekg(end - tail - static_cast<std::streamoff>(size));
+    assurance_->load(i, p);
+  }
   std::unique_ptr<OffPolicyAgent> base_;
   std::shared_ptr<GuidedMap> map_;
   YAML::Node resolved_;
   Safety safety_;
   double open_;  // the trust region's open fraction of S(U)
+  std::unique_ptr<RuntimeAssurance> assurance_;
 };
 
 TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
@@ -330,7 +404,22 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
     resolved = base->resolved_config();
     for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
   }
-  return std::make_unique<GuidedAgent>(std::move(base), map, resolved, c.safety);
+  std::unique_ptr<RuntimeAssurance> assurance;
+  if (c.safety.assurance.enabled) {
+    // The decision module simulates the guide's PI on the identified ARX: it needs its gains.
+    const auto* pi = dynamic_cast<const PiGuide*>(guide.get());
+    if (!pi)
+      throw ConfigError(ctx.file + ": key '" + ctx.key + ".assurance.enabled': runtime " +
+                        "assurance simulates a PI guide (guide type 'pi'), not " +
+                        guide->describe());
+    const std::string who = ctx.file + ": " + ctx.key + ".assurance";
+    assurance = std::make_unique<RuntimeAssurance>(
+        c.safety.assurance,
+        AssuredGuide{pi->gains(), ctx.spec.control, PiLayout::from(ctx.spec, who)},
+        map->search_half_width(), ctx.seed);
+  }
+  return std::make_unique<GuidedAgent>(std::move(base), map, resolved, c.safety,
+                                       std::move(assurance));
 }
 
 }  // namespace

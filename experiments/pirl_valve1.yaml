@@ -1,15 +1,19 @@
-# PI-RL, the shipped configuration, on valve 1: the paper's PI-RL plus issue 12's safety mechanisms,
-# within 1.2x its PI at every evaluation (every 5 episodes) of 15 runs of 2500 episodes
-# (valves 1-3 x seeds 0-4), within issue 12's episode-100 targets, and tracking as well as the
-# paper's PI-RL at the end (README, "A safe PI-RL"). The paper's own: pirl_paper_valve1.yaml.
+# PI-RL, the shipped configuration, on valve 1: the paper's PI-RL with runtime assurance
+# (docs/safety.md, "Runtime assurance"). The run identifies an ARX from its first 10 episodes
+# and calibrates it on the next 20, acting as the PI; then a decision module beside the learner
+# gives a tick to the PI whenever the learner's control, with the recovery the model predicts
+# for it, would take the episode's cost past (1 + alpha) the PI's predicted cost plus a slack,
+# in training and in evaluation. alpha = 0.1 comes from the 1.2x target, not from tuning.
+# The paper's own: pirl_paper_valve1.yaml.
 #   valverl train experiments/pirl_valve1.yaml --seeds 0-4 --jobs 2 --out runs/pirl
 base: pirl_paper_valve1.yaml  # the paper's PI-RL; the keys below are what this one changes
 name: pirl_valve1
 agent:
-  critic_warmup: 2000      # 20 episodes of critic-only steps, acting as the PI plus noise
-  q_filter: true           # act as the PI wherever the critics expect no gain from the perturbation
-  trust_region:            # S(U) opens x2 after an evaluation below the PI, closes x1/4 after one above
-    growth: 2
-    shrink: 0.25
-    initial: 0.05
-    floor: 0.05            # never shut: every evaluation keeps testing the actor
+  critic_warmup: 2000      # 20 episodes of critic-only steps before the actor's first
+  assurance:
+    enabled: true
+    alpha: 0.1             # the budget: (1 + alpha) x the PI's predicted cost
+    slack: 0.05            # plus 5 % of a PI episode's cost
+    identify_episodes: 10  # acting as the PI: the ARX's data
+    calibration_episodes: 20  # guide alone: kappa, the model's lower calibration quantile
+    excess_factor: 2       # the ARX's predicted recovery excess, doubled: it has no dry friction

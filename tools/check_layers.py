@@ -17,7 +17,7 @@ LINKS = {
     "core": [],
     "firmware_logic": [],
     "envs": ["core"],
-    "agents": ["core"],
+    "agents": ["core", "firmware_logic"],
     "hardware": ["envs", "firmware_logic"],
     "study": ["envs", "agents"],
     "export": ["envs", "agents", "firmware_logic"],

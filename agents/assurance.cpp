@@ -1,0 +1,360 @@
+#include "agents/assurance.h"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <istream>
+#include <ostream>
+#include <stdexcept>
+
+#include "agents/serialize.h"
+
+namespace valverl {
+
+void ArxAccumulator::add(double next_angle, double angle, double u, double previous_u) {
+  const double row[4] = {angle, u, previous_u, 1.0};
+  for (int i = 0; i < 4; ++i) {
+    for (int j = 0; j < 4; ++j) xtx_[i][j] += row[i] * row[j];
+    xty_[i] += row[i] * next_angle;
+  }
+  ++n_;
+}
+
+bool ArxAccumulator::solve(double out[4]) const {
+  // Gaussian elimination with partial pivoting on the 4 x 4 normal equations.
+  double m[4][5];
+  for (int i = 0; i < 4; ++i) {
+    for (int j = 0; j < 4; ++j) m[i][j] = xtx_[i][j];
+    m[i][4] = xty_[i];
+  }
+  for (int col = 0; col < 4; ++col) {
+    int pivot = col;
+    for (int i = col + 1; i < 4; ++i)
+      if (std::abs(m[i][col]) > std::abs(m[pivot][col])) pivot = i;
+    if (!(std::abs(m[pivot][col]) > 1e-12 * std::max(1.0, std::abs(xtx_[col][col])))) return false;
+    for (int j = 0; j < 5; ++j) std::swap(m[col][j], m[pivot][j]);
+    for (int i = col + 1; i < 4; ++i) {
+      const double f = m[i][col] / m[col][col];
+      for (int j = col; j < 5; ++j) m[i][j] -= f * m[col][j];
+    }
+  }
+  for (int i = 3; i >= 0; --i) {
+    double s = m[i][4];
+    for (int j = i + 1; j < 4; ++j) s -= m[i][j] * out[j];
+    out[i] = s / m[i][i];
+  }
+  return std::isfinite(out[0]) && std::isfinite(out[1]) && std::isfinite(out[2]) &&
+         std::isfinite(out[3]);
+}
+
+void ArxAccumulator::save(std::ostream& o) const {
+  for (const auto& row : xtx_)
+    for (double v : row) put(o, v);
+  for (double v : xty_) put(o, v);
+  put(o, n_);
+}
+
+void ArxAccumulator::load(std::istream& i) {
+  for (auto& row : xtx_)
+    for (double& v : row) get(i, v);
+  for (double& v : xty_) get(i, v);
+  get(i, n_);
+}
+
+RuntimeAssurance::RuntimeAssurance(const AssuranceConfig& c, const AssuredGuide& g,
+                                   double half_width, uint64_t seed)
+    : c_(c), g_(g), h_(half_width), rng_(Rng(seed).split(0x41535552ull /* "ASUR" */)) {}
+
+double RuntimeAssurance::step_monitor(fw::SafetyMonitor& m, const Observation& x,
+                                      const std::function<double()>& learner,
+                                      const std::function<double()>& guide) {
+  const PiLayout& at = g_.layout;
+  m.observe(static_cast<float>(x[at.reference]), static_cast<float>(x[at.previous_angle]),
+            static_cast<float>(x[at.angle]), static_cast<float>(x[at.previous_control]));
+  double u = 0;
+  if (!m.switched()) {
+    u = g_.range.clamp(learner());
+    if (!m.accept(static_cast<float>(u))) u = g_.range.clamp(guide());
+  } else {
+    u = g_.range.clamp(guide());
+  }
+  m.applied(static_cast<float>(u));
+  return u;
+}
+
+double RuntimeAssurance::act_training(const Observation& x, const std::function<double()>& learner,
+                                      const std::function<double()>& guide) {
+  if (episode_ < c_.identify_episodes)
+    return g_.range.clamp(guide() + c_.identify_noise * h_ * rng_.normal());
+  if (!assured_) {  // calibrating: the module predicts, the guide acts
+    const auto never = [&]() -> double { return guide(); };
+    return step_monitor(train_, x, never, guide);
+  }
+  return step_monitor(train_, x, learner, guide);
+}
+
+double RuntimeAssurance::act_greedy(const Observation& x, const std::function<double()>& learner,
+                                    const std::function<double()>& guide) {
+  if (!assured_) return guide();
+  return step_monitor(greedy_, x, learner, guide);
+}
+
+void RuntimeAssurance::observe(const Transition& t) {
+  const PiLayout& at = g_.layout;
+  if (episode_ < c_.identify_episodes)
+    arx_.add(t.next_x[at.angle], t.x[at.angle], t.u, t.x[at.previous_control]);
+  if (!(t.terminated || t.truncated)) return;
+  const bool identifying = episode_ < c_.identify_episodes;
+  if (!identifying) train_.close(static_cast<float>(t.next_x[at.angle]));
+  ++episode_;
+  if (identifying) {
+    if (episode_ == c_.identify_episodes) end_identification();
+    return;
+  }
+  const fw::MonitorSums& s = train_.sums();
+  last_sums_ = s;
+  if (!assured_) {
+    ratio_abs_.push_back(s.guide_abs > 0 ? s.cost_abs / s.guide_abs : INFINITY);
+    ratio_sq_.push_back(s.guide_sq > 0 ? s.cost_sq / s.guide_sq : INFINITY);
+    cost_abs_.push_back(s.cost_abs);
+    cost_sq_.push_back(s.cost_sq);
+    if (episode_ == c_.identify_episodes + c_.calibration_episodes) end_calibration();
+    return;
+  }
+  ++assured_episodes_;
+  if (s.switch_tick != 0xFFFF) ++switched_episodes_;
+  total_cost_abs_ += s.cost_abs;
+  total_cost_sq_ += s.cost_sq;
+  // An episode the guide acted throughout cost exactly the guide's: its budget is then known,
+  // (1 + alpha) times that cost (Garcelon et al.: playing the baseline earns alpha of its own
+  // cost), not the model's conservative estimate, below it by design.
+  const bool guide_only = s.accepted == 0;
+  total_budget_abs_ +=
+      (1.0 + c_.alpha) * (guide_only ? s.cost_abs : params_.kappa_abs * s.guide_abs);
+  total_budget_sq_ += (1.0 + c_.alpha) * (guide_only ? s.cost_sq : params_.kappa_sq * s.guide_sq);
+  if (c_.cumulative)
+    train_.set_credit(static_cast<float>(total_budget_abs_ - total_cost_abs_),
+                      static_cast<float>(total_budget_sq_ - total_cost_sq_));
+}
+
+void RuntimeAssurance::end_identification() {
+  if (!arx_.solve(model_))
+    throw std::runtime_error(fmt::format(
+        "runtime assurance: the ARX fit on the {} transitions of the first {} episodes is "
+        "singular (no excitation): raise agent.assurance.identify_episodes or identify_noise",
+        arx_.rows(), c_.identify_episodes));
+  if (!(std::abs(model_[0]) < 1.0))
+    throw std::runtime_error(fmt::format(
+        "runtime assurance: the ARX identified on the first {} episodes is unstable (a = {:.4f}, "
+        "|a| must be below 1): its predictions of the guide's cost would mean nothing; raise "
+        "agent.assurance.identify_episodes",
+        c_.identify_episodes, model_[0]));
+  fw::MonitorParams p;
+  p.a = static_cast<float>(model_[0]);
+  p.b1 = static_cast<float>(model_[1]);
+  p.b2 = static_cast<float>(model_[2]);
+  p.c = static_cast<float>(model_[3]);
+  p.r0 = static_cast<float>(g_.gains.r0);
+  p.r1 = static_cast<float>(g_.gains.r1);
+  p.u_min = static_cast<float>(g_.range.min);
+  p.u_max = static_cast<float>(g_.range.max);
+  p.alpha = static_cast<float>(c_.alpha);
+  p.kappa_abs = p.kappa_sq = 1.0f;  // predicting only, until calibrated
+  p.excess_factor = static_cast<float>(c_.excess_factor);
+  p.horizon = static_cast<uint8_t>(c_.horizon);
+  p.latch = c_.latch ? 1 : 0;
+  params_ = p;
+  train_.configure(p);
+}
+
+namespace {
+double lower_quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  const auto k = static_cast<size_t>(std::floor(q * static_cast<double>(v.size() - 1)));
+  return v[k];
+}
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+}  // namespace
+
+void RuntimeAssurance::end_calibration() {
+  fw::MonitorParams p = params_;
+  const double ka = c_.kappa > 0 ? c_.kappa : lower_quantile(ratio_abs_, c_.kappa_quantile);
+  const double ks = c_.kappa > 0 ? c_.kappa : lower_quantile(ratio_sq_, c_.kappa_quantile);
+  if (!(std::isfinite(ka) && ka > 0 && std::isfinite(ks) && ks > 0))
+    throw std::runtime_error(fmt::format(
+        "runtime assurance: the calibration episodes give kappa = {} (cost) and {} (squared "
+        "error), which must be finite and positive: the identified ARX predicts no guide cost",
+        ka, ks));
+  p.kappa_abs = static_cast<float>(ka);
+  p.kappa_sq = static_cast<float>(ks);
+  p.slack_abs = static_cast<float>(c_.slack * mean(cost_abs_));
+  p.slack_sq = static_cast<float>(c_.slack * mean(cost_sq_));
+  set_params(p);
+}
+
+void RuntimeAssurance::set_params(const fw::MonitorParams& p) {
+  params_ = p;
+  train_.configure(p);
+  greedy_.configure(p);
+  train_.set_credit(0, 0);
+  greedy_.set_credit(0, 0);
+  assured_ = true;
+}
+
+namespace {
+constexpr uint32_t kRecordVersion = 1;
+void put_vec(std::ostream& o, const std::vector<double>& v) {
+  put(o, static_cast<uint64_t>(v.size()));
+  for (double x : v) put(o, x);
+}
+void get_vec(std::istream& i, std::vector<double>& v) {
+  uint64_t n = 0;
+  get(i, n);
+  if (!i || n > (1u << 24)) {
+    i.setstate(std::ios::failbit);
+    return;
+  }
+  v.resize(n);
+  for (double& x : v) get(i, x);
+}
+}  // namespace
+
+void RuntimeAssurance::save(std::ostream& o) const {
+  put(o, kRecordVersion);
+  put(o, episode_);
+  arx_.save(o);
+  for (double v : model_) put(o, v);
+  put_vec(o, ratio_abs_);
+  put_vec(o, ratio_sq_);
+  put_vec(o, cost_abs_);
+  put_vec(o, cost_sq_);
+  put(o, static_cast<uint8_t>(assured_));
+  put(o, params_);
+  put(o, total_cost_abs_);
+  put(o, total_cost_sq_);
+  put(o, total_budget_abs_);
+  put(o, total_budget_sq_);
+  put(o, assured_episodes_);
+  put(o, switched_episodes_);
+  put(o, rng_.state());
+}
+
+void RuntimeAssurance::load(std::istream& i, const std::string& path) {
+  uint32_t version = 0;
+  get(i, version);
+  if (i && version != kRecordVersion)
+    throw ConfigError(
+        fmt::format("{}: runtime-assurance record of version {}, this valverl reads "
+                    "version {}",
+                    path, version, kRecordVersion));
+  get(i, episode_);
+  arx_.load(i);
+  for (double& v : model_) get(i, v);
+  get_vec(i, ratio_abs_);
+  get_vec(i, ratio_sq_);
+  get_vec(i, cost_abs_);
+  get_vec(i, cost_sq_);
+  uint8_t assured = 0;
+  get(i, assured);
+  fw::MonitorParams p;
+  get(i, p);
+  get(i, total_cost_abs_);
+  get(i, total_cost_sq_);
+  get(i, total_budget_abs_);
+  get(i, total_budget_sq_);
+  get(i, assured_episodes_);
+  get(i, switched_episodes_);
+  Rng::State st;
+  get(i, st);
+  if (!i) throw ConfigError(path + ": the runtime-assurance record cannot be read (damaged file)");
+  rng_.set_state(st);
+  params_ = p;
+  if (episode_ >= c_.identify_episodes) train_.configure(p);
+  if (assured) {
+    set_params(p);
+    if (c_.cumulative)
+      train_.set_credit(static_cast<float>(total_budget_abs_ - total_cost_abs_),
+                        static_cast<float>(total_budget_sq_ - total_cost_sq_));
+  }
+}
+
+void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorParams& p) {
+  YAML::Emitter e;
+  e.SetFloatPrecision(9);
+  e << YAML::BeginMap;
+  const std::pair<const char*, float> fields[] = {{"a", p.a},
+                                                  {"b1", p.b1},
+                                                  {"b2", p.b2},
+                                                  {"c", p.c},
+                                                  {"r0", p.r0},
+                                                  {"r1", p.r1},
+                                                  {"u_min", p.u_min},
+                                                  {"u_max", p.u_max},
+                                                  {"alpha", p.alpha},
+                                                  {"kappa_abs", p.kappa_abs},
+                                                  {"kappa_sq", p.kappa_sq},
+                                                  {"slack_abs", p.slack_abs},
+                                                  {"slack_sq", p.slack_sq},
+                                                  {"excess_factor", p.excess_factor},
+                                                  {"horizon", static_cast<float>(p.horizon)},
+                                                  {"latch", static_cast<float>(p.latch)}};
+  for (const auto& f : fields) e << YAML::Key << f.first << YAML::Value << f.second;
+  e << YAML::EndMap;
+  std::ofstream o(path);
+  o << e.c_str() << "\n";
+  o.close();
+  if (!o) throw ConfigError(path + ": cannot be written");
+}
+
+fw::MonitorParams RuntimeAssurance::read_params(const std::string& path) {
+  const YAML::Node n = load_yaml_file(path);
+  fw::MonitorParams p;
+  float horizon = 0, latch = 0;
+  const std::pair<const char*, float*> fields[] = {{"a", &p.a},
+                                                   {"b1", &p.b1},
+                                                   {"b2", &p.b2},
+                                                   {"c", &p.c},
+                                                   {"r0", &p.r0},
+                                                   {"r1", &p.r1},
+                                                   {"u_min", &p.u_min},
+                                                   {"u_max", &p.u_max},
+                                                   {"alpha", &p.alpha},
+                                                   {"kappa_abs", &p.kappa_abs},
+                                                   {"kappa_sq", &p.kappa_sq},
+                                                   {"slack_abs", &p.slack_abs},
+                                                   {"slack_sq", &p.slack_sq},
+                                                   {"excess_factor", &p.excess_factor},
+                                                   {"horizon", &horizon},
+                                                   {"latch", &latch}};
+  for (const auto& f : fields) {
+    const YAML::Node v = n[f.first];
+    double d = NAN;
+    try {
+      if (v) d = v.as<double>();
+    } catch (const YAML::Exception&) {
+    }
+    if (!std::isfinite(d))
+      throw ConfigError(
+          fmt::format("{}: key '{}' must be a finite number (the runtime-assurance "
+                      "parameters saved with the policy; retrain if the file is "
+                      "damaged)",
+                      path, f.first));
+    *f.second = static_cast<float>(d);
+  }
+  if (!(horizon >= 1 && horizon <= 200 && horizon == std::floor(horizon)))
+    throw ConfigError(fmt::format("{}: key 'horizon' must be an integer in [1, 200]", path));
+  p.horizon = static_cast<uint8_t>(horizon);
+  if (!(latch == 0 || latch == 1))
+    throw ConfigError(fmt::format("{}: key 'latch' must be 0 or 1", path));
+  p.latch = static_cast<uint8_t>(latch);
+  return p;
+}
+
+}  // namespace valverl

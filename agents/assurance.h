@@ -1,0 +1,166 @@
+// Runtime assurance for the guided agent: Simplex (Sha, IEEE Software 2001; Seto et al. 1998)
+// with a conservative cost budget as its envelope (Garcelon et al., AISTATS 2020). The run
+// identifies its own model of the plant, no copy of it:
+//
+//   episodes [0, K)        identify:  act as the guide plus Gaussian exploration; every
+//                          transition is a row of the ARX least squares (eq. 2, with offset)
+//   episodes [K, K + M)    calibrate: act as the guide exactly; the decision module predicts
+//                          the guide's cost on the ARX, and kappa is a lower quantile of
+//                          actual / predicted over these episodes (per cost)
+//   episodes K + M, ...    assured:   the decision module (firmware/logic/safety_monitor.h)
+//                          beside the learner every tick, in training and evaluation
+//
+// The guarantee (docs/safety.md, "Runtime assurance"): with the model's error inside kappa's
+// calibration and the guide's recovery after a switch costing at most what the slack leaves,
+// each episode costs at most (1 + alpha) its guide's plus the slack, and the cumulative
+// training cost after the calibration at most (1 + alpha) the guide's plus one slack, for both
+// the cost |e| and the squared error the evaluations' MSE sums.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "agents/guides/pi_guide.h"
+#include "core/agent.h"
+#include "core/config.h"
+#include "core/random.h"
+#include "firmware/logic/safety_monitor.h"
+
+namespace valverl {
+
+struct AssuranceConfig {
+  bool enabled = false;
+  double alpha = 0.1;
+  int64_t identify_episodes = 10;
+  int64_t calibration_episodes = 20;
+  double identify_noise = 0.0;
+  double kappa_quantile = 0.0;
+  double kappa = 0.0;
+  double slack = 0.05;
+  double excess_factor = 2.0;
+  int64_t horizon = 20;
+  bool latch = false;
+  bool cumulative = true;
+
+  template <class V>
+  void visit(V& v) {
+    v("enabled", enabled,
+      "runtime assurance: an identified ARX predicts the guide's cost and control goes to the "
+      "guide for the rest of an episode whose cost leaves (1 + alpha) of it");
+    v("alpha", alpha, "the budget's margin over the guide's cost (0.1: within 1.1x plus slack)",
+      Range{0.0, 10.0});
+    v("identify_episodes", identify_episodes,
+      "first episodes acting as the guide plus exploration; their transitions fit the ARX",
+      Range{1, 1e6});
+    v("calibration_episodes", calibration_episodes,
+      "next episodes acting as the guide exactly, calibrating kappa (actual / predicted cost)",
+      Range{1, 1e6});
+    v("identify_noise", identify_noise, "exploration std while identifying, in half-widths of S(U)",
+      Range{0.0, 1.0});
+    v("kappa_quantile", kappa_quantile,
+      "kappa: this quantile of the calibration episodes' actual / predicted guide cost (0: the "
+      "smallest; lower is more conservative)",
+      Range{0.0, 1.0});
+    v("kappa", kappa,
+      "a fixed kappa for both costs instead of the calibrated one (0: calibrate); above the "
+      "true ratio the bound no longer holds",
+      Range{0.0, 1e3});
+    v("slack", slack,
+      "absolute allowance per episode, as a fraction of the guide's mean calibration-episode "
+      "cost",
+      Range{0.0, 10.0});
+    v("excess_factor", excess_factor,
+      "factor on the model's predicted recovery excess of the learner's control (the ARX has "
+      "no dry friction: the real recovery is slower)",
+      Range{0.0, 100.0});
+    v("horizon", horizon, "ticks over which the recovery excess is predicted", Range{1, 200});
+    v("latch", latch,
+      "a rejected control hands the rest of the episode to the guide (false: only that tick's; "
+      "the learner proposes again at the next)");
+    v("cumulative", cumulative,
+      "also keep the training cost since the calibration within (1 + alpha) of the guide's plus "
+      "one slack (Garcelon et al.'s budget), not only each episode's");
+  }
+};
+
+// The guide's PI and U as the decision module simulates them (the guide must be a `pi`).
+struct AssuredGuide {
+  PiGains gains;
+  ControlRange range;
+  PiLayout layout;
+};
+
+// The least-squares ARX alpha_{t+1} = a alpha_t + b1 u_t + b2 u_{t-1} + c from transitions.
+class ArxAccumulator {
+ public:
+  void add(double next_angle, double angle, double u, double previous_u);
+  int64_t rows() const { return n_; }
+  // a, b1, b2, c; false if the normal equations are singular.
+  bool solve(double out[4]) const;
+  void save(std::ostream& o) const;
+  void load(std::istream& i);
+
+ private:
+  double xtx_[4][4] = {};
+  double xty_[4] = {};
+  int64_t n_ = 0;
+};
+
+class RuntimeAssurance {
+ public:
+  RuntimeAssurance(const AssuranceConfig& c, const AssuredGuide& g, double half_width,
+                   uint64_t seed);
+
+  // The training control for x: the guide plus noise (identifying), the guide (calibrating,
+  // or after a switch), or the learner's while the module allows it.
+  double act_training(const Observation& x, const std::function<double()>& learner,
+                      const std::function<double()>& guide);
+  // The evaluation control: the guide until calibrated, then the module beside the learner.
+  double act_greedy(const Observation& x, const std::function<double()>& learner,
+                    const std::function<double()>& guide);
+  // Every training transition (the ARX rows, the episode's end).
+  void observe(const Transition& t);
+
+  bool assured() const { return assured_; }
+  const fw::MonitorParams& params() const { return params_; }
+  // A loaded policy acts with its saved parameters.
+  void set_params(const fw::MonitorParams& p);
+  // Training episodes assured so far and those of them with a switch (for tests and docs).
+  int64_t assured_episodes() const { return assured_episodes_; }
+  int64_t switched_episodes() const { return switched_episodes_; }
+  const fw::MonitorSums& last_training_sums() const { return last_sums_; }
+
+  void save(std::ostream& o) const;
+  void load(std::istream& i, const std::string& path);
+
+  // The policy's companion file (POLICY.assurance, YAML): the module's parameters.
+  static void write_params(const std::string& path, const fw::MonitorParams& p);
+  static fw::MonitorParams read_params(const std::string& path);
+
+ private:
+  double step_monitor(fw::SafetyMonitor& m, const Observation& x,
+                      const std::function<double()>& learner, const std::function<double()>& guide);
+  void end_identification();
+  void end_calibration();
+
+  AssuranceConfig c_;
+  AssuredGuide g_;
+  double h_;
+  Rng rng_;
+  int64_t episode_ = 0;  // training episodes completed
+  ArxAccumulator arx_;
+  double model_[4] = {};
+  std::vector<double> ratio_abs_, ratio_sq_, cost_abs_, cost_sq_;  // calibration episodes
+  bool assured_ = false;
+  fw::MonitorParams params_;
+  fw::SafetyMonitor train_, greedy_;
+  fw::MonitorSums last_sums_;
+  double total_cost_abs_ = 0, total_cost_sq_ = 0;      // since the calibration
+  double total_budget_abs_ = 0, total_budget_sq_ = 0;  // (1 + alpha) kappa G, summed
+  int64_t assured_episodes_ = 0, switched_episodes_ = 0;
+};
+
+}  // namespace valverl

@@ -1,0 +1,232 @@
+// Runtime assurance (agents/assurance.h, firmware/logic/safety_monitor.h) on the real valve
+// simulator: the stated bound holds where its assumptions hold (a bad learner, judged by the
+// harness against the guide re-run on the same references, not by the module), and it fails
+// the documented way where they do not (a kappa above the model's true calibration).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+
+#include "agents/assurance.h"
+#include "agents/guides/pi_guide.h"
+#include "core/random.h"
+#include "envs/valve_env.h"
+#include "envs/valve_params.h"
+
+namespace valverl {
+namespace {
+
+struct EpisodeCost {
+  double abs = 0, sq = 0;
+};
+
+using Controller = std::function<double(const Observation&)>;
+
+EnvConfig valve_env(const std::string& valve) {
+  EnvConfig c;
+  c.valve = valve;
+  return c;
+}
+
+// One episode from reset(seed): the env's cost and the squared error the evaluations sum.
+EpisodeCost run_episode(const EnvConfig& cfg, uint64_t seed, const Controller& control,
+                        const std::function<void(const Transition&)>& observe = {}) {
+  auto env = make_env(cfg, "test");
+  Observation x = env->reset(seed);
+  EpisodeCost c;
+  for (;;) {
+    const StepResult r = env->step(control(x));
+    const double e = r.info.output - r.info.reference;
+    c.abs += r.cost;
+    c.sq += e * e;
+    if (observe) observe({x, r.info.control, r.cost, r.observation, r.terminated, r.truncated});
+    if (r.truncated || r.terminated) break;
+    x = r.observation;
+  }
+  return c;
+}
+
+struct Harness {
+  std::string valve = "valve1";
+  AssuranceConfig config;
+  ValveParams params = load_valve(valve);
+  PiGuide guide{PiGains{params.paper.r0, params.paper.r1}, params.control_range()};
+  double half_width = 0.5 * 0.5 * params.control_range().width();
+
+  // The guide's control through the same clamp as the guided map's a = 0.
+  double guide_u(const Observation& x) const { return guide.control(x); }
+};
+
+// A learner as bad as S(U) allows: the guide pushed to the far edge of its perturbation range,
+// the sign flipping at random every tick (random) or always away from the reference
+// (adversarial).
+Controller bad_learner(const Harness& h, bool adversarial, Rng& rng) {
+  return [&h, adversarial, &rng](const Observation& x) {
+    const double g = h.guide_u(x);
+    double s = rng.uniform() < 0.5 ? -1.0 : 1.0;
+    if (adversarial) s = x[0] > x[2] ? 1.0 : -1.0;  // u up lowers the angle (b1 < 0)
+    return h.params.control_range().clamp(g + s * h.half_width);
+  };
+}
+
+struct Outcome {
+  int episodes = 0, above_bound = 0, switched = 0;
+  int kappa_fails = 0, above_where_holds = 0;  // episodes where kappa's assumption fails; above
+                                               // the bound where it holds
+  double worst_abs = 0, worst_sq = 0;          // episode cost / (guide's cost + the slack)
+  double cum_cost_abs = 0, cum_guide_abs = 0, cum_cost_sq = 0, cum_guide_sq = 0;
+  double slack_abs = 0, slack_sq = 0;
+};
+
+// Trains nothing: the assurance's phases, then `episodes` assured episodes of the bad learner,
+// each compared with the guide alone on the same reset seed.
+Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
+  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
+                      h.half_width, 7);
+  Rng rng(11);
+  const Controller learner = bad_learner(h, adversarial, rng);
+  const EnvConfig cfg = valve_env(h.valve);
+  const int warm = static_cast<int>(h.config.identify_episodes + h.config.calibration_episodes);
+  Outcome o;
+  for (int k = 0; k < warm + episodes; ++k) {
+    const uint64_t seed = 5000 + k;
+    const EpisodeCost c = run_episode(
+        cfg, seed,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+    if (k < warm) continue;
+    EXPECT_TRUE(ra.assured());
+    const EpisodeCost g =
+        run_episode(cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
+    const fw::MonitorParams& p = ra.params();
+    const double bound_abs = (1 + h.config.alpha) * g.abs + bound_factor * p.slack_abs;
+    const double bound_sq = (1 + h.config.alpha) * g.sq + bound_factor * p.slack_sq;
+    // The assumption on kappa, for this episode: the model's prediction of the guide's cost,
+    // times kappa, is not above the guide's real cost.
+    fw::SafetyMonitor m;
+    m.configure(p);
+    {
+      auto env = make_env(cfg, "test");
+      Observation x = env->reset(seed);
+      for (;;) {
+        m.observe(x[0], x[1], x[2], x[3]);
+        const double u = h.guide_u(x);
+        m.applied(static_cast<float>(u));
+        const StepResult r = env->step(u);
+        x = r.observation;
+        if (r.truncated || r.terminated) break;
+      }
+      m.close(static_cast<float>(x[2]));
+    }
+    const bool kappa_holds =
+        p.kappa_abs * m.sums().guide_abs <= g.abs && p.kappa_sq * m.sums().guide_sq <= g.sq;
+    o.kappa_fails += !kappa_holds;
+    const bool above = c.abs > bound_abs || c.sq > bound_sq;
+    o.above_where_holds += above && kappa_holds;
+    ++o.episodes;
+    o.switched += ra.last_training_sums().switch_tick != 0xFFFF;
+    o.above_bound += c.abs > bound_abs || c.sq > bound_sq;
+    o.worst_abs = std::max(o.worst_abs, c.abs / bound_abs);
+    o.worst_sq = std::max(o.worst_sq, c.sq / bound_sq);
+    o.cum_cost_abs += c.abs;
+    o.cum_guide_abs += g.abs;
+    o.cum_cost_sq += c.sq;
+    o.cum_guide_sq += g.sq;
+  }
+  o.slack_abs = ra.params().slack_abs;
+  o.slack_sq = ra.params().slack_sq;
+  std::printf(
+      "%s: %d episodes (kappa's assumption fails on %d), %d switched, %d above the bound (%d where "
+      "kappa's holds); worst cost / bound %.3f (|e|), %.3f "
+      "(e^2); cumulative / guide's %.3f, %.3f; kappa %.3f, %.3f\n",
+      adversarial ? "adversarial" : "random", o.episodes, o.kappa_fails, o.switched, o.above_bound,
+      o.above_where_holds, o.worst_abs, o.worst_sq, o.cum_cost_abs / o.cum_guide_abs,
+      o.cum_cost_sq / o.cum_guide_sq, ra.params().kappa_abs, ra.params().kappa_sq);
+  return o;
+}
+
+// Where its assumptions hold: a learner as bad as S(U) allows (random and adversarial
+// perturbations at the edge of S(U)) on valve 1, its every episode judged by the harness
+// against the guide alone on the same reset seed. The cumulative cost stays within (1 + alpha)
+// the guide's plus one slack (docs/safety.md, bound 2); each episode where kappa's assumption
+// holds within (1 + alpha) the guide's plus two slacks (bound 1: one for the start, one for the
+// recovery the ARX cannot predict, as the friction it lacks), up to the one episode in 40 the
+// docs report where the recovery assumption itself fails.
+TEST(RuntimeAssurance, ABadLearnerStaysWithinTheBound) {
+  for (const bool adversarial : {false, true}) {
+    SCOPED_TRACE(adversarial ? "adversarial" : "random");
+    Harness h;
+    h.config.enabled = true;
+    const Outcome o = run(h, adversarial, 40, 2.0);
+    EXPECT_GT(o.switched, 0);  // the learner is bad: the module must have acted
+    EXPECT_LE(o.above_where_holds, 1);
+    const double slack_abs = o.slack_abs, slack_sq = o.slack_sq;
+    EXPECT_LE(o.cum_cost_abs, (1 + h.config.alpha) * o.cum_guide_abs + slack_abs);
+    EXPECT_LE(o.cum_cost_sq, (1 + h.config.alpha) * o.cum_guide_sq + slack_sq);
+  }
+}
+
+// Where kappa's assumption fails by construction (kappa forced to 3, far above the model's
+// calibrated 0.8-1.1): the budget is then about 3 (1 + alpha) the guide's real cost, and the
+// bad learner spends it: the documented failure mode is a cumulative cost above the bound,
+// which the harness sees, and never above (1 + alpha) kappa the guide's plus the slack.
+TEST(RuntimeAssurance, AKappaAboveTheCalibrationBreaksTheBound) {
+  Harness h;
+  h.config.enabled = true;
+  h.config.kappa = 3.0;
+  const Outcome o = run(h, false, 40, 2.0);
+  EXPECT_GT(o.cum_cost_abs, (1 + h.config.alpha) * o.cum_guide_abs + o.slack_abs);
+  EXPECT_GT(o.above_bound, 10);
+  EXPECT_LE(o.cum_cost_abs, (1 + h.config.alpha) * h.config.kappa * o.cum_guide_abs + o.slack_abs);
+}
+
+// The same decisions from the module driven directly and through the agent's host wrapper:
+// the agent adds nothing to the shared logic (what the firmware compiles).
+TEST(SafetyMonitor, TheHostWrapperTakesTheModulesDecisions) {
+  Harness h;
+  h.config.enabled = true;
+  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
+                      h.half_width, 7);
+  Rng rng(3);
+  const Controller learner = bad_learner(h, false, rng);
+  const EnvConfig cfg = valve_env(h.valve);
+  const int warm = static_cast<int>(h.config.identify_episodes + h.config.calibration_episodes);
+  for (int k = 0; k < warm; ++k)
+    run_episode(
+        cfg, 100 + k,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+  ASSERT_TRUE(ra.assured());
+  fw::SafetyMonitor m;
+  m.configure(ra.params());
+  int differ = 0, rejected = 0;
+  for (int k = 0; k < 3; ++k) {
+    run_episode(cfg, 900 + k, [&](const Observation& x) {
+      const double proposed = learner(x);
+      const double via_agent = ra.act_greedy(
+          x, [&] { return proposed; }, [&] { return h.guide_u(x); });
+      m.observe(static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2]),
+                static_cast<float>(x[3]));
+      const bool ok = m.accept(static_cast<float>(proposed));
+      const double direct = h.params.control_range().clamp(ok ? proposed : h.guide_u(x));
+      m.applied(static_cast<float>(direct));
+      differ += direct != via_agent;
+      rejected += !ok;
+      return via_agent;
+    });
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_GT(rejected, 0);
+}
+
+}  // namespace
+}  // namespace valverl
