@@ -116,6 +116,15 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
                         "critics, which the board does not hold, so the board would not act as " +
                         "the host does; export a run trained without it (e.g. " +
                         "experiments/pirl_paper_valve1.yaml)");
+    const YAML::Node assurance = c.agent["assurance"];
+    if (assurance && assurance.IsMap() && assurance["enabled"] &&
+        assurance["enabled"].as<bool>(false))
+      throw ConfigError(file + ": key 'agent.assurance.enabled' is true: the run's controller " +
+                        "is the actor with its runtime-assurance decision module " +
+                        "(firmware/logic/safety_monitor.h), which this firmware does not run " +
+                        "on the board yet, so the board would not act as the host does; export " +
+                        "a run trained with --set agent.assurance.enabled=false (or " +
+                        "experiments/pirl_paper_valve1.yaml)");
     // S(U) as the run left it: a trust region (or a beta ramp) acts with (1 - beta) of eta.
     const auto acting = read_guided_acting_state(pt_path.string());
     a.eta = (c.agent["eta"] ? c.agent["eta"].as<double>() : 0.5) *

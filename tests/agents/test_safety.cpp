@@ -8,13 +8,18 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 
 #include "agents/assurance.h"
 #include "agents/guides/pi_guide.h"
 #include "core/random.h"
+#include "core/run_log.h"
+#include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -226,6 +231,75 @@ TEST(SafetyMonitor, TheHostWrapperTakesTheModulesDecisions) {
   }
   EXPECT_EQ(differ, 0);
   EXPECT_GT(rejected, 0);
+}
+
+namespace fs = std::filesystem;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "no ConfigError";
+}
+
+// PI-RL with assurance through the real trainer: a run resumed from a checkpoint written
+// during the identification, one during the calibration and one after equals the
+// uninterrupted run (the record carries the fit, kappa's samples and the cumulative budget),
+// and the saved policy acts with its decision module (POLICY.assurance).
+TEST(RuntimeAssurance, ResumedRunsAndSavedPoliciesActAsTheRunDid) {
+  const std::string yaml =
+      "name: resume\nseed: 3\nepisodes: 12\ncheckpoint_every: 1\n"
+      "env: {valve: valve1, episode_steps: 40}\n"
+      "agent: {type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+      "buffer_size: 2000, assurance: {enabled: true, identify_episodes: 3, "
+      "calibration_episodes: 3}}\nguide: {type: pi}\neval: {every: 1, episodes: 1, seed: 7}\n";
+  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "resume.yaml"), "resume.yaml");
+  const fs::path full = fs::temp_directory_path() / "valverl_assured_full";
+  const fs::path part = fs::temp_directory_path() / "valverl_assured_part";
+  ASSERT_FALSE(testing::train_run(c, "resume.yaml", full).diverged);
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, false, 2).episodes, 2);  // identifying
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, true, 2).episodes, 4);   // calibrating
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, true, 3).episodes, 7);   // assured
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, true).episodes, 12);
+  for (const char* col : {"tables/train/cost", "tables/eval/mse"}) {
+    SCOPED_TRACE(col);
+    EXPECT_EQ(read_column((full / "run.h5").string(), col),
+              read_column((part / "run.h5").string(), col));
+  }
+  // The policy acts with its module: equal to the run's final evaluation.
+  const std::string pol = (full / "policy.pt").string();
+  ASSERT_TRUE(fs::exists(pol + ".assurance"));
+  auto agent = load_agent(full.string());
+  auto env = make_experiment_env(c, "resume.yaml", c.eval.schedule);
+  const EvalResult e = evaluate(
+      *env, [&](const Observation& x) { return agent->act(x, false); }, c.eval.episodes,
+      c.eval.seed);
+  EXPECT_EQ(e.mse, read_column((full / "run.h5").string(), "tables/eval/mse").back());
+  // Without its parameters the policy does not load, and the message names the file and key.
+  fs::rename(pol + ".assurance", pol + ".moved");
+  std::string m = error_of([&] { load_agent(full.string()); });
+  EXPECT_NE(m.find(pol + ".assurance"), std::string::npos) << m;
+  {
+    std::ofstream f(pol + ".assurance");
+    f << "a: 0.9\nb1: nan\n";
+  }
+  m = error_of([&] { load_agent(full.string()); });
+  EXPECT_NE(m.find("key 'b1'"), std::string::npos) << m;
+  fs::remove_all(full);
+  fs::remove_all(part);
+}
+
+// The decision module simulates a PI: another guide is refused at construction, naming the key.
+TEST(RuntimeAssurance, NeedsAPiGuide) {
+  AgentContext ctx;
+  ctx.config = YAML::Load("{type: pirl, hidden: [16, 16], assurance: {enabled: true}}");
+  ctx.guide = YAML::Load("{type: scheduled_pi}");
+  ctx.file = "exp.yaml";
+  ctx.spec = valve_spec(load_valve("valve1"));
+  const std::string m = error_of([&] { make_agent(ctx); });
+  EXPECT_NE(m.find("agent.assurance.enabled"), std::string::npos) << m;
 }
 
 }  // namespace

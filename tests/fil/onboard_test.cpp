@@ -108,11 +108,10 @@ int run_command(std::vector<std::string> args) {
   return commands().at(args[0]).run(static_cast<int>(argv.size()), argv.data());
 }
 
-// The shipped PI-RL (experiments/pirl_valve1.yaml): its trust region acts with a fraction of
-// S(U), which the exported model must carry (read_trained_actor checks the weights it reads
-// against the reloaded agent on 64 observations and throws if they differ); its Q-filter needs
-// the critics, so its export is refused with the key named. No emulator needed.
-TEST(FilOnboard, ExportCarriesTheTrustRegionAndRefusesTheQFilter) {
+// The shipped PI-RL (experiments/pirl_valve1.yaml) acts with its runtime-assurance decision
+// module, which the board does not run: its export is refused with the key named. Without the
+// module the same configuration exports, S(U) whole (no trust region). No emulator needed.
+TEST(FilOnboard, ExportRefusesTheAssuranceTheBoardDoesNotRun) {
   const std::string dir = temp_path("run_shipped_pirl");
   fs::remove_all(dir);
   const std::string cfg = std::string(VALVERL_SOURCE_DIR) + "/experiments/pirl_valve1.yaml";
@@ -121,23 +120,21 @@ TEST(FilOnboard, ExportCarriesTheTrustRegionAndRefusesTheQFilter) {
   ASSERT_EQ(r.code, 0) << r.text;
   try {
     read_trained_actor(dir);
-    ADD_FAILURE() << "a Q-filter policy was exported";
+    ADD_FAILURE() << "a policy with runtime assurance was exported";
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("key 'agent.q_filter' is true"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("key 'agent.assurance.enabled' is true"),
+              std::string::npos)
         << e.what();
   }
-  const std::string open_dir = dir + "_no_filter";
+  const std::string open_dir = dir + "_no_assurance";
   fs::remove_all(open_dir);
   r = testing::run_valverl("train " + cfg +
-                           " --set episodes=30 --set eval.every=10 --set agent.q_filter=false "
-                           "--out " +
+                           " --set episodes=30 --set eval.every=10 "
+                           "--set agent.assurance.enabled=false --out " +
                            open_dir + " --quiet");
   ASSERT_EQ(r.code, 0) << r.text;
   const TrainedActor a = read_trained_actor(open_dir);
-  // In 30 episodes (3000 steps: 1000 before learning starts, then the 2000-step critic
-  // warm-up) the zero-initialised actor never moves, so every evaluation equals the guide's
-  // and S(U) stays at the trust region's initial 0.05 of eta.
-  EXPECT_NEAR(a.eta, 0.5 * 0.05, 1e-12);
+  EXPECT_NEAR(a.eta, 0.5, 1e-12);
   fs::remove_all(dir);
   fs::remove_all(open_dir);
 }
