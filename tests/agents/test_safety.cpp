@@ -60,6 +60,7 @@ struct Harness {
   ValveParams params = load_valve(valve);
   PiGuide guide{PiGains{params.paper.r0, params.paper.r1}, params.control_range()};
   double half_width = 0.5 * 0.5 * params.control_range().width();
+  int identify_steps = 100;  // ticks of each identification episode
 
   // The guide's control through the same clamp as the guided map's a = 0.
   double guide_u(const Observation& x) const { return guide.control(x); }
@@ -98,8 +99,10 @@ Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
   Outcome o;
   for (int k = 0; k < warm + episodes; ++k) {
     const uint64_t seed = 5000 + k;
+    EnvConfig episode_cfg = cfg;
+    if (k < h.config.identify_episodes) episode_cfg.episode_steps = h.identify_steps;
     const EpisodeCost c = run_episode(
-        cfg, seed,
+        episode_cfg, seed,
         [&](const Observation& x) {
           return ra.act_training(
               x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
@@ -189,6 +192,20 @@ TEST(RuntimeAssurance, AKappaAboveTheCalibrationBreaksTheBound) {
   EXPECT_GT(o.cum_cost_abs, (1 + h.config.alpha) * o.cum_guide_abs + o.slack_abs);
   EXPECT_GT(o.above_bound, 10);
   EXPECT_LE(o.cum_cost_abs, (1 + h.config.alpha) * h.config.kappa * o.cum_guide_abs + o.slack_abs);
+}
+
+// A model identified on too little data: 5 transitions (one episode of 5 ticks) for its 4
+// parameters. The calibration measures the model against reality, so its error shows in kappa,
+// and the cumulative bound still holds (docs/safety.md).
+TEST(RuntimeAssurance, AModelFromTooLittleDataIsCaughtByTheCalibration) {
+  Harness h;
+  h.config.enabled = true;
+  h.config.identify_episodes = 1;
+  h.identify_steps = 5;
+  const Outcome o = run(h, false, 40, 2.0);
+  EXPECT_GT(o.switched, 0);
+  EXPECT_LE(o.cum_cost_abs, (1 + h.config.alpha) * o.cum_guide_abs + o.slack_abs);
+  EXPECT_LE(o.cum_cost_sq, (1 + h.config.alpha) * o.cum_guide_sq + o.slack_sq);
 }
 
 // The same decisions from the module driven directly and through the agent's host wrapper:
