@@ -1,0 +1,224 @@
+// The runtime-assurance decision module (firmware/logic/safety_monitor.h) compiled for the
+// ATmega2560 by avr-g++, run in simavr on a trace recorded on the host (the valve simulator, a
+// bad learner, the module's parameters as a run identifies and calibrates them): it takes the
+// host's decision at every tick; its cycles per tick, counted by the chip's Timer1, are
+// reported against the 50 ms tick (800,000 cycles at 16 MHz).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "agents/assurance.h"
+#include "agents/guides/pi_guide.h"
+#include "core/random.h"
+#include "envs/valve_env.h"
+#include "envs/valve_params.h"
+#include "firmware/logic/safety_monitor.h"
+
+namespace valverl {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The tools: avr-g++ and simavr (setup.sh installs both); missing, the test skips, and fails
+// under VALVERL_REQUIRE_FIL=1 (CI).
+bool have(const char* tool) {
+  return std::system((std::string("command -v ") + tool + " > /dev/null 2>&1").c_str()) == 0;
+}
+#define REQUIRE_AVR_TOOLS()                                                    \
+  do {                                                                         \
+    if (!have("avr-g++") || !have("simavr")) {                                 \
+      const char* ci = std::getenv("VALVERL_REQUIRE_FIL");                     \
+      if (ci && std::string(ci) == "1") FAIL() << "avr-g++ or simavr missing"; \
+      GTEST_SKIP() << "avr-g++ or simavr missing (gcc-avr, avr-libc, simavr)"; \
+    }                                                                          \
+  } while (0)
+
+struct Tick {
+  float ref, prev_angle, angle, prev_control, proposed, applied;
+  bool accepted;
+};
+
+std::string run(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+std::string f(float v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.9ef", static_cast<double>(v));
+  return b;
+}
+
+// The AVR program: the parameters and the trace in flash, the module at every tick, its
+// decisions and cycles on UART0 (simavr prints them).
+std::string avr_program(const fw::MonitorParams& p, const std::vector<Tick>& trace) {
+  std::ostringstream s;
+  s << "#include <avr/interrupt.h>\n#include <avr/io.h>\n#include <avr/pgmspace.h>\n"
+       "#include <avr/sleep.h>\n#include \"firmware/logic/safety_monitor.h\"\n"
+       "static void put(char c) { while (!(UCSR0A & (1 << UDRE0))) {} UDR0 = c; }\n"
+       "static void put_u32(uint32_t v) { char b[11]; int n = 0; do { b[n++] = '0' + v % 10; "
+       "v /= 10; } while (v); while (n) put(b[--n]); }\n";
+  s << "static const float kTrace[][6] PROGMEM = {\n";
+  for (const Tick& t : trace)
+    s << "{" << f(t.ref) << "," << f(t.prev_angle) << "," << f(t.angle) << "," << f(t.prev_control)
+      << "," << f(t.proposed) << "," << f(t.applied) << "},\n";
+  s << "};\nint main() {\n  UCSR0B = (1 << TXEN0);\n  valverl::fw::MonitorParams p;\n";
+  const std::pair<const char*, float> fields[] = {{"a", p.a},
+                                                  {"b1", p.b1},
+                                                  {"b2", p.b2},
+                                                  {"c", p.c},
+                                                  {"r0", p.r0},
+                                                  {"r1", p.r1},
+                                                  {"u_min", p.u_min},
+                                                  {"u_max", p.u_max},
+                                                  {"alpha", p.alpha},
+                                                  {"kappa_abs", p.kappa_abs},
+                                                  {"kappa_sq", p.kappa_sq},
+                                                  {"slack_abs", p.slack_abs},
+                                                  {"slack_sq", p.slack_sq},
+                                                  {"excess_factor", p.excess_factor}};
+  for (const auto& fl : fields) s << "  p." << fl.first << " = " << f(fl.second) << ";\n";
+  s << "  p.horizon = " << int(p.horizon) << ";\n  p.latch = " << int(p.latch) << ";\n";
+  s << "  static valverl::fw::SafetyMonitor m;\n  m.configure(p);\n"
+       "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
+       "  uint32_t max_cycles = 0, sum_cycles = 0;\n  put('D');\n"
+       "  for (uint16_t k = 0; k < sizeof kTrace / sizeof kTrace[0]; ++k) {\n"
+       "    float x[6];\n    for (uint8_t j = 0; j < 6; ++j) x[j] = "
+       "pgm_read_float(&kTrace[k][j]);\n"
+       "    TCNT1 = 0; TIFR1 = (1 << TOV1);\n"
+       "    m.observe(x[0], x[1], x[2], x[3]);\n"
+       "    const bool ok = !m.switched() && m.accept(x[4]);\n"
+       "    m.applied(x[5]);\n"
+       "    const uint16_t t = TCNT1;\n"
+       "    if (TIFR1 & (1 << TOV1)) { put('O'); break; }\n"
+       "    const uint32_t cycles = 8ul * t;\n"
+       "    if (cycles > max_cycles) max_cycles = cycles;\n    sum_cycles += cycles;\n"
+       "    put(ok ? '1' : '0');\n  }\n"
+       "  put(';'); put('M'); put_u32(max_cycles); put(';'); put('S'); put_u32(sum_cycles);\n"
+       "  put(';'); put('\\n');\n  cli();\n  sleep_cpu();\n}\n";
+  return s.str();
+}
+
+TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
+  REQUIRE_AVR_TOOLS();
+  // The module's parameters as a run gets them: 10 episodes to identify, 20 to calibrate.
+  const ValveParams valve = load_valve("valve1");
+  const PiGuide guide(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
+  AssuranceConfig cfg;
+  cfg.enabled = true;
+  const double h = 0.5 * 0.5 * valve.control_range().width();
+  RuntimeAssurance ra(cfg, AssuredGuide{guide.gains(), valve.control_range(), {}}, h, 7);
+  EnvConfig env_cfg;
+  Rng rng(5);
+  auto episode = [&](uint64_t seed, const std::function<double(const Observation&)>& control,
+                     bool observe) {
+    auto env = make_env(env_cfg, "test");
+    Observation x = env->reset(seed);
+    for (;;) {
+      const StepResult r = env->step(control(x));
+      if (observe) ra.observe({x, r.info.control, r.cost, r.observation, false, r.truncated});
+      if (r.truncated) break;
+      x = r.observation;
+    }
+  };
+  const auto bad = [&](const Observation& x) {
+    return valve.control_range().clamp(guide.control(x) + (rng.uniform() < 0.5 ? -h : h));
+  };
+  for (int k = 0; k < 30; ++k)
+    episode(
+        100 + k,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return bad(x); }, [&] { return guide.control(x); });
+        },
+        true);
+  ASSERT_TRUE(ra.assured());
+  // The trace: three episodes of the bad learner under the host's module.
+  fw::SafetyMonitor host;
+  host.configure(ra.params());
+  std::vector<Tick> trace;
+  for (int k = 0; k < 3; ++k)
+    episode(
+        900 + k,
+        [&](const Observation& x) {
+          Tick t{static_cast<float>(x[0]),
+                 static_cast<float>(x[1]),
+                 static_cast<float>(x[2]),
+                 static_cast<float>(x[3]),
+                 static_cast<float>(bad(x)),
+                 0.0f,
+                 false};
+          host.observe(t.ref, t.prev_angle, t.angle, t.prev_control);
+          t.accepted = !host.switched() && host.accept(t.proposed);
+          const double u = t.accepted ? t.proposed : guide.control(x);
+          t.applied = static_cast<float>(u);
+          host.applied(t.applied);
+          trace.push_back(t);
+          return u;
+        },
+        false);
+  const int accepted = static_cast<int>(
+      std::count_if(trace.begin(), trace.end(), [](const Tick& t) { return t.accepted; }));
+  ASSERT_GT(accepted, 0);
+  ASSERT_LT(accepted, static_cast<int>(trace.size()));  // both decisions occur
+
+  const fs::path dir = fs::temp_directory_path() / "valverl_monitor_avr";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "main.cpp") << avr_program(ra.params(), trace);
+  const std::string elf = (dir / "monitor.elf").string();
+  const std::string build =
+      run("avr-g++ -mmcu=atmega2560 -DF_CPU=16000000UL -O2 -std=gnu++14 "
+          "-fno-exceptions -fno-rtti -Wall -Wextra -Werror -I" +
+          std::string(VALVERL_SOURCE_DIR) + " " + (dir / "main.cpp").string() + " -o " + elf);
+  ASSERT_TRUE(fs::exists(elf)) << build;
+  std::string out = run("timeout 120 simavr -m atmega2560 -f 16000000 " + elf);
+  // simavr prints the UART's bytes with colour codes around them: keep the record's bytes.
+  std::string text;
+  for (size_t i = 0; i < out.size(); ++i) {
+    const char ch = out[i];
+    if (ch == '\x1b') {  // ESC [ ... m
+      while (i < out.size() && out[i] != 'm') ++i;
+      continue;
+    }
+    if ((ch >= '0' && ch <= '9') || ch == 'D' || ch == 'M' || ch == 'S' || ch == ';' || ch == 'O')
+      text += ch;
+  }
+  const size_t d = text.find('D'), m = text.find(";M"), sm = text.find(";S");
+  ASSERT_TRUE(d != std::string::npos && m != std::string::npos && sm != std::string::npos) << out;
+  const std::string decisions = text.substr(d + 1, m - d - 1);
+  ASSERT_EQ(decisions.size(), trace.size()) << out;
+  int differ = 0;
+  for (size_t k = 0; k < trace.size(); ++k) differ += (decisions[k] == '1') != trace[k].accepted;
+  EXPECT_EQ(differ, 0);
+  const double max_cycles = std::stod(text.substr(m + 2, sm - m - 2));
+  const double mean_cycles =
+      std::stod(text.substr(sm + 2, text.find(';', sm + 2) - sm - 2)) / trace.size();
+  std::printf(
+      "the module on the ATmega2560: %zu ticks, %d accepted, decisions as the host's: %zu of "
+      "%zu; cycles per tick max %.0f, mean %.0f (%.1f %% and %.1f %% of the 50 ms tick)\n",
+      trace.size(), accepted, trace.size() - differ, trace.size(), max_cycles, mean_cycles,
+      100 * max_cycles / 800000, 100 * mean_cycles / 800000);
+  // Float arithmetic on the AVR: the two 21-tick rollouts of every tick cost more than the
+  // policy's fixed-point inference (docs/bench.md: 77,006 cycles, 9.6 %), so module and policy
+  // together exceed the 10 % the on-board budget allows (docs/safety.md, "On the board"); what
+  // this asserts is that the module alone stays within a fifth of the tick.
+  EXPECT_LT(max_cycles, 0.2 * 800000);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace valverl
