@@ -2,19 +2,21 @@
 // with a conservative cost budget as its envelope (Garcelon et al., AISTATS 2020). The run
 // identifies its own model of the plant, no copy of it:
 //
-//   episodes [0, K)        identify:  act as the guide plus Gaussian exploration; every
-//                          transition is a row of the ARX least squares (eq. 2, with offset)
+//   episodes [0, K)        identify:  act as the guide (plus Gaussian exploration if
+//                          identify_noise > 0); every transition is a row of the ARX least
+//                          squares (eq. 2, with an offset)
 //   episodes [K, K + M)    calibrate: act as the guide exactly; the decision module predicts
 //                          the guide's cost on the ARX, and kappa is a lower quantile of
 //                          actual / predicted over these episodes (per cost)
 //   episodes K + M, ...    assured:   the decision module (firmware/logic/safety_monitor.h)
 //                          beside the learner every tick, in training and evaluation
 //
-// The guarantee (docs/safety.md, "Runtime assurance"): with the model's error inside kappa's
-// calibration and the guide's recovery after a switch costing at most what the slack leaves,
-// each episode costs at most (1 + alpha) its guide's plus the slack, and the cumulative
-// training cost after the calibration at most (1 + alpha) the guide's plus one slack, for both
-// the cost |e| and the squared error the evaluations' MSE sums.
+// The guarantee (docs/safety.md, "Runtime assurance"): with the model, scaled by kappa, not
+// over-predicting the guide's cost, and the real recovery after a learned tick within the
+// module's predicted excess plus the slack, each episode costs at most (1 + alpha) its guide's
+// plus two slacks, and the cumulative training cost after the calibration at most (1 + alpha)
+// the guide's plus two slacks, for both the cost |e| and the squared error the evaluations' MSE
+// sums.
 #pragma once
 
 #include <cstdint>
@@ -48,12 +50,13 @@ struct AssuranceConfig {
   template <class V>
   void visit(V& v) {
     v("enabled", enabled,
-      "runtime assurance: an identified ARX predicts the guide's cost and control goes to the "
-      "guide for the rest of an episode whose cost leaves (1 + alpha) of it");
+      "runtime assurance: an ARX identified from the run's first episodes predicts the guide's "
+      "cost, and the guide acts for any tick whose learned control, with its predicted "
+      "recovery, would take the episode's cost past (1 + alpha) of it plus the slack");
     v("alpha", alpha, "the budget's margin over the guide's cost (0.1: within 1.1x plus slack)",
       Range{0.0, 10.0});
     v("identify_episodes", identify_episodes,
-      "first episodes acting as the guide plus exploration; their transitions fit the ARX",
+      "first episodes acting as the guide (plus identify_noise); their transitions fit the ARX",
       Range{1, 1e6});
     v("calibration_episodes", calibration_episodes,
       "next episodes acting as the guide exactly, calibrating kappa (actual / predicted cost)",

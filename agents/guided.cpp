@@ -137,8 +137,8 @@ struct Safety {
       "act as the guide wherever the critics expect no lower cost-to-go from the perturbation");
     v("assurance", assurance,
       "runtime assurance (Simplex with a conservative cost budget; agents/assurance.h): an ARX "
-      "identified from the run's first episodes predicts the guide's cost, and the guide takes "
-      "over for the rest of any episode whose cost leaves (1 + alpha) of it");
+      "identified from the run's first episodes predicts the guide's cost, and the guide acts "
+      "for any tick whose learned control would take the episode past (1 + alpha) of it");
   }
   void validate(const YamlReader& r, const BetaSchedule& beta) const {
     const TrustRegion& t = trust_region;
@@ -185,8 +185,9 @@ struct PagConfig {
 struct PiRlConfig {
   static constexpr const char* kDocNote =
       "the guided agent (pag) over td3 with PI-RL's defaults: td3's keys, eta (pag's phi), and "
-      "the safety mechanisms (critic_warmup, beta, trust_region, q_filter, target_mixing: all "
-      "off by default, the paper's PI-RL); the guide is the experiment's `guide:` section "
+      "the safety mechanisms (critic_warmup, beta, trust_region, q_filter, target_mixing, "
+      "assurance: all off by default, the paper's PI-RL); the guide is the experiment's `guide:` "
+      "section "
       "(see guide.*)";
   Td3Config td3;
   double eta = 0.5;   // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)

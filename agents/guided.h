@@ -28,6 +28,10 @@
 //   q_filter        act as the guide wherever max Q'(x, guide + xi) >= max Q'(x, guide)
 //                   (costs: the perturbation must lower the pessimistic cost-to-go)
 //   target_mixing   PAG's confidence-mixed critic target, as above
+//   assurance       runtime assurance (agents/assurance.h): a decision module, shared with
+//                   the firmware, gives the guide every tick whose learned control would take
+//                   the episode's cost past (1 + alpha) the guide's, predicted on an ARX the
+//                   run identifies from its own first episodes (no copy of the plant)
 #pragma once
 
 #include <memory>
