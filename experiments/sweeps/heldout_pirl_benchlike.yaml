@@ -1,9 +1,10 @@
-# The shipped PI-RL on the benchlike valves, held-out seeds 10-19 (nothing was chosen on them),
-# 1000 episodes evaluated every 5 against its guide: the baseline of the safety work.
+# The Q-filter PI-RL (pirl_qfilter_valve1.yaml, shipped before runtime assurance) on the benchlike
+# valves, held-out seeds 10-19 (nothing was chosen on them), 1000 episodes evaluated every 5
+# against its guide: the baseline of the safety work.
 #   valverl sweep experiments/sweeps/heldout_pirl_benchlike.yaml --out runs/heldout_pirl_benchlike --jobs 2
 #   valverl stats runs/heldout_pirl_benchlike --no-oracle
 name: heldout_pirl_benchlike
-experiments: [../pirl_valve1.yaml]
+experiments: [../pirl_qfilter_valve1.yaml]
 grid: {env.valve: [valve1_benchlike, valve2_benchlike, valve3_benchlike]}
 seeds: [10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 set: [episodes=1000, eval.every=5, checkpoint_every=250]
