@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <istream>
 #include <ostream>
 #include <stdexcept>
+#include <type_traits>
 
 #include "agents/serialize.h"
 
@@ -289,23 +291,9 @@ void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorPa
   YAML::Emitter e;
   e.SetFloatPrecision(9);
   e << YAML::BeginMap;
-  const std::pair<const char*, float> fields[] = {{"a", p.a},
-                                                  {"b1", p.b1},
-                                                  {"b2", p.b2},
-                                                  {"c", p.c},
-                                                  {"r0", p.r0},
-                                                  {"r1", p.r1},
-                                                  {"u_min", p.u_min},
-                                                  {"u_max", p.u_max},
-                                                  {"alpha", p.alpha},
-                                                  {"kappa_abs", p.kappa_abs},
-                                                  {"kappa_sq", p.kappa_sq},
-                                                  {"slack_abs", p.slack_abs},
-                                                  {"slack_sq", p.slack_sq},
-                                                  {"excess_factor", p.excess_factor},
-                                                  {"horizon", static_cast<float>(p.horizon)},
-                                                  {"latch", static_cast<float>(p.latch)}};
-  for (const auto& f : fields) e << YAML::Key << f.first << YAML::Value << f.second;
+  fw::MonitorParams::visit(p, [&](const char* key, const auto& v) {
+    e << YAML::Key << key << YAML::Value << static_cast<float>(v);
+  });
   e << YAML::EndMap;
   std::ofstream o(path);
   o << e.c_str() << "\n";
@@ -316,25 +304,8 @@ void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorPa
 fw::MonitorParams RuntimeAssurance::read_params(const std::string& path) {
   const YAML::Node n = load_yaml_file(path);
   fw::MonitorParams p;
-  float horizon = 0, latch = 0;
-  const std::pair<const char*, float*> fields[] = {{"a", &p.a},
-                                                   {"b1", &p.b1},
-                                                   {"b2", &p.b2},
-                                                   {"c", &p.c},
-                                                   {"r0", &p.r0},
-                                                   {"r1", &p.r1},
-                                                   {"u_min", &p.u_min},
-                                                   {"u_max", &p.u_max},
-                                                   {"alpha", &p.alpha},
-                                                   {"kappa_abs", &p.kappa_abs},
-                                                   {"kappa_sq", &p.kappa_sq},
-                                                   {"slack_abs", &p.slack_abs},
-                                                   {"slack_sq", &p.slack_sq},
-                                                   {"excess_factor", &p.excess_factor},
-                                                   {"horizon", &horizon},
-                                                   {"latch", &latch}};
-  for (const auto& f : fields) {
-    const YAML::Node v = n[f.first];
+  fw::MonitorParams::visit(p, [&](const char* key, auto& field) {
+    const YAML::Node v = n[key];
     double d = NAN;
     try {
       if (v) d = v.as<double>();
@@ -345,15 +316,17 @@ fw::MonitorParams RuntimeAssurance::read_params(const std::string& path) {
           fmt::format("{}: key '{}' must be a finite number (the runtime-assurance "
                       "parameters saved with the policy; retrain if the file is "
                       "damaged)",
-                      path, f.first));
-    *f.second = static_cast<float>(d);
-  }
-  if (!(horizon >= 1 && horizon <= 200 && horizon == std::floor(horizon)))
-    throw ConfigError(fmt::format("{}: key 'horizon' must be an integer in [1, 200]", path));
-  p.horizon = static_cast<uint8_t>(horizon);
-  if (!(latch == 0 || latch == 1))
-    throw ConfigError(fmt::format("{}: key 'latch' must be 0 or 1", path));
-  p.latch = static_cast<uint8_t>(latch);
+                      path, key));
+    using Field = std::remove_reference_t<decltype(field)>;
+    if constexpr (std::is_integral_v<Field>) {  // horizon in [1, 200] ticks, latch 0 or 1
+      const bool horizon = std::strcmp(key, "horizon") == 0;
+      const double lo = horizon ? 1 : 0, hi = horizon ? 200 : 1;
+      if (!(d >= lo && d <= hi && d == std::floor(d)))
+        throw ConfigError(
+            fmt::format("{}: key '{}' must be an integer in [{}, {}]", path, key, lo, hi));
+    }
+    field = static_cast<Field>(d);
+  });
   return p;
 }
 

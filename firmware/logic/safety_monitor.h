@@ -46,6 +46,28 @@ struct MonitorParams {
   float excess_factor = 1;             // on the model's predicted recovery excess
   uint8_t horizon = 20;                // ticks of the predicted recovery
   uint8_t latch = 1;                   // 1: a rejection hands over for the episode's rest
+
+  // Every field by its name, floats then the two counts: the one list that the saved file
+  // (agents/assurance.cpp) and generated code read and write.
+  template <class P, class F>
+  static void visit(P& p, F&& f) {
+    f("a", p.a);
+    f("b1", p.b1);
+    f("b2", p.b2);
+    f("c", p.c);
+    f("r0", p.r0);
+    f("r1", p.r1);
+    f("u_min", p.u_min);
+    f("u_max", p.u_max);
+    f("alpha", p.alpha);
+    f("kappa_abs", p.kappa_abs);
+    f("kappa_sq", p.kappa_sq);
+    f("slack_abs", p.slack_abs);
+    f("slack_sq", p.slack_sq);
+    f("excess_factor", p.excess_factor);
+    f("horizon", p.horizon);
+    f("latch", p.latch);
+  }
 };
 
 // The episode's sums and decision, for logging and tests.

@@ -11,6 +11,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
+#include <string>
 
 #include "agents/assurance.h"
 #include "agents/guides/pi_guide.h"
@@ -19,6 +21,7 @@
 #include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
+#include "tests/common/error_message.h"
 #include "tests/common/tiny_training.h"
 
 namespace valverl {
@@ -317,6 +320,48 @@ TEST(RuntimeAssurance, NeedsAPiGuide) {
   ctx.spec = valve_spec(load_valve("valve1"));
   const std::string m = error_of([&] { make_agent(ctx); });
   EXPECT_NE(m.find("agent.assurance.enabled"), std::string::npos) << m;
+}
+
+// The parameters saved beside a policy round-trip exactly, and a damaged file names itself and
+// the key: a missing or non-numeric value, a horizon that is not a tick count, a latch not 0/1.
+TEST(RuntimeAssurance, SavedParametersRoundTripAndDamageIsNamed) {
+  const fs::path path = fs::temp_directory_path() / "valverl_assurance_params.yaml";
+  fw::MonitorParams p;
+  p.a = 0.93f, p.b1 = 0.0123456789f, p.b2 = -0.004f, p.c = 1e-3f, p.r0 = -2.28f, p.r1 = 1.83f;
+  p.u_min = 0.0f, p.u_max = 0.6f, p.alpha = 0.1f, p.kappa_abs = 0.7f, p.kappa_sq = 0.55f;
+  p.slack_abs = 0.02f, p.slack_sq = 3e-4f, p.excess_factor = 2.0f, p.horizon = 21, p.latch = 0;
+  RuntimeAssurance::write_params(path.string(), p);
+  const fw::MonitorParams q = RuntimeAssurance::read_params(path.string());
+  int fields = 0;
+  fw::MonitorParams::visit(p, [&](const char* key, const auto& v) {
+    ++fields;
+    fw::MonitorParams::visit(q, [&](const char* k, const auto& w) {
+      if (std::string(k) == key) {
+        EXPECT_EQ(static_cast<float>(v), static_cast<float>(w)) << key;
+      }
+    });
+  });
+  EXPECT_EQ(fields, 16);
+  const auto damaged = [&](const std::string& from, const std::string& to) {
+    std::ifstream in(path);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    const fs::path bad = fs::temp_directory_path() / "valverl_assurance_bad.yaml";
+    const size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    std::ofstream(bad) << text.replace(at, from.size(), to);
+    return testing::error_message([&] { RuntimeAssurance::read_params(bad.string()); });
+  };
+  std::string m = damaged("kappa_sq:", "kappa_sqq:");
+  EXPECT_NE(m.find("valverl_assurance_bad.yaml: key 'kappa_sq' must be a finite number"),
+            std::string::npos)
+      << m;
+  m = damaged("horizon: 21", "horizon: 2.5");
+  EXPECT_NE(m.find("key 'horizon' must be an integer in [1, 200]"), std::string::npos) << m;
+  m = damaged("latch: 0", "latch: 2");
+  EXPECT_NE(m.find("key 'latch' must be an integer in [0, 1]"), std::string::npos) << m;
+  m = damaged("alpha: 0.1", "alpha: nan");
+  EXPECT_NE(m.find("key 'alpha' must be a finite number"), std::string::npos) << m;
 }
 
 }  // namespace

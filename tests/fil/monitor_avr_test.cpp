@@ -12,6 +12,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "agents/assurance.h"
@@ -76,22 +77,13 @@ std::string avr_program(const fw::MonitorParams& p, const std::vector<Tick>& tra
     s << "{" << f(t.ref) << "," << f(t.prev_angle) << "," << f(t.angle) << "," << f(t.prev_control)
       << "," << f(t.proposed) << "," << f(t.applied) << "},\n";
   s << "};\nint main() {\n  UCSR0B = (1 << TXEN0);\n  valverl::fw::MonitorParams p;\n";
-  const std::pair<const char*, float> fields[] = {{"a", p.a},
-                                                  {"b1", p.b1},
-                                                  {"b2", p.b2},
-                                                  {"c", p.c},
-                                                  {"r0", p.r0},
-                                                  {"r1", p.r1},
-                                                  {"u_min", p.u_min},
-                                                  {"u_max", p.u_max},
-                                                  {"alpha", p.alpha},
-                                                  {"kappa_abs", p.kappa_abs},
-                                                  {"kappa_sq", p.kappa_sq},
-                                                  {"slack_abs", p.slack_abs},
-                                                  {"slack_sq", p.slack_sq},
-                                                  {"excess_factor", p.excess_factor}};
-  for (const auto& fl : fields) s << "  p." << fl.first << " = " << f(fl.second) << ";\n";
-  s << "  p.horizon = " << int(p.horizon) << ";\n  p.latch = " << int(p.latch) << ";\n";
+  fw::MonitorParams::visit(p, [&](const char* key, const auto& v) {
+    using Field = std::decay_t<decltype(v)>;
+    if constexpr (std::is_integral_v<Field>)
+      s << "  p." << key << " = " << int(v) << ";\n";
+    else
+      s << "  p." << key << " = " << f(v) << ";\n";
+  });
   s << "  static valverl::fw::SafetyMonitor m;\n  m.configure(p);\n"
        "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
        "  uint32_t max_cycles = 0, sum_cycles = 0;\n  put('D');\n"
