@@ -91,7 +91,48 @@ void write_log_episode(RunLog& log, int episode, const std::vector<LoggedSample>
   log.end_episode(summary);
 }
 
+namespace {
+
+// The integer attribute `name` (a string, as RunLog writes them) within [lo, hi].
+int int_attribute(const std::string& path, const std::string& name, const std::string& text, int lo,
+                  int hi) {
+  std::size_t used = 0;
+  int v = 0;
+  try {
+    v = std::stoi(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size() || v < lo || v > hi)
+    throw ConfigError(fmt::format("{}: attribute '{}' is '{}', not an integer in [{}, {}]", path,
+                                  name, text, lo, hi));
+  return v;
+}
+
+ValveLog read_checked(const std::string& path);
+
+}  // namespace
+
 ValveLog read_valve_log(const std::string& path) {
+  // Whatever the file holds, the error names it: an HDF5, YAML or number error deep in a
+  // damaged log would otherwise reach the user without the file's name.
+  try {
+    return read_checked(path);
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const H5::Exception& e) {
+    throw ConfigError(path + ": not a readable HDF5 run log, truncated or damaged (" +
+                      e.getFuncName() + ": " + e.getDetailMsg() + ")");
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path + ": dataset 'config' is not the YAML a run log holds (" + e.what() +
+                      ")");
+  } catch (const std::exception& e) {
+    throw ConfigError(path + ": not a readable run log (" + e.what() + ")");
+  }
+}
+
+namespace {
+ValveLog read_checked(const std::string& path) {
   namespace fs = std::filesystem;
   if (!fs::exists(path)) throw ConfigError(path + ": no such log file");
   H5::Exception::dontPrint();
@@ -128,10 +169,23 @@ ValveLog read_valve_log(const std::string& path) {
                       std::to_string(angle.size()) + " angles, " + std::to_string(pwm.size()) +
                       " PWM): a truncated log?");
   if (angle.empty()) throw ConfigError(path + ": the log has no samples");
+  for (std::size_t k = 0; k < episode.size(); ++k)
+    if (!(episode[k] >= 0.0 && episode[k] < 1e9 && episode[k] == std::floor(episode[k])))
+      throw ConfigError(fmt::format(
+          "{}: dataset 'steps/episode', sample {}: {} is not an episode number (an integer >= 0)",
+          path, k, episode[k]));
 
   log.experiment = read_string_attribute(f, "experiment");
   const std::string start = read_string_attribute(f, "prbs_start");
-  if (!start.empty()) log.prbs_start = std::stoi(start);
+  if (!start.empty())
+    log.prbs_start = int_attribute(path, "prbs_start", start, 0, int(angle.size()) - 1);
+  // board record marks a log it could not finish (the link lost, the board faulted): its
+  // complete episodes are usable, but it is not the experiment that was asked for.
+  const std::string recording = read_string_attribute(f, "recording");
+  if (!recording.empty() && recording != "complete")
+    log.warnings.push_back(
+        fmt::format("{}: an incomplete recording ({}): only the episodes it completed are used",
+                    path, recording));
   if (log.experiment.empty() && link_exists(f, "config")) {
     // Logs written before the experiment attribute: the writing command names it.
     H5::DataSet ds = f.openDataSet("config");
@@ -193,6 +247,7 @@ ValveLog read_valve_log(const std::string& path) {
                            "determines no parameter");
   return log;
 }
+}  // namespace
 
 // ---- replay ----------------------------------------------------------------------------------
 

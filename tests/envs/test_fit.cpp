@@ -1,6 +1,7 @@
 // The valve fit (envs/fitting.h) on logs of simulated valves written as real HDF5 run logs:
 // the replay reproduces a noise-free valve, the fit recovers moved parameters and beats the
 // base valve on logs it did not see, and bad logs are refused with the file named.
+#include <H5Cpp.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
 #include "tests/common/error_message.h"
+#include "tests/common/run_cli.h"
 
 namespace valverl {
 namespace {
@@ -217,6 +219,75 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   e = error_of(path("absent.h5"));
   EXPECT_NE(e.find("no such log file"), std::string::npos) << e;
 
+  // Truncated anywhere (the header, the middle, the last bytes): the file and the cause.
+  {
+    std::ifstream in(good, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (const double keep : {0.001, 0.3, 0.9, 0.999}) {
+      const std::string p = path("cut_" + std::to_string(int(1000 * keep)) + ".h5");
+      std::ofstream(p, std::ios::binary)
+          .write(bytes.data(), static_cast<std::streamsize>(keep * double(bytes.size())));
+      e = error_of(p);
+      EXPECT_NE(e.find(p), std::string::npos) << keep << ": " << e;
+      EXPECT_NE(e.find("truncated"), std::string::npos) << keep << ": " << e;
+    }
+  }
+
+  // Files written by hand, as another tool would: the datasets given, nothing else.
+  auto raw = [&](const std::string& name, const std::vector<std::pair<std::string, int>>& columns,
+                 const std::string& prbs_start = "") {
+    H5::H5File f(path(name), H5F_ACC_TRUNC);
+    f.createGroup("steps");
+    for (const auto& [column, n] : columns) {
+      std::vector<double> v(n);
+      for (int t = 0; t < n; ++t)
+        v[t] = column == "time_s"    ? 0.05 * (t + 1)
+               : column == "angle"   ? (t < 5 ? 1.0 : 0.5)
+               : column == "episode" ? 0.0
+                                     : 0.3;
+      const hsize_t dims[1] = {hsize_t(n)};
+      H5::DataSet ds =
+          f.createDataSet("steps/" + column, H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, dims));
+      ds.write(v.data(), H5::PredType::NATIVE_DOUBLE);
+    }
+    if (!prbs_start.empty()) {
+      H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+      f.createAttribute("prbs_start", type, H5::DataSpace(H5S_SCALAR)).write(type, prbs_start);
+    }
+    return path(name);
+  };
+  const std::vector<std::pair<std::string, int>> full = {
+      {"episode", 100}, {"time_s", 100}, {"angle", 100}, {"control", 100}};
+  EXPECT_NO_THROW(read_valve_log(raw("raw_good.h5", full)));
+  // No PWM dataset at all.
+  e = error_of(raw("raw_nopwm.h5", {{"episode", 100}, {"time_s", 100}, {"angle", 100}}));
+  EXPECT_NE(e.find("raw_nopwm.h5: no PWM"), std::string::npos) << e;
+  EXPECT_NE(e.find("steps/applied_control"), std::string::npos) << e;
+  // No angle: the dataset is named.
+  e = error_of(raw("raw_noangle.h5", {{"episode", 100}, {"time_s", 100}, {"control", 100}}));
+  EXPECT_NE(e.find("raw_noangle.h5: no dataset 'steps/angle'"), std::string::npos) << e;
+  // A column cut short (a writer stopped between datasets).
+  e = error_of(
+      raw("raw_short.h5", {{"episode", 100}, {"time_s", 100}, {"angle", 60}, {"control", 100}}));
+  EXPECT_NE(e.find("raw_short.h5: the step columns have different lengths"), std::string::npos)
+      << e;
+  // An attribute that is not a number, or not a sample of the log, names the attribute.
+  for (const std::string bad : {"sixty", "60x", "-1", "100", "99999999999"}) {
+    e = error_of(raw("raw_attr.h5", full, bad));
+    EXPECT_NE(e.find("raw_attr.h5: attribute 'prbs_start' is '" + bad + "'"), std::string::npos)
+        << e;
+    EXPECT_NE(e.find("[0, 99]"), std::string::npos) << e;
+  }
+  EXPECT_EQ(read_valve_log(raw("raw_attr.h5", full, "60")).prbs_start, 60);
+
+  // valverl fit on a bad log: the message names the file, the exit is non-zero, and no valve
+  // file is written.
+  const std::string out = path("never.yaml");
+  const auto cli = testing::run_valverl("fit " + good + " " + cut + " --base valve1 --out " + out);
+  EXPECT_EQ(cli.code, 2) << cli.text;
+  EXPECT_NE(cli.text.find(cut + ": not a readable HDF5 run log"), std::string::npos) << cli.text;
+  EXPECT_FALSE(fs::exists(out));
+
   // On a stop throughout (PWM 0: the spring holds the plate at rest): a warning, and a fit
   // on it alone is refused.
   ValveParams quiet = v;
@@ -232,6 +303,20 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   EXPECT_TRUE(stop.episodes.empty());
   ASSERT_FALSE(stop.warnings.empty());
   EXPECT_NE(stop.warnings[0].find("on a stop throughout"), std::string::npos);
+  // Held on the other stop (full PWM) throughout, as a log that began after the drive would
+  // be: the same.
+  {
+    std::vector<LoggedSample> held;
+    for (int t = 0; t < 200; ++t) held.push_back({v.control_max, 0.003 * (t % 3)});
+    RunLog log = RunLog::create(path("driven.h5"), {"", 0, "test"});
+    write_log_episode(log, 0, held, 0.05, {});
+  }
+  const ValveLog driven = read_valve_log(path("driven.h5"));
+  EXPECT_TRUE(driven.episodes.empty());
+  ASSERT_FALSE(driven.warnings.empty());
+  EXPECT_NE(driven.warnings[0].find("driven.h5: episode 0: the plate is on a stop throughout"),
+            std::string::npos)
+      << driven.warnings[0];
   try {
     fit_valve({stop}, v, FitOptions{});
     ADD_FAILURE() << "a fit on a log with the plate on a stop throughout was accepted";
