@@ -11,10 +11,15 @@
 //   valverl board record --port /dev/ttyACM0 --valve valve1 --experiment prbs --out LOG.h5
 //                                                           the paper's experiments from the
 //                                                           host, as a run log for valverl fit
+#include <fmt/format.h>
+
 #include <cstdio>
 #include <cxxopts.hpp>
+#include <filesystem>
+#include <memory>
 #include <string>
 
+#include "agents/guides/pi_guide.h"
 #include "cli/cli_common.h"
 #include "cli/command.h"
 #include "envs/fitting.h"
@@ -42,24 +47,30 @@ void print_info(const proto::InfoPayload& i) {
   std::printf("fallback PI %s\n", i.pi_configured ? "configured (EEPROM)" : "none");
 }
 
-// The tracking experiment: from rest, the valve's PI (the gains `board setup` stores as the
-// on-board fallback) in velocity form, eq. (1), on held references.
+// The tracking experiment: from rest, the valve's PI on held references. The host runs it
+// through PiGuide, the PI of eq. (1) every other command runs, with the gains `board setup`
+// stores as the on-board fallback: the host must send each tick's PWM itself, since a log for
+// a fit holds what the host commanded, tick by tick (the board's own fallback PI runs only
+// when the host is silent, in on-board mode).
 constexpr double kRecordReferences[] = {0.8, 0.5, 0.3, 0.65, 0.2, 0.9, 0.4};
 constexpr int kRecordHold = 100;  // samples per reference (5 s)
 
-std::vector<LoggedSample> record_steps(ValveBackend& valve, const ValveParams& v, Rng& rng) {
+std::vector<LoggedSample> record_steps(ValveBackend& valve, const PiGuide& pi,
+                                       const ControlRange& pi_range, Rng& rng) {
   RecordingValve rec(valve);
   valve.begin_episode(rng);
   double angle = 1.0;
   for (int k = 0; k < kFitWarmupSamples; ++k) angle = rec.apply(0.0, rng).angle;
-  const ControlRange range = v.control_range();
-  double u = range.clamp(0.0), prev = angle;
+  // The observation eq. (1) reads: [alpha_ref, alpha_{t-1}, alpha_t, u_{t-1}] (PiLayout's
+  // default, the valve env's layout).
+  Observation x = {0.0, angle, angle, pi_range.clamp(0.0)};
   for (double ref : kRecordReferences)
     for (int k = 0; k < kRecordHold; ++k) {
-      u = range.clamp(u - v.preset_r0() * angle - v.preset_r1() * prev +
-                      (v.preset_r0() + v.preset_r1()) * ref);
-      prev = angle;
-      angle = rec.apply(u, rng).angle;
+      x[0] = ref;
+      const double u = pi.control(x);
+      x[1] = x[2];
+      x[2] = rec.apply(u, rng).angle;
+      x[3] = u;
     }
   valve.rest();
   // The warm-up at PWM 0 is part of the log: the replay starts at rest like the run.
@@ -86,6 +97,7 @@ int record(const cxxopts::ParseResult& args, const HardwareConfig& h, int argc, 
   strict.max_missed_samples = 0;
   SerialValve board(strict, valve);
   RecordingValve rec(board);
+  const PiGuide pi({valve.preset_r0(), valve.preset_r1()}, valve.control_range());
   YAML::Node resolved;
   resolved["command"] = "board record";
   resolved["experiment"] = experiment;
@@ -98,38 +110,76 @@ int record(const cxxopts::ParseResult& args, const HardwareConfig& h, int argc, 
   stair.pwm_max = std::min(valve.control_max, valve.paper.pwm_max + 0.10);
   if (experiment == "prbs") resolved["identification"] = to_yaml(id);
   if (experiment == "staircase") resolved["staircase"] = to_yaml(stair);
-  RunLog log = RunLog::create(args["out"].as<std::string>(),
-                              {yaml_to_string(resolved), seed, command_line(argc, argv)});
-  mark_valve_log(log, experiment, experiment == "prbs" ? id.rest_samples + id.settle_samples : 0);
-  Rng rng(seed);
-  for (int k = 0; k < repeats; ++k) {
-    Row summary = {{"episode", double(k)}};
-    std::vector<LoggedSample> samples;
-    if (experiment == "prbs") {
-      const IdentificationResult res = run_identification(rec, rng, id);
-      board.rest();
-      samples = rec.take();
-      summary.push_back({"a", res.model.a});
-      summary.push_back({"b1", res.model.b1});
-      summary.push_back({"b2", res.model.b2});
-      std::printf("PRBS %d: a %.4f   b1 %.4f   b2 %.4f\n", k, res.model.a, res.model.b1,
-                  res.model.b2);
-    } else if (experiment == "staircase") {
-      const StaircaseResult res = run_staircase(rec, rng, stair);
-      board.rest();
-      samples = rec.take();
-      summary.push_back({"closing_pwm", res.closing_pwm});
-      std::printf("staircase %d: closing PWM %.2f, largest gap %.3f\n", k, res.closing_pwm,
-                  res.max_gap);
-    } else {
-      samples = record_steps(board, valve, rng);
-      std::printf("tracking %d: %zu samples under the PI r0 %.3f r1 %.3f\n", k, samples.size(),
-                  valve.preset_r0(), valve.preset_r1());
-    }
-    write_log_episode(log, k, samples, board.period_s(), summary);
+  if (experiment == "steps") {
+    YAML::Node t;
+    t["pi_r0"] = pi.gains().r0;
+    t["pi_r1"] = pi.gains().r1;
+    t["pi_gains"] = valve.pi.set() ? "the valve's own (pi:)" : "the paper's (paper:)";
+    for (double ref : kRecordReferences) t["references"].push_back(ref);
+    t["hold_samples"] = kRecordHold;
+    t["warmup_samples"] = kFitWarmupSamples;
+    resolved["tracking"] = t;
   }
-  std::printf("wrote %s (%d episode(s), experiment %s)\n", args["out"].as<std::string>().c_str(),
-              repeats, experiment.c_str());
+  // Written under another name and renamed when every episode is in: a recording the link or
+  // the board cut short never takes the place of the log that was asked for, and says so.
+  const std::string out = args["out"].as<std::string>();
+  const std::string partial = out + ".partial";
+  auto log = std::make_unique<RunLog>(
+      RunLog::create(partial, {yaml_to_string(resolved), seed, command_line(argc, argv)}));
+  mark_valve_log(*log, experiment, experiment == "prbs" ? id.rest_samples + id.settle_samples : 0);
+  auto progress = [&](int done) {
+    log->set_attribute("recording",
+                       fmt::format("incomplete: {} of {} episode(s) recorded", done, repeats));
+    log->flush();
+  };
+  progress(0);
+  Rng rng(seed);
+  int k = 0;
+  try {
+    for (; k < repeats; ++k) {
+      Row summary = {{"episode", double(k)}};
+      std::vector<LoggedSample> samples;
+      if (experiment == "prbs") {
+        const IdentificationResult res = run_identification(rec, rng, id);
+        board.rest();
+        samples = rec.take();
+        summary.push_back({"a", res.model.a});
+        summary.push_back({"b1", res.model.b1});
+        summary.push_back({"b2", res.model.b2});
+        std::printf("PRBS %d: a %.4f   b1 %.4f   b2 %.4f\n", k, res.model.a, res.model.b1,
+                    res.model.b2);
+      } else if (experiment == "staircase") {
+        const StaircaseResult res = run_staircase(rec, rng, stair);
+        board.rest();
+        samples = rec.take();
+        summary.push_back({"closing_pwm", res.closing_pwm});
+        std::printf("staircase %d: closing PWM %.2f, largest gap %.3f\n", k, res.closing_pwm,
+                    res.max_gap);
+      } else {
+        samples = record_steps(board, pi, valve.control_range(), rng);
+        std::printf("tracking %d: %zu samples under the PI r0 %.3f r1 %.3f\n", k, samples.size(),
+                    pi.gains().r0, pi.gains().r1);
+      }
+      write_log_episode(*log, k, samples, board.period_s(), summary);
+      progress(k + 1);
+      // A bench recording runs for minutes: each episode is reported as it ends, also when
+      // stdout is a pipe.
+      std::fflush(stdout);
+    }
+  } catch (const std::exception&) {
+    log->flush();
+    log.reset();
+    std::fprintf(stderr,
+                 "valverl board record: stopped in episode %d of %d; the %d complete episode(s) "
+                 "are in %s (marked incomplete), %s was not written\n",
+                 k + 1, repeats, k, partial.c_str(), out.c_str());
+    throw;
+  }
+  log->set_attribute("recording", "complete");
+  log.reset();  // closed before it takes the name asked for
+  std::filesystem::rename(partial, out);
+  std::printf("wrote %s (%d episode(s), experiment %s)\n", out.c_str(), repeats,
+              experiment.c_str());
   return 0;
 }
 

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -97,6 +98,53 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   // Every command takes the fitted file.
   const auto e = run_valverl("identify --valve " + fitted + " --json");
   EXPECT_EQ(e.code, 0) << e.text;
+}
+
+// The link lost in the middle of a recording (the board unplugged: the emulator killed, its pty
+// closed) after the first of two PRBS trials: `board record` fails with a valve fault naming
+// what it kept, the log asked for is not written, and the partial one is marked incomplete and
+// holds only the trial that completed.
+TEST(FilFit, ALinkLostMidRecordFailsAndLeavesNoLogTakenForAFullOne) {
+  REQUIRE_EMULATOR();
+  namespace fs = std::filesystem;
+  const auto dir = testing::scratch_dir("filfit", "lost");
+  const std::string valve = write_moved_valve((dir / "moved.yaml").string());
+  const std::string out = (dir / "prbs.h5").string();
+  Emulator emu({valve, 1.0, false, "", {"--seed", "6"}});
+  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl board record " +
+                          "--port " + emu.pty() + " --valve " + valve +
+                          " --experiment prbs --repeats 2 --out " + out + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string text;
+  char line[1024];
+  bool cut = false;
+  while (std::fgets(line, sizeof line, p)) {
+    text += line;
+    if (!cut && std::string(line).rfind("PRBS 0:", 0) == 0) {
+      emu.stop(true);  // SIGKILL: the pty closes under the host, as when a board is unplugged
+      cut = true;
+    }
+  }
+  const int status = pclose(p);
+  ASSERT_TRUE(cut) << "the first trial never ended: " << text;
+  ASSERT_TRUE(WIFEXITED(status)) << text;
+  EXPECT_EQ(WEXITSTATUS(status), 3) << text;  // a valve fault (cli/command.cpp)
+  EXPECT_NE(text.find("valve fault"), std::string::npos) << text;
+  EXPECT_NE(text.find("stopped in episode 2 of 2; the 1 complete episode(s) are in " + out +
+                      ".partial (marked incomplete), " + out + " was not written"),
+            std::string::npos)
+      << text;
+  EXPECT_FALSE(fs::exists(out));
+  const ValveLog partial = read_valve_log(out + ".partial");
+  EXPECT_EQ(partial.experiment, "prbs");
+  ASSERT_EQ(partial.episodes.size(), 1u);
+  EXPECT_EQ(partial.episodes[0].pwm.size(), 1082u);  // the whole first trial, nothing of the second
+  bool warned = false;
+  for (const auto& w : partial.warnings)
+    warned = warned || w.find("an incomplete recording (incomplete: 1 of 2 episode(s) recorded)") !=
+                           std::string::npos;
+  EXPECT_TRUE(warned) << (partial.warnings.empty() ? "no warning" : partial.warnings[0]);
 }
 
 }  // namespace
