@@ -39,6 +39,13 @@ nlohmann::json log_json(const LogFit& f, const LogFit* truth) {
   if (truth) {
     j["floor_true"] = truth->floor;
     j["rmse_realisation_true"] = truth->rmse_realisation;
+    j["rmse_mean_true"] = truth->rmse_mean;
+    // The floor as the log sees it: what the true valve itself scores on this very log (its
+    // noisy replays against the log). A perfect fit scores it; unlike the replay-against-
+    // replay floor it holds for a log whose PWM a feedback loop computed from that log's own
+    // realisation (a tracking run), and for a single trial (docs/fitting.md, "The error
+    // floor").
+    j["ratio_to_truth"] = f.rmse_realisation / std::max(truth->rmse_realisation, 1e-12);
     j["ratio_to_true_floor"] = f.rmse_realisation / std::max(truth->floor, 1e-12);
   }
   if (f.has_arx) {
@@ -99,15 +106,19 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
                    const std::vector<LogFit>& true_rows) {
     md << "\n## " << title << "\n\n"
        << "| log | experiment | samples | RMSE mean replay | RMSE noisy replay | floor (fitted) |"
-       << (true_rows.empty() ? "" : " floor (true) | noisy / true floor |")
-       << "\n|---|---|---|---|---|---|" << (true_rows.empty() ? "" : "---|---|") << "\n";
+       << (true_rows.empty() ? ""
+                             : " floor (true) | noisy / true floor | true valve's noisy RMSE | "
+                               "noisy / true valve's |")
+       << "\n|---|---|---|---|---|---|" << (true_rows.empty() ? "" : "---|---|---|---|") << "\n";
     for (std::size_t i = 0; i < rows.size(); ++i) {
       const auto& f = rows[i];
       md << fmt::format("| {} | {} | {} | {:.4f} | {:.4f} | {:.4f} |", f.path, f.experiment,
                         f.samples, f.rmse_mean, f.rmse_realisation, f.floor);
       if (!true_rows.empty())
-        md << fmt::format(" {:.4f} | {:.2f} |", true_rows[i].floor,
-                          f.rmse_realisation / std::max(true_rows[i].floor, 1e-12));
+        md << fmt::format(" {:.4f} | {:.2f} | {:.4f} | {:.2f} |", true_rows[i].floor,
+                          f.rmse_realisation / std::max(true_rows[i].floor, 1e-12),
+                          true_rows[i].rmse_realisation,
+                          f.rmse_realisation / std::max(true_rows[i].rmse_realisation, 1e-12));
       md << "\n";
     }
     bool arx = false;
@@ -127,7 +138,11 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
   md << "\nRMSE mean replay: the log against the fitted valve's noise-free replay. RMSE noisy "
         "replay: against replays with all of the plant's randomness (mean square over seeds). "
         "Floor: two such replays against each other, on the same PWM; the noisy RMSE cannot be "
-        "expected below it.\n";
+        "expected below it on an open-loop log (PRBS, staircase).\n";
+  if (truth)
+    md << "\nTrue valve's noisy RMSE: the true valve's noisy replays against the log, the floor "
+          "as the log sees it (a perfect fit scores it, also on a tracking run, whose PWM the "
+          "loop computed from the log's own realisation, and on a single trial).\n";
   if (!fit.warnings.empty()) {
     md << "\n## What the logs cannot determine\n\n";
     for (const auto& w : fit.warnings) md << "- " << w << "\n";
