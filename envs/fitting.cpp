@@ -989,6 +989,48 @@ FitResult fit_valve(const std::vector<ValveLog>& logs, const ValveParams& base,
   res.valve = base;
   res.valve.plant = fitted;
   for (const ValveLog* l : d.logs) res.logs.push_back(evaluate_log(*l, fitted, o.noise_seeds));
+
+  // The parametric bootstrap: the fitted valve makes new logs of the same experiments (the
+  // PRBS and the staircase are open loop: their PWM does not depend on the angle), refitted
+  // from the base as the first start of the fit was; the refits' spread and bias about the
+  // fitted values stand for the fit's error about the unknown valve.
+  std::vector<std::size_t> kept_idx;
+  std::vector<Axis> kept_axes;
+  for (std::size_t i = 0; i < n; ++i)
+    if (ident[i]) {
+      kept_idx.push_back(i);
+      kept_axes.push_back(axes[i]);
+    }
+  if (o.bootstrap > 0 && !kept_axes.empty()) {
+    std::vector<std::vector<double>> draws(kept_axes.size());
+    for (int b = 0; b < o.bootstrap; ++b) {
+      std::vector<ValveLog> pseudo;
+      for (const ValveLog* l : d.logs) {
+        ValveLog c = *l;
+        for (auto& ep : c.episodes)
+          ep.angle = replay_noisy(fitted, ep, 50021 + 15485863 * uint64_t(b) + uint64_t(ep.index));
+        pseudo.push_back(std::move(c));
+      }
+      FitData db;
+      for (const auto& l : pseudo) db.logs.push_back(&l);
+      db.weight = d.weight;
+      Problem pb(db, fitted, kept_axes, nuisance);
+      std::vector<double> z0(pb.size(), 0.5);
+      for (std::size_t k = 0; k < kept_idx.size(); ++k) z0[k] = z_base[kept_idx[k]];
+      const std::vector<double> z = local_fit(pb, z0, o.max_evals, o.algorithm);
+      for (std::size_t k = 0; k < kept_axes.size(); ++k)
+        draws[k].push_back(kept_axes[k].value(z[k]));
+      res.evaluations += pb.evals();
+    }
+    for (std::size_t k = 0; k < kept_idx.size(); ++k) {
+      FitParameter& fp = res.parameters[kept_idx[k]];
+      double m = 0.0, v = 0.0;
+      for (double x : draws[k]) m += x / draws[k].size();
+      for (double x : draws[k]) v += (x - m) * (x - m);
+      fp.boot_std = draws[k].size() > 1 ? std::sqrt(v / (draws[k].size() - 1)) : 0.0;
+      fp.boot_bias = m - fp.value;
+    }
+  }
   return res;
 }
 

@@ -29,9 +29,13 @@
 // does not see: a trade-off between parameters). A parameter whose standard
 // deviation exceeds kFitIdentifiableRelStd of its value, or which does not move the replay at
 // all, is unidentifiable from these logs: it is left at the base's value and the others are
-// refitted.
+// refitted. Optionally a parametric bootstrap: logs simulated from the fitted valve on each
+// log's PWM, refitted as the logs were (one start, from the base), whose spread and bias about
+// the fitted values say what the method's error is where the local curvature cannot (kinks,
+// valleys, the bias of fitting a noisy plant's mean behaviour).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -150,6 +154,9 @@ struct FitOptions {
   uint64_t seed = 1;        // of the random starts
   int noise_seeds = 6;      // realisations per log for the noise levels and the error floor
   double box_factor = 3.0;  // bounds: base / f .. base * f within the documented range
+  // Parametric bootstrap: refits on this many sets of logs simulated from the fitted valve
+  // (each log's PWM replayed with all of its randomness), 0: none.
+  int bootstrap = 0;
 };
 
 struct FitParameter {
@@ -159,6 +166,12 @@ struct FitParameter {
   double lo = 0.0, hi = 0.0;                              // the search box
   bool identifiable = true;
   std::string note;  // why not, or that it hit a bound
+  // Parametric bootstrap (FitOptions::bootstrap, identifiable parameters): the spread of the
+  // refits and their mean minus `value` (the method's bias at the fitted valve); NaN if none.
+  double boot_std = std::numeric_limits<double>::quiet_NaN();
+  double boot_bias = std::numeric_limits<double>::quiet_NaN();
+  // sqrt(boot_std^2 + boot_bias^2): the refits' RMS error about the valve that made their logs.
+  double boot_rmse() const { return std::sqrt(boot_std * boot_std + boot_bias * boot_bias); }
 };
 
 struct LogFit {

@@ -87,14 +87,21 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
       "autocorrelation (1 + 2 sum of rho_k).\n\n",
       fit.residual_std, fit.ess_factor);
   if (have_png) md << "![fit](fit.png)\n\n";
-  md << "## Parameters\n\n| parameter | base | fitted | std | search box |"
+  bool boot = false;
+  for (const auto& p : fit.parameters) boot = boot || std::isfinite(p.boot_std);
+  md << "## Parameters\n\n| parameter | base | fitted | std |"
+     << (boot ? " bootstrap std / bias / RMS |" : "") << " search box |"
      << (truth ? " true | error / std |" : "") << " note |\n|---|---|---|---|---|"
-     << (truth ? "---|---|" : "") << "---|\n";
+     << (boot ? "---|" : "") << (truth ? "---|---|" : "") << "---|\n";
   for (const auto& p : fit.parameters) {
-    md << fmt::format("| {} | {:.5g} | {} | {} | {:.4g} .. {:.4g} |", p.name, p.base,
+    md << fmt::format("| {} | {:.5g} | {} | {} |", p.name, p.base,
                       p.identifiable ? fmt::format("{:.5g}", p.value) : "(base)",
-                      p.identifiable ? fmt::format("{:.2g}", p.std) : "not identifiable", p.lo,
-                      p.hi);
+                      p.identifiable ? fmt::format("{:.2g}", p.std) : "not identifiable");
+    if (boot)
+      md << (std::isfinite(p.boot_std) ? fmt::format(" {:.2g} / {:+.2g} / {:.2g} |", p.boot_std,
+                                                     p.boot_bias, p.boot_rmse())
+                                       : std::string(" |"));
+    md << fmt::format(" {:.4g} .. {:.4g} |", p.lo, p.hi);
     if (truth) {
       const double tv = plant_value(truth->plant, p.name);
       md << fmt::format(" {:.5g} | {} |", tv,
@@ -179,7 +186,10 @@ int run_fit(int argc, char** argv) {
       cxxopts::value<std::string>()->default_value("sbplx"))(
       "seed", "seed of the random starts", cxxopts::value<uint64_t>()->default_value("1"))(
       "noise-seeds", "noisy replays per log (noise levels, floor)",
-      cxxopts::value<int>()->default_value("6"))("no-plot", "skip the PNG")(
+      cxxopts::value<int>()->default_value("6"))(
+      "bootstrap",
+      "parametric bootstrap: refits on N sets of logs simulated from the fitted valve (0: none)",
+      cxxopts::value<int>()->default_value("0"))("no-plot", "skip the PNG")(
       "json", "print one JSON object on stdout");
   options.parse_positional({"logs"});
   cxxopts::ParseResult r;
@@ -195,6 +205,10 @@ int run_fit(int argc, char** argv) {
   o.seed = r["seed"].as<uint64_t>();
   o.algorithm = r["algorithm"].as<std::string>();
   o.noise_seeds = r["noise-seeds"].as<int>();
+  o.bootstrap = r["bootstrap"].as<int>();
+  if (o.bootstrap < 0 || o.bootstrap > 1000)
+    throw ConfigError("--bootstrap: value " + std::to_string(o.bootstrap) +
+                      " is out of range [0, 1000]");
   if (o.starts < 1 || o.starts > 100)
     throw ConfigError("--starts: value " + std::to_string(o.starts) + " is out of range [1, 100]");
   if (o.max_evals < 10)
@@ -280,6 +294,11 @@ int run_fit(int argc, char** argv) {
         {"name", p.name}, {"base", p.base}, {"value", p.value}, {"identifiable", p.identifiable},
         {"lo", p.lo},     {"hi", p.hi},     {"note", p.note}};
     pj["std"] = std::isfinite(p.std) ? nlohmann::json(p.std) : nlohmann::json();
+    if (std::isfinite(p.boot_std)) {
+      pj["bootstrap_std"] = p.boot_std;
+      pj["bootstrap_bias"] = p.boot_bias;
+      pj["bootstrap_rmse"] = p.boot_rmse();
+    }
     if (truth) {
       pj["true"] = plant_value(truth->plant, p.name);
     }
@@ -318,8 +337,12 @@ int run_fit(int argc, char** argv) {
                 out.c_str(), fit.parameters.size(), logs.size(), fit.cost_base, fit.cost,
                 fit.evaluations);
     for (const auto& p : fit.parameters)
-      std::printf("  %-20s base %-10.5g fitted %-10.5g std %s\n", p.name.c_str(), p.base, p.value,
-                  p.identifiable ? fmt::format("{:.2g}", p.std).c_str() : "not identifiable");
+      std::printf(
+          "  %-20s base %-10.5g fitted %-10.5g std %s%s\n", p.name.c_str(), p.base, p.value,
+          p.identifiable ? fmt::format("{:.2g}", p.std).c_str() : "not identifiable",
+          std::isfinite(p.boot_std)
+              ? fmt::format("   bootstrap std {:.2g} bias {:+.2g}", p.boot_std, p.boot_bias).c_str()
+              : "");
     std::printf("  residual std %.4f, autocorrelation factor %.1f\n", fit.residual_std,
                 fit.ess_factor);
     std::printf("  sensor_noise %.4f   friction_trial_std %.3f   friction_walk_std %.3f\n",

@@ -152,6 +152,46 @@ TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
   EXPECT_EQ(back.paper.r0, base.paper.r0);
 }
 
+// What the uncertainties are worth: on the logs of FitRecoversAMovedValveAndValidatesOnOtherSeeds,
+// how many identifiable parameters fall within 2 of the reported std of the truth, for the
+// local (Gauss-Newton and valley) std and for the parametric bootstrap's RMS error.
+TEST_F(FitTest, BootstrapUncertaintyCoversTheTruth) {
+  const ValveParams base = load_valve("valve1");
+  const ValveParams truth = moved(base);
+  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
+                                      read_valve_log(staircase_log(truth, 12, "s1.h5"))};
+  FitOptions o;
+  o.starts = 2;
+  o.max_evals = 1500;
+  o.noise_seeds = 4;
+  o.bootstrap = 8;
+  const FitResult fit = fit_valve(logs, base, o);
+  int identified = 0, local = 0, boot = 0;
+  for (const auto& p : fit.parameters) {
+    if (!p.identifiable) {
+      EXPECT_TRUE(std::isnan(p.boot_std)) << p.name;
+      continue;
+    }
+    ++identified;
+    ASSERT_TRUE(std::isfinite(p.boot_std)) << p.name;
+    const double t = plant_value(truth.plant, p.name);
+    const double err = std::abs(p.value - t);
+    local += err <= 2.0 * p.std;
+    boot += err <= 2.0 * p.boot_rmse();
+    std::printf(
+        "[ measured ] %s: fitted %.5g, true %.5g; std %.2g (%.1f std off), bootstrap std %.2g "
+        "bias %+.2g RMS %.2g (%.1f off)\n",
+        p.name.c_str(), p.value, t, p.std, err / p.std, p.boot_std, p.boot_bias, p.boot_rmse(),
+        err / p.boot_rmse());
+  }
+  std::printf("[ measured ] within 2 std of the truth: local %d of %d, bootstrap %d of %d\n", local,
+              identified, boot, identified);
+  ASSERT_GE(identified, 3);
+  // The bootstrap covers all but at most one, and never fewer than the local std.
+  EXPECT_GE(boot, identified - 1);
+  EXPECT_GE(boot, local);
+}
+
 TEST_F(FitTest, AParameterTheLogsDoNotMoveIsFlaggedAndLeftAtTheBase) {
   const ValveParams base = load_valve("valve1");
   // The PRBS at 16 % never drives the plate near its stop, where stiction_ratio_stop acts
