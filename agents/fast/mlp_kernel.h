@@ -1,33 +1,16 @@
 // The fast path's kernels: a hand-written forward/backward of plain ReLU MLPs on flat float
-// buffers with BLAS sgemm, and a flat Adam. On 256 x 64 x 64 products LibTorch's dispatch,
+// buffers with BLAS sgemm or the native kernels, and a flat Adam. No LibTorch here (the
+// modules' flat buffers are flat_params.h), so the kernels build where LibTorch does not
+// (benchmarks/check_aarch64.sh). On 256 x 64 x 64 products LibTorch's dispatch,
 // autograd and allocation cost more than the arithmetic (issue 3); these kernels are what
 // TD3 and PI-RL run on when their networks are plain ReLU MLPs. The autograd path on the
 // same modules is the reference they are tested against (tests/agents/test_td3.cpp).
 #pragma once
 
-#include <torch/torch.h>
-
 #include <cstdint>
 #include <vector>
 
 namespace valverl {
-
-// All parameters of a module in one contiguous float32 buffer; the module's parameters are
-// re-pointed to views of it, so Adam and Polyak run as one loop each.
-class FlatParams {
- public:
-  explicit FlatParams(torch::nn::Module& module);
-  float* data() { return flat_.data_ptr<float>(); }
-  const float* data() const { return flat_.data_ptr<float>(); }
-  int64_t size() const { return flat_.numel(); }
-  torch::Tensor& tensor() { return flat_; }
-  // After something replaced the module's parameter storage (torch::load), copies the
-  // values back into the flat buffer and re-points the parameters.
-  void rebind(torch::nn::Module& module);
-
- private:
-  torch::Tensor flat_;
-};
 
 // How the kernels multiply matrices: through BLAS sgemm (the numbers of every run so far),
 // or with the native kernels (agents/fast/simd.h: bias and ReLU fused into the product, the
@@ -54,9 +37,10 @@ class MlpKernel {
   };
   Work make_work(int n) const;
   // Native: the forward's products read the weights transposed (W^T, in x out, for every
-  // layer with more than one output). pack() writes them to a buffer of packed_size()
-  // floats; a caller that keeps one up to date with its weights passes it to forward(), which
-  // otherwise transposes into w.scratch on each call. 0 and nothing on blas.
+  // layer with more than one output but an output layer of at most 4, which dots the rows). pack()
+  // writes them to a buffer of packed_size() floats; a caller that keeps one up to date with its
+  // weights passes it to forward(), which otherwise transposes into w.scratch on each call. 0 and
+  // nothing on blas.
   int64_t packed_size() const;
   void pack(const float* params, float* packed) const;
   // Writes the output to w.act.back(); reads the input from w.act[0]; `packed`: pack() of
