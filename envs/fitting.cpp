@@ -153,11 +153,13 @@ ValveLog read_checked(const std::string& path) {
   const std::vector<double> angle = read_doubles(f, path, "steps/angle");
   // The PWM the valve got: after injected control noise where the run had it.
   std::vector<double> pwm;
+  std::string pwm_name;
   for (const char* c : {"steps/applied_control", "steps/control"}) {
     if (!link_exists(f, c)) continue;
     std::vector<double> v = read_doubles(f, path, c);
     if (!v.empty() && all_finite(v)) {
       pwm = std::move(v);
+      pwm_name = c;
       break;
     }
   }
@@ -205,16 +207,17 @@ ValveLog read_checked(const std::string& path) {
     const std::string where = fmt::format("{}: episode {}", path, ep.index);
     for (std::size_t k = i; k < j; ++k) {
       if (!std::isfinite(angle[k]))
-        throw ConfigError(fmt::format("{}, sample {}: angle is not finite", where, k - i));
+        throw ConfigError(fmt::format("{}, sample {}: 'steps/angle' is not finite", where, k - i));
       if (pwm[k] < 0.0 || pwm[k] > 1.0)
-        throw ConfigError(
-            fmt::format("{}, sample {}: PWM {} is outside [0, 1]", where, k - i, pwm[k]));
+        throw ConfigError(fmt::format("{}, sample {}: PWM ('{}') {} is outside [0, 1]", where,
+                                      k - i, pwm_name, pwm[k]));
       if (k > i) {
         const double dt = time[k] - time[k - 1];
         if (!(std::abs(dt - kFitPeriod) <= 1e-3 * kFitPeriod + 1e-9))
           throw ConfigError(fmt::format(
-              "{}, sample {}: {:.4g} s after the previous sample; the valve is sampled every "
-              "{} s (section II-A): a log at another sample period cannot be replayed",
+              "{}, sample {}: 'steps/time_s' is {:.4g} s after the previous sample; the valve "
+              "is sampled every {} s (section II-A): a log at another sample period cannot be "
+              "replayed",
               where, k - i, dt, kFitPeriod));
       }
     }

@@ -253,6 +253,7 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   EXPECT_NE(e.find("no PWM"), std::string::npos) << e;
   e = error_of(write("slow.h5", 0.1, 0.3, 1.0, true));
   EXPECT_NE(e.find("another sample period"), std::string::npos) << e;
+  EXPECT_NE(e.find("'steps/time_s' is 0.1 s after"), std::string::npos) << e;
   EXPECT_NE(e.find("slow.h5"), std::string::npos) << e;
   e = error_of(write("moving.h5", 0.05, 0.3, 0.5, true));
   EXPECT_NE(e.find("not at rest"), std::string::npos) << e;
