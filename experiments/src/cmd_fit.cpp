@@ -39,6 +39,13 @@ nlohmann::json log_json(const LogFit& f, const LogFit* truth) {
   if (truth) {
     j["floor_true"] = truth->floor;
     j["rmse_realisation_true"] = truth->rmse_realisation;
+    j["rmse_mean_true"] = truth->rmse_mean;
+    // The floor as the log sees it: what the true valve itself scores on this very log (its
+    // noisy replays against the log). A perfect fit scores it; unlike the replay-against-
+    // replay floor it holds for a log whose PWM a feedback loop computed from that log's own
+    // realisation (a tracking run), and for a single trial (docs/fitting.md, "The error
+    // floor").
+    j["ratio_to_truth"] = f.rmse_realisation / std::max(truth->rmse_realisation, 1e-12);
     j["ratio_to_true_floor"] = f.rmse_realisation / std::max(truth->floor, 1e-12);
   }
   if (f.has_arx) {
@@ -80,14 +87,21 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
       "autocorrelation (1 + 2 sum of rho_k).\n\n",
       fit.residual_std, fit.ess_factor);
   if (have_png) md << "![fit](fit.png)\n\n";
-  md << "## Parameters\n\n| parameter | base | fitted | std | search box |"
+  bool boot = false;
+  for (const auto& p : fit.parameters) boot = boot || std::isfinite(p.boot_std);
+  md << "## Parameters\n\n| parameter | base | fitted | std |"
+     << (boot ? " bootstrap std / bias / RMS |" : "") << " search box |"
      << (truth ? " true | error / std |" : "") << " note |\n|---|---|---|---|---|"
-     << (truth ? "---|---|" : "") << "---|\n";
+     << (boot ? "---|" : "") << (truth ? "---|---|" : "") << "---|\n";
   for (const auto& p : fit.parameters) {
-    md << fmt::format("| {} | {:.5g} | {} | {} | {:.4g} .. {:.4g} |", p.name, p.base,
+    md << fmt::format("| {} | {:.5g} | {} | {} |", p.name, p.base,
                       p.identifiable ? fmt::format("{:.5g}", p.value) : "(base)",
-                      p.identifiable ? fmt::format("{:.2g}", p.std) : "not identifiable", p.lo,
-                      p.hi);
+                      p.identifiable ? fmt::format("{:.2g}", p.std) : "not identifiable");
+    if (boot)
+      md << (std::isfinite(p.boot_std) ? fmt::format(" {:.2g} / {:+.2g} / {:.2g} |", p.boot_std,
+                                                     p.boot_bias, p.boot_rmse())
+                                       : std::string(" |"));
+    md << fmt::format(" {:.4g} .. {:.4g} |", p.lo, p.hi);
     if (truth) {
       const double tv = plant_value(truth->plant, p.name);
       md << fmt::format(" {:.5g} | {} |", tv,
@@ -99,15 +113,19 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
                    const std::vector<LogFit>& true_rows) {
     md << "\n## " << title << "\n\n"
        << "| log | experiment | samples | RMSE mean replay | RMSE noisy replay | floor (fitted) |"
-       << (true_rows.empty() ? "" : " floor (true) | noisy / true floor |")
-       << "\n|---|---|---|---|---|---|" << (true_rows.empty() ? "" : "---|---|") << "\n";
+       << (true_rows.empty() ? ""
+                             : " floor (true) | noisy / true floor | true valve's noisy RMSE | "
+                               "noisy / true valve's |")
+       << "\n|---|---|---|---|---|---|" << (true_rows.empty() ? "" : "---|---|---|---|") << "\n";
     for (std::size_t i = 0; i < rows.size(); ++i) {
       const auto& f = rows[i];
       md << fmt::format("| {} | {} | {} | {:.4f} | {:.4f} | {:.4f} |", f.path, f.experiment,
                         f.samples, f.rmse_mean, f.rmse_realisation, f.floor);
       if (!true_rows.empty())
-        md << fmt::format(" {:.4f} | {:.2f} |", true_rows[i].floor,
-                          f.rmse_realisation / std::max(true_rows[i].floor, 1e-12));
+        md << fmt::format(" {:.4f} | {:.2f} | {:.4f} | {:.2f} |", true_rows[i].floor,
+                          f.rmse_realisation / std::max(true_rows[i].floor, 1e-12),
+                          true_rows[i].rmse_realisation,
+                          f.rmse_realisation / std::max(true_rows[i].rmse_realisation, 1e-12));
       md << "\n";
     }
     bool arx = false;
@@ -127,7 +145,11 @@ std::string markdown(const FitResult& fit, const std::vector<LogFit>& validation
   md << "\nRMSE mean replay: the log against the fitted valve's noise-free replay. RMSE noisy "
         "replay: against replays with all of the plant's randomness (mean square over seeds). "
         "Floor: two such replays against each other, on the same PWM; the noisy RMSE cannot be "
-        "expected below it.\n";
+        "expected below it on an open-loop log (PRBS, staircase).\n";
+  if (truth)
+    md << "\nTrue valve's noisy RMSE: the true valve's noisy replays against the log, the floor "
+          "as the log sees it (a perfect fit scores it, also on a tracking run, whose PWM the "
+          "loop computed from the log's own realisation, and on a single trial).\n";
   if (!fit.warnings.empty()) {
     md << "\n## What the logs cannot determine\n\n";
     for (const auto& w : fit.warnings) md << "- " << w << "\n";
@@ -164,7 +186,10 @@ int run_fit(int argc, char** argv) {
       cxxopts::value<std::string>()->default_value("sbplx"))(
       "seed", "seed of the random starts", cxxopts::value<uint64_t>()->default_value("1"))(
       "noise-seeds", "noisy replays per log (noise levels, floor)",
-      cxxopts::value<int>()->default_value("6"))("no-plot", "skip the PNG")(
+      cxxopts::value<int>()->default_value("6"))(
+      "bootstrap",
+      "parametric bootstrap: refits on N sets of logs simulated from the fitted valve (0: none)",
+      cxxopts::value<int>()->default_value("0"))("no-plot", "skip the PNG")(
       "json", "print one JSON object on stdout");
   options.parse_positional({"logs"});
   cxxopts::ParseResult r;
@@ -180,6 +205,10 @@ int run_fit(int argc, char** argv) {
   o.seed = r["seed"].as<uint64_t>();
   o.algorithm = r["algorithm"].as<std::string>();
   o.noise_seeds = r["noise-seeds"].as<int>();
+  o.bootstrap = r["bootstrap"].as<int>();
+  if (o.bootstrap < 0 || o.bootstrap > 1000)
+    throw ConfigError("--bootstrap: value " + std::to_string(o.bootstrap) +
+                      " is out of range [0, 1000]");
   if (o.starts < 1 || o.starts > 100)
     throw ConfigError("--starts: value " + std::to_string(o.starts) + " is out of range [1, 100]");
   if (o.max_evals < 10)
@@ -265,6 +294,11 @@ int run_fit(int argc, char** argv) {
         {"name", p.name}, {"base", p.base}, {"value", p.value}, {"identifiable", p.identifiable},
         {"lo", p.lo},     {"hi", p.hi},     {"note", p.note}};
     pj["std"] = std::isfinite(p.std) ? nlohmann::json(p.std) : nlohmann::json();
+    if (std::isfinite(p.boot_std)) {
+      pj["bootstrap_std"] = p.boot_std;
+      pj["bootstrap_bias"] = p.boot_bias;
+      pj["bootstrap_rmse"] = p.boot_rmse();
+    }
     if (truth) {
       pj["true"] = plant_value(truth->plant, p.name);
     }
@@ -303,8 +337,12 @@ int run_fit(int argc, char** argv) {
                 out.c_str(), fit.parameters.size(), logs.size(), fit.cost_base, fit.cost,
                 fit.evaluations);
     for (const auto& p : fit.parameters)
-      std::printf("  %-20s base %-10.5g fitted %-10.5g std %s\n", p.name.c_str(), p.base, p.value,
-                  p.identifiable ? fmt::format("{:.2g}", p.std).c_str() : "not identifiable");
+      std::printf(
+          "  %-20s base %-10.5g fitted %-10.5g std %s%s\n", p.name.c_str(), p.base, p.value,
+          p.identifiable ? fmt::format("{:.2g}", p.std).c_str() : "not identifiable",
+          std::isfinite(p.boot_std)
+              ? fmt::format("   bootstrap std {:.2g} bias {:+.2g}", p.boot_std, p.boot_bias).c_str()
+              : "");
     std::printf("  residual std %.4f, autocorrelation factor %.1f\n", fit.residual_std,
                 fit.ess_factor);
     std::printf("  sensor_noise %.4f   friction_trial_std %.3f   friction_walk_std %.3f\n",
