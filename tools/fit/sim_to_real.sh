@@ -11,7 +11,8 @@ OUT=${2:-runs/fit_validate}
 EPISODES=${EPISODES:-300}
 SEEDS=${SEEDS:-0-1}
 V="nice -n 10 $BUILD/experiments/valverl"
-for agent in td3 pirl; do
+AGENTS=${AGENTS:-td3 pirl}  # experiments/AGENT_valve1.yaml; docs/fitting.md's table: td3 pirl_qfilter
+for agent in $AGENTS; do
   for train in fitted moved valve1; do
     valve=$OUT/$train.yaml
     [ "$train" = valve1 ] && valve=valve1
