@@ -91,7 +91,48 @@ void write_log_episode(RunLog& log, int episode, const std::vector<LoggedSample>
   log.end_episode(summary);
 }
 
+namespace {
+
+// The integer attribute `name` (a string, as RunLog writes them) within [lo, hi].
+int int_attribute(const std::string& path, const std::string& name, const std::string& text, int lo,
+                  int hi) {
+  std::size_t used = 0;
+  int v = 0;
+  try {
+    v = std::stoi(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size() || v < lo || v > hi)
+    throw ConfigError(fmt::format("{}: attribute '{}' is '{}', not an integer in [{}, {}]", path,
+                                  name, text, lo, hi));
+  return v;
+}
+
+ValveLog read_checked(const std::string& path);
+
+}  // namespace
+
 ValveLog read_valve_log(const std::string& path) {
+  // Whatever the file holds, the error names it: an HDF5, YAML or number error deep in a
+  // damaged log would otherwise reach the user without the file's name.
+  try {
+    return read_checked(path);
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const H5::Exception& e) {
+    throw ConfigError(path + ": not a readable HDF5 run log, truncated or damaged (" +
+                      e.getFuncName() + ": " + e.getDetailMsg() + ")");
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path + ": dataset 'config' is not the YAML a run log holds (" + e.what() +
+                      ")");
+  } catch (const std::exception& e) {
+    throw ConfigError(path + ": not a readable run log (" + e.what() + ")");
+  }
+}
+
+namespace {
+ValveLog read_checked(const std::string& path) {
   namespace fs = std::filesystem;
   if (!fs::exists(path)) throw ConfigError(path + ": no such log file");
   H5::Exception::dontPrint();
@@ -112,11 +153,13 @@ ValveLog read_valve_log(const std::string& path) {
   const std::vector<double> angle = read_doubles(f, path, "steps/angle");
   // The PWM the valve got: after injected control noise where the run had it.
   std::vector<double> pwm;
+  std::string pwm_name;
   for (const char* c : {"steps/applied_control", "steps/control"}) {
     if (!link_exists(f, c)) continue;
     std::vector<double> v = read_doubles(f, path, c);
     if (!v.empty() && all_finite(v)) {
       pwm = std::move(v);
+      pwm_name = c;
       break;
     }
   }
@@ -128,10 +171,23 @@ ValveLog read_valve_log(const std::string& path) {
                       std::to_string(angle.size()) + " angles, " + std::to_string(pwm.size()) +
                       " PWM): a truncated log?");
   if (angle.empty()) throw ConfigError(path + ": the log has no samples");
+  for (std::size_t k = 0; k < episode.size(); ++k)
+    if (!(episode[k] >= 0.0 && episode[k] < 1e9 && episode[k] == std::floor(episode[k])))
+      throw ConfigError(fmt::format(
+          "{}: dataset 'steps/episode', sample {}: {} is not an episode number (an integer >= 0)",
+          path, k, episode[k]));
 
   log.experiment = read_string_attribute(f, "experiment");
   const std::string start = read_string_attribute(f, "prbs_start");
-  if (!start.empty()) log.prbs_start = std::stoi(start);
+  if (!start.empty())
+    log.prbs_start = int_attribute(path, "prbs_start", start, 0, int(angle.size()) - 1);
+  // board record marks a log it could not finish (the link lost, the board faulted): its
+  // complete episodes are usable, but it is not the experiment that was asked for.
+  const std::string recording = read_string_attribute(f, "recording");
+  if (!recording.empty() && recording != "complete")
+    log.warnings.push_back(
+        fmt::format("{}: an incomplete recording ({}): only the episodes it completed are used",
+                    path, recording));
   if (log.experiment.empty() && link_exists(f, "config")) {
     // Logs written before the experiment attribute: the writing command names it.
     H5::DataSet ds = f.openDataSet("config");
@@ -151,16 +207,17 @@ ValveLog read_valve_log(const std::string& path) {
     const std::string where = fmt::format("{}: episode {}", path, ep.index);
     for (std::size_t k = i; k < j; ++k) {
       if (!std::isfinite(angle[k]))
-        throw ConfigError(fmt::format("{}, sample {}: angle is not finite", where, k - i));
+        throw ConfigError(fmt::format("{}, sample {}: 'steps/angle' is not finite", where, k - i));
       if (pwm[k] < 0.0 || pwm[k] > 1.0)
-        throw ConfigError(
-            fmt::format("{}, sample {}: PWM {} is outside [0, 1]", where, k - i, pwm[k]));
+        throw ConfigError(fmt::format("{}, sample {}: PWM ('{}') {} is outside [0, 1]", where,
+                                      k - i, pwm_name, pwm[k]));
       if (k > i) {
         const double dt = time[k] - time[k - 1];
         if (!(std::abs(dt - kFitPeriod) <= 1e-3 * kFitPeriod + 1e-9))
           throw ConfigError(fmt::format(
-              "{}, sample {}: {:.4g} s after the previous sample; the valve is sampled every "
-              "{} s (section II-A): a log at another sample period cannot be replayed",
+              "{}, sample {}: 'steps/time_s' is {:.4g} s after the previous sample; the valve "
+              "is sampled every {} s (section II-A): a log at another sample period cannot be "
+              "replayed",
               where, k - i, dt, kFitPeriod));
       }
     }
@@ -193,6 +250,7 @@ ValveLog read_valve_log(const std::string& path) {
                            "determines no parameter");
   return log;
 }
+}  // namespace
 
 // ---- replay ----------------------------------------------------------------------------------
 
@@ -934,6 +992,48 @@ FitResult fit_valve(const std::vector<ValveLog>& logs, const ValveParams& base,
   res.valve = base;
   res.valve.plant = fitted;
   for (const ValveLog* l : d.logs) res.logs.push_back(evaluate_log(*l, fitted, o.noise_seeds));
+
+  // The parametric bootstrap: the fitted valve makes new logs of the same experiments (the
+  // PRBS and the staircase are open loop: their PWM does not depend on the angle), refitted
+  // from the base as the first start of the fit was; the refits' spread and bias about the
+  // fitted values stand for the fit's error about the unknown valve.
+  std::vector<std::size_t> kept_idx;
+  std::vector<Axis> kept_axes;
+  for (std::size_t i = 0; i < n; ++i)
+    if (ident[i]) {
+      kept_idx.push_back(i);
+      kept_axes.push_back(axes[i]);
+    }
+  if (o.bootstrap > 0 && !kept_axes.empty()) {
+    std::vector<std::vector<double>> draws(kept_axes.size());
+    for (int b = 0; b < o.bootstrap; ++b) {
+      std::vector<ValveLog> pseudo;
+      for (const ValveLog* l : d.logs) {
+        ValveLog c = *l;
+        for (auto& ep : c.episodes)
+          ep.angle = replay_noisy(fitted, ep, 50021 + 15485863 * uint64_t(b) + uint64_t(ep.index));
+        pseudo.push_back(std::move(c));
+      }
+      FitData db;
+      for (const auto& l : pseudo) db.logs.push_back(&l);
+      db.weight = d.weight;
+      Problem pb(db, fitted, kept_axes, nuisance);
+      std::vector<double> z0(pb.size(), 0.5);
+      for (std::size_t k = 0; k < kept_idx.size(); ++k) z0[k] = z_base[kept_idx[k]];
+      const std::vector<double> z = local_fit(pb, z0, o.max_evals, o.algorithm);
+      for (std::size_t k = 0; k < kept_axes.size(); ++k)
+        draws[k].push_back(kept_axes[k].value(z[k]));
+      res.evaluations += pb.evals();
+    }
+    for (std::size_t k = 0; k < kept_idx.size(); ++k) {
+      FitParameter& fp = res.parameters[kept_idx[k]];
+      double m = 0.0, v = 0.0;
+      for (double x : draws[k]) m += x / draws[k].size();
+      for (double x : draws[k]) v += (x - m) * (x - m);
+      fp.boot_std = draws[k].size() > 1 ? std::sqrt(v / (draws[k].size() - 1)) : 0.0;
+      fp.boot_bias = m - fp.value;
+    }
+  }
   return res;
 }
 

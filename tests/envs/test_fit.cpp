@@ -1,6 +1,7 @@
 // The valve fit (envs/fitting.h) on logs of simulated valves written as real HDF5 run logs:
 // the replay reproduces a noise-free valve, the fit recovers moved parameters and beats the
 // base valve on logs it did not see, and bad logs are refused with the file named.
+#include <H5Cpp.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
 #include "tests/common/error_message.h"
+#include "tests/common/run_cli.h"
 
 namespace valverl {
 namespace {
@@ -150,6 +152,46 @@ TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
   EXPECT_EQ(back.paper.r0, base.paper.r0);
 }
 
+// What the uncertainties are worth: on the logs of FitRecoversAMovedValveAndValidatesOnOtherSeeds,
+// how many identifiable parameters fall within 2 of the reported std of the truth, for the
+// local (Gauss-Newton and valley) std and for the parametric bootstrap's RMS error.
+TEST_F(FitTest, BootstrapUncertaintyCoversTheTruth) {
+  const ValveParams base = load_valve("valve1");
+  const ValveParams truth = moved(base);
+  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
+                                      read_valve_log(staircase_log(truth, 12, "s1.h5"))};
+  FitOptions o;
+  o.starts = 2;
+  o.max_evals = 1500;
+  o.noise_seeds = 4;
+  o.bootstrap = 8;
+  const FitResult fit = fit_valve(logs, base, o);
+  int identified = 0, local = 0, boot = 0;
+  for (const auto& p : fit.parameters) {
+    if (!p.identifiable) {
+      EXPECT_TRUE(std::isnan(p.boot_std)) << p.name;
+      continue;
+    }
+    ++identified;
+    ASSERT_TRUE(std::isfinite(p.boot_std)) << p.name;
+    const double t = plant_value(truth.plant, p.name);
+    const double err = std::abs(p.value - t);
+    local += err <= 2.0 * p.std;
+    boot += err <= 2.0 * p.boot_rmse();
+    std::printf(
+        "[ measured ] %s: fitted %.5g, true %.5g; std %.2g (%.1f std off), bootstrap std %.2g "
+        "bias %+.2g RMS %.2g (%.1f off)\n",
+        p.name.c_str(), p.value, t, p.std, err / p.std, p.boot_std, p.boot_bias, p.boot_rmse(),
+        err / p.boot_rmse());
+  }
+  std::printf("[ measured ] within 2 std of the truth: local %d of %d, bootstrap %d of %d\n", local,
+              identified, boot, identified);
+  ASSERT_GE(identified, 3);
+  // The bootstrap covers all but at most one, and never fewer than the local std.
+  EXPECT_GE(boot, identified - 1);
+  EXPECT_GE(boot, local);
+}
+
 TEST_F(FitTest, AParameterTheLogsDoNotMoveIsFlaggedAndLeftAtTheBase) {
   const ValveParams base = load_valve("valve1");
   // The PRBS at 16 % never drives the plate near its stop, where stiction_ratio_stop acts
@@ -211,11 +253,81 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   EXPECT_NE(e.find("no PWM"), std::string::npos) << e;
   e = error_of(write("slow.h5", 0.1, 0.3, 1.0, true));
   EXPECT_NE(e.find("another sample period"), std::string::npos) << e;
+  EXPECT_NE(e.find("'steps/time_s' is 0.1 s after"), std::string::npos) << e;
   EXPECT_NE(e.find("slow.h5"), std::string::npos) << e;
   e = error_of(write("moving.h5", 0.05, 0.3, 0.5, true));
   EXPECT_NE(e.find("not at rest"), std::string::npos) << e;
   e = error_of(path("absent.h5"));
   EXPECT_NE(e.find("no such log file"), std::string::npos) << e;
+
+  // Truncated anywhere (the header, the middle, the last bytes): the file and the cause.
+  {
+    std::ifstream in(good, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (const double keep : {0.001, 0.3, 0.9, 0.999}) {
+      const std::string p = path("cut_" + std::to_string(int(1000 * keep)) + ".h5");
+      std::ofstream(p, std::ios::binary)
+          .write(bytes.data(), static_cast<std::streamsize>(keep * double(bytes.size())));
+      e = error_of(p);
+      EXPECT_NE(e.find(p), std::string::npos) << keep << ": " << e;
+      EXPECT_NE(e.find("truncated"), std::string::npos) << keep << ": " << e;
+    }
+  }
+
+  // Files written by hand, as another tool would: the datasets given, nothing else.
+  auto raw = [&](const std::string& name, const std::vector<std::pair<std::string, int>>& columns,
+                 const std::string& prbs_start = "") {
+    H5::H5File f(path(name), H5F_ACC_TRUNC);
+    f.createGroup("steps");
+    for (const auto& [column, n] : columns) {
+      std::vector<double> v(n);
+      for (int t = 0; t < n; ++t)
+        v[t] = column == "time_s"    ? 0.05 * (t + 1)
+               : column == "angle"   ? (t < 5 ? 1.0 : 0.5)
+               : column == "episode" ? 0.0
+                                     : 0.3;
+      const hsize_t dims[1] = {hsize_t(n)};
+      H5::DataSet ds =
+          f.createDataSet("steps/" + column, H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, dims));
+      ds.write(v.data(), H5::PredType::NATIVE_DOUBLE);
+    }
+    if (!prbs_start.empty()) {
+      H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+      f.createAttribute("prbs_start", type, H5::DataSpace(H5S_SCALAR)).write(type, prbs_start);
+    }
+    return path(name);
+  };
+  const std::vector<std::pair<std::string, int>> full = {
+      {"episode", 100}, {"time_s", 100}, {"angle", 100}, {"control", 100}};
+  EXPECT_NO_THROW(read_valve_log(raw("raw_good.h5", full)));
+  // No PWM dataset at all.
+  e = error_of(raw("raw_nopwm.h5", {{"episode", 100}, {"time_s", 100}, {"angle", 100}}));
+  EXPECT_NE(e.find("raw_nopwm.h5: no PWM"), std::string::npos) << e;
+  EXPECT_NE(e.find("steps/applied_control"), std::string::npos) << e;
+  // No angle: the dataset is named.
+  e = error_of(raw("raw_noangle.h5", {{"episode", 100}, {"time_s", 100}, {"control", 100}}));
+  EXPECT_NE(e.find("raw_noangle.h5: no dataset 'steps/angle'"), std::string::npos) << e;
+  // A column cut short (a writer stopped between datasets).
+  e = error_of(
+      raw("raw_short.h5", {{"episode", 100}, {"time_s", 100}, {"angle", 60}, {"control", 100}}));
+  EXPECT_NE(e.find("raw_short.h5: the step columns have different lengths"), std::string::npos)
+      << e;
+  // An attribute that is not a number, or not a sample of the log, names the attribute.
+  for (const std::string bad : {"sixty", "60x", "-1", "100", "99999999999"}) {
+    e = error_of(raw("raw_attr.h5", full, bad));
+    EXPECT_NE(e.find("raw_attr.h5: attribute 'prbs_start' is '" + bad + "'"), std::string::npos)
+        << e;
+    EXPECT_NE(e.find("[0, 99]"), std::string::npos) << e;
+  }
+  EXPECT_EQ(read_valve_log(raw("raw_attr.h5", full, "60")).prbs_start, 60);
+
+  // valverl fit on a bad log: the message names the file, the exit is non-zero, and no valve
+  // file is written.
+  const std::string out = path("never.yaml");
+  const auto cli = testing::run_valverl("fit " + good + " " + cut + " --base valve1 --out " + out);
+  EXPECT_EQ(cli.code, 2) << cli.text;
+  EXPECT_NE(cli.text.find(cut + ": not a readable HDF5 run log"), std::string::npos) << cli.text;
+  EXPECT_FALSE(fs::exists(out));
 
   // On a stop throughout (PWM 0: the spring holds the plate at rest): a warning, and a fit
   // on it alone is refused.
@@ -232,6 +344,20 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   EXPECT_TRUE(stop.episodes.empty());
   ASSERT_FALSE(stop.warnings.empty());
   EXPECT_NE(stop.warnings[0].find("on a stop throughout"), std::string::npos);
+  // Held on the other stop (full PWM) throughout, as a log that began after the drive would
+  // be: the same.
+  {
+    std::vector<LoggedSample> held;
+    for (int t = 0; t < 200; ++t) held.push_back({v.control_max, 0.003 * (t % 3)});
+    RunLog log = RunLog::create(path("driven.h5"), {"", 0, "test"});
+    write_log_episode(log, 0, held, 0.05, {});
+  }
+  const ValveLog driven = read_valve_log(path("driven.h5"));
+  EXPECT_TRUE(driven.episodes.empty());
+  ASSERT_FALSE(driven.warnings.empty());
+  EXPECT_NE(driven.warnings[0].find("driven.h5: episode 0: the plate is on a stop throughout"),
+            std::string::npos)
+      << driven.warnings[0];
   try {
     fit_valve({stop}, v, FitOptions{});
     ADD_FAILURE() << "a fit on a log with the plate on a stop throughout was accepted";

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -58,6 +59,13 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   const std::string prbs = record(valve, "prbs", (dir / "prbs.h5").string(), 1, "3");
   const std::string stair = record(valve, "staircase", (dir / "stair.h5").string(), 2, "4");
   const std::string steps = record(valve, "steps", (dir / "steps.h5").string(), 1, "5");
+  // More tracking runs, each a fresh emulator and so a fresh trial of the valve (its friction
+  // level and winding temperature): one trial's RMSE spreads widely about its mean.
+  std::string more_steps;
+  for (const char* seed : {"6", "7", "8"})
+    more_steps +=
+        " --validate " +
+        record(valve, "steps", (dir / ("steps" + std::string(seed) + ".h5")).string(), 1, seed);
   // The logs are the run-log format the simulator's commands write.
   const ValveLog p = read_valve_log(prbs), s = read_valve_log(stair), t = read_valve_log(steps);
   EXPECT_EQ(p.experiment, "prbs");
@@ -66,9 +74,9 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
   EXPECT_EQ(t.experiment, "steps");
 
   const std::string fitted = (dir / "fitted.yaml").string();
-  const auto r =
-      run_valverl("fit " + prbs + " " + stair + " --validate " + steps + " --base valve1 --truth " +
-                  valve + " --out " + fitted + " --starts 2 --noise-seeds 4 --no-plot --json");
+  const auto r = run_valverl("fit " + prbs + " " + stair + " --validate " + steps + more_steps +
+                             " --base valve1 --truth " + valve + " --out " + fitted +
+                             " --starts 2 --noise-seeds 4 --no-plot --json");
   ASSERT_EQ(r.code, 0) << r.text;
   const auto j = nlohmann::json::parse(r.text.substr(r.text.find('{')));
   // The spring is what these logs pin down through the firmware (docs/fitting.md, "Through
@@ -85,18 +93,80 @@ TEST(FilFit, BoardRecordLogsFitBackTheEmulatedValve) {
     ++checked;
   }
   EXPECT_EQ(checked, 2);
-  ASSERT_EQ(j["validation_logs"].size(), 1u);
-  const auto& val = j["validation_logs"][0];
-  // Through the emulator the fit need not reach the simulator's floor, but it must match the
-  // emulated log better than the simulated true valve does: what is left is then the emulator
-  // against the simulator (the board's oversampled sensor, the firmware's timing), not the fit
-  // (docs/fitting.md, "Through the emulator").
-  std::printf("[ measured ] validation on the tracking run: %s\n", val.dump().c_str());
-  EXPECT_LT(val["rmse_realisation"].get<double>(), val["rmse_realisation_true"].get<double>())
-      << val.dump();
+  ASSERT_EQ(j["validation_logs"].size(), 4u);
+  // The issue's criterion, at most 1.5x the error floor, against the floor as these logs see
+  // it: what the true valve itself scores on them (its noisy replays against each log). The
+  // replay-against-replay floor is not that on a tracking run: the PI computed each PWM from
+  // the log's own trial, and on these runs the true valve itself scores 0.8 to 3.1 times it
+  // (docs/fitting.md, "Through the emulator"). Pooled over the four runs (sample-weighted mean
+  // squares).
+  double fit2 = 0.0, truth2 = 0.0, floor2 = 0.0, n = 0.0;
+  for (const auto& val : j["validation_logs"]) {
+    std::printf("[ measured ] validation on a tracking run: %s\n", val.dump().c_str());
+    const double k = val["samples"].get<double>();
+    fit2 += k * std::pow(val["rmse_realisation"].get<double>(), 2);
+    truth2 += k * std::pow(val["rmse_realisation_true"].get<double>(), 2);
+    floor2 += k * std::pow(val["floor_true"].get<double>(), 2);
+    n += k;
+  }
+  const double fit_rmse = std::sqrt(fit2 / n), truth_rmse = std::sqrt(truth2 / n),
+               floor_rmse = std::sqrt(floor2 / n);
+  std::printf(
+      "[ measured ] tracking runs pooled: fit %.4f, true valve %.4f (%.2fx), replay floor %.4f "
+      "(fit %.2fx, true valve %.2fx)\n",
+      fit_rmse, truth_rmse, fit_rmse / truth_rmse, floor_rmse, fit_rmse / floor_rmse,
+      truth_rmse / floor_rmse);
+  EXPECT_LE(fit_rmse, 1.5 * truth_rmse);
   // Every command takes the fitted file.
   const auto e = run_valverl("identify --valve " + fitted + " --json");
   EXPECT_EQ(e.code, 0) << e.text;
+}
+
+// The link lost in the middle of a recording (the board unplugged: the emulator killed, its pty
+// closed) after the first of two PRBS trials: `board record` fails with a valve fault naming
+// what it kept, the log asked for is not written, and the partial one is marked incomplete and
+// holds only the trial that completed.
+TEST(FilFit, ALinkLostMidRecordFailsAndLeavesNoLogTakenForAFullOne) {
+  REQUIRE_EMULATOR();
+  namespace fs = std::filesystem;
+  const auto dir = testing::scratch_dir("filfit", "lost");
+  const std::string valve = write_moved_valve((dir / "moved.yaml").string());
+  const std::string out = (dir / "prbs.h5").string();
+  Emulator emu({valve, 1.0, false, "", {"--seed", "6"}});
+  const std::string cmd = std::string(VALVERL_BINARY_DIR) + "/experiments/valverl board record " +
+                          "--port " + emu.pty() + " --valve " + valve +
+                          " --experiment prbs --repeats 2 --out " + out + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string text;
+  char line[1024];
+  bool cut = false;
+  while (std::fgets(line, sizeof line, p)) {
+    text += line;
+    if (!cut && std::string(line).rfind("PRBS 0:", 0) == 0) {
+      emu.stop(true);  // SIGKILL: the pty closes under the host, as when a board is unplugged
+      cut = true;
+    }
+  }
+  const int status = pclose(p);
+  ASSERT_TRUE(cut) << "the first trial never ended: " << text;
+  ASSERT_TRUE(WIFEXITED(status)) << text;
+  EXPECT_EQ(WEXITSTATUS(status), 3) << text;  // a valve fault (cli/command.cpp)
+  EXPECT_NE(text.find("valve fault"), std::string::npos) << text;
+  EXPECT_NE(text.find("stopped in episode 2 of 2; the 1 complete episode(s) are in " + out +
+                      ".partial (marked incomplete), " + out + " was not written"),
+            std::string::npos)
+      << text;
+  EXPECT_FALSE(fs::exists(out));
+  const ValveLog partial = read_valve_log(out + ".partial");
+  EXPECT_EQ(partial.experiment, "prbs");
+  ASSERT_EQ(partial.episodes.size(), 1u);
+  EXPECT_EQ(partial.episodes[0].pwm.size(), 1082u);  // the whole first trial, nothing of the second
+  bool warned = false;
+  for (const auto& w : partial.warnings)
+    warned = warned || w.find("an incomplete recording (incomplete: 1 of 2 episode(s) recorded)") !=
+                           std::string::npos;
+  EXPECT_TRUE(warned) << (partial.warnings.empty() ? "no warning" : partial.warnings[0]);
 }
 
 }  // namespace
