@@ -269,7 +269,7 @@ TEST(PiRl, CriticTargetUsesTheCombinedPolicyAtTheNextState) {
   }
 }
 
-// ---- PI-RL's safety mechanisms (issue 12) ---------------------------------------------
+// ---- PI-RL's safety mechanisms ------------------------------------------------------
 
 // n rows at most the batch size (the fast path's buffers are sized for a batch).
 std::vector<float> actor_outputs(Td3Agent& a, const std::vector<float>& x, int n) {
@@ -541,7 +541,7 @@ TEST(Td3, PolicyRoundTrip) {
 
 // The fast kernels and LibTorch autograd on the same modules, fed the same transitions: the
 // same losses and parameters, to float rounding. Rounding differs (summation order inside
-// sgemm vs LibTorch's kernels) and Adam amplifies it: measured here, the critic losses agree
+// sgemm vs LibTorch's kernels) and Adam amplifies it: the critic losses agree
 // to 1e-8 at update 1, 7e-6 at update 10 and 4.5e-4 at update 200. So the losses are held to
 // 1e-5 for 10 updates and the parameters to 1e-3 after 200; a real difference in the
 // arithmetic (a swapped critic, a missing term) is orders of magnitude larger.
