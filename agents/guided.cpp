@@ -79,8 +79,8 @@ void put_acting_state(std::ostream& o, const GuidedActingState& s) {
   put(o, kStateMagic);
 }
 
-// The record at the end of `path`; none if the file does not end with one (a file written
-// before the record existed); ConfigError naming the file if it is unreadable or damaged.
+// The record at the end of `path`; none if the file does not end with one (a checkpoint
+// of a format without it); ConfigError naming the file if it is unreadable or damaged.
 std::optional<GuidedActingState> get_acting_state(const std::string& path) {
   std::ifstream i(path, std::ios::binary);
   if (!i) throw ConfigError(path + ": cannot be read");

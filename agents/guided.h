@@ -71,8 +71,8 @@ struct BetaSchedule {
 // 2006, Alg. 4.1: x2 on a successful step, x1/4 on a poor one), whose radius never reaches
 // zero, and PPO's adaptive KL coefficient (Schulman et al. 2017, sec. 4: x2 / x1/2). Why a
 // floor: a closed region (open 0) acts exactly as the guide, so every evaluation equals the
-// guide's, which is no evidence either way and the region never reopens (issue 12's
-// ablation: 11 of 15 runs ended as the PI). At floor > 0 each evaluation still measures, at
+// guide's, which is no evidence either way and the region never reopens (docs/safety.md,
+// "Ablation"). At floor > 0 each evaluation still measures, at
 // a small and safe scale, whether the actor's perturbation helps, and the region reopens as
 // soon as it does.
 struct TrustRegion {
