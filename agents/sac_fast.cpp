@@ -12,6 +12,7 @@
 
 #include "agents/fast/flat_params.h"
 #include "agents/fast/mlp_kernel.h"
+#include "agents/fast/packed_weights.h"
 #include "agents/fast/simd.h"
 #include "agents/sac_nets.h"
 #include "agents/serialize.h"
@@ -26,30 +27,6 @@ struct TwinModule : torch::nn::Module {
   TwinModule(const std::shared_ptr<Network>& a, const std::shared_ptr<Network>& b) {
     register_module("q1", a);
     register_module("q2", b);
-  }
-};
-
-void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
-  for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
-    for (int k = 0; k < obs; ++k) xu[k] = x[k];
-    xu[obs] = u[i];
-  }
-}
-
-// A network's weights as the native forward reads them (MlpKernel::pack), packed again
-// after anything changed the weights; empty on blas (agents/td3_fast.cpp has the same).
-struct PackedWeights {
-  std::vector<float> wt;
-  bool stale = true;
-  const float* get(const MlpKernel& kernel, const float* params, int copies, int64_t stride) {
-    if (kernel.packed_size() == 0) return nullptr;
-    if (stale) {
-      wt.resize(static_cast<std::size_t>(copies * kernel.packed_size()));
-      for (int c = 0; c < copies; ++c)
-        kernel.pack(params + c * stride, wt.data() + c * kernel.packed_size());
-      stale = false;
-    }
-    return wt.data();
   }
 };
 

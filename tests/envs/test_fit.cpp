@@ -67,6 +67,19 @@ class FitTest : public ::testing::Test {
     return path(name);
   }
 
+  // The fit of one PRBS (seed 11) and one staircase (seed 12) of `truth`, from `base`, with the
+  // small budget the fit tests share; `bootstrap` refits for the uncertainties (0: none).
+  FitResult fit_short_logs(const ValveParams& base, const ValveParams& truth, int bootstrap) {
+    const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
+                                        read_valve_log(staircase_log(truth, 12, "s1.h5"))};
+    FitOptions o;
+    o.starts = 2;
+    o.max_evals = 1500;
+    o.noise_seeds = 4;
+    o.bootstrap = bootstrap;
+    return fit_valve(logs, base, o);
+  }
+
   fs::path dir_;
 };
 
@@ -113,13 +126,7 @@ TEST_F(FitTest, ReplayReproducesANoiseFreeValveFromItsLog) {
 TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
   const ValveParams base = load_valve("valve1");
   const ValveParams truth = moved(base);
-  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
-                                      read_valve_log(staircase_log(truth, 12, "s1.h5"))};
-  FitOptions o;
-  o.starts = 2;
-  o.max_evals = 1500;
-  o.noise_seeds = 4;
-  const FitResult fit = fit_valve(logs, base, o);
+  const FitResult fit = fit_short_logs(base, truth, 0);
   EXPECT_LT(fit.cost, 0.25 * fit.cost_base);
   int identified = 0;
   for (const auto& p : fit.parameters) {
@@ -158,14 +165,7 @@ TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
 TEST_F(FitTest, BootstrapUncertaintyCoversTheTruth) {
   const ValveParams base = load_valve("valve1");
   const ValveParams truth = moved(base);
-  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(truth, 11, "p1.h5")),
-                                      read_valve_log(staircase_log(truth, 12, "s1.h5"))};
-  FitOptions o;
-  o.starts = 2;
-  o.max_evals = 1500;
-  o.noise_seeds = 4;
-  o.bootstrap = 8;
-  const FitResult fit = fit_valve(logs, base, o);
+  const FitResult fit = fit_short_logs(base, truth, 8);
   int identified = 0, local = 0, boot = 0;
   for (const auto& p : fit.parameters) {
     if (!p.identifiable) {
