@@ -187,8 +187,7 @@ struct PiRlConfig {
       "the guided agent (pag) over td3 with PI-RL's defaults: td3's keys, eta (pag's phi), and "
       "the safety mechanisms (critic_warmup, beta, trust_region, q_filter, target_mixing, "
       "assurance: all off by default, the paper's PI-RL); the guide is the experiment's `guide:` "
-      "section "
-      "(see guide.*)";
+      "section (see guide.*)";
   Td3Config td3;
   double eta = 0.5;   // S(U) half-width as a fraction of |U|/2 (section IV: 0.5)
   BetaSchedule beta;  // PAG's ramp; initial 0: the whole S(U) from the start
