@@ -93,24 +93,9 @@ class FastSacNets : public SacNets {
   std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
                                         int n) override {
     critic_forward(critic_flat_.data(), critic_packed(false), x, u, n, cw1_, cw2_);
-    const float* q1 = cw1_.act.back().data();
-    const float* q2 = cw2_.act.back().data();
-    float* g1 = cw1_.grad.back().data();
-    float* g2 = cw2_.grad.back().data();
-    double loss = 0.0, q_sum = 0.0;
-    for (int i = 0; i < n; ++i) {
-      const float e1 = q1[i] - y[i], e2 = q2[i] - y[i];
-      loss += double{e1} * e1 + double{e2} * e2;
-      q_sum += q1[i];
-      g1[i] = 2.0f * e1 / n;
-      g2[i] = 2.0f * e2 / n;
-    }
-    critic_kernel_.backward(critic_flat_.data(), cw1_, critic_grad_.data());
-    critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_,
-                            critic_grad_.data() + critic_half_);
-    critic_adam_.step(critic_flat_.data(), critic_grad_.data());
-    critic_packed_.stale = true;
-    return {loss / n, q_sum / n};
+    return twin_critic_regression(critic_kernel_, critic_flat_.data(), critic_half_,
+                                  critic_grad_.data(), critic_adam_, cw1_, cw2_, y, n,
+                                  critic_packed_);
   }
 
   double actor_step(const float* x, int n, const float* eps, const ControlMap& map, float alpha,

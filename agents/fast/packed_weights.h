@@ -1,9 +1,11 @@
 // What the fast paths of TD3 and SAC (agents/td3_fast.cpp, agents/sac_fast.cpp) share around
-// the native kernels: the critic's input rows and the packed weights the forward reads.
+// the native kernels: the critic's input rows, the packed weights the forward reads, and the
+// twin critics' regression step.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "agents/fast/mlp_kernel.h"
@@ -37,5 +39,32 @@ struct PackedWeights {
     return wt.data();
   }
 };
+
+// The twin critics' regression onto the targets y, after their forward into w1 and w2 (q1 at
+// `params`, q2 `half` floats on): the loss mean_i[(q1 - y)^2 + (q2 - y)^2], its gradient
+// through both, one Adam step; the packed weights go stale. Returns {loss, mean q1}.
+inline std::pair<double, double> twin_critic_regression(const MlpKernel& kernel, float* params,
+                                                        int64_t half, float* grad, FlatAdam& adam,
+                                                        MlpKernel::Work& w1, MlpKernel::Work& w2,
+                                                        const float* y, int n,
+                                                        PackedWeights& packed) {
+  const float* q1 = w1.act.back().data();
+  const float* q2 = w2.act.back().data();
+  float* g1 = w1.grad.back().data();
+  float* g2 = w2.grad.back().data();
+  double loss = 0.0, q_sum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const float e1 = q1[i] - y[i], e2 = q2[i] - y[i];
+    loss += double{e1} * e1 + double{e2} * e2;
+    q_sum += q1[i];
+    g1[i] = 2.0f * e1 / n;
+    g2[i] = 2.0f * e2 / n;
+  }
+  kernel.backward(params, w1, grad);
+  kernel.backward(params + half, w2, grad + half);
+  adam.step(params, grad);
+  packed.stale = true;
+  return {loss / n, q_sum / n};
+}
 
 }  // namespace valverl

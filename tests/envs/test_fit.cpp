@@ -17,6 +17,7 @@
 #include "envs/procedures.h"
 #include "envs/simulated_valve.h"
 #include "tests/common/error_message.h"
+#include "tests/common/moved_valve.h"
 #include "tests/common/run_cli.h"
 
 namespace valverl {
@@ -90,20 +91,6 @@ ValveParams noise_free(ValveParams v) {
   return v;
 }
 
-// A shipped valve with friction, spring, latency, inertia and damping moved by 20-40 %.
-ValveParams moved(const ValveParams& base) {
-  ValveParams v = base;
-  v.name = "moved";
-  v.plant.inertia *= 1.35;
-  v.plant.viscous *= 1.3;
-  v.plant.spring_rise *= 0.8;
-  v.plant.spring_preload *= 1.2;
-  v.plant.coulomb_opening *= 1.4;
-  v.plant.coulomb_closing *= 0.75;
-  v.plant.latency_s *= 1.3;
-  return v;
-}
-
 TEST_F(FitTest, ReplayReproducesANoiseFreeValveFromItsLog) {
   const ValveParams v = noise_free(load_valve("valve1"));
   const ValveLog prbs = read_valve_log(prbs_log(v, 1, "prbs.h5"));
@@ -125,7 +112,7 @@ TEST_F(FitTest, ReplayReproducesANoiseFreeValveFromItsLog) {
 
 TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
   const ValveParams base = load_valve("valve1");
-  const ValveParams truth = moved(base);
+  const ValveParams truth = testing::moved_valve(base);
   const FitResult fit = fit_short_logs(base, truth, 0);
   EXPECT_LT(fit.cost, 0.25 * fit.cost_base);
   int identified = 0;
@@ -164,7 +151,7 @@ TEST_F(FitTest, FitRecoversAMovedValveAndValidatesOnOtherSeeds) {
 // local (Gauss-Newton and valley) std and for the parametric bootstrap's RMS error.
 TEST_F(FitTest, BootstrapUncertaintyCoversTheTruth) {
   const ValveParams base = load_valve("valve1");
-  const ValveParams truth = moved(base);
+  const ValveParams truth = testing::moved_valve(base);
   const FitResult fit = fit_short_logs(base, truth, 8);
   int identified = 0, local = 0, boot = 0;
   for (const auto& p : fit.parameters) {
@@ -196,7 +183,8 @@ TEST_F(FitTest, AParameterTheLogsDoNotMoveIsFlaggedAndLeftAtTheBase) {
   const ValveParams base = load_valve("valve1");
   // The PRBS at 16 % never drives the plate near its stop, where stiction_ratio_stop acts
   // (s(x) grows with x^2), and the inductance's 1 ms is far below the 50 ms sample.
-  const std::vector<ValveLog> logs = {read_valve_log(prbs_log(moved(base), 3, "p.h5"))};
+  const std::vector<ValveLog> logs = {
+      read_valve_log(prbs_log(testing::moved_valve(base), 3, "p.h5"))};
   FitOptions o;
   o.free = {"latency_s", "inductance_missing"};
   EXPECT_THROW(fit_valve(logs, base, o), ConfigError);

@@ -13,6 +13,7 @@
 
 #include "envs/fitting.h"
 #include "envs/valve_params.h"
+#include "tests/common/moved_valve.h"
 #include "tests/common/run_cli.h"
 #include "tests/fil/emulator.h"
 
@@ -22,17 +23,9 @@ namespace {
 using testing::run_valverl;
 using testing_bench::Emulator;
 
-// Valve 1 moved by 20-40 %, as a user's fourth valve would differ from the shipped one.
+// Valve 1 moved (tests/common/moved_valve.h), written as a valve file.
 std::string write_moved_valve(const std::string& path) {
-  ValveParams v = load_valve("valve1");
-  v.name = "moved";
-  v.plant.inertia *= 1.35;
-  v.plant.viscous *= 1.3;
-  v.plant.spring_rise *= 0.8;
-  v.plant.spring_preload *= 1.2;
-  v.plant.coulomb_opening *= 1.4;
-  v.plant.coulomb_closing *= 0.75;
-  v.plant.latency_s *= 1.3;
+  const ValveParams v = testing::moved_valve(load_valve("valve1"));
   std::ofstream(path) << fitted_valve_yaml(v, "# valve 1 moved, for the fit's emulator test\n");
   return path;
 }
