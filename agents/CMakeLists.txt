@@ -14,6 +14,7 @@ set_source_files_properties(${VALVERL_GUIDE_SOURCES} PROPERTIES SKIP_PRECOMPILE_
 # GCC does by default where FMA is baseline (AArch64) and would round otherwise than x86.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/fast/mlp_kernel.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/td3_fast.cpp ${CMAKE_CURRENT_SOURCE_DIR}/sac_fast.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/crossq_fast.cpp ${CMAKE_CURRENT_SOURCE_DIR}/fast/batch_renorm_kernel.cpp
   PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 # The native kernels: no fusing of multiply and add behind our back (every ISA must round
 # alike, agents/fast/simd.h); no torch, so no precompiled header (its flags would differ).

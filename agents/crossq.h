@@ -13,15 +13,24 @@
 //   every `policy_delay` steps:
 //     actor        minimise E[ max_k Q_k(x, u(a)) + alpha log pi(a|x) ]   (critics in eval mode)
 //     temperature  minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A| = -1
+// The arithmetic runs on CrossQNets (agents/crossq_nets.h): the fast kernels for
+// batch_renorm_mlp networks with ReLU, LibTorch autograd for any other, or either one when the
+// config says so.
 #pragma once
 
-#include "agents/autograd.h"
-#include "agents/networks/network.h"
+#include <memory>
+#include <vector>
+
 #include "agents/off_policy.h"
 
 namespace valverl {
 
+class CrossQNets;
+
 struct CrossQConfig : OffPolicyConfig {
+  // auto: the fast kernels when every network is a batch_renorm_mlp with ReLU, autograd
+  // otherwise.
+  std::string backend = "auto";
   int policy_delay = 3;     // SB3-contrib's default
   double adam_beta1 = 0.5;  // section 4: beta1 0.5 for every network
   double alpha_lr = 1e-3;
@@ -38,6 +47,7 @@ struct CrossQConfig : OffPolicyConfig {
   template <class V>
   void visit(V& v) {
     OffPolicyConfig::visit(v);
+    v("backend", backend, "training arithmetic", OneOf{"auto", "fast", "autograd"});
     v("policy_delay", policy_delay, "critic steps per actor and temperature step", Range{1, 1000});
     v("adam_beta1", adam_beta1, "Adam's first-moment rate, every optimiser", Range{0.0, 1.0});
     v("alpha_lr", alpha_lr, "Adam learning rate of log alpha", Range{0.0, 1.0});
@@ -56,6 +66,7 @@ class CrossQAgent : public OffPolicyAgent {
  public:
   CrossQAgent(const CrossQConfig& config, const AgentContext& ctx,
               std::shared_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
+  ~CrossQAgent() override;
 
   float action(const Observation& x, const float* xf, bool explore) override;
   StepLosses train_step(const BatchView& batch) override;
@@ -67,23 +78,17 @@ class CrossQAgent : public OffPolicyAgent {
   std::string describe() const override;
   YAML::Node resolved_config() const override;
 
+  double alpha() const;
+  CrossQNets& nets() { return *nets_; }
+  const char* backend() const;  // "fast" or "autograd"
+
  private:
-  // max(Q1, Q2)(x, u) per row, in training mode (batch statistics, running ones updated) or not.
-  torch::Tensor max_q(const torch::Tensor& x, const torch::Tensor& u, bool training);
-  SquashedSample policy(const torch::Tensor& x, bool training);
-  NamedModules modules() const {
-    return {{"actor", actor_.get()}, {"q1", q1_.get()}, {"q2", q2_.get()}};
-  }
-  NamedOptimizers optimizers() const {
-    return {{"actor_opt", actor_opt_.get()},
-            {"critic_opt", critic_opt_.get()},
-            {"alpha_opt", temperature_.optimizer()}};
-  }
+  // n draws of N(0, 1) from the run's stream: the policy's noise, the same on both paths.
+  const float* noise(int n);
 
   CrossQConfig c_;
-  std::shared_ptr<Network> actor_, q1_, q2_;
-  Temperature temperature_;
-  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
+  std::unique_ptr<CrossQNets> nets_;
+  std::vector<float> eps_, y_, a_next_, u_next_, q_next_, log_prob_, lambda_, u_guide_, q_guide_;
 };
 
 }  // namespace valverl

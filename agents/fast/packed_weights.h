@@ -28,7 +28,9 @@ struct PackedWeights {
   std::vector<float> wt;
   bool stale = true;
   // `copies` networks of `kernel` one after the other (the twin critics), `stride` apart.
-  const float* get(const MlpKernel& kernel, const float* params, int copies, int64_t stride) {
+  // Kernel: MlpKernel or BatchRenormMlpKernel (packed_size() and pack()).
+  template <class Kernel>
+  const float* get(const Kernel& kernel, const float* params, int copies, int64_t stride) {
     if (kernel.packed_size() == 0) return nullptr;
     if (stale) {
       wt.resize(static_cast<std::size_t>(copies * kernel.packed_size()));

@@ -104,6 +104,10 @@ class BatchRenormMlp : public Network {
     }
     return x;
   }
+  std::optional<BatchRenormShape> batch_renorm_relu() const override {
+    if (act_ != Activation::kRelu) return std::nullopt;
+    return BatchRenormShape{c_.hidden, {c_.momentum, c_.eps, c_.warmup_steps, c_.r_max, c_.d_max}};
+  }
   std::string describe() const override {
     std::string h;
     for (int w : c_.hidden) h += (h.empty() ? "" : "x") + std::to_string(w);

@@ -21,10 +21,17 @@
 #include <string>
 #include <vector>
 
+#include "agents/fast/batch_renorm_kernel.h"
 #include "core/config.h"
 #include "core/registry.h"
 
 namespace valverl {
+
+// A batch-renormalised ReLU MLP as its fast kernels take it (agents/fast/batch_renorm_kernel.h).
+struct BatchRenormShape {
+  std::vector<int> hidden;
+  BatchRenormOptions options;
+};
 
 class Network : public torch::nn::Module {
  public:
@@ -35,6 +42,10 @@ class Network : public torch::nn::Module {
   // are, in order, fc0.weight, fc0.bias, fc1.weight, ... (the layout the hand-written TD3
   // kernels run on); nullopt for anything else.
   virtual std::optional<std::vector<int>> plain_relu_widths() const { return std::nullopt; }
+  // The shape if this is a batch_renorm_mlp with ReLU whose parameters() are, in order,
+  // brn0.scale, brn0.bias, fc0.weight, fc0.bias, brn1.scale, ... and whose buffers are
+  // brnL.running_mean, brnL.running_var, brnL.steps; nullopt for anything else.
+  virtual std::optional<BatchRenormShape> batch_renorm_relu() const { return std::nullopt; }
   virtual std::string describe() const = 0;
   // The network's config with every default filled in (recorded with the run).
   virtual YAML::Node resolved_config() const = 0;

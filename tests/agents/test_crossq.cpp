@@ -10,6 +10,7 @@
 
 #include "agents/autograd.h"
 #include "agents/crossq.h"
+#include "agents/crossq_nets.h"
 #include "agents/networks/network.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
@@ -67,29 +68,27 @@ TEST(BatchRenorm, PastTheWarmupTheCorrectionsRAndDAreApplied) {
   EXPECT_GT((out - bn).abs().max().item<double>(), 1e-3);
 }
 
-// The networks of a CrossQ checkpoint blob, read by LibTorch into networks built here.
+// Copies of a CrossQ agent's networks (parameters and running statistics, which both paths
+// keep in the modules), built here with another batch-renormalisation section.
 struct Nets {
   std::shared_ptr<Network> actor, q1, q2;
   double alpha = 0.0;
 };
-Nets read_nets(const std::string& blob, const YAML::Node& section, int obs) {
+Nets copy_nets(CrossQAgent& agent, const YAML::Node& section, int obs) {
   Nets n;
   n.actor = make_network({section, "exp.yaml", "network", obs, 2});
   n.q1 = make_network({section, "exp.yaml", "network", obs + 1, 1});
   n.q2 = make_network({section, "exp.yaml", "network", obs + 1, 1});
-  std::istringstream in(blob);
-  torch::serialize::InputArchive ar;
-  ar.load_from(in);
-  const std::vector<std::pair<const char*, std::shared_ptr<Network>>> named = {
-      {"actor", n.actor}, {"q1", n.q1}, {"q2", n.q2}};
-  for (const auto& [key, net] : named) {
-    torch::serialize::InputArchive sub;
-    ar.read(key, sub);
-    net->load(sub);
+  const CrossQModules& m = agent.nets().modules();
+  torch::NoGradGuard no_grad;
+  for (auto [to, from] :
+       {std::pair{n.actor, m.actor}, std::pair{n.q1, m.q1}, std::pair{n.q2, m.q2}}) {
+    auto dst = to->named_parameters();
+    for (const auto& kv : from->named_parameters()) dst[kv.key()].copy_(kv.value());
+    auto dbuf = to->named_buffers();
+    for (const auto& kv : from->named_buffers()) dbuf[kv.key()].copy_(kv.value());
   }
-  torch::Tensor log_alpha;
-  ar.read("log_alpha", log_alpha);
-  n.alpha = std::exp(log_alpha.item<double>());
+  n.alpha = agent.alpha();
   return n;
 }
 
@@ -118,53 +117,57 @@ double critic_loss(const Nets& n, const BatchView& b, const ControlMap& map, Rng
   return l.item<double>();
 }
 
+// On both paths: the fast one (the default) and autograd.
 TEST(CrossQ, TheCriticTargetIsTheOnlineJointPassWithTerminalsAndRenormCorrections) {
-  AgentContext ctx;
-  ctx.file = "exp.yaml";
-  ctx.spec = valve_spec(load_valve("valve1"));
-  ctx.seed = 3;
-  YAML::Node agent = YAML::Load(
-      "{type: crossq, batch_size: 8, buffer_size: 200, learning_starts: 0, policy_delay: 1}");
-  agent["network"] = brn(4);
-  const auto c = read_config<CrossQConfig>(agent, "exp.yaml", "agent");
-  Probe q(c, ctx);
-  const int obs = ctx.spec.observation_size();
-  Rng data(7);
-  auto observation = [&] {
-    return Observation{data.uniform(0.1, 0.9), data.uniform(0, 1), data.uniform(0, 1),
-                       data.uniform(0, 0.8)};
-  };
-  for (int k = 0; k < 40; ++k) {
-    const Observation x = observation(), nx = observation();
-    q.observe({x, q.act(x, true), std::abs(x[0] - x[2]), nx, k % 3 == 0, false});
-  }
-  for (int k = 0; k < 6; ++k) q.update();  // 6 joint passes: past the critics' warm-up of 4
+  for (const std::string backend : {"fast", "autograd"}) {
+    SCOPED_TRACE(backend);
+    AgentContext ctx;
+    ctx.file = "exp.yaml";
+    ctx.spec = valve_spec(load_valve("valve1"));
+    ctx.seed = 3;
+    YAML::Node agent = YAML::Load(
+        "{type: crossq, batch_size: 8, buffer_size: 200, learning_starts: 0, policy_delay: 1}");
+    agent["network"] = brn(4);
+    agent["backend"] = backend;
+    const auto c = read_config<CrossQConfig>(agent, "exp.yaml", "agent");
+    Probe q(c, ctx);
+    ASSERT_EQ(q.backend(), backend);
+    const int obs = ctx.spec.observation_size();
+    Rng data(7);
+    auto observation = [&] {
+      return Observation{data.uniform(0.1, 0.9), data.uniform(0, 1), data.uniform(0, 1),
+                         data.uniform(0, 0.8)};
+    };
+    for (int k = 0; k < 40; ++k) {
+      const Observation x = observation(), nx = observation();
+      q.observe({x, q.act(x, true), std::abs(x[0] - x[2]), nx, k % 3 == 0, false});
+    }
+    for (int k = 0; k < 6; ++k) q.update();  // 6 joint passes: past the critics' warm-up of 4
 
-  ReplayBuffer::Batch batch(8, obs);
-  const BatchView b = batch.view();
-  q.buffer().sample(data, b);
-  int terminals = 0;
-  for (int i = 0; i < b.n; ++i) terminals += b.not_terminal[i] == 0.0f;
-  ASSERT_GT(terminals, 0);
-  std::ostringstream blob;
-  q.save_state(blob);
-  const Nets now = read_nets(blob.str(), brn(4), obs);
-  {
-    std::map<std::string, torch::Tensor> buffers;
-    for (const auto& kv : now.q1->named_buffers()) buffers[kv.key()] = kv.value();
-    ASSERT_EQ(buffers["brn0.steps"].item<int64_t>(), 6);  // corrections active
-  }
-  const double expected = critic_loss(now, b, q.control_map(), q.rng(), c.gamma, true);
-  // The same networks without the corrections (warm-up not over), and without terminals.
-  const double no_renorm = critic_loss(read_nets(blob.str(), brn(1000), obs), b, q.control_map(),
-                                       q.rng(), c.gamma, true);
-  const double no_terminals =
-      critic_loss(read_nets(blob.str(), brn(4), obs), b, q.control_map(), q.rng(), c.gamma, false);
+    ReplayBuffer::Batch batch(8, obs);
+    const BatchView b = batch.view();
+    q.buffer().sample(data, b);
+    int terminals = 0;
+    for (int i = 0; i < b.n; ++i) terminals += b.not_terminal[i] == 0.0f;
+    ASSERT_GT(terminals, 0);
+    const Nets now = copy_nets(q, brn(4), obs);
+    {
+      std::map<std::string, torch::Tensor> buffers;
+      for (const auto& kv : now.q1->named_buffers()) buffers[kv.key()] = kv.value();
+      ASSERT_EQ(buffers["brn0.steps"].item<int64_t>(), 6);  // corrections active
+    }
+    const double expected = critic_loss(now, b, q.control_map(), q.rng(), c.gamma, true);
+    // The same networks without the corrections (warm-up not over), and without terminals.
+    const double no_renorm =
+        critic_loss(copy_nets(q, brn(1000), obs), b, q.control_map(), q.rng(), c.gamma, true);
+    const double no_terminals =
+        critic_loss(copy_nets(q, brn(4), obs), b, q.control_map(), q.rng(), c.gamma, false);
 
-  const StepLosses l = q.train_step(b);
-  EXPECT_NEAR(l.critic, expected, 1e-5 * std::abs(expected));
-  EXPECT_GT(std::abs(no_renorm - expected), 1e-3 * std::abs(expected));
-  EXPECT_GT(std::abs(no_terminals - expected), 1e-3 * std::abs(expected));
+    const StepLosses l = q.train_step(b);
+    EXPECT_NEAR(l.critic, expected, 1e-5 * std::abs(expected));
+    EXPECT_GT(std::abs(no_renorm - expected), 1e-3 * std::abs(expected));
+    EXPECT_GT(std::abs(no_terminals - expected), 1e-3 * std::abs(expected));
+  }
 }
 
 }  // namespace
