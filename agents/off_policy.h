@@ -122,7 +122,9 @@ struct StepLosses {
 };
 
 // A guided agent's hook between an algorithm's deterministic action and its exploration
-// (agents/guided.h: the Q-filter): the observation (double and float) and a; returns a.
+// (agents/guided.h: the Q-filter): the observation (double and float) and a; returns a. Every
+// algorithm hands it its deterministic action (TD3 pi(x) before its noise, SAC and CrossQ
+// tanh(mu(x)) before their sample) and explores after it with one draw whichever it returns.
 using ActionFilter = std::function<float(const Observation& x, const float* xf, float a)>;
 
 class OffPolicyAgent : public Agent {
@@ -177,6 +179,7 @@ class OffPolicyAgent : public Agent {
   float filtered(const Observation& x, const float* xf, float a) const {
     return filter_ ? filter_(x, xf, a) : a;
   }
+  bool filtering() const { return static_cast<bool>(filter_); }
   // The uniform start's a; TD3 rounds it to the float its networks act in.
   virtual double start_action() { return rng_.uniform(-1.0, 1.0); }
 

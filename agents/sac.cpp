@@ -49,12 +49,22 @@ const float* SacAgent::noise(int n) {
 // ---- the algorithm (Haarnoja et al. 2018, Algorithm 1) ----------------------------------
 
 float SacAgent::action(const Observation& x, const float* xf, bool explore) {
-  float a, log_prob;
-  if (explore)
-    nets_->sample(xf, 1, noise(1), &a, &log_prob);
-  else
-    nets_->mean_action(xf, 1, &a);
-  return filtered(x, xf, a);
+  // A filter judges the deterministic action tanh(mu(x)), as TD3's judges pi(x) before its
+  // noise; exploring, one draw whichever it returns (the stream stays aligned): the policy's
+  // sample where it keeps the learner's action, its own action where it does not.
+  float mean, a, log_prob;
+  if (!explore) {
+    nets_->mean_action(xf, 1, &mean);
+    return filtered(x, xf, mean);
+  }
+  const float* eps = noise(1);
+  if (filtering()) {
+    nets_->mean_action(xf, 1, &mean);
+    const float kept = filtered(x, xf, mean);
+    if (kept != mean) return kept;
+  }
+  nets_->sample(xf, 1, eps, &a, &log_prob);
+  return a;
 }
 
 void SacAgent::critic_target(const BatchView& b, float* y) {

@@ -45,6 +45,9 @@ BatchRenormMlpKernel::Work BatchRenormMlpKernel::make_work(int n) const {
     largest = std::max(largest, f * sizes_[l + 1]);
   }
   w.renorm.assign(layers(), false);
+  const std::size_t widest = *std::max_element(sizes_.begin(), sizes_.end());
+  for (auto* v : {&w.a, &w.c, &w.c2}) v->assign(widest, 0.0f);
+  for (auto* v : {&w.sum, &w.sum_sq, &w.coef}) v->assign(widest, 0.0);
   w.scratch.assign(largest, 0.0f);
   w.lanes.assign(static_cast<std::size_t>(n) * 16, 0.0f);
   return w;
@@ -74,7 +77,12 @@ void BatchRenormMlpKernel::normalise(int l, Work& w, const BatchRenormState& s, 
       sd[j] = std::sqrt(running_var[j] + eps);
     }
   } else {
-    std::vector<double> sum(f, 0.0), sq(f, 0.0), mean(f);
+    std::vector<double>& sum = w.sum;
+    std::vector<double>& sq = w.sum_sq;
+    std::vector<double>& mean = w.coef;
+    sum.assign(f, 0.0);
+    sq.assign(f, 0.0);
+    mean.resize(f);
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < f; ++j) sum[j] += x[i * f + j];
     for (int j = 0; j < f; ++j) mean[j] = sum[j] / n;
@@ -109,8 +117,16 @@ void BatchRenormMlpKernel::normalise(int l, Work& w, const BatchRenormState& s, 
     }
     *s.steps[l] += 1;
   }
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < f; ++j) y[i * f + j] = scale[j] * (x[i * f + j] - mu[j]) / sd[j] + bias[j];
+  // y = a x + c per feature, a = scale / sd and c = bias - a mu: one multiply and one add an
+  // element.
+  float* a = w.a.data();
+  float* c = w.c.data();
+  for (int j = 0; j < f; ++j) {
+    a[j] = scale[j] / sd[j];
+    c[j] = bias[j] - a[j] * mu[j];
+  }
+  for (int i = 0; i < n; ++i, x += f, y += f)
+    for (int j = 0; j < f; ++j) y[j] = a[j] * x[j] + c[j];
 }
 
 // grad[l] (columns from `from` on, if dx) and the BRN's parameter gradients from gnorm[l].
@@ -122,40 +138,56 @@ void BatchRenormMlpKernel::normalise_back(int l, Work& w, const float* scale, fl
   float* dx = w.grad[l].data();
   const float* mu = w.mu[l].data();
   const float* sd = w.sd[l].data();
-  std::vector<double> sg(f, 0.0), sgx(f, 0.0);
-  for (int i = 0; i < n; ++i)
+  // sum_i g and sum_i g (x - mu') per feature, in double; sum_i g x - mu' sum_i g is that
+  // second sum without a subtraction an element.
+  std::vector<double>& sg = w.sum;
+  std::vector<double>& sgx = w.sum_sq;
+  sg.assign(f, 0.0);
+  sgx.assign(f, 0.0);
+  for (int i = 0; i < n; ++i) {
+    const float* gi = g + static_cast<int64_t>(i) * f;
+    const float* xi = x + static_cast<int64_t>(i) * f;
     for (int j = from; j < f; ++j) {
-      sg[j] += g[i * f + j];
-      sgx[j] += double{g[i * f + j]} * (x[i * f + j] - mu[j]);
+      sg[j] += gi[j];
+      sgx[j] += double{gi[j]} * xi[j];
     }
+  }
+  for (int j = from; j < f; ++j) sgx[j] -= double{mu[j]} * sg[j];
   if (dscale)
     for (int j = from; j < f; ++j) {
       dbias[j] = static_cast<float>(sg[j]);
       dscale[j] = static_cast<float>(sgx[j] / sd[j]);
     }
   if (!want_dx) return;
+  float* ca = w.a.data();
+  float* cb = w.c.data();
+  float* cc = w.c2.data();
   if (!w.training) {  // an affine map per feature
+    for (int j = from; j < f; ++j) ca[j] = scale[j] / sd[j];
     for (int i = 0; i < n; ++i)
-      for (int j = from; j < f; ++j) dx[i * f + j] = scale[j] * (g[i * f + j] / sd[j]);
+      for (int j = from; j < f; ++j) dx[i * f + j] = ca[j] * g[i * f + j];
     return;
   }
   // Through the batch statistics: y = scale (x - mu') / sd', mu' and sd' functions of
   // mu_B = mean x and var_B = sum (x - mu_B)^2 / (n - 1), r and d held fixed.
-  std::vector<double> direct(f), per_mean(f), per_dev(f);
   for (int j = from; j < f; ++j) {
     const double s = sd[j], c = scale[j];
     const double dmu = -c / s * sg[j];                    // d loss / d mu'
     const double dvar = -c * sgx[j] / (s * s) / (2 * s);  // d loss / d var'
     const double r = w.r[l][j], d = w.d[l][j], bv = w.batch_var[l][j];
     const double dbv = w.renorm[l] ? dvar / (r * r) - dmu * d / (2 * r * std::sqrt(bv)) : dvar;
-    direct[j] = c / s;
-    per_mean[j] = dmu / n;
-    per_dev[j] = 2 * dbv / (n - 1);
+    // dx = (c / s) g + dmu / n + 2 dbv (x - mu_B) / (n - 1) = ca g + cb x + cc
+    const double per_dev = 2 * dbv / (n - 1);
+    ca[j] = static_cast<float>(c / s);
+    cb[j] = static_cast<float>(per_dev);
+    cc[j] = static_cast<float>(dmu / n - per_dev * w.batch_mu[l][j]);
   }
-  for (int i = 0; i < n; ++i)
-    for (int j = from; j < f; ++j)
-      dx[i * f + j] = static_cast<float>(direct[j] * g[i * f + j] + per_mean[j] +
-                                         per_dev[j] * (x[i * f + j] - w.batch_mu[l][j]));
+  for (int i = 0; i < n; ++i) {
+    const float* gi = g + static_cast<int64_t>(i) * f;
+    const float* xi = x + static_cast<int64_t>(i) * f;
+    float* di = dx + static_cast<int64_t>(i) * f;
+    for (int j = from; j < f; ++j) di[j] = ca[j] * gi[j] + (cb[j] * xi[j] + cc[j]);
+  }
 }
 
 void BatchRenormMlpKernel::forward(const float* params, const float* packed, Work& w,

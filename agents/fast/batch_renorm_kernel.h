@@ -56,8 +56,10 @@ class BatchRenormMlpKernel {
     std::vector<std::vector<float>> mu, sd, batch_mu, batch_var, r, d;
     std::vector<bool> renorm;
     std::vector<float> scratch, lanes;
-    bool input_grad = false;  // compute grad[0] in backward()
-    int input_grad_from = 0;  // only its columns from this one on
+    std::vector<float> a, c, c2;            // per-feature coefficients of a pass
+    std::vector<double> sum, sum_sq, coef;  // per-feature sums of a pass
+    bool input_grad = false;                // compute grad[0] in backward()
+    int input_grad_from = 0;                // only its columns from this one on
   };
   Work make_work(int n) const;
   int64_t num_params() const { return num_params_; }

@@ -339,6 +339,39 @@ TEST(GuidedOverEveryBase, QFilterActsAsTheGuideWhereTheCriticsSayNo) {
   }
 }
 
+// Every base hands a filter the same quantity, its deterministic action (TD3 pi(x), SAC and
+// CrossQ tanh(mu(x))), exploring or not; and explores after it with one draw whichever action
+// the filter returns, so that its choice leaves the random stream where it was.
+TEST(GuidedOverEveryBase, EveryBaseFiltersItsDeterministicActionAndDrawsOnce) {
+  const Observation x{0.4, 0.5, 0.45, 0.3};
+  const auto keep = [](const Observation&, const float*, float a) { return a; };
+  for (const auto& name : base_learners()) {
+    Guided g = guided_base(name, 8);
+    Rng rng(8);
+    feed(*g.base, rng, 40);  // past learning_starts 20
+    std::vector<float> seen;
+    g.base->set_action_filter([&](const Observation&, const float*, float a) {
+      seen.push_back(a);
+      return a;
+    });
+    g.base->act(x, false);
+    g.base->act(x, true);
+    ASSERT_EQ(seen.size(), 2u) << name;
+    EXPECT_EQ(seen[1], seen[0]) << name << ": exploring, the filter saw another action";
+
+    Guided a = guided_base(name, 8), b = guided_base(name, 8);
+    Rng ra(8), rb(8);
+    feed(*a.base, ra, 40);
+    feed(*b.base, rb, 40);
+    a.base->set_action_filter(keep);
+    b.base->set_action_filter([](const Observation&, const float*, float) { return 0.0f; });
+    a.base->act(x, true);
+    b.base->act(x, true);  // the guide's action instead of the learner's
+    b.base->set_action_filter(keep);
+    EXPECT_EQ(a.base->act(x, true), b.base->act(x, true)) << name << ": the streams parted";
+  }
+}
+
 TEST(GuidedOverEveryBase, TargetMixingChangesWhatTheCriticsLearn) {
   const Observation x{0.4, 0.5, 0.45, 0.3};
   for (const auto& name : base_learners()) {
