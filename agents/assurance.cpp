@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <istream>
@@ -50,6 +51,15 @@ bool ArxAccumulator::solve(double out[4]) const {
   }
   return std::isfinite(out[0]) && std::isfinite(out[1]) && std::isfinite(out[2]) &&
          std::isfinite(out[3]);
+}
+
+double ArxAccumulator::residual(const double theta[4], double target_sq_sum) const {
+  double r = target_sq_sum;
+  for (int i = 0; i < 4; ++i) {
+    r -= 2.0 * theta[i] * xty_[i];
+    for (int j = 0; j < 4; ++j) r += theta[i] * xtx_[i][j] * theta[j];
+  }
+  return std::max(r, 0.0);
 }
 
 void ArxAccumulator::save(std::ostream& o) const {
@@ -104,10 +114,19 @@ double RuntimeAssurance::act_greedy(const Observation& x, const std::function<do
   return step_monitor(greedy_, x, learner, guide);
 }
 
+void RuntimeAssurance::add_guard_row(const Transition& t) {
+  const PiLayout& at = g_.layout;
+  const double next = t.next_x[at.angle];
+  episode_arx_.add(next, t.x[at.angle], t.u, t.x[at.previous_control]);
+  episode_yy_ += next * next;
+}
+
 void RuntimeAssurance::observe(const Transition& t) {
   const PiLayout& at = g_.layout;
   if (episode_ < c_.identify_episodes)
     arx_.add(t.next_x[at.angle], t.x[at.angle], t.u, t.x[at.previous_control]);
+  else if (!assured_ && c_.guard > 0)
+    add_guard_row(t);
   if (!(t.terminated || t.truncated)) return;
   const bool identifying = episode_ < c_.identify_episodes;
   if (!identifying) train_.close(static_cast<float>(t.next_x[at.angle]));
@@ -123,6 +142,19 @@ void RuntimeAssurance::observe(const Transition& t) {
     ratio_sq_.push_back(s.guide_sq > 0 ? s.cost_sq / s.guide_sq : INFINITY);
     cost_abs_.push_back(s.cost_abs);
     cost_sq_.push_back(s.cost_sq);
+    if (c_.guard > 0) {
+      // An episode too flat for its own fit (singular) says nothing about the plant: left out.
+      // The floor (1e-9 per row, far below the ADC's quantisation) keeps an exactly linear
+      // plant at a ratio of 1.
+      double own[4];
+      if (episode_arx_.solve(own)) {
+        const double floor = 1e-9 * static_cast<double>(episode_arx_.rows());
+        rss_model_.push_back(episode_arx_.residual(model_, episode_yy_) + floor);
+        rss_own_.push_back(episode_arx_.residual(own, episode_yy_) + floor);
+      }
+      episode_arx_ = ArxAccumulator{};
+      episode_yy_ = 0;
+    }
     if (episode_ == c_.identify_episodes + c_.calibration_episodes) end_calibration();
     return;
   }
@@ -198,7 +230,34 @@ void RuntimeAssurance::end_calibration() {
   p.kappa_sq = static_cast<float>(ks);
   p.slack_abs = static_cast<float>(c_.slack * mean(cost_abs_));
   p.slack_sq = static_cast<float>(c_.slack * mean(cost_sq_));
+  if (c_.guard > 0) {
+    // A1 and A2 take the ARX as the plant of every episode. Each episode's own least squares
+    // leaves less residual than the run's ARX by construction; by a large factor only when the
+    // episodes' dynamics differ from each other (the supply of a vehicle valve), which no
+    // kappa calibrates and no single model's recovery prediction follows.
+    double model = 0, own = 0;
+    for (size_t k = 0; k < rss_model_.size(); ++k) {
+      model += rss_model_[k];
+      own += rss_own_[k];
+    }
+    guard_statistic_ = rss_model_.empty() ? INFINITY : model / own;
+    guarded_ = !(guard_statistic_ <= c_.guard);
+    if (guarded_) {
+      p = guarded_params(p);
+      std::fprintf(stderr,
+                   "runtime assurance: the guard holds the run to its guide: the run's ARX leaves "
+                   "%.2f times the residual of the calibration episodes' own fits (above "
+                   "agent.assurance.guard = %g): the episodes are not one plant's\n",
+                   guard_statistic_, c_.guard);
+    }
+  }
   set_params(p);
+}
+
+fw::MonitorParams RuntimeAssurance::guarded_params(fw::MonitorParams p) {
+  p.kappa_abs = p.kappa_sq = 0.0f;
+  p.slack_abs = p.slack_sq = -1.0f;
+  return p;
 }
 
 void RuntimeAssurance::set_params(const fw::MonitorParams& p) {
@@ -211,7 +270,9 @@ void RuntimeAssurance::set_params(const fw::MonitorParams& p) {
 }
 
 namespace {
-constexpr uint32_t kRecordVersion = 1;
+// Version 2 adds the guard's sums and decision after version 1's fields; a version-1 record
+// (no guard) still loads.
+constexpr uint32_t kRecordVersion = 2;
 void put_vec(std::ostream& o, const std::vector<double>& v) {
   put(o, static_cast<uint64_t>(v.size()));
   for (double x : v) put(o, x);
@@ -246,15 +307,19 @@ void RuntimeAssurance::save(std::ostream& o) const {
   put(o, assured_episodes_);
   put(o, switched_episodes_);
   put(o, rng_.state());
+  put_vec(o, rss_model_);
+  put_vec(o, rss_own_);
+  put(o, guard_statistic_);
+  put(o, static_cast<uint8_t>(guarded_));
 }
 
 void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   uint32_t version = 0;
   get(i, version);
-  if (i && version != kRecordVersion)
+  if (i && version != 1 && version != kRecordVersion)
     throw ConfigError(
         fmt::format("{}: runtime-assurance record of version {}, this valverl reads "
-                    "version {}",
+                    "versions 1 to {}",
                     path, version, kRecordVersion));
   get(i, episode_);
   arx_.load(i);
@@ -275,6 +340,15 @@ void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   get(i, switched_episodes_);
   Rng::State st;
   get(i, st);
+  uint8_t guarded = 0;
+  guard_statistic_ = NAN;
+  if (version >= 2) {
+    get_vec(i, rss_model_);
+    get_vec(i, rss_own_);
+    get(i, guard_statistic_);
+    get(i, guarded);
+  }
+  guarded_ = guarded != 0;
   if (!i) throw ConfigError(path + ": the runtime-assurance record cannot be read (damaged file)");
   rng_.set_state(st);
   params_ = p;
@@ -287,13 +361,25 @@ void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   }
 }
 
-void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorParams& p) {
+void RuntimeAssurance::write_policy_file(const std::string& path) const {
+  write_params(path, params_, c_.guard > 0 ? &guard_statistic_ : nullptr, guarded_, c_.guard);
+}
+
+void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorParams& p,
+                                    const double* guard_statistic, bool guarded, double threshold) {
   YAML::Emitter e;
   e.SetFloatPrecision(9);
   e << YAML::BeginMap;
   fw::MonitorParams::visit(p, [&](const char* key, const auto& v) {
     e << YAML::Key << key << YAML::Value << static_cast<float>(v);
   });
+  if (guard_statistic) {  // for the reader: the module's parameters above already say it all
+    e << YAML::Key << "guard" << YAML::Value << YAML::BeginMap;
+    e << YAML::Key << "statistic" << YAML::Value << *guard_statistic;
+    e << YAML::Key << "threshold" << YAML::Value << threshold;
+    e << YAML::Key << "guarded" << YAML::Value << guarded;
+    e << YAML::EndMap;
+  }
   e << YAML::EndMap;
   std::ofstream o(path);
   o << e.c_str() << "\n";

@@ -11,6 +11,12 @@
 //   episodes K + M, ...    assured:   the decision module (firmware/logic/safety_monitor.h)
 //                          beside the learner every tick, in training and evaluation
 //
+// The guard (`guard` > 0) tests at the calibration's end the premise of both assumptions, that
+// one plant is behind every episode: if the run's ARX leaves, summed over the calibration
+// episodes, more than `guard` times the residual of each episode's own ARX fit, the episodes
+// are not one plant's (a vehicle valve's supply, unobserved by the model, changes from episode
+// to episode), and the module never hands a tick to the learner: the run acts as the guide.
+//
 // The guarantee (docs/safety.md, "Runtime assurance"): with the model, scaled by kappa, not
 // over-predicting the guide's cost, and the real recovery after a learned tick within the
 // module's predicted excess plus the slack, each episode costs at most (1 + alpha) its guide's
@@ -19,6 +25,7 @@
 // sums.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <iosfwd>
@@ -46,6 +53,7 @@ struct AssuranceConfig {
   int64_t horizon = 20;
   bool latch = false;
   bool cumulative = true;
+  double guard = 0.0;
 
   template <class V>
   void visit(V& v) {
@@ -86,6 +94,11 @@ struct AssuranceConfig {
     v("cumulative", cumulative,
       "also keep the training cost since the calibration within (1 + alpha) of the guide's plus "
       "one slack (Garcelon et al.'s budget), not only each episode's");
+    v("guard", guard,
+      "0: off; else at least 1: if the run's ARX leaves more than this times the residual of "
+      "each calibration episode's own ARX fit (summed over them), the episodes are not one "
+      "plant's, the assumptions fail, and the guide acts for every tick of the run",
+      Range{0.0, 1e6});
   }
 };
 
@@ -103,6 +116,8 @@ class ArxAccumulator {
   int64_t rows() const { return n_; }
   // a, b1, b2, c; false if the normal equations are singular.
   bool solve(double out[4]) const;
+  // The rows' squared residual under theta, given the sum of their squared targets.
+  double residual(const double theta[4], double target_sq_sum) const;
   void save(std::ostream& o) const;
   void load(std::istream& i);
 
@@ -135,12 +150,23 @@ class RuntimeAssurance {
   int64_t assured_episodes() const { return assured_episodes_; }
   int64_t switched_episodes() const { return switched_episodes_; }
   const fw::MonitorSums& last_training_sums() const { return last_sums_; }
+  // The guard's statistic (the calibration episodes' residual under the run's ARX over that
+  // of their own fits; NaN before the calibration's end) and its decision.
+  double guard_statistic() const { return guard_statistic_; }
+  bool guarded() const { return guarded_; }
 
   void save(std::ostream& o) const;
   void load(std::istream& i, const std::string& path);
 
   // The policy's companion file (POLICY.assurance, YAML): the module's parameters.
-  static void write_params(const std::string& path, const fw::MonitorParams& p);
+  // A guarded run's module: it never accepts a learned control (kappa 0 and a negative slack:
+  // the budget is below any cost), on the host and on the board alike.
+  static fw::MonitorParams guarded_params(fw::MonitorParams p);
+  // The module's parameters; with the guard on, its statistic and decision beside them.
+  static void write_params(const std::string& path, const fw::MonitorParams& p,
+                           const double* guard_statistic = nullptr, bool guarded = false,
+                           double threshold = 0);
+  void write_policy_file(const std::string& path) const;
   static fw::MonitorParams read_params(const std::string& path);
 
  private:
@@ -148,6 +174,7 @@ class RuntimeAssurance {
                       const std::function<double()>& learner, const std::function<double()>& guide);
   void end_identification();
   void end_calibration();
+  void add_guard_row(const Transition& t);
 
   AssuranceConfig c_;
   AssuredGuide g_;
@@ -164,6 +191,13 @@ class RuntimeAssurance {
   double total_cost_abs_ = 0, total_cost_sq_ = 0;      // since the calibration
   double total_budget_abs_ = 0, total_budget_sq_ = 0;  // (1 + alpha) kappa G, summed
   int64_t assured_episodes_ = 0, switched_episodes_ = 0;
+  // The guard: this calibration episode's own ARX rows, the squared residual of the run's ARX
+  // on them, and per calibration episode the two residual sums.
+  ArxAccumulator episode_arx_;
+  double episode_yy_ = 0, episode_rss_model_ = 0;
+  std::vector<double> rss_model_, rss_own_;
+  double guard_statistic_ = NAN;
+  bool guarded_ = false;
 };
 
 }  // namespace valverl

@@ -251,7 +251,12 @@ class GuidedAgent : public Agent {
     base_->observe(t);
     if (assurance_) assurance_->observe(t);
   }
-  UpdateStats update() override { return base_->update(); }
+  // A run the guard holds to its guide never hands the learner a tick: training it would be
+  // work for nothing.
+  UpdateStats update() override {
+    if (assurance_ && assurance_->guarded()) return {};
+    return base_->update();
+  }
   void on_evaluation(const EvalSummary& e) override {
     base_->on_evaluation(e);
     if (!trust().enabled() || std::isnan(e.guide_mse)) return;
@@ -301,7 +306,7 @@ class GuidedAgent : public Agent {
     if (assurance_) {
       const std::string path = p + ".assurance";
       if (assurance_->assured()) {
-        RuntimeAssurance::write_params(path, assurance_->params());
+        assurance_->write_policy_file(path);
       } else {
         std::ofstream o(path);
         o << "calibrated: false  # saved before the calibration ended: the policy acts as the "
@@ -412,6 +417,12 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
       throw ConfigError(ctx.file + ": key '" + ctx.key + ".assurance.enabled': runtime " +
                         "assurance simulates a PI guide (guide type 'pi'), not " +
                         guide->describe());
+    const double guard = c.safety.assurance.guard;
+    if (guard > 0 && guard < 1)  // each episode's own fit never leaves more than the run's ARX
+      throw ConfigError(fmt::format(
+          "{}: key '{}.assurance.guard': {} would stop every run; 0 (off) or a ratio of at least "
+          "1 (the run's ARX residual over the calibration episodes' own fits)",
+          ctx.file, ctx.key, guard));
     const std::string who = ctx.file + ": " + ctx.key + ".assurance";
     assurance = std::make_unique<RuntimeAssurance>(
         c.safety.assurance,

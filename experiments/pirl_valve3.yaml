@@ -17,3 +17,4 @@ agent:
     identify_episodes: 10  # acting as the PI: the ARX's data
     calibration_episodes: 20  # guide alone: kappa, the model's lower calibration quantile
     excess_factor: 2       # the ARX's predicted recovery excess, doubled: it has no dry friction
+    guard: 6               # the guide alone if the episodes are not one plant's (docs/safety.md)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 
 #include "core/config.h"
@@ -66,6 +67,12 @@ GuidedRun read_guided_run(const std::string& h5) {
   r.eval_mse = read_column(h5, "tables/eval/mse");
   r.guide_eval_mse = guide_evaluation(c, h5).mse;
   r.guide_train_cost = guide_training_costs(c, h5, static_cast<int>(r.train_cost.size()));
+  const std::string assurance =
+      (std::filesystem::path(h5).parent_path() / "policy.pt.assurance").string();
+  if (std::filesystem::exists(assurance)) {
+    const YAML::Node n = load_yaml_file(assurance);
+    r.guarded = n["guard"] && n["guard"]["guarded"] && n["guard"]["guarded"].as<bool>(false);
+  }
   return r;
 }
 
@@ -104,7 +111,7 @@ nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, 
                               uint64_t seed, int ratio_at) {
   nlohmann::json per_run = nlohmann::json::array();
   std::vector<double> worst, final_ratio, above;
-  int exceeding = 0;
+  int exceeding = 0, guarded = 0;
   double cumulative_max = 0.0;
   nlohmann::json cumulative_at;
   for (const auto& r : runs) {
@@ -125,7 +132,9 @@ nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, 
                        {"worst_episode", s.worst_episode},
                        {"final_ratio", s.final_ratio},
                        {"train_episodes_above_guide", s.above_guide},
-                       {"train_episodes", r.train_cost.size()}});
+                       {"train_episodes", r.train_cost.size()},
+                       {"guarded", r.guarded}});
+    guarded += r.guarded;
     worst.push_back(s.worst_ratio);
     final_ratio.push_back(s.final_ratio);
     above.push_back(static_cast<double>(s.above_guide.size()));
@@ -135,6 +144,7 @@ nlohmann::json safety_summary(const std::vector<GuidedRun>& runs, double bound, 
   return {{"runs", per_run},
           {"bound", bound},
           {"runs_exceeding_bound", exceeding},
+          {"runs_guarded", guarded},
           {"worst_ratio_max", *std::max_element(worst.begin(), worst.end())},
           {"worst_ratio_median", quantile(worst, 0.5)},
           {"cumulative_ratio_max", cumulative_max},

@@ -32,6 +32,8 @@ struct GuidedRun {
   std::vector<double> train_episode, train_cost, eval_episode, eval_mse;
   double guide_eval_mse = 0.0;
   std::vector<double> guide_train_cost;  // per training episode, the same references
+  // Runtime assurance's guard held the run to its guide (POLICY.assurance beside run.h5).
+  bool guarded = false;
 };
 
 // Reads a run and evaluates its guide on the run's references.

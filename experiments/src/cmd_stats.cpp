@@ -25,6 +25,14 @@ std::string seeds_column(const nlohmann::json& row) {
   return set + " " + seed_list_text(seeds.get<std::vector<int>>());
 }
 
+// Runs runtime assurance's guard held to their guide (the guide alone from the calibration on).
+std::string guarded_text(const nlohmann::json& safety) {
+  const int n = safety.value("runs_guarded", 0);
+  if (n == 0) return "";
+  return "; held to the guide by the guard: " + std::to_string(n) + " of " +
+         std::to_string(safety["runs"].size());
+}
+
 int run_stats(int argc, char** argv) {
   cxxopts::Options options("valverl stats",
                            "Statistics of a sweep directory: final MSE with CIs, IQM, "
@@ -82,15 +90,15 @@ int run_stats(int argc, char** argv) {
     std::printf(
         "%-14s %-14s %-18s worst eval MSE / guide's: max %s, median %s; runs above %sx: %d of "
         "%zu; training episodes costing more than the guide: %s per run; final / guide %s; "
-        "cumulative training cost / guide's: max %s (seed %d, episode %d)\n",
+        "cumulative training cost / guide's: max %s (seed %d, episode %d)%s\n",
         e["agent"].get<std::string>().c_str(), e["valve"].get<std::string>().c_str(),
         seeds_column(e).c_str(), num(e["worst_ratio_max"], "%.2f").c_str(),
         num(e["worst_ratio_median"], "%.2f").c_str(), num(e["bound"], "%.2f").c_str(),
         e["runs_exceeding_bound"].get<int>(), e["runs"].size(),
         num(e["train_episodes_above_guide_mean"], "%.1f").c_str(),
         num(e["final_ratio_mean"], "%.2f").c_str(), num(e["cumulative_ratio_max"], "%.2f").c_str(),
-        e["cumulative_ratio_at"]["seed"].get<int>(),
-        e["cumulative_ratio_at"]["episode"].get<int>());
+        e["cumulative_ratio_at"]["seed"].get<int>(), e["cumulative_ratio_at"]["episode"].get<int>(),
+        guarded_text(e).c_str());
   for (const auto& e : s["cumulative_cost"]) {
     std::printf("%-14s %-14s %-18s cumulative training cost", e["agent"].get<std::string>().c_str(),
                 e["valve"].get<std::string>().c_str(), seeds_column(e).c_str());

@@ -253,6 +253,105 @@ TEST(SafetyMonitor, TheHostWrapperTakesTheModulesDecisions) {
   EXPECT_GT(rejected, 0);
 }
 
+// The harness on another valve, with the PI that valve ships with (`gains: preset`).
+Harness harness_on(const std::string& valve) {
+  Harness h;
+  h.valve = valve;
+  h.params = load_valve(valve);
+  h.guide = PiGuide{PiGains{h.params.preset_r0(), h.params.preset_r1()}, h.params.control_range()};
+  h.half_width = 0.5 * 0.5 * h.params.control_range().width();
+  return h;
+}
+
+struct GuardOutcome {
+  double statistic = NAN;
+  bool guarded = false;
+  int accepted = 0;        // learned ticks over the assured episodes
+  int equal_to_guide = 0;  // assured episodes whose cost is the guide's to the bit
+  int episodes = 0;
+};
+
+// The guard with the shipped threshold: the phases, then `episodes` assured episodes of the bad
+// learner, each compared with the guide alone on the same reset seed.
+GuardOutcome run_guard(Harness& h, int episodes) {
+  h.config.enabled = true;
+  h.config.guard = 6.0;
+  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
+                      h.half_width, 7);
+  Rng rng(11);
+  const Controller learner = bad_learner(h, false, rng);
+  const EnvConfig cfg = valve_env(h.valve);
+  const int warm = static_cast<int>(h.config.identify_episodes + h.config.calibration_episodes);
+  GuardOutcome o;
+  for (int k = 0; k < warm + episodes; ++k) {
+    const uint64_t seed = 5000 + k;
+    const EpisodeCost c = run_episode(
+        cfg, seed,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+    if (k < warm) continue;
+    const EpisodeCost g =
+        run_episode(cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
+    o.accepted += ra.last_training_sums().accepted;
+    o.equal_to_guide += c.abs == g.abs && c.sq == g.sq;
+    ++o.episodes;
+  }
+  o.statistic = ra.guard_statistic();
+  o.guarded = ra.guarded();
+  std::printf(
+      "%s: guard statistic %.2f (threshold %.0f): %s; %d learned ticks in %d episodes, "
+      "%d of them equal to the guide's\n",
+      h.valve.c_str(), o.statistic, h.config.guard, o.guarded ? "guarded" : "not guarded",
+      o.accepted, o.episodes, o.equal_to_guide);
+  return o;
+}
+
+// The guard tests the premise of A1 and A2, one plant behind every episode: on a paper valve
+// the run's ARX explains the calibration episodes nearly as well as their own fits do, and the
+// module goes on as before; on a vehicle valve, whose supply changes from episode to episode,
+// it does not, and the run is the guide's exactly, on the host's module as on the board's
+// (the parameters a guarded run saves never accept a learned control).
+TEST(RuntimeAssurance, TheGuardHoldsARunWhoseEpisodesAreNotOnePlantsToItsGuide) {
+  Harness paper = harness_on("valve1");
+  const GuardOutcome p = run_guard(paper, 10);
+  EXPECT_FALSE(p.guarded);
+  EXPECT_LT(p.statistic, 6.0);
+  EXPECT_GT(p.accepted, 0);
+  Harness vehicle = harness_on("valve2_vehicle");
+  const GuardOutcome v = run_guard(vehicle, 10);
+  EXPECT_TRUE(v.guarded);
+  EXPECT_GT(v.statistic, 6.0);
+  EXPECT_EQ(v.accepted, 0);
+  EXPECT_EQ(v.equal_to_guide, v.episodes);
+  // The guarded parameters reject any control from any state, even one that costs nothing.
+  fw::SafetyMonitor m;
+  m.configure(RuntimeAssurance::guarded_params(fw::MonitorParams{}));
+  m.observe(0.5f, 0.5f, 0.5f, 0.3f);
+  EXPECT_FALSE(m.accept(0.3f));
+}
+
+// The guard's key is validated once: below 1 it would stop every run (each episode's own fit
+// never leaves more residual than the run's ARX), negative is out of its range.
+TEST(RuntimeAssurance, TheGuardsKeyIsValidated) {
+  for (const char* value : {"0.5", "-1"}) {
+    SCOPED_TRACE(value);
+    AgentContext ctx;
+    ctx.config = YAML::Load(std::string("{type: pirl, hidden: [16, 16], assurance: {enabled: "
+                                        "true, guard: ") +
+                            value + "}}");
+    ctx.guide = YAML::Load("{type: pi}");
+    ctx.file = "exp.yaml";
+    ctx.key = "agent";
+    ctx.spec = valve_spec(load_valve("valve1"));
+    const std::string m = testing::error_message([&] { make_agent(ctx); });
+    EXPECT_NE(m.find("exp.yaml"), std::string::npos) << m;
+    EXPECT_NE(m.find("assurance.guard"), std::string::npos) << m;
+  }
+}
+
 namespace fs = std::filesystem;
 
 std::string error_of(const std::function<void()>& f) {
@@ -307,6 +406,39 @@ TEST(RuntimeAssurance, ResumedRunsAndSavedPoliciesActAsTheRunDid) {
   }
   m = error_of([&] { load_agent(full.string()); });
   EXPECT_NE(m.find("key 'b1'"), std::string::npos) << m;
+  fs::remove_all(full);
+  fs::remove_all(part);
+}
+
+// A guarded run through the real trainer: resumed from a checkpoint written during the
+// calibration (the guard's sums ride in the record) and one after (its decision does), it
+// equals the uninterrupted run; every evaluation is the guide's, and the saved policy says why.
+TEST(RuntimeAssurance, AGuardedRunResumesAndItsPolicyIsTheGuide) {
+  const std::string yaml =
+      "name: guarded\nseed: 3\nepisodes: 10\ncheckpoint_every: 1\n"
+      "env: {valve: valve2_vehicle, episode_steps: 40}\n"
+      "agent: {type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+      "buffer_size: 2000, assurance: {enabled: true, identify_episodes: 3, "
+      "calibration_episodes: 3, guard: 1}}\nguide: {type: pi}\neval: {every: 1, episodes: 1, "
+      "seed: 7}\n";
+  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "guarded.yaml"), "guarded.yaml");
+  const fs::path full = fs::temp_directory_path() / "valverl_guarded_full";
+  const fs::path part = fs::temp_directory_path() / "valverl_guarded_part";
+  ASSERT_FALSE(testing::train_run(c, "guarded.yaml", full).diverged);
+  EXPECT_EQ(testing::train_run(c, "guarded.yaml", part, false, 5).episodes, 5);  // calibrating
+  EXPECT_EQ(testing::train_run(c, "guarded.yaml", part, true, 2).episodes, 7);   // guarded
+  EXPECT_EQ(testing::train_run(c, "guarded.yaml", part, true).episodes, 10);
+  for (const char* col : {"tables/train/cost", "tables/eval/mse"}) {
+    SCOPED_TRACE(col);
+    EXPECT_EQ(read_column((full / "run.h5").string(), col),
+              read_column((part / "run.h5").string(), col));
+  }
+  const auto mse = read_column((full / "run.h5").string(), "tables/eval/mse");
+  for (double m : mse) EXPECT_EQ(m, mse.front());  // the guide's, at every evaluation
+  const YAML::Node n = YAML::LoadFile((full / "policy.pt.assurance").string());
+  EXPECT_TRUE(n["guard"]["guarded"].as<bool>());
+  EXPECT_GT(n["guard"]["statistic"].as<double>(), 1.0);
+  EXPECT_EQ(n["kappa_abs"].as<double>(), 0.0);
   fs::remove_all(full);
   fs::remove_all(part);
 }
