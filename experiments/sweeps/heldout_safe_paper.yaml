@@ -4,6 +4,9 @@
 # guide: the same protocol as heldout_pirl_paper.yaml, the baseline.
 #   valverl sweep experiments/sweeps/heldout_safe_paper.yaml --out runs/heldout_safe_paper --jobs 2
 #   valverl stats runs/heldout_safe_paper --no-oracle
+# With the guard (agent.assurance.guard: 6 in pirl_valve*.yaml since it was added; it holds 3 of
+# the 60 paper and bench-like runs to the guide, the others unchanged): runs/heldout_guard_paper.
+# The published runs/heldout_safe_paper were made before it (guard 0).
 name: heldout_safe_paper
 experiments:
   - ../pirl_valve1.yaml

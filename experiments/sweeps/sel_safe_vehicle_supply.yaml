@@ -1,7 +1,8 @@
 # The shipped PI-RL with runtime assurance on the vehicle valves, the supply observed, on the selection
 # seeds 0-4, without its guard (agent.assurance.guard=0): where the guard was chosen (docs/safety.md,
 # "The guard").
-# The held-out measurement is heldout_safe_vehicle_supply.yaml (seeds 10-19), which nothing is chosen on.
+# The held-out measurement: heldout_guard_vehicle_supply.yaml (seeds 10-19, with the guard; without it
+# heldout_safe_vehicle_supply.yaml), which nothing is chosen on.
 #   valverl sweep experiments/sweeps/sel_safe_vehicle_supply.yaml --out runs/sel_safe_vehicle_supply --jobs 2
 #   valverl stats runs/sel_safe_vehicle_supply --no-oracle
 name: sel_safe_vehicle_supply
