@@ -21,6 +21,29 @@ LABELS = {"pi": "PI", "td3": "TD3", "pirl": "PI-RL", "oracle": "oracle (MPC)"}
 ORDER = ["pi", "td3", "pirl", "oracle"]
 
 
+EXTRA_COLORS = ["tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
+
+
+def color(agent):
+    """The paper's agents keep their colours; any other agent gets the next one no paper agent uses,
+    in the order it is first drawn (the same order in every figure: series_order)."""
+    if agent not in COLORS:
+        COLORS[agent] = EXTRA_COLORS[(len(COLORS) - len(ORDER)) % len(EXTRA_COLORS)]
+    return COLORS[agent]
+
+
+def series_order(names):
+    """The paper's agents first, in the paper's order, then every other agent of the sweep."""
+    names = set(names)
+    return [a for a in ORDER if a in names] + sorted(names - set(ORDER))
+
+
+def series_label(agent, seed_set, many_sets):
+    label = LABELS.get(agent, agent)
+    # "none": a controller with no training seed (the PI, the oracle) is the same on every set.
+    return f"{label} ({seed_set})" if many_sets and seed_set not in ("", "none") else label
+
+
 def fig2(paths, out):
     fig, axes = plt.subplots(2, len(paths), figsize=(4.2 * len(paths), 6.5), squeeze=False)
     for col, path in enumerate(paths):
@@ -50,23 +73,28 @@ def fig3(stats, out):
     rows = stats["across_valves"]
     groups = [("output", "output_noise_"), ("control", "control_noise_")]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    nominal = {r["agent"]: r for r in rows if r["scenario"] == "track5s"}
+    # One series per agent and seed set: a sweep that mixes selection and held-out seeds shows both.
+    sets = sorted({r.get("seed_set", "") for r in rows})
+    series = [(a, st) for a in series_order(r["agent"] for r in rows) for st in sets
+              if any(r["agent"] == a and r.get("seed_set", "") == st for r in rows)]
+
+    def row(agent, seed_set, scenario):
+        return next((x for x in rows if x["agent"] == agent and x.get("seed_set", "") == seed_set
+                     and x["scenario"] == scenario), None)
+
     for ax, (kind, prefix) in zip(axes, groups):
         levels = sorted({float(r["scenario"][len(prefix):]) for r in rows if r["scenario"].startswith(prefix)})
         levels = [0.0] + levels
-        agents = [a for a in ORDER if any(r["agent"] == a for r in rows)]
-        width = 0.8 / max(1, len(agents))
-        for k, agent in enumerate(agents):
+        width = 0.8 / max(1, len(series))
+        for k, (agent, seed_set) in enumerate(series):
             means, stds = [], []
             for lv in levels:
-                if lv == 0.0:
-                    r = nominal.get(agent)
-                else:
-                    r = next((x for x in rows if x["agent"] == agent and x["scenario"] == f"{prefix}{lv:g}"), None)
+                r = row(agent, seed_set, "track5s" if lv == 0.0 else f"{prefix}{lv:g}")
                 means.append(r["mean"] if r else np.nan)
                 stds.append(r["std"] if r else 0.0)
-            x = np.arange(len(levels)) + (k - (len(agents) - 1) / 2) * width
-            ax.bar(x, means, width, yerr=stds, capsize=2, color=COLORS.get(agent), label=LABELS.get(agent, agent))
+            x = np.arange(len(levels)) + (k - (len(series) - 1) / 2) * width
+            ax.bar(x, means, width, yerr=stds, capsize=2, color=color(agent),
+                   label=series_label(agent, seed_set, len(sets) > 1))
         ax.set_xticks(np.arange(len(levels)))
         ax.set_xticklabels([f"{lv:g}" for lv in levels])
         ax.set_xlabel(f"{kind} noise std")
@@ -88,11 +116,13 @@ def fig4(manifest, out):
         for col, sc in enumerate(scen):
             ax = axes[row, col]
             drawn_ref = False
-            for agent in ORDER:
+            for agent in series_order(j["tags"]["agent"] for j in jobs):
                 cand = [j for j in jobs if j["tags"]["valve"] == valve and j["tags"]["scenario"] == sc
-                        and j["tags"]["agent"] == agent and j["tags"].get("seed") in (0, None)]
+                        and j["tags"]["agent"] == agent]
                 if not cand:
                     continue
+                # The lowest training seed the sweep ran (0 in the paper's study; 10 in a held-out one).
+                cand.sort(key=lambda j: -1 if j["tags"].get("seed") is None else j["tags"]["seed"])
                 path = cand[0]["done"].replace(".json", ".h5")
                 if not os.path.exists(path):
                     continue
@@ -102,14 +132,14 @@ def fig4(manifest, out):
                 if not drawn_ref:
                     ax.step(t, ref, where="post", color="k", lw=1.2, label="reference")
                     drawn_ref = True
-                ax.plot(t, a, color=COLORS[agent], lw=1.0, label=LABELS[agent])
+                ax.plot(t, a, color=color(agent), lw=1.0, label=LABELS.get(agent, agent))
             ax.set_title(f"{valve}, reference change every {sc[5:]}", fontsize=9)
             ax.set_ylabel("angle")
             ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=7, ncol=5)
-    fig.suptitle("Tracking, first evaluation episode, training seed 0 (Fig. 4)")
+    fig.suptitle("Tracking, first evaluation episode, the lowest training seed (Fig. 4)")
     fig.tight_layout()
     fig.savefig(os.path.join(out, "fig4_tracking.png"), dpi=100)
 
