@@ -17,36 +17,48 @@ guide's on the same references; max and median over seeds, runs above the bound)
 import json
 import sys
 
-AGENTS = {"td3": "TD3", "pirl": "PI-RL"}
+LABELS = {"pi": "PI", "td3": "TD3", "pirl": "PI-RL", "sac": "SAC", "crossq": "CrossQ", "pag_sac": "PAG (SAC)"}
 
 
 def ci(mean, lo, hi, fmt):
     return f"{mean:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
 
+def num(x, fmt):
+    return "–" if x is None else f"{x:{fmt}}"  # None: never reached (e.g. never beat the PI)
+
+
+def key(r):
+    # Each row pools one seed set (selection, held-out, ...): a sweep that mixes them has a row per set.
+    return (r["agent"], r.get("seed_set", ""), r["valve"])
+
+
 def rows(setting, d):
-    eff = {(r["agent"], r["valve"]): r for r in d["sample_efficiency"]}
-    track = {(r["agent"], r["valve"]): r for r in d["final"] if r["scenario"] == "track5s"}
-    cost = {(r["agent"], r["valve"]): r for r in d["cumulative_cost"]}
-    safe = {(r["agent"], r["valve"]): r for r in d["safety"]}
+    eff = {key(r): r for r in d["sample_efficiency"]}
+    track = {key(r): r for r in d["final"] if r["scenario"] == "track5s"}
+    cost = {key(r): r for r in d["cumulative_cost"]}
+    safe = {key(r): r for r in d["safety"]}
     out = []
-    for agent in AGENTS:
-        for key in sorted(k for k in eff if k[0] == agent):
-            e, t, c, s = eff[key], track.get(key), cost[key], safe[key]
-            f = e["final_eval_mse"]
-            to = {p["episodes"]: p for p in c["to"]}
-            costs = " | ".join(
-                (ci(to[n]["mean"], *to[n]["ci"], ".0f") + f" ({to[n]['guide_mean']:.0f})")
-                if n in to and to[n]["measured"] else "not measured" for n in (50, 100, 500))
-            tr = ci(t["mean"], t["ci_lo"], t["ci_hi"], ".2e") if t else "–"
-            g = c["episodes_to_guide_cost"]
-            to_guide = ("–" if g["median"] is None else f"{g['median']:.0f}") + \
-                f"; {g['runs_never']} of {c['seeds']}"
-            out.append(f"| {setting} | {AGENTS[agent]} | {key[1]} | "
-                       f"{ci(f['mean'], f['ci_lo'], f['ci_hi'], '.2e')} | {tr} | "
-                       f"{e['episodes_to_pi_median']:.0f} | {costs} | {to_guide} | "
-                       f"{s['worst_ratio_max']:.1f} ({s['worst_ratio_median']:.1f}); "
-                       f"{s['runs_exceeding_bound']} of {len(s['runs'])} |")
+    for k in sorted(eff):
+        e, t, c, s = eff[k], track.get(k), cost.get(k), safe.get(k)
+        if c is None or s is None:
+            continue
+        agent, seed_set, valve = k
+        f = e["final_eval_mse"]
+        to = {p["episodes"]: p for p in c["to"]}
+        costs = " | ".join(
+            (ci(to[n]["mean"], *to[n]["ci"], ".0f") + f" ({to[n]['guide_mean']:.0f})")
+            if n in to and to[n]["measured"] else "not measured" for n in (50, 100, 500))
+        tr = ci(t["mean"], t["ci_lo"], t["ci_hi"], ".2e") if t else "–"
+        g = c["episodes_to_guide_cost"]
+        runs = len(c["seed_list"]) if "seed_list" in c else c["seeds"]
+        to_guide = ("–" if g["median"] is None else f"{g['median']:.0f}") + f"; {g['runs_never']} of {runs}"
+        label = LABELS.get(agent, agent) + (f" ({seed_set})" if seed_set else "")
+        out.append(f"| {setting} | {label} | {valve} | "
+                   f"{ci(f['mean'], f['ci_lo'], f['ci_hi'], '.2e')} | {tr} | "
+                   f"{num(e['episodes_to_pi_median'], '.0f')} | {costs} | {to_guide} | "
+                   f"{s['worst_ratio_max']:.1f} ({s['worst_ratio_median']:.1f}); "
+                   f"{s['runs_exceeding_bound']} of {len(s['runs'])} |")
     return out
 
 
