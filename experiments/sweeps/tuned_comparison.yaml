@@ -11,6 +11,9 @@ experiments: [../td3_tuned.yaml, ../pirl_tuned.yaml]
 # gains come from the valve file).
 grid: {env.valve: [valve1, valve2, valve3]}
 seeds: [0, 1, 2, 3, 4]
+# The protocol of this fight: the search chose on seeds 100-101; 0-4 are the seeds nothing was chosen on.
+selection_seeds: 100-101
+held_out_seeds: 0-4
 set: [episodes=500, eval.every=5, checkpoint_every=0, agent.kernels=native]
 evaluations:   # references neither the tuning nor the eval table saw (the tuned configs were picked on eval.seed 1000)
   - {name: track5s, schedule: 5s, episodes: 10, seed: 2000}
