@@ -62,13 +62,15 @@ void add_env_options(cxxopts::Options& options) {
       cxxopts::value<std::vector<std::string>>());
 }
 
-EnvSection env_section_from_options(const cxxopts::ParseResult& r) {
+EnvSection env_section_from_options(const cxxopts::ParseResult& r,
+                                    const std::string& fallback_file) {
   YAML::Node node(YAML::NodeType::Map);
   std::string source = "command line";
-  if (r.count("env")) {
-    source = r["env"].as<std::string>();
+  const bool from_file = r.count("env") || (!r.count("valve") && !fallback_file.empty());
+  if (from_file) {
+    source = r.count("env") ? r["env"].as<std::string>() : fallback_file;
     YAML::Node file = load_yaml_file(source);
-    node = file["env"] ? file["env"] : file;
+    node = file["env"] ? YAML::Clone(file["env"]) : file;
   } else {
     node["valve"] = r["valve"].as<std::string>();
   }
@@ -84,7 +86,7 @@ EnvSection env_section_from_options(const cxxopts::ParseResult& r) {
   if (r.count("control-noise")) node["noise"]["control_std"] = r["control-noise"].as<double>();
   if (r.count("initial")) node["initial"] = r["initial"].as<std::string>();
   if (r.count("set")) apply_overrides(node, r["set"].as<std::vector<std::string>>());
-  return {node, source, r.count("env") ? "env" : ""};
+  return {node, source, from_file ? "env" : ""};
 }
 
 EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source) {

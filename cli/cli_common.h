@@ -20,15 +20,17 @@ bool parse_or_help(cxxopts::Options& options, int argc, char** argv, cxxopts::Pa
 // --valve, --env FILE (an `env:` section, e.g. the bench), --schedule, --steps,
 // --output-noise, --control-noise, --initial, --set.
 void add_env_options(cxxopts::Options& options);
-// The `env:` section the options describe, as written (a file's `env:` section, else
-// {valve: V}) with --schedule, --steps, the noises, --initial and --set applied over it; the
-// file to cite in errors and the key the section is at there.
+// The `env:` section the options describe, as written (a file's `env:` section; else, when
+// neither --env nor --valve is given and `fallback_file` is, that file's `env:` section, e.g. a
+// run's config.yaml; else {valve: V}) with --schedule, --steps, the noises, --initial and --set
+// applied over it; the file to cite in errors and the key the section is at there.
 struct EnvSection {
   YAML::Node node;
   std::string source;
   std::string key;  // "env" for a file's section, "" for the command line's
 };
-EnvSection env_section_from_options(const cxxopts::ParseResult& r);
+EnvSection env_section_from_options(const cxxopts::ParseResult& r,
+                                    const std::string& fallback_file = "");
 // The valve task's config the options describe, and the file name to cite in errors.
 EnvConfig env_config_from_options(const cxxopts::ParseResult& r, std::string* source);
 

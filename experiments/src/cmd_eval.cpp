@@ -123,7 +123,9 @@ int run_eval(int argc, char** argv) {
       "controller",
       "Controller: a registered guide (pi, ...) or oracle (MPC on the simulator's true state)",
       cxxopts::value<std::string>()->default_value("pi"))(
-      "policy", "Evaluate the trained agent of this run directory (valverl train --out) instead",
+      "policy",
+      "Evaluate the trained agent of this run directory (valverl train --out) instead; without "
+      "--env or --valve, on the env the run was trained on",
       cxxopts::value<std::string>())(
       "gains", "PI gains: preset (the paper's), design (pole placement on the paper's ARX)",
       cxxopts::value<std::string>()->default_value("preset"))(
@@ -159,7 +161,11 @@ int run_eval(int argc, char** argv) {
 
   // The env as its section is written (a valve, the ARX model, any registered type), the
   // options over it.
-  EnvSection section = env_section_from_options(r);
+  // A run evaluated with neither --env nor --valve: the env it was trained on.
+  EnvSection section = env_section_from_options(
+      r, r.count("policy")
+             ? (std::filesystem::path(r["policy"].as<std::string>()) / "config.yaml").string()
+             : "");
   // A trained policy's observation is part of it: what its run observed (the supply too, if
   // it did), whatever valve and schedule this evaluation runs.
   std::shared_ptr<Agent> agent;

@@ -61,6 +61,12 @@ TEST(Cli, EvalOfAPolicyObservesWhatItsRunObserved) {
   const auto j = nlohmann::json::parse(o.text.substr(o.text.find('{')));
   EXPECT_EQ(j["mse"].get<double>(),
             valverl::read_column((dir / "run.h5").string(), "tables/eval/mse").back());
+  // Without --env or --valve, the env the run was trained on (not valve1): the same score.
+  o = run("eval --policy " + dir.string() + " --schedule random --episodes 2 --seed 1000 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto k = nlohmann::json::parse(o.text.substr(o.text.find('{')));
+  EXPECT_EQ(k["valve"], "valve1_vehicle");
+  EXPECT_EQ(k["mse"].get<double>(), j["mse"].get<double>());
   std::filesystem::remove_all(dir);
 }
 
