@@ -191,10 +191,10 @@ class RuntimeAssurance {
   double total_cost_abs_ = 0, total_cost_sq_ = 0;      // since the calibration
   double total_budget_abs_ = 0, total_budget_sq_ = 0;  // (1 + alpha) kappa G, summed
   int64_t assured_episodes_ = 0, switched_episodes_ = 0;
-  // The guard: this calibration episode's own ARX rows, the squared residual of the run's ARX
-  // on them, and per calibration episode the two residual sums.
+  // The guard: this calibration episode's own ARX rows and the sum of their squared targets,
+  // and per calibration episode the squared residuals under the run's ARX and under its own fit.
   ArxAccumulator episode_arx_;
-  double episode_yy_ = 0, episode_rss_model_ = 0;
+  double episode_yy_ = 0;
   std::vector<double> rss_model_, rss_own_;
   double guard_statistic_ = NAN;
   bool guarded_ = false;
