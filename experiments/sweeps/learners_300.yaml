@@ -1,8 +1,8 @@
 # Every learner at one budget: TD3, PI-RL, SAC, PAG on SAC and CrossQ on the 3 valves, 5 seeds,
 # 300 single-reference episodes each (the paper's budget is 2500: paper_study.yaml), then the
 # tracking evaluations of Fig. 4 (changes every 5 s and 2.5 s) next to the PI and the oracle.
-# SAC trains on the autograd path (~500 steps per CPU-second here, TD3's fast path ~2,000),
-# so a 2500-episode SAC study would take about 4 CPU-hours; 300 episodes take ~40 CPU-minutes.
+# Every learner runs on its fast path (docs/speed.md: TD3 ~7,200 steps per CPU-second here,
+# SAC ~4,800, CrossQ ~1,900); the paper's budget with every learner is paper_study_all.yaml.
 #   valverl sweep experiments/sweeps/learners_300.yaml --out runs/learners_300 --jobs 2
 #   valverl report runs/learners_300
 name: learners_300
