@@ -12,6 +12,7 @@
 #include <iterator>
 #include <random>
 
+#include "agents/assurance.h"
 #include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
 #include "agents/networks/network.h"
@@ -118,13 +119,21 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
                         "experiments/pirl_paper_valve1.yaml)");
     const YAML::Node assurance = c.agent["assurance"];
     if (assurance && assurance.IsMap() && assurance["enabled"] &&
-        assurance["enabled"].as<bool>(false))
-      throw ConfigError(file + ": key 'agent.assurance.enabled' is true: the run's controller " +
-                        "is the actor with its runtime-assurance decision module " +
-                        "(firmware/logic/safety_monitor.h), which this firmware does not run " +
-                        "on the board yet, so the board would not act as the host does; export " +
-                        "a run trained with --set agent.assurance.enabled=false (or " +
-                        "experiments/pirl_paper_valve1.yaml)");
+        assurance["enabled"].as<bool>(false)) {
+      // The run's controller is the actor with its decision module: the model carries it.
+      const std::string path = pt_path.string() + ".assurance";
+      if (!fs::exists(path))
+        throw ConfigError(path + ": missing; key 'agent.assurance.enabled' is true in " + file +
+                          ", and the board runs the decision module whose parameters are saved " +
+                          "there (retrain the run)");
+      const YAML::Node n = load_yaml_file(path);
+      if (n["calibrated"] && !n["calibrated"].as<bool>(true))
+        throw ConfigError(path + ": the run ended before its module was calibrated (" +
+                          "identify_episodes + calibration_episodes in " + file +
+                          "): its policy acts as the guide; train it longer");
+      a.assured = true;
+      a.monitor = RuntimeAssurance::read_params(path);
+    }
     // S(U) as the run left it: a trust region (or a beta ramp) acts with (1 - beta) of eta.
     const auto acting = read_guided_acting_state(pt_path.string());
     a.eta = (c.agent["eta"] ? c.agent["eta"].as<double>() : 0.5) *
@@ -136,6 +145,17 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
                         ": the board runs the PI guide (type pi) only");
     a.r0 = pi->gains().r0;
     a.r1 = pi->gains().r1;
+    if (a.assured) {
+      const fw::MonitorParams& p = a.monitor;
+      const std::string path = pt_path.string() + ".assurance";
+      if (std::abs(p.r0 - a.r0) > 1e-5 || std::abs(p.r1 - a.r1) > 1e-5 ||
+          std::abs(p.u_min - a.range.min) > 1e-5 || std::abs(p.u_max - a.range.max) > 1e-5)
+        throw ConfigError(fmt::format(
+            "{}: keys 'r0', 'r1', 'u_min', 'u_max' ({}, {}, {}, {}) are not the run's guide and "
+            "range ({}, {}, {}, {}) in {}",
+            path, p.r0, p.r1, p.u_min, p.u_max, a.r0, a.r1, a.range.min, a.range.max, file));
+      quantise_monitor(p, path);  // refuses values the board cannot hold, naming the key
+    }
   }
 
   // The actor as TD3 builds it (pirl's section is td3's keys and eta): its network from the
@@ -171,7 +191,17 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
 
   // The host's policy is the agent itself; the weights read here must reproduce it (else the
   // reading above has fallen behind the agents' files).
-  std::shared_ptr<Agent> agent = load_agent(run_dir);
+  // An assured run's agent is rebuilt without its module: the actor alone, which the module on
+  // the board then checks (the module's state would otherwise make act() history-dependent).
+  std::shared_ptr<Agent> agent;
+  if (a.assured) {
+    auto bare = read_config<ExperimentConfig>(load_yaml_file(file), file);  // c's nodes are shared
+    bare.agent["assurance"]["enabled"] = false;
+    agent = make_experiment_agent(bare, file, spec);
+    agent->load_policy(pt_path.string());
+  } else {
+    agent = load_agent(run_dir);
+  }
   a.host = [agent](const Observation& x) { return agent->act(x, false); };
   std::mt19937_64 gen(7);
   std::uniform_real_distribution<double> unit(0.0, 1.0), ctl(a.range.min, a.range.max);
@@ -208,11 +238,78 @@ std::string TrainedActor::describe() const {
   for (size_t l = 1; l + 1 < sizes.size(); ++l)
     h += (h.empty() ? "" : "x") + std::to_string(sizes[l]);
   if (kind == policy::kSpan) return fmt::format("td3({}, U=[{}, {}])", h, range.min, range.max);
-  return fmt::format("pirl({}, eta={}, pi r0={:.4f} r1={:.4f}, U=[{}, {}])", h, eta, r0, r1,
-                     range.min, range.max);
+  return fmt::format("pirl({}, eta={}, pi r0={:.4f} r1={:.4f}, U=[{}, {}]{})", h, eta, r0, r1,
+                     range.min, range.max,
+                     assured
+                         ? fmt::format(", decision module: alpha={}, horizon {}{}", monitor.alpha,
+                                       int(monitor.horizon), monitor.latch ? ", latched" : "")
+                         : "");
 }
 
 // ---- quantisation ------------------------------------------------------------------------
+
+fw::BoardMonitorParams quantise_monitor(const fw::MonitorParams& p, const std::string& what) {
+  // Q14 angles: the board's 1/65535 >> 2, so the normalised angle 1 is 65535 / 4 units.
+  const double q = 65535.0 / 4.0;
+  auto fit = [&](const char* key, double v, double lo, double hi, double scale) {
+    if (!(v * scale >= lo && v * scale <= hi) || !std::isfinite(v))
+      throw ConfigError(fmt::format(
+          "{}: key '{}' = {} is outside what the board's module holds ([{}, {}]); the board "
+          "cannot run this module",
+          what, key, v, lo / scale, hi / scale));
+    return std::llround(v * scale);
+  };
+  fw::BoardMonitorParams b;
+  b.a = static_cast<int16_t>(fit("a", p.a, -32767, 32767, 16384.0));
+  b.b1 = static_cast<int16_t>(fit("b1", p.b1, -32767, 32767, 16384.0 * q / 10000.0));
+  b.b2 = static_cast<int16_t>(fit("b2", p.b2, -32767, 32767, 16384.0 * q / 10000.0));
+  b.c = static_cast<int32_t>(fit("c", p.c, -1073741823.0, 1073741823.0, 16384.0 * q));
+  b.g0 = static_cast<int16_t>(fit("r0", p.r0, -32767, 32767, 16384.0 * 10000.0 / q));
+  b.g1 = static_cast<int16_t>(fit("r1", p.r1, -32767, 32767, 16384.0 * 10000.0 / q));
+  if (std::abs(b.g0 + b.g1) > 32767)
+    throw ConfigError(
+        fmt::format("{}: keys 'r0' + 'r1' = {} is outside what the board's module "
+                    "holds ([-3.27, 3.27])",
+                    what, p.r0 + p.r1));
+  b.u_min = proto::pwm_units(p.u_min);
+  b.u_max = proto::pwm_units(p.u_max);
+  b.k_abs =
+      static_cast<uint16_t>(fit("kappa_abs", (1.0 + p.alpha) * p.kappa_abs, 0, 65535, 16384.0));
+  b.k_sq = static_cast<uint16_t>(fit("kappa_sq", (1.0 + p.alpha) * p.kappa_sq, 0, 65535, 16384.0));
+  b.s_abs = static_cast<uint32_t>(fit("slack_abs", p.slack_abs, 0, 4294967295.0, q));
+  b.s_sq = static_cast<uint32_t>(fit("slack_sq", p.slack_sq, 0, 4294967295.0, q * q / 256.0));
+  b.excess = static_cast<uint16_t>(fit("excess_factor", p.excess_factor, 0, 65535, 256.0));
+  b.horizon = static_cast<uint8_t>(fit("horizon", p.horizon, 1, policy::kMonitorMaxHorizon, 1.0));
+  b.latch = p.latch ? 1 : 0;
+  // Every state the board's module simulates stays in [kAngleLo, kAngleHi] (Q14), where its
+  // arithmetic needs no saturation: the smallest interval holding the measured angles [0, 1]
+  // that the ARX maps into itself for any controls in U.
+  double lo = 0, hi = 16384;
+  const double ul = b.u_min, uh = b.u_max;
+  for (int k = 0; k < 10000; ++k) {
+    const double base = b.c / 16384.0;
+    auto range = [&](double coef, double x0, double x1, double& mn, double& mx) {
+      mn = std::min(coef * x0, coef * x1) / 16384.0;
+      mx = std::max(coef * x0, coef * x1) / 16384.0;
+    };
+    double a0, a1, b10, b11, b20, b21;
+    range(b.a, lo, hi, a0, a1);
+    range(b.b1, ul, uh, b10, b11);
+    range(b.b2, ul, uh, b20, b21);
+    const double nlo = std::min(lo, std::floor(base + a0 + b10 + b20) - 1);
+    const double nhi = std::max(hi, std::ceil(base + a1 + b11 + b21) + 1);
+    if (nlo < fw::kAngleLo || nhi > fw::kAngleHi)
+      throw ConfigError(fmt::format(
+          "{}: keys 'a', 'b1', 'b2', 'c' ({}, {}, {}, {}): the identified model's states leave "
+          "[{}, {}] (normalised angles) for controls in U, outside what the board's module "
+          "computes without saturation (|a| must be well below 1)",
+          what, p.a, p.b1, p.b2, p.c, fw::kAngleLo / 16384.0, fw::kAngleHi / 16384.0));
+    if (nlo == lo && nhi == hi) break;
+    lo = nlo;
+    hi = nhi;
+  }
+  return b;
+}
 
 policy::Input to_board_input(const Observation& x) {
   policy::Input in;
@@ -279,7 +376,8 @@ ExportReport export_avr(const TrainedActor& a) {
   m[1] = 'R';
   m[2] = 'P';
   m[3] = 'M';
-  m[4] = policy::kVersion;
+  m[4] = a.assured ? policy::kVersionAssured : policy::kVersion;
+  m[7] = a.assured ? policy::kHasMonitor : 0;
   m[5] = static_cast<uint8_t>(a.kind);
   m[6] = static_cast<uint8_t>(layers);
   set16(m, 10, lo);
@@ -358,6 +456,21 @@ ExportReport export_avr(const TrainedActor& a) {
     m.insert(m.end(), weights.begin(), weights.end());
     in_scale = out_scale;
     in_max.assign(n_out, qmax);
+  }
+  if (a.assured) {  // the module's block (policy.h, version 2)
+    const fw::BoardMonitorParams b =
+        quantise_monitor(a.monitor, a.run_dir + "/policy.pt.assurance");
+    for (int16_t v : {b.a, b.b1, b.b2}) put16(m, static_cast<uint16_t>(v));
+    put32(m, static_cast<uint32_t>(b.c));
+    put16(m, static_cast<uint16_t>(b.g0));
+    put16(m, static_cast<uint16_t>(b.g1));
+    put16(m, b.k_abs);
+    put16(m, b.k_sq);
+    put32(m, b.s_abs);
+    put32(m, b.s_sq);
+    put16(m, b.excess);
+    m.push_back(b.horizon);
+    m.push_back(b.latch);
   }
   if (m.size() + 2 > 65535) throw ConfigError(a.run_dir + ": the model is larger than 64 kB");
   set16(m, 8, static_cast<uint16_t>(m.size() + 2));

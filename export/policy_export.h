@@ -14,7 +14,9 @@
 
 #include "core/evaluation.h"
 #include "envs/valve_env.h"
+#include "firmware/logic/board_monitor.h"
 #include "firmware/logic/policy.h"
+#include "firmware/logic/safety_monitor.h"
 
 namespace valverl {
 
@@ -31,8 +33,13 @@ struct TrainedActor {
   std::vector<std::vector<double>> weight;  // per layer, [out][in] row-major
   std::vector<std::vector<double>> bias;
   uint16_t source_crc = 0;  // CRC-16 of policy.pt: the model id on the board
+  // A run with agent.assurance: the decision module's parameters (POLICY.assurance), which the
+  // model file carries (format version 2) and the board runs beside the actor.
+  bool assured = false;
+  fw::MonitorParams monitor;
 
-  PolicyFn host;  // the trained agent's act(x, explore = false); empty: float_control
+  PolicyFn host;  // the trained actor's act(x, explore = false) (without the module); empty:
+                  // float_control
 
   // The host's float policy: the control for x, as the agent's act(x, explore = false).
   double control(const Observation& x) const;
@@ -56,6 +63,10 @@ struct ExportReport {
 // Quantises the actor. The activation scales come from the observation box (angles and
 // reference in [0, 1], u_{t-1} in U), sampled with a fixed seed, plus its corners.
 ExportReport export_avr(const TrainedActor& actor);
+
+// The module's parameters in the board's integers (board_monitor.h's units). Throws ConfigError
+// naming `what` (the POLICY.assurance file) and the key whose value the board cannot hold.
+fw::BoardMonitorParams quantise_monitor(const fw::MonitorParams& p, const std::string& what);
 
 // The board's integer inference on the host (the same code the firmware runs).
 policy::Input to_board_input(const Observation& x);

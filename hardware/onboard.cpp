@@ -108,9 +108,12 @@ std::string describe_model(const proto::InfoPayload& i) {
       i.pi_configured ? "the fallback PI runs on board" : "PWM 0 on board (no fallback PI)";
   if (i.model_status != policy::kModelOk)
     return fmt::format("model {}: {}", policy::status_name(i.model_status), fallback);
-  return fmt::format("model ok ({}, CRC 0x{:04x}, id 0x{:04x}), last inference {} cycles",
-                     i.model_kind == policy::kGuided ? "guided: PI-RL" : "span: TD3", i.model_crc,
-                     i.model_id, i.last_cycles);
+  const uint8_t kind = i.model_kind & ~policy::kAssuredKind;
+  const bool assured = (i.model_kind & policy::kAssuredKind) != 0;
+  return fmt::format("model ok ({}{}, CRC 0x{:04x}, id 0x{:04x}), last inference {} cycles",
+                     kind == policy::kGuided ? "guided: PI-RL" : "span: TD3",
+                     assured ? " with its decision module" : "", i.model_crc, i.model_id,
+                     i.last_cycles);
 }
 
 // ---- on-board episodes -------------------------------------------------------------------
@@ -189,6 +192,7 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
       if (k >= n) break;
     }
     out.onboard_flags |= s.mode & ~3;
+    if (s.mode & proto::kOnboardPiActs) ++out.pi_ticks;
     StepRecord r;
     r.t = k + 1;
     r.time_s = (k + 1) * period_ms / 1000.0;
@@ -211,7 +215,8 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
 }
 
 EvalResult evaluate_onboard(OnboardBench& bench, const EnvConfig& env, const ValveParams& valve,
-                            int episodes, uint64_t seed, RunLog* log, uint8_t* onboard_flags) {
+                            int episodes, uint64_t seed, RunLog* log, uint8_t* onboard_flags,
+                            uint64_t* pi_ticks) {
   auto dry_backend = std::make_unique<DryValve>();
   DryValve& dry = *dry_backend;
   ValveEnv task(env, valve, std::move(dry_backend));
@@ -230,6 +235,7 @@ EvalResult evaluate_onboard(OnboardBench& bench, const EnvConfig& env, const Val
     if (bench.run_episode(settle, settle_steps, refs, e) != ReturnType::kOk)
       throw BackendError(bench.error());
     if (onboard_flags) *onboard_flags |= e.onboard_flags;
+    if (pi_ticks) *pi_ticks += e.pi_ticks;
     double ep_sq = 0.0, ep_cost = 0.0;
     for (const StepRecord& r : e.steps) {
       ep_sq += (r.angle - r.reference) * (r.angle - r.reference);

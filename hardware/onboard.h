@@ -48,6 +48,7 @@ struct OnboardEpisode {
   std::vector<StepRecord> steps;  // as evaluate() logs them (plate angle NaN)
   uint64_t missed = 0;            // samples the host did not receive
   uint8_t onboard_flags = 0;      // OR of the samples' OnboardFlag bits (fallback, stale)
+  uint64_t pi_ticks = 0;          // ticks the model's decision module gave to its PI
   uint64_t infer_cycles_max = 0;  // not measured here (the emulator does): 0
 };
 
@@ -78,6 +79,6 @@ class OnboardBench {
 // PWMs and references, taken from the task itself on a dry backend), run on the board.
 EvalResult evaluate_onboard(OnboardBench& bench, const EnvConfig& env, const ValveParams& valve,
                             int episodes, uint64_t seed, RunLog* log = nullptr,
-                            uint8_t* onboard_flags = nullptr);
+                            uint8_t* onboard_flags = nullptr, uint64_t* pi_ticks = nullptr);
 
 }  // namespace valverl

@@ -239,8 +239,10 @@ int run_board(int argc, char** argv) {
           args["out"].as<std::string>(),
           {yaml_to_string(to_yaml(env)), args["seed"].as<uint64_t>(), command_line(argc, argv)}));
     uint8_t flags = 0;
-    const EvalResult e = evaluate_onboard(bench, env, valve, args["episodes"].as<int>(),
-                                          args["seed"].as<uint64_t>(), log.get(), &flags);
+    uint64_t pi_ticks = 0;
+    const EvalResult e =
+        evaluate_onboard(bench, env, valve, args["episodes"].as<int>(), args["seed"].as<uint64_t>(),
+                         log.get(), &flags, &pi_ticks);
     if (log) log->flush();
     const nlohmann::json j = {
         {"valve", valve.name},
@@ -252,7 +254,8 @@ int run_board(int argc, char** argv) {
         {"l2", e.l2},
         {"mean_cost", e.mean_cost},
         {"fallback", (flags & (proto::kOnboardFallback | proto::kOnboardNoController)) != 0},
-        {"stale", (flags & proto::kOnboardStale) != 0}};
+        {"stale", (flags & proto::kOnboardStale) != 0},
+        {"pi_ticks", pi_ticks}};
     if (args.count("json")) {
       print_json(j);
     } else {
@@ -260,6 +263,9 @@ int run_board(int argc, char** argv) {
       std::printf("mse %.6f   l2 %.4f   mean_cost %.5f   (%d episodes, %lld steps)%s\n", e.mse,
                   e.l2, e.mean_cost, e.episodes, static_cast<long long>(e.steps),
                   (flags & proto::kOnboardStale) ? "   reference went stale" : "");
+      if (bench.info().model_kind & policy::kAssuredKind)
+        std::printf("the model's decision module gave %llu of %lld ticks to its PI\n",
+                    static_cast<unsigned long long>(pi_ticks), static_cast<long long>(e.steps));
     }
     return 0;
   }

@@ -18,7 +18,12 @@
 //            the last 3 ticks drives PWM 0 (link watchdog)
 //   on-board at each tick the board computes u_t = policy(alpha_ref, alpha_{t-1}, alpha_t,
 //            u_{t-1}) and applies it, clamped to the EEPROM range; a bad or missing model runs
-//            the fallback PI (EEPROM) or, without one, PWM 0. The host sends references (each
+//            the fallback PI (EEPROM) or, without one, PWM 0. A model with the runtime-assurance
+//            module (policy.h, version 2) runs it between the inference and the PWM: a learned
+//            control it rejects is replaced by the model's own PI for that tick (or, latched,
+//            for the episode's rest), each episode on its own budget (board_monitor.h); the
+//            sample's mode byte says when (kOnboardPiActs, kOnboardSwitched).
+//            The host sends references (each
 //            with the tick it starts at) and logs samples; losing the host does not stop the
 //            valve mid-episode, but a reference older than the start's timeout drives PWM 0
 //            (the spring returns the plate to rest) until a fresh reference arrives.
@@ -28,6 +33,7 @@
 #include <string.h>
 
 #include "../protocol/protocol.h"
+#include "board_monitor.h"
 #include "policy.h"
 
 #ifdef __AVR__
@@ -175,7 +181,7 @@ class FirmwareCore {
     }
     if (eval_pending_) {  // at the tick, where on-board mode infers: the same cycles
       eval_pending_ = false;
-      const proto::PolicyOutPayload o = infer(eval_input_);
+      const proto::PolicyOutPayload o = infer(eval_input_, false);
       uint8_t buf[proto::kMaxFrame];
       transmit(buf, proto::encode_policy_out(answer_seq_, o, buf));
     }
@@ -236,6 +242,8 @@ class FirmwareCore {
     if (stale_) m |= proto::kOnboardStale;
     if (model_status_ != policy::kModelOk)
       m |= pi_configured(settings_.pi) ? proto::kOnboardFallback : proto::kOnboardNoController;
+    if (decision_ == kDecisionRejected) m |= proto::kOnboardPiActs;
+    if (decision_ == kDecisionSwitched) m |= proto::kOnboardPiActs | proto::kOnboardSwitched;
     return m;
   }
   uint32_t rx_error_total() const {
@@ -247,18 +255,29 @@ class FirmwareCore {
     hal_.kick();
     hal_.model_ready(nullptr);
     model_status_ = policy::parse(hal_.model(), kModelCapacity, settings_.range, model_);
+    assured_ = model_status_ == policy::kModelOk && model_.monitor != 0;
+    if (assured_) monitor_.configure(read_monitor(hal_.model(), model_));
     if (model_status_ == policy::kModelOk) hal_.model_ready(&model_);
     hal_.kick();
   }
 
-  // The controller of on-board mode on one observation.
-  proto::PolicyOutPayload infer(const policy::Input& x) {
+  // The controller of on-board mode on one observation; `tick`: a control tick of an episode,
+  // where the decision module (if the model has one) checks the learned control (an evaluation
+  // request is the actor alone, and leaves the module's episode as it was).
+  proto::PolicyOutPayload infer(const policy::Input& x, bool tick) {
     proto::PolicyOutPayload o;
     o.status = model_status_;
+    decision_ = kDecisionNone;
     if (model_status_ == policy::kModelOk) {
       const uint32_t c0 = hal_.cycles();
       hal_.mark(1);
-      const policy::Output y = policy::run(hal_.model(), model_, x, scratch_);
+      policy::Output y = policy::run(hal_.model(), model_, x, scratch_);
+      if (tick && assured_) {
+        monitor_.observe(x.reference, x.previous_angle, x.angle, x.previous_control);
+        if (monitor_.switched() || !monitor_.accept(y.control)) y.control = y.guide;
+        decision_ = monitor_.decision();
+        monitor_.applied(y.control);
+      }
       hal_.mark(0);
       last_cycles_ = hal_.cycles() - c0;
       o.cycles = last_cycles_;
@@ -280,7 +299,7 @@ class FirmwareCore {
     x.previous_angle = previous_angle_;
     x.angle = angle_;
     x.previous_control = previous_control_;
-    control_ = infer(x).control;
+    control_ = infer(x, true).control;
     pwm_ = hal_.set_pwm(control_);
     previous_control_ = control_;
     previous_angle_ = angle_;
@@ -295,6 +314,7 @@ class FirmwareCore {
     }
     if (ticks_since_reference_ < 0xFFFF) ++ticks_since_reference_;
     if (ticks_since_reference_ > timeout_ticks_) {
+      decision_ = kDecisionNone;
       if (!stale_) {
         stale_ = true;
         control_ = 0;
@@ -383,6 +403,7 @@ class FirmwareCore {
           tripped_ = false;
           previous_angle_ = angle_;  // x_0 = [ref, alpha_0, alpha_0, u_{-1}], as the task's
           previous_control_ = clamp_pwm(s.previous_control, settings_.range);
+          monitor_.begin();  // an episode: the module's budget starts afresh
           ack_seq_ = f.seq;
           apply_onboard();  // at once, from the last sample, as a host command would be
         }
@@ -401,6 +422,7 @@ class FirmwareCore {
             stale_ = false;
             previous_control_ = 0;
             previous_angle_ = angle_;
+            monitor_.begin();
           }
         }
         break;
@@ -527,7 +549,7 @@ class FirmwareCore {
     if (model_status_ == policy::kModelOk) {
       i.model_crc = model_.crc;
       i.model_id = model_.id;
-      i.model_kind = model_.kind;
+      i.model_kind = static_cast<uint8_t>(model_.kind | (assured_ ? policy::kAssuredKind : 0));
     }
     i.pi_configured = pi_configured(settings_.pi) ? 1 : 0;
     i.last_cycles = last_cycles_;
@@ -572,6 +594,10 @@ class FirmwareCore {
   policy::Model model_;
   policy::Scratch scratch_;
   uint32_t last_cycles_ = 0;
+  // The runtime-assurance module of a version-2 model, and its last tick's decision.
+  bool assured_ = false;
+  BoardMonitor monitor_;
+  uint8_t decision_ = kDecisionNone;
   bool eval_pending_ = false;  // an evaluation request, answered at the next tick
   policy::Input eval_input_;
   // Upload.

@@ -31,7 +31,12 @@
 //   36 u16 model id (the exporter's choice: CRC of the source weights), 38 u16 0
 //   per layer: u8 kind, u8 output bits (8, 16; 0: the output layer, Q12)
 //              n_out rows of {s32 B, u16 M, u8 S}, then the n_out x n_in weights, row-major
+//   version 2 only, if header byte 7 has bit 0 (kHasMonitor): the runtime-assurance module's
+//      block (board_monitor.h), kMonitorSize bytes after the layers:
+//        0 s16 a, 2 s16 b1, 4 s16 b2, 6 s32 c, 10 s16 g0, 12 s16 g1, 14 u16 k_abs,
+//        16 u16 k_sq, 18 u32 s_abs, 22 u32 s_sq, 26 u16 excess, 28 u8 horizon, 29 u8 latch
 //   last 2 bytes: CRC-16/CCITT-FALSE of everything before them
+// Version 1 files (no byte 7, no block) still load.
 #pragma once
 
 #include <stdint.h>
@@ -44,9 +49,14 @@ namespace valverl {
 namespace policy {
 
 constexpr uint32_t kMagic = 0x4D505256u;  // bytes 'V' 'R' 'P' 'M'
-constexpr uint8_t kVersion = 1;
-constexpr uint8_t kMaxLayers = 6;    // hidden layers + output
-constexpr uint16_t kMaxWidth = 128;  // widest layer the firmware's buffers hold
+constexpr uint8_t kVersion = 1;           // the actor alone
+constexpr uint8_t kVersionAssured = 2;    // the actor and its decision module
+constexpr uint8_t kHasMonitor = 1;        // header byte 7 (version 2)
+constexpr uint16_t kMonitorSize = 30;
+constexpr uint8_t kMonitorMaxHorizon = 32;  // the board's window (board_monitor.h)
+constexpr uint8_t kAssuredKind = 0x80;      // InfoPayload::model_kind: the model has the module
+constexpr uint8_t kMaxLayers = 6;           // hidden layers + output
+constexpr uint16_t kMaxWidth = 128;         // widest layer the firmware's buffers hold
 constexpr uint8_t kInputs = 4;
 constexpr uint16_t kHeaderSize = 40;
 constexpr uint16_t kRowSize = 7;  // s32 bias, u16 multiplier, u8 shift
@@ -251,6 +261,7 @@ struct Model {
   uint16_t crc = 0;
   uint16_t sizes[kMaxLayers + 1] = {};
   uint16_t offset[kMaxLayers] = {};  // each layer's kind byte
+  uint16_t monitor = 0;              // the module's block; 0: none
 };
 
 inline uint16_t layer_bytes(uint8_t kind, uint16_t n_in, uint16_t n_out) {
@@ -270,7 +281,9 @@ Status parse(const Mem& m, uint16_t capacity, const proto::RangePayload& range, 
   if (get_u32(m, 0) != kMagic) return kModelMissing;
   Model md;
   md.total = get_u16(m, 8);
-  if (m.u8(4) != kVersion || md.total < kHeaderSize + 2 || md.total > capacity)
+  const uint8_t version = m.u8(4);
+  if ((version != kVersion && version != kVersionAssured) || md.total < kHeaderSize + 2 ||
+      md.total > capacity)
     return kModelBadFormat;
   md.crc = get_u16(m, static_cast<uint16_t>(md.total - 2));
   if (crc_of(m, static_cast<uint16_t>(md.total - 2)) != md.crc) return kModelBadCrc;
@@ -308,6 +321,14 @@ Status parse(const Mem& m, uint16_t capacity, const proto::RangePayload& range, 
     at += layer_bytes(kind, md.sizes[l], md.sizes[l + 1]);
   }
   if (m.u8(md.offset[0]) != kWide) return kModelBadFormat;  // the inputs are u16
+  if (version == kVersionAssured && (m.u8(7) & kHasMonitor)) {
+    if (md.kind != kGuided || at + kMonitorSize + 2 != md.total) return kModelBadFormat;
+    const uint8_t horizon = m.u8(static_cast<uint16_t>(at + 28)),
+                  latch = m.u8(static_cast<uint16_t>(at + 29));
+    if (horizon < 1 || horizon > kMonitorMaxHorizon || latch > 1) return kModelBadFormat;
+    md.monitor = static_cast<uint16_t>(at);
+    at += kMonitorSize;
+  }
   if (at + 2 != md.total) return kModelBadFormat;
   if (md.pwm_min != range.pwm_min || md.pwm_max != range.pwm_max) return kModelRangeMismatch;
   out = md;

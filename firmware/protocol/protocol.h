@@ -76,6 +76,9 @@ enum OnboardFlag : uint8_t {
   kOnboardStale = 1u << 2,         // the reference is older than the timeout: PWM 0 (rest)
   kOnboardFallback = 1u << 3,      // no valid model: the fallback PI drives the valve
   kOnboardNoController = 1u << 4,  // no valid model and no fallback PI: PWM 0
+  kOnboardPiActs = 1u << 5,        // the model's decision module rejected the learned control:
+                                   // the model's PI drives the valve this tick
+  kOnboardSwitched = 1u << 6,      // ... and for the episode's rest (a latching module)
 };
 
 // Fault and status flags of a sample frame.

@@ -4,6 +4,7 @@
 // host's decision at every tick; its cycles per tick, counted by the chip's Timer1, are
 // reported against the 50 ms tick (800,000 cycles at 16 MHz).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -20,6 +21,8 @@
 #include "core/random.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
+#include "export/policy_export.h"
+#include "firmware/logic/board_monitor.h"
 #include "firmware/logic/safety_monitor.h"
 
 namespace valverl {
@@ -102,6 +105,91 @@ std::string avr_program(const fw::MonitorParams& p, const std::vector<Tick>& tra
        "  put(';'); put('M'); put_u32(max_cycles); put(';'); put('S'); put_u32(sum_cycles);\n"
        "  put(';'); put('\\n');\n  cli();\n  sleep_cpu();\n}\n";
   return s.str();
+}
+
+// The board's integer module (board_monitor.h) on the same trace in the board's units: its
+// decisions and cycles on UART0.
+struct BoardTick {
+  uint16_t ref, prev_angle, angle, prev_control, proposed, applied;
+};
+std::string board_program(const fw::BoardMonitorParams& p, const std::vector<BoardTick>& trace) {
+  std::ostringstream s;
+  s << "#include <avr/interrupt.h>\n#include <avr/io.h>\n#include <avr/pgmspace.h>\n"
+       "#include <avr/sleep.h>\n#include \"firmware/logic/board_monitor.h\"\n"
+       "static void put(char c) { while (!(UCSR0A & (1 << UDRE0))) {} UDR0 = c; }\n"
+       "static void put_u32(uint32_t v) { char b[11]; int n = 0; do { b[n++] = '0' + v % 10; "
+       "v /= 10; } while (v); while (n) put(b[--n]); }\n";
+  s << "static const uint16_t kTrace[][6] PROGMEM = {\n";
+  for (const BoardTick& t : trace)
+    s << "{" << t.ref << "," << t.prev_angle << "," << t.angle << "," << t.prev_control << ","
+      << t.proposed << "," << t.applied << "},\n";
+  s << "};\nint main() {\n  UCSR0B = (1 << TXEN0);\n  valverl::fw::BoardMonitorParams p;\n";
+  s << "  p.a = " << p.a << "; p.b1 = " << p.b1 << "; p.b2 = " << p.b2 << "; p.c = " << p.c
+    << "l; p.g0 = " << p.g0 << "; p.g1 = " << p.g1 << "; p.u_min = " << p.u_min
+    << "; p.u_max = " << p.u_max << "; p.k_abs = " << p.k_abs << "u; p.k_sq = " << p.k_sq
+    << "u; p.s_abs = " << p.s_abs << "ul; p.s_sq = " << p.s_sq << "ul; p.excess = " << p.excess
+    << "u; p.horizon = " << int(p.horizon) << "; p.latch = " << int(p.latch) << ";\n";
+  s << "  static valverl::fw::BoardMonitor m;\n  m.configure(p);\n"
+       "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
+       "  uint32_t max_cycles = 0, sum_cycles = 0;\n  put('D');\n"
+       "  for (uint16_t k = 0; k < sizeof kTrace / sizeof kTrace[0]; ++k) {\n"
+       "    uint16_t x[6];\n    for (uint8_t j = 0; j < 6; ++j) x[j] = "
+       "pgm_read_word(&kTrace[k][j]);\n"
+       "    TCNT1 = 0; TIFR1 = (1 << TOV1);\n"
+       "    m.observe(x[0], x[1], x[2], x[3]);\n"
+       "    const bool ok = !m.switched() && m.accept(x[4]);\n"
+       "    m.applied(x[5]);\n"
+       "    const uint16_t t = TCNT1;\n"
+       "    if (TIFR1 & (1 << TOV1)) { put('O'); break; }\n"
+       "    const uint32_t cycles = 8ul * t;\n"
+       "    if (cycles > max_cycles) max_cycles = cycles;\n    sum_cycles += cycles;\n"
+       "    put(ok ? '1' : '0');\n  }\n"
+       "  put(';'); put('M'); put_u32(max_cycles); put(';'); put('S'); put_u32(sum_cycles);\n"
+       "  put(';'); put('G'); put_u32(m.guide_abs()); put(';'); put('Q'); put_u32(m.guide_sq());\n"
+       "  put(';'); put('C'); put_u32(m.cost_sq()); put(';'); put('\\n');\n  cli();\n"
+       "  sleep_cpu();\n}\n";
+  return s.str();
+}
+
+struct ChipResult {
+  std::string decisions, text;
+  double max_cycles = 0, mean_cycles = 0;
+};
+// Builds `program` with avr-g++ as the firmware is built and runs it in simavr.
+ChipResult run_on_chip(const std::string& name, const std::string& program, size_t ticks) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("valverl_" + name + "_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "main.cpp") << program;
+  const std::string elf = (dir / "monitor.elf").string();
+  const std::string build =
+      run("avr-g++ -mmcu=atmega2560 -DF_CPU=16000000UL -O2 -std=gnu++14 "
+          "-fno-exceptions -fno-rtti -Wall -Wextra -Werror -I" +
+          std::string(VALVERL_SOURCE_DIR) + " " + (dir / "main.cpp").string() + " -o " + elf);
+  ChipResult r;
+  EXPECT_TRUE(fs::exists(elf)) << build;
+  if (!fs::exists(elf)) return r;
+  const std::string out = run("timeout 120 simavr -m atmega2560 -f 16000000 " + elf);
+  std::string text;  // simavr prints the UART's bytes with colour codes around them
+  for (size_t i = 0; i < out.size(); ++i) {
+    const char ch = out[i];
+    if (ch == '\x1b') {  // ESC [ ... m
+      while (i < out.size() && out[i] != 'm') ++i;
+      continue;
+    }
+    if ((ch >= '0' && ch <= '9') || std::string("DMSGQCO;").find(ch) != std::string::npos)
+      text += ch;
+  }
+  const size_t d = text.find('D'), m = text.find(";M"), sm = text.find(";S");
+  r.text = text;
+  EXPECT_TRUE(d != std::string::npos && m != std::string::npos && sm != std::string::npos) << out;
+  if (d == std::string::npos || m == std::string::npos || sm == std::string::npos) return r;
+  r.decisions = text.substr(d + 1, m - d - 1);
+  r.max_cycles = std::stod(text.substr(m + 2, sm - m - 2));
+  r.mean_cycles = std::stod(text.substr(sm + 2, text.find(';', sm + 2) - sm - 2)) / ticks;
+  fs::remove_all(dir);
+  return r;
 }
 
 TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
@@ -210,6 +298,40 @@ TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
   // this asserts is that the module alone stays within a fifth of the tick.
   EXPECT_LT(max_cycles, 0.2 * 800000);
   fs::remove_all(dir);
+
+  // The board's integer module on the same trace, in the board's units: its decisions against
+  // the host's float module's, and its cycles.
+  const fw::BoardMonitorParams bp = quantise_monitor(ra.params(), "the test's parameters");
+  std::vector<BoardTick> btrace;
+  for (const Tick& t : trace)
+    btrace.push_back({proto::angle_units(t.ref), proto::angle_units(t.prev_angle),
+                      proto::angle_units(t.angle), proto::pwm_units(t.prev_control),
+                      proto::pwm_units(t.proposed), proto::pwm_units(t.applied)});
+  fw::BoardMonitor host_int;  // the host's copy of the board's integers
+  host_int.configure(bp);
+  std::string host_int_decisions;
+  int board_differ = 0;
+  for (size_t k = 0; k < btrace.size(); ++k) {
+    const BoardTick& t = btrace[k];
+    host_int.observe(t.ref, t.prev_angle, t.angle, t.prev_control);
+    const bool ok = !host_int.switched() && host_int.accept(t.proposed);
+    host_int.applied(t.applied);
+    host_int_decisions += ok ? '1' : '0';
+    board_differ += ok != trace[k].accepted;
+  }
+  const ChipResult chip = run_on_chip("board_monitor", board_program(bp, btrace), btrace.size());
+  EXPECT_EQ(chip.decisions, host_int_decisions);  // the chip computes the host's integers
+  const std::string sums = ";G" + std::to_string(host_int.guide_abs()) + ";Q" +
+                           std::to_string(host_int.guide_sq()) + ";C" +
+                           std::to_string(host_int.cost_sq()) + ";";
+  EXPECT_NE(chip.text.find(sums), std::string::npos) << chip.text << " vs " << sums;
+  std::printf(
+      "the board's integer module on the ATmega2560: %zu ticks, decisions as the host's float "
+      "module's: %zu of %zu; cycles per tick max %.0f, mean %.0f (%.2f %% and %.2f %% of the "
+      "50 ms tick)\n",
+      btrace.size(), btrace.size() - board_differ, btrace.size(), chip.max_cycles, chip.mean_cycles,
+      100 * chip.max_cycles / 800000, 100 * chip.mean_cycles / 800000);
+  EXPECT_LE(board_differ, static_cast<int>(btrace.size()) / 100);  // at most 1 % of the ticks
 }
 
 }  // namespace

@@ -108,35 +108,50 @@ int run_command(std::vector<std::string> args) {
   return commands().at(args[0]).run(static_cast<int>(argv.size()), argv.data());
 }
 
-// The shipped PI-RL (experiments/pirl_valve1.yaml) acts with its runtime-assurance decision
-// module, which the board does not run: its export is refused with the key named. Without the
-// module the same configuration exports, S(U) whole (no trust region). No emulator needed.
-TEST(FilOnboard, ExportRefusesTheAssuranceTheBoardDoesNotRun) {
-  const std::string dir = temp_path("run_shipped_pirl");
+// The shipped PI-RL (experiments/pirl_valve1.yaml): 30 episodes, the module identified on the
+// first 10 and calibrated on the next 20, its parameters saved beside the policy.
+const std::string& assured_run() {
+  static std::string dir;
+  if (!dir.empty()) return dir;
+  dir = temp_path("run_shipped_pirl");
   fs::remove_all(dir);
   const std::string cfg = std::string(VALVERL_SOURCE_DIR) + "/experiments/pirl_valve1.yaml";
-  auto r = testing::run_valverl("train " + cfg + " --set episodes=30 --set eval.every=10 --out " +
-                                dir + " --quiet");
+  const auto r = testing::run_valverl(
+      "train " + cfg + " --set episodes=30 --set eval.every=10 --out " + dir + " --quiet");
+  EXPECT_EQ(r.code, 0) << r.text;
+  return dir;
+}
+
+// The shipped PI-RL exports with its decision module (model format version 2); a run that
+// ended before its module was calibrated is refused, naming why. No emulator needed.
+TEST(FilOnboard, TheShippedPirlExportsWithItsDecisionModule) {
+  const TrainedActor a = read_trained_actor(assured_run());
+  EXPECT_TRUE(a.assured);
+  EXPECT_NEAR(a.eta, 0.5, 1e-12);
+  const ExportReport ex = export_avr(a);
+  EXPECT_EQ(ex.model[4], policy::kVersionAssured);
+  std::printf("[ measured ] %s: %zu bytes, max |u_board - u_host| %.5f PWM (the actor)\n",
+              a.describe().c_str(), ex.model.size(), ex.max_control_error);
+  EXPECT_LE(ex.max_control_error, 0.01);
+  EXPECT_EQ(run_command(
+                {"export", assured_run(), "--target", "avr", "--out", assured_run() + "/cli.vrpm"}),
+            0);
+  EXPECT_EQ(read_file(assured_run() + "/cli.vrpm"), ex.model);
+  const std::string early = temp_path("run_shipped_pirl_early");
+  fs::remove_all(early);
+  const std::string cfg = std::string(VALVERL_SOURCE_DIR) + "/experiments/pirl_valve1.yaml";
+  const auto r = testing::run_valverl(
+      "train " + cfg + " --set episodes=12 --set eval.every=6 --out " + early + " --quiet");
   ASSERT_EQ(r.code, 0) << r.text;
   try {
-    read_trained_actor(dir);
-    ADD_FAILURE() << "a policy with runtime assurance was exported";
+    read_trained_actor(early);
+    ADD_FAILURE() << "an uncalibrated module was exported";
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("key 'agent.assurance.enabled' is true"),
+    EXPECT_NE(std::string(e.what()).find("ended before its module was calibrated"),
               std::string::npos)
         << e.what();
   }
-  const std::string open_dir = dir + "_no_assurance";
-  fs::remove_all(open_dir);
-  r = testing::run_valverl("train " + cfg +
-                           " --set episodes=30 --set eval.every=10 "
-                           "--set agent.assurance.enabled=false --out " +
-                           open_dir + " --quiet");
-  ASSERT_EQ(r.code, 0) << r.text;
-  const TrainedActor a = read_trained_actor(open_dir);
-  EXPECT_NEAR(a.eta, 0.5, 1e-12);
-  fs::remove_all(dir);
-  fs::remove_all(open_dir);
+  fs::remove_all(early);
 }
 
 TEST(FilOnboard, PolicyUploadedOverTheLinkIsStoredAndCheckedAtBoot) {
@@ -342,6 +357,119 @@ TEST(FilOnboard, OnboardTrackingMatchesTheHostRunPolicy) {
   const auto at = emu_out.find("stack high-water mark ");
   ASSERT_NE(at, std::string::npos);
   std::printf("[ measured ] %s\n", emu_out.substr(at, emu_out.find('\n', at) - at).c_str());
+}
+
+std::string exported_assured() {
+  const std::string file = assured_run() + "/model.vrpm";
+  if (!fs::exists(file)) write_file(file, export_avr(read_trained_actor(assured_run())).model);
+  return file;
+}
+
+// The 5 s schedule on the emulated bench (`episodes` x 400 steps, seed 5): the policy run from
+// the host, and `model` on the board.
+struct Tracking {
+  EvalResult host_run, on_board;
+  uint8_t flags = 0;
+  uint64_t pi_ticks = 0;       // ticks the model's decision module gave to its PI
+  std::vector<double> cycles;  // the board's control ticks: count, min, mean, max
+};
+Tracking track(const PolicyFn& host, const std::string& model, int episodes) {
+  const ValveParams valve = load_valve("valve1");
+  EnvConfig c;
+  c.type = "hardware";
+  c.valve = "valve1";
+  c.schedule = "5s";
+  c.episode_steps = 400;
+  Tracking t;
+  if (host) {
+    Emulator emu({"valve1", 1.0, false, "", {"--seed", "5"}, true, true, model});
+    ValveEnv env(c, valve, std::make_unique<SerialValve>(config_for(emu), valve));
+    t.host_run = evaluate(env, host, episodes, 3);
+  }
+  Emulator emu({"valve1", 1.0, false, "", {"--seed", "5"}, true, true, model});
+  {
+    OnboardBench bench(config_for(emu), valve);
+    t.on_board = evaluate_onboard(bench, c, valve, episodes, 3, nullptr, &t.flags, &t.pi_ticks);
+  }
+  t.cycles = Emulator::inference_cycles(emu.stop());
+  return t;
+}
+
+// The shipped PI-RL with its decision module: on the board (the actor and the board's integer
+// module between the inference and the PWM) against the host (the agent and its float module),
+// on the 5 s schedule; the cycles of every control tick, inference and module together, against
+// the 10 % target, and the same actor without the module on the same episodes.
+TEST(FilOnboard, TheShippedPirlWithItsModuleTracksOnBoardAsFromTheHost) {
+  REQUIRE_EMULATOR();
+  const Tracking t = track(load_policy(assured_run()), exported_assured(), 4);
+  TrainedActor bare = read_trained_actor(assured_run());
+  bare.assured = false;
+  const std::string bare_file = temp_path("shipped_actor_alone");
+  write_file(bare_file, export_avr(bare).model);
+  const Tracking alone = track({}, bare_file, 4);
+  std::remove(bare_file.c_str());
+  ASSERT_EQ(t.cycles.size(), 4u);
+  ASSERT_EQ(alone.cycles.size(), 4u);
+  const double module_max = t.cycles[3] - alone.cycles[3],
+               module_mean = t.cycles[2] - alone.cycles[2];
+  std::printf(
+      "[ measured ] shipped PI-RL with its module, 5 s schedule, 4 x 400 steps: MSE host-run "
+      "%.6f, on-board %.6f (ratio %.3f); the board's module gave %llu of %lld ticks to the PI\n",
+      t.host_run.mse, t.on_board.mse, t.on_board.mse / t.host_run.mse,
+      static_cast<unsigned long long>(t.pi_ticks), static_cast<long long>(t.on_board.steps));
+  std::printf(
+      "[ measured ] cycles per control tick over %.0f ticks: inference + module mean %.0f, max "
+      "%.0f = %.2f %% of the 50 ms tick (target 10 %%, %llu cycles: %s); the actor alone mean "
+      "%.0f, max %.0f; the module's share mean %.0f, max %.0f\n",
+      t.cycles[0], t.cycles[2], t.cycles[3], 100.0 * t.cycles[3] / 800000.0,
+      static_cast<unsigned long long>(kCycleBudget),
+      t.cycles[3] <= kCycleBudget ? "within" : "OVER THE TARGET", alone.cycles[2], alone.cycles[3],
+      module_mean, module_max);
+  EXPECT_EQ(t.on_board.steps, 4 * 400);
+  EXPECT_GE(t.cycles[0], 4 * 400.0);
+  EXPECT_FALSE(t.flags &
+               (proto::kOnboardFallback | proto::kOnboardNoController | proto::kOnboardStale));
+  EXPECT_NEAR(t.on_board.mse / t.host_run.mse, 1.0, 0.10);
+  EXPECT_NEAR(alone.on_board.mse / t.on_board.mse, 1.0, 0.5);  // the same actor
+  // The actor alone keeps the 10 % budget (as every exported actor must); with the module the
+  // paper's 2x64 actor does not (docs/bench.md, "The decision module on the board"): what is
+  // held here is the module's own cost, at most 2 % of the tick, so that it cannot grow unseen.
+  EXPECT_LE(alone.cycles[3], static_cast<double>(kCycleBudget));
+  EXPECT_LE(module_max, 0.02 * 800000)
+      << "the module's share of the worst tick: " << module_max << " cycles";
+}
+
+// A deliberately damaged actor (its output saturated: the PI plus S(U)'s whole half-width at
+// every tick) exported with the run's module: on the board the module hands the valve to the
+// model's PI, whose tracking then holds; the same actor without the module does not.
+TEST(FilOnboard, ADamagedActorIsHandedToThePiOnTheBoard) {
+  REQUIRE_EMULATOR();
+  TrainedActor a = read_trained_actor(assured_run());
+  a.bias.back()[0] = 40.0;
+  a.host = {};  // the float policy of these weights
+  const std::string with = temp_path("damaged_assured"), without = temp_path("damaged_bare"),
+                    refused = temp_path("damaged_refused");
+  const std::vector<uint8_t> assured = export_avr(a).model;
+  write_file(with, assured);
+  a.assured = false;
+  write_file(without, export_avr(a).model);
+  std::vector<uint8_t> bad = assured;  // refused at boot: the fallback PI alone
+  bad[bad.size() / 2] ^= 0x04;
+  write_file(refused, bad);
+  const Tracking m = track({}, with, 2), bare = track({}, without, 2), pi = track({}, refused, 2);
+  std::printf(
+      "[ measured ] damaged actor on the board, 5 s schedule, 2 x 400 steps: MSE with the "
+      "module %.6f (the PI drove %llu of %lld ticks), without %.6f; the PI alone %.6f (ratio "
+      "with the module / PI %.3f)\n",
+      m.on_board.mse, static_cast<unsigned long long>(m.pi_ticks),
+      static_cast<long long>(m.on_board.steps), bare.on_board.mse, pi.on_board.mse,
+      m.on_board.mse / pi.on_board.mse);
+  EXPECT_GT(m.pi_ticks, static_cast<uint64_t>(m.on_board.steps / 2));
+  EXPECT_EQ(bare.pi_ticks, 0u);
+  EXPECT_TRUE(pi.flags & proto::kOnboardFallback);
+  EXPECT_LT(m.on_board.mse, 0.5 * bare.on_board.mse);
+  EXPECT_LT(m.on_board.mse, 1.5 * pi.on_board.mse);
+  for (const std::string& f : {with, without, refused}) std::remove(f.c_str());
 }
 
 // Link loss in on-board mode: the board keeps controlling with the reference it holds until
