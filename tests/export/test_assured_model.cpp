@@ -64,7 +64,7 @@ const Calibrated& calibrated() {
 
 // A 4x64x64x1 PI-RL actor with random weights, on valve 1's range; `damaged`: its output
 // bias so large that a = 1 everywhere (the PI plus the whole of S(U)'s half-width).
-TrainedActor actor(bool assured, bool damaged = false) {
+TrainedActor actor(bool assured, bool damaged = false, bool latch = false) {
   const Calibrated& c = calibrated();
   TrainedActor a;
   a.run_dir = "synthetic";
@@ -86,6 +86,7 @@ TrainedActor actor(bool assured, bool damaged = false) {
   if (damaged) a.bias.back()[0] = 40.0;
   a.assured = assured;
   a.monitor = c.params;
+  a.monitor.latch = latch ? 1 : 0;
   return a;
 }
 
@@ -189,44 +190,49 @@ TEST(AssuredModel, ParametersTheBoardCannotHoldAreRefusedByName) {
 // The board's integer module against the host's float one on traces of 20 episodes of the
 // simulated valve under a learner that overspends (the host's decisions drive the trace).
 TEST(AssuredModel, TheBoardsModuleTakesTheHostsDecisions) {
-  const Calibrated& c = calibrated();
-  const fw::BoardMonitorParams bp = quantise_monitor(c.params, "test");
-  fw::SafetyMonitor host;
-  host.configure(c.params);
-  fw::BoardMonitor board;
-  board.configure(bp);
-  Rng rng(11);
-  int ticks = 0, differ = 0, accepted = 0;
-  for (int k = 0; k < 20; ++k) {
-    auto env = make_env(EnvConfig{}, "test");
-    Observation x = env->reset(900 + k);
-    host.begin();
-    board.begin();
-    for (;;) {
-      const double proposed =
-          c.valve.control_range().clamp(c.guide.control(x) + (rng.uniform() < 0.5 ? -c.h : c.h));
-      host.observe(float(x[0]), float(x[1]), float(x[2]), float(x[3]));
-      const bool ok = !host.switched() && host.accept(float(proposed));
-      const double u = ok ? proposed : c.guide.control(x);
-      host.applied(float(u));
-      board.observe(angle_units(x[0]), angle_units(x[1]), angle_units(x[2]), pwm_units(x[3]));
-      const bool board_ok = !board.switched() && board.accept(pwm_units(proposed));
-      board.applied(pwm_units(u));
-      ++ticks;
-      differ += ok != board_ok;
-      accepted += ok;
-      const StepResult r = env->step(u);
-      if (r.truncated) break;
-      x = r.observation;
+  for (uint8_t latch : {uint8_t{0}, uint8_t{1}}) {
+    SCOPED_TRACE(int(latch));
+    const Calibrated& c = calibrated();
+    fw::MonitorParams params = c.params;
+    params.latch = latch;
+    const fw::BoardMonitorParams bp = quantise_monitor(params, "test");
+    fw::SafetyMonitor host;
+    host.configure(params);
+    fw::BoardMonitor board;
+    board.configure(bp);
+    Rng rng(11);
+    int ticks = 0, differ = 0, accepted = 0;
+    for (int k = 0; k < 20; ++k) {
+      auto env = make_env(EnvConfig{}, "test");
+      Observation x = env->reset(900 + k);
+      host.begin();
+      board.begin();
+      for (;;) {
+        const double proposed =
+            c.valve.control_range().clamp(c.guide.control(x) + (rng.uniform() < 0.5 ? -c.h : c.h));
+        host.observe(float(x[0]), float(x[1]), float(x[2]), float(x[3]));
+        const bool ok = !host.switched() && host.accept(float(proposed));
+        const double u = ok ? proposed : c.guide.control(x);
+        host.applied(float(u));
+        board.observe(angle_units(x[0]), angle_units(x[1]), angle_units(x[2]), pwm_units(x[3]));
+        const bool board_ok = !board.switched() && board.accept(pwm_units(proposed));
+        board.applied(pwm_units(u));
+        ++ticks;
+        differ += ok != board_ok;
+        accepted += ok;
+        const StepResult r = env->step(u);
+        if (r.truncated) break;
+        x = r.observation;
+      }
     }
+    std::printf(
+        "[ measured ] the board's integer module vs the host's float module, latch %d: %d ticks "
+        "(%d accepted by the host), %d decisions differ\n",
+        int(latch), ticks, accepted, differ);
+    EXPECT_GT(accepted, 0);
+    EXPECT_LT(accepted, ticks);
+    EXPECT_LE(differ, ticks / 100);  // at most 1 % of the ticks
   }
-  std::printf(
-      "[ measured ] the board's integer module vs the host's float module: %d ticks (%d "
-      "accepted by the host), %d decisions differ\n",
-      ticks, accepted, differ);
-  EXPECT_GT(accepted, 0);
-  EXPECT_LT(accepted, ticks);
-  EXPECT_LE(differ, ticks / 100);  // at most 1 % of the ticks
 }
 
 // ---- on-board mode in the firmware's logic, on the simulated valve ------------------------
@@ -271,7 +277,8 @@ struct Bench {
 
 struct Episode {
   double mse = 0;
-  int pi_ticks = 0, ticks = 0;
+  int pi_ticks = 0, switched_ticks = 0, ticks = 0;
+  int first_pi = -1;             // the first tick the PI drove
   bool controls_as_host = true;  // every tick's control as the host's copy of the board's code
 };
 
@@ -320,7 +327,9 @@ Episode run_onboard(const std::vector<uint8_t>& model) {
     b.core.on_tick(Bench::raw(angle), 0);
     const SamplePayload s = b.hal.samples.back();
     host_tick({ref, before.angle, s.angle, s.last_control}, s.mode, s.control);
+    if ((s.mode & kOnboardPiActs) && e.first_pi < 0) e.first_pi = k;
     e.pi_ticks += (s.mode & kOnboardPiActs) != 0;
+    e.switched_ticks += (s.mode & kOnboardSwitched) != 0;
     const double err = angle_value(s.angle) - 0.5;
     e.mse += err * err;
     ++e.ticks;
@@ -343,7 +352,16 @@ TEST(AssuredModel, OnboardModeRunsTheModuleAndThePiTakesOverFromABadActor) {
   EXPECT_TRUE(bad_alone.controls_as_host);
   EXPECT_EQ(bad_alone.pi_ticks, 0);  // no module, no switch
   EXPECT_GT(bad.pi_ticks, bad.ticks / 2);
+  EXPECT_EQ(bad.switched_ticks, 0);  // the shipped module does not latch
   EXPECT_LT(bad.mse, 0.5 * bad_alone.mse);
+  // A latching module: from its first rejection the PI has the episode's rest, and says so.
+  const Episode latched = run_onboard(export_avr(actor(true, true, true)).model);
+  EXPECT_TRUE(latched.controls_as_host);
+  ASSERT_GE(latched.first_pi, 0);
+  EXPECT_EQ(latched.pi_ticks, latched.ticks - latched.first_pi);
+  EXPECT_EQ(latched.switched_ticks, latched.pi_ticks);
+  std::printf("[ measured ] latching module, damaged actor: the PI from tick %d on, MSE %.5f\n",
+              latched.first_pi, latched.mse);
 }
 
 }  // namespace
