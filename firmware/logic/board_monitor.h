@@ -155,7 +155,11 @@ inline uint32_t scale_q14(uint32_t v, uint16_t k) {
   const uint32_t hi = policy::mul_u16(static_cast<uint16_t>(v >> 16), k);
   const uint32_t lo = policy::mul_u16(static_cast<uint16_t>(v), k);
   if (hi >= (1ul << 30)) return 0xFFFFFFFFu;
-  return add_sat(hi << 2, lo >> 14);
+  // lo >> 14 from its high word and the top two bits of its low one (a 32-bit shift by 14 is
+  // a loop of 14 turns on the AVR).
+  const uint32_t lo14 = (static_cast<uint32_t>(static_cast<uint16_t>(lo >> 16)) << 2) |
+                        (static_cast<uint16_t>(lo) >> 14);
+  return add_sat(hi << 2, lo14);
 }
 // round(v k 2^-8), saturated.
 inline uint32_t scale_q8(uint32_t v, uint16_t k) {

@@ -332,6 +332,19 @@ TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
       btrace.size(), btrace.size() - board_differ, btrace.size(), chip.max_cycles, chip.mean_cycles,
       100 * chip.max_cycles / 800000, 100 * chip.mean_cycles / 800000);
   EXPECT_LE(board_differ, static_cast<int>(btrace.size()) / 100);  // at most 1 % of the ticks
+
+  // What a shorter horizon would cost on the chip (the shipped runs use 20: another horizon
+  // takes other decisions, which would need their own selection): the module alone, same trace.
+  double last_max = chip.max_cycles;
+  for (uint8_t horizon : {uint8_t{12}, uint8_t{8}, uint8_t{4}}) {
+    fw::BoardMonitorParams hp = bp;
+    hp.horizon = horizon;
+    const ChipResult c = run_on_chip("board_monitor_h", board_program(hp, btrace), btrace.size());
+    std::printf("the board's module with a %d-tick horizon: cycles per tick max %.0f, mean %.0f\n",
+                int(horizon), c.max_cycles, c.mean_cycles);
+    EXPECT_LT(c.max_cycles, last_max);
+    last_max = c.max_cycles;
+  }
 }
 
 }  // namespace
