@@ -276,8 +276,9 @@ fw::BoardMonitorParams quantise_monitor(const fw::MonitorParams& p, const std::s
   b.k_abs =
       static_cast<uint16_t>(fit("kappa_abs", (1.0 + p.alpha) * p.kappa_abs, 0, 65535, 16384.0));
   b.k_sq = static_cast<uint16_t>(fit("kappa_sq", (1.0 + p.alpha) * p.kappa_sq, 0, 65535, 16384.0));
-  b.s_abs = static_cast<uint32_t>(fit("slack_abs", p.slack_abs, 0, 4294967295.0, q));
-  b.s_sq = static_cast<uint32_t>(fit("slack_sq", p.slack_sq, 0, 4294967295.0, q * q / 256.0));
+  b.s_abs = static_cast<int32_t>(fit("slack_abs", p.slack_abs, -2147483647.0, 2147483647.0, q));
+  b.s_sq =
+      static_cast<int32_t>(fit("slack_sq", p.slack_sq, -2147483647.0, 2147483647.0, q * q / 256.0));
   b.excess = static_cast<uint16_t>(fit("excess_factor", p.excess_factor, 0, 65535, 256.0));
   b.horizon = static_cast<uint8_t>(fit("horizon", p.horizon, 1, policy::kMonitorMaxHorizon, 1.0));
   b.latch = p.latch ? 1 : 0;
@@ -466,8 +467,8 @@ ExportReport export_avr(const TrainedActor& a) {
     put16(m, static_cast<uint16_t>(b.g1));
     put16(m, b.k_abs);
     put16(m, b.k_sq);
-    put32(m, b.s_abs);
-    put32(m, b.s_sq);
+    put32(m, static_cast<uint32_t>(b.s_abs));
+    put32(m, static_cast<uint32_t>(b.s_sq));
     put16(m, b.excess);
     m.push_back(b.horizon);
     m.push_back(b.latch);

@@ -40,7 +40,8 @@ struct BoardMonitorParams {
   int16_t g0 = 0, g1 = 0;         // the guide's PI (eq. 1): 1/10000 PWM per Q14 angle, Q14
   uint16_t u_min = 0, u_max = 0;  // U, 1/10000
   uint16_t k_abs = 0, k_sq = 0;   // (1 + alpha) kappa per cost, Q14
-  uint32_t s_abs = 0, s_sq = 0;   // slack per cost: Q14 angle, Q20 angle^2
+  int32_t s_abs = 0, s_sq = 0;    // slack per cost: Q14 angle, Q20 angle^2 (< 0 with
+                                  // kappa 0: a guarded run's module, which accepts nothing)
   uint16_t excess = 0;            // excess_factor, Q8
   uint8_t horizon = 20;           // ticks of the predicted recovery (<= kBoardMaxHorizon)
   uint8_t latch = 0;              // 1: a rejection hands over for the episode's rest
@@ -194,8 +195,8 @@ BoardMonitorParams read_monitor(const Mem& m, const policy::Model& md) {
   p.g1 = s16(12);
   p.k_abs = static_cast<uint16_t>(s16(14));
   p.k_sq = static_cast<uint16_t>(s16(16));
-  p.s_abs = u32(18);
-  p.s_sq = u32(22);
+  p.s_abs = static_cast<int32_t>(u32(18));
+  p.s_sq = static_cast<int32_t>(u32(22));
   p.excess = static_cast<uint16_t>(s16(26));
   p.horizon = m.u8(static_cast<uint16_t>(o + 28));
   p.latch = m.u8(static_cast<uint16_t>(o + 29));
@@ -249,11 +250,12 @@ class BoardMonitor {
       decision_ = kDecisionSwitched;
       return false;
     }
-    const uint32_t budget_abs = add_sat(scale_q14(guide_abs_, p_.k_abs), p_.s_abs),
-                   budget_sq = add_sat(scale_q14(guide_sq_, p_.k_sq), p_.s_sq);
+    uint32_t budget_abs, budget_sq;
     // The excess is never negative: a cost already past its budget rejects without the
     // rollouts (the same decision).
-    bool ok = cost_abs_ <= budget_abs && cost_sq_ <= budget_sq;
+    bool ok = budget(scale_q14(guide_abs_, p_.k_abs), p_.s_abs, budget_abs) &&
+              budget(scale_q14(guide_sq_, p_.k_sq), p_.s_sq, budget_sq) &&
+              cost_abs_ <= budget_abs && cost_sq_ <= budget_sq;
     if (ok) {
       nominal();
       uint32_t real_abs, real_sq;
@@ -305,6 +307,16 @@ class BoardMonitor {
     sq = (policy::mul_u16(ab, ab) + 128) >> 8;
   }
   uint32_t excess(uint32_t d) const { return scale_q8(d, p_.excess); }
+  // (1 + alpha) kappa G + slack, false if it is below 0 (no cost is within it).
+  static bool budget(uint32_t scaled, int32_t slack, uint32_t& out) {
+    if (slack >= 0) {
+      out = add_sat(scaled, static_cast<uint32_t>(slack));
+      return true;
+    }
+    const uint32_t m = static_cast<uint32_t>(-(slack + 1)) + 1u;
+    out = scaled - m;
+    return scaled >= m;
+  }
   // The model's costs of horizon + 1 ticks from (x, xp, u1) under the guide at the tick's
   // reference, its first control `first` if `has_first`.
   VALVERL_MONITOR_NOINLINE void rollout(int16_t x, int16_t xp, int16_t u1, int16_t first,

@@ -34,7 +34,7 @@
 //   version 2 only, if header byte 7 has bit 0 (kHasMonitor): the runtime-assurance module's
 //      block (board_monitor.h), kMonitorSize bytes after the layers:
 //        0 s16 a, 2 s16 b1, 4 s16 b2, 6 s32 c, 10 s16 g0, 12 s16 g1, 14 u16 k_abs,
-//        16 u16 k_sq, 18 u32 s_abs, 22 u32 s_sq, 26 u16 excess, 28 u8 horizon, 29 u8 latch
+//        16 u16 k_sq, 18 s32 s_abs, 22 s32 s_sq, 26 u16 excess, 28 u8 horizon, 29 u8 latch
 //   last 2 bytes: CRC-16/CCITT-FALSE of everything before them
 // Version 1 files (no byte 7, no block) still load.
 #pragma once

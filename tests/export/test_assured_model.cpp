@@ -190,11 +190,14 @@ TEST(AssuredModel, ParametersTheBoardCannotHoldAreRefusedByName) {
 // The board's integer module against the host's float one on traces of 20 episodes of the
 // simulated valve under a learner that overspends (the host's decisions drive the trace).
 TEST(AssuredModel, TheBoardsModuleTakesTheHostsDecisions) {
-  for (uint8_t latch : {uint8_t{0}, uint8_t{1}}) {
-    SCOPED_TRACE(int(latch));
+  // The shipped module, a latching one, and one the guard holds to its guide (kappa 0, a
+  // negative slack: it accepts nothing).
+  for (int variant = 0; variant < 3; ++variant) {
+    SCOPED_TRACE(variant);
     const Calibrated& c = calibrated();
     fw::MonitorParams params = c.params;
-    params.latch = latch;
+    params.latch = variant == 1 ? 1 : 0;
+    if (variant == 2) params = RuntimeAssurance::guarded_params(params);
     const fw::BoardMonitorParams bp = quantise_monitor(params, "test");
     fw::SafetyMonitor host;
     host.configure(params);
@@ -226,10 +229,16 @@ TEST(AssuredModel, TheBoardsModuleTakesTheHostsDecisions) {
       }
     }
     std::printf(
-        "[ measured ] the board's integer module vs the host's float module, latch %d: %d ticks "
+        "[ measured ] the board's integer module vs the host's float module, %s: %d ticks "
         "(%d accepted by the host), %d decisions differ\n",
-        int(latch), ticks, accepted, differ);
-    EXPECT_GT(accepted, 0);
+        variant == 0   ? "shipped"
+        : variant == 1 ? "latching"
+                       : "guarded",
+        ticks, accepted, differ);
+    if (variant == 2)
+      EXPECT_EQ(accepted, 0);
+    else
+      EXPECT_GT(accepted, 0);
     EXPECT_LT(accepted, ticks);
     EXPECT_LE(differ, ticks / 100);  // at most 1 % of the ticks
   }

@@ -127,7 +127,7 @@ std::string board_program(const fw::BoardMonitorParams& p, const std::vector<Boa
   s << "  p.a = " << p.a << "; p.b1 = " << p.b1 << "; p.b2 = " << p.b2 << "; p.c = " << p.c
     << "l; p.g0 = " << p.g0 << "; p.g1 = " << p.g1 << "; p.u_min = " << p.u_min
     << "; p.u_max = " << p.u_max << "; p.k_abs = " << p.k_abs << "u; p.k_sq = " << p.k_sq
-    << "u; p.s_abs = " << p.s_abs << "ul; p.s_sq = " << p.s_sq << "ul; p.excess = " << p.excess
+    << "u; p.s_abs = " << p.s_abs << "l; p.s_sq = " << p.s_sq << "l; p.excess = " << p.excess
     << "u; p.horizon = " << int(p.horizon) << "; p.latch = " << int(p.latch) << ";\n";
   s << "  static valverl::fw::BoardMonitor m;\n  m.configure(p);\n"
        "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
