@@ -1,5 +1,7 @@
 #include "core/env.h"
 
+#include <cmath>
+
 #include "core/config.h"
 
 namespace valverl {
@@ -24,6 +26,14 @@ int EnvSpec::index(const std::string& observation_name, const std::string& who) 
     throw ConfigError(who + " needs the observation entry '" + observation_name + "', which env '" +
                       name + "' does not have (it has: " + join(observation_names) + ")");
   return i;
+}
+
+double EnvSpec::period(const std::string& who) const {
+  if (!(std::isfinite(period_s) && period_s > 0.0))
+    throw ConfigError(who + " needs the control period of env '" + name +
+                      "', which sets none (EnvSpec::period_s is " + shortest_repr(period_s) +
+                      "; an env sets it when it builds its spec)");
+  return period_s;
 }
 
 double EnvSpec::meta(const std::string& key, const std::string& who) const {

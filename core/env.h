@@ -47,8 +47,10 @@ struct EnvSpec {
   std::string name;                            // what runs: "valve1 (simulated)", "arx(...)"
   std::vector<std::string> observation_names;  // one per observation entry
   ControlRange control;                        // U
-  double period_s = 0.05;                      // control period
-  int max_episode_steps = 100;                 // time limit (the episode ends truncated)
+  // The control period T [s]. No default: every env sets its own (the valves' comes from
+  // their backend, the ARX model's from its config), and period() refuses an unset one.
+  double period_s = std::numeric_limits<double>::quiet_NaN();
+  int max_episode_steps = 100;  // time limit (the episode ends truncated)
   // Numbers the env publishes for guides: the paper's PI gains ("pi.r0", "pi.r1") and its
   // identified ARX model ("arx.a", "arx.b1", "arx.b2") for the valves.
   std::map<std::string, double> metadata;
@@ -61,6 +63,8 @@ struct EnvSpec {
   bool has_meta(const std::string& key) const { return metadata.count(key) > 0; }
   // Throws ConfigError naming `who` and the published keys if absent.
   double meta(const std::string& key, const std::string& who) const;
+  // The control period; throws ConfigError naming `who` and the env if it never set one.
+  double period(const std::string& who) const;
 };
 
 struct StepInfo {
@@ -100,7 +104,7 @@ class Env {
 
   ControlRange control_range() const { return spec().control; }
   int max_episode_steps() const { return spec().max_episode_steps; }
-  double period_s() const { return spec().period_s; }
+  double period_s() const { return spec().period("a caller of Env::period_s()"); }
   const std::string& name() const { return spec().name; }
 };
 

@@ -60,7 +60,8 @@ struct StepMetrics {
   double settling_time_s = 0.0;  // within 2 %
   double final_value = 0.0;
 };
-StepMetrics arx_step_response(const ArxModel& m, const PiGains& g, double period_s = 0.05,
+// `period_s` is the model's sample time T (it dates the samples: rise and settling in s).
+StepMetrics arx_step_response(const ArxModel& m, const PiGains& g, double period_s,
                               int steps = 400);
 
 }  // namespace valverl

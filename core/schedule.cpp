@@ -19,6 +19,15 @@ std::string trim(const std::string& s) {
   throw ConfigError(ctx.file + ": key '" + ctx.key + "': " + what);
 }
 
+// A schedule dates its samples by the period of the env it drives (sine, chirp, ramp, csv;
+// steps counts periods), so its caller must say what that period is.
+void require_period(const ScheduleContext& ctx) {
+  if (!(std::isfinite(ctx.period_s) && ctx.period_s > 0.0))
+    fail(ctx, "built without a control period (ScheduleContext::period_s is " +
+                  shortest_repr(ctx.period_s) +
+                  "): the caller building this schedule must set the period of the env it drives");
+}
+
 bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() &&
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -63,6 +72,7 @@ YAML::Node prepare(const ScheduleContext& ctx, const char* argument_key) {
 }  // namespace schedule_detail
 
 std::unique_ptr<Schedule> make_schedule(const std::string& spec, ScheduleContext ctx) {
+  require_period(ctx);
   // name[:argument][,key=value]...
   const std::string text = trim(spec);
   // A YAML flow mapping given as text (the command line's way to write the mapping form).
@@ -95,6 +105,7 @@ std::unique_ptr<Schedule> make_schedule(const std::string& spec, ScheduleContext
 }
 
 std::unique_ptr<Schedule> make_schedule(const YAML::Node& spec, ScheduleContext ctx) {
+  require_period(ctx);
   if (!spec || spec.IsNull()) fail(ctx, "missing: a schedule name or a mapping with `type:`");
   if (spec.IsScalar()) return make_schedule(spec.Scalar(), std::move(ctx));
   if (!spec.IsMap())

@@ -23,6 +23,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -34,7 +35,9 @@ namespace valverl {
 
 // What a schedule is built for.
 struct ScheduleContext {
-  double period_s = 0.05;      // control period [s]
+  // The control period [s] of the env the schedule drives. No default: the caller sets it
+  // from the env's spec (or its config), and make_schedule refuses an unset one.
+  double period_s = std::numeric_limits<double>::quiet_NaN();
   int episode_steps = 100;     // steps per episode (the time limit)
   double reference_min = 0.1;  // every reference lies in [reference_min, reference_max]
   double reference_max = 0.9;
@@ -88,7 +91,7 @@ YAML::Node schedule_yaml(const T& config, const char* name) {
 }
 
 // A schedule's documentation for the registry (`valverl config --describe schedule`): the
-// keys of T with its defaults for the valves' context (ScheduleContext{}), and which key the
+// keys of T with its defaults for a default context (ScheduleContext{}), and which key the
 // spec's argument sets. Registered as VALVERL_REGISTER(ScheduleRegistry, name, factory,
 // document_schedule<T>).
 template <class T>

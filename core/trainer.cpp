@@ -199,7 +199,7 @@ ExperimentConfig load_experiment(const YAML::Node& root, const std::string& file
   // The evaluation's schedule, for the env's period, episode length and reference range.
   const EnvSpec spec = make_experiment_env(c, file)->spec();
   ScheduleContext sc;
-  sc.period_s = spec.period_s;
+  sc.period_s = spec.period(file + ": key 'eval.schedule'");
   sc.episode_steps = spec.max_episode_steps;
   const YAML::Node env = resolved["env"];
   if (env["reference_min"]) sc.reference_min = env["reference_min"].as<double>();

@@ -3,10 +3,10 @@
 // simulated angle matches the recorded one. `valverl fit` is a command line over this file.
 //
 // Logs are run logs (core/run_log.h): one episode per trial, /steps/applied_control (else
-// /steps/control) the PWM held over the period that ended with /steps/angle, at 50 ms
-// (section II-A). Every episode is replayed from rest after kFitWarmupSamples at PWM 0, so an
-// episode must begin with the plate at rest (the paper's experiments all do: section II-B's
-// staircase and section III-A's PRBS start from PWM 0).
+// /steps/control) the PWM held over the period that ended with /steps/angle, at the valve's
+// control period (kFitPeriod, the bench's 50 ms: section II-A). Every episode is replayed from rest
+// after kFitWarmupSamples at PWM 0, so an episode must begin with the plate at rest (the paper's
+// experiments all do: section II-B's staircase and section III-A's PRBS start from PWM 0).
 //
 // The plant's randomness is handled in two stages:
 //   1. the mean behaviour: the replay has no within-trial friction walk and no sensor noise, so

@@ -36,7 +36,7 @@
 namespace valverl {
 
 struct OracleConfig {
-  int horizon = 20;              // steps (50 ms) planned ahead
+  int horizon = 20;              // control periods planned ahead
   int free_steps = 3;            // leading steps with a PWM of their own; then doubling blocks
   int population = 64;           // candidate sequences per iteration
   int elites = 8;                // best candidates refitting the sampling distribution

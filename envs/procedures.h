@@ -18,7 +18,7 @@ namespace valverl {
 struct StaircaseConfig {
   double pwm_max = 0.65;   // top of the staircase (the paper uses the valve's PWM_MAX)
   double pwm_step = 0.05;  // 5 % steps
-  int hold_samples = 40;   // samples per level (40 x 50 ms = 2 s)
+  int hold_samples = 40;   // samples per level (2 s at the bench's 50 ms)
   int repeats = 5;         // the paper repeats the test 5 times
   int rest_samples = 40;   // PWM 0 before each repeat, so each starts at rest
   // A level's mean angle is taken over the last `steady_fraction` of its hold (after the
@@ -32,7 +32,8 @@ struct StaircaseConfig {
   void visit(V& v) {
     v("pwm_max", pwm_max, "top PWM of the staircase", Range{0.0, 1.0});
     v("pwm_step", pwm_step, "PWM increment between levels", Range{0.001, 1.0});
-    v("hold_samples", hold_samples, "samples (50 ms) each level is held", Range{2, 100000});
+    v("hold_samples", hold_samples, "samples (control periods) each level is held",
+      Range{2, 100000});
     v("repeats", repeats, "number of up-and-down repeats", Range{1, 1000});
     v("rest_samples", rest_samples, "samples at PWM 0 before each repeat", Range{0, 100000});
     v("steady_fraction", steady_fraction, "share of each hold averaged for the level's angle",

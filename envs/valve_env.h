@@ -66,7 +66,7 @@ struct EnvConfig {
     v("type", type, "environment type (registered name)");
     v("valve", valve, "valve name (valve1, valve2, valve3) or parameter file");
     v("schedule", schedule, "reference schedule: name[:argument][,key=value] (docs/schedules.md)");
-    v("episode_steps", episode_steps, "steps per episode (50 ms each)", Range{1, 1e7});
+    v("episode_steps", episode_steps, "steps per episode (one control period each)", Range{1, 1e7});
     v("reference_min", reference_min, "lowest reference angle", Range{0.0, 1.0});
     v("reference_max", reference_max, "highest reference angle", Range{0.0, 1.0});
     v("initial", initial, "episode start", OneOf{"rest", "random", "continue"});
@@ -83,7 +83,8 @@ struct EnvConfig {
       r.fail("reference_max", "must be >= reference_min (" + std::to_string(reference_min) + ")");
     make_schedule(schedule, schedule_context(r.file(), r.key_path("schedule")));
   }
-  // What the schedule is built for (the valves' 50 ms period).
+  // What the schedule is built for, checked before a backend exists: the valves' period
+  // (kValvePeriodS); ValveEnv builds it again for its backend's own period.
   ScheduleContext schedule_context(const std::string& file, const std::string& key) const;
 };
 

@@ -75,7 +75,12 @@ proto::InfoPayload write_pi(SerialLink& link, const proto::PiPayload& g) {
 }
 
 CalibrationReport measure_calibration(SerialLink& link, const ValveParams& valve, double hold_s) {
-  const int ticks = std::max(4, static_cast<int>(std::lround(hold_s / 0.05)));
+  // Each hold is counted in the board's own ticks (the period its info frame reports).
+  const IoResult w = link.send_ping();
+  if (w.status != LinkStatus::kOk) lost(link, "cannot ask for the board's tick: " + w.describe());
+  const proto::InfoPayload info = wait_info(link, "ping");
+  if (info.period_ms == 0) lost(link, "the firmware reports a tick of 0 ms");
+  const int ticks = std::max(4, static_cast<int>(std::lround(hold_s * 1000.0 / info.period_ms)));
   auto hold = [&](uint16_t pwm, double& std_out) {
     std::vector<double> raw;
     for (int k = 0; k < ticks; ++k) {

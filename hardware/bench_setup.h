@@ -21,8 +21,9 @@ struct CalibrationReport {
 
 // Writes the valve's control range; returns the firmware's answer. Throws BackendError.
 proto::InfoPayload write_range(SerialLink& link, const ValveParams& valve);
-// Holds PWM 0 then control_max for `hold_s` each and averages the raw readings of the
-// second half of each hold. Leaves the PWM at 0. Throws BackendError.
+// Holds PWM 0 then control_max for `hold_s` each (in ticks of the period the board reports)
+// and averages the raw readings of the second half of each hold. Leaves the PWM at 0. Throws
+// BackendError.
 CalibrationReport measure_calibration(SerialLink& link, const ValveParams& valve,
                                       double hold_s = 1.5);
 proto::InfoPayload write_calibration(SerialLink& link, const proto::CalibrationPayload& c);

@@ -254,6 +254,13 @@ SerialValve::~SerialValve() {
   }
 }
 
+double SerialValve::period_s() const {
+  if (!std::isfinite(period_s_))
+    throw BackendError(describe() +
+                       ": the control period is the board's tick, unknown before its handshake");
+  return period_s_;
+}
+
 std::string SerialValve::describe() const { return "bench " + valve_.name + " on " + config_.port; }
 
 void SerialValve::connect() {
@@ -288,6 +295,12 @@ void SerialValve::connect() {
                        fmt(info_.pwm_max) + "] differs from " + valve_.name + "'s [" + fmt(lo) +
                        ", " + fmt(hi) +
                        "]: wrong valve on this port, or run `valverl board setup`");
+  }
+  if (info_.period_ms == 0) {
+    link_.reset();
+    throw BackendError(describe() +
+                       ": the firmware reports a tick of 0 ms (its info frame's "
+                       "period_ms); it cannot be the control period");
   }
   period_s_ = info_.period_ms / 1000.0;
   have_last_ = false;
@@ -434,8 +447,8 @@ ReturnType SerialValve::write_read(double pwm, Rng&, ValveSample& out) {
   if (s.flags & proto::kFatalFlags) return fail("firmware fault: " + flag_names(s.flags));
   if (stats_.episode_missed > static_cast<uint64_t>(config_.max_missed_samples))
     return fail(std::to_string(stats_.episode_missed) +
-                " samples missed this episode (the host is slower "
-                "than the 50 ms period), more than max_missed_samples = " +
+                " samples missed this episode (the host is slower than the board's " +
+                std::to_string(info_.period_ms) + " ms tick), more than max_missed_samples = " +
                 std::to_string(config_.max_missed_samples));
   out = ValveSample{};
   out.angle = proto::angle_value(s.angle);

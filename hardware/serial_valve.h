@@ -1,10 +1,10 @@
 // The real bench behind the ValveBackend interface: the firmware of firmware/ on an Arduino
 // Mega 2560 (or in the simavr emulator, firmware/sim) over a serial link.
 //
-// Timing: the firmware's 50 ms tick is the bench's clock. apply(u) sends the PWM command and
-// waits for the first sample taken after the firmware applied it (the sample echoes the
-// command's sequence number). A sample taken before the command arrived is stale: the host
-// was late for that tick, and the tick gap is reported as missed samples.
+// Timing: the firmware's tick (its handshake reports period_ms) is the bench's clock. apply(u)
+// sends the PWM command and waits for the first sample taken after the firmware applied it (the
+// sample echoes the command's sequence number). A sample taken before the command arrived is stale:
+// the host was late for that tick, and the tick gap is reported as missed samples.
 //
 // Safety: the firmware clamps to the range in its EEPROM and drives PWM 0 after 3 ticks
 // without a command. The host clamps to the valve's range, refuses a board whose range
@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -159,7 +160,8 @@ class SerialValve : public ValveBackend {
   const std::string& error() const override { return error_; }
   ValveSample apply(double pwm, Rng& rng) override;
   void rest() override;
-  double period_s() const override { return period_s_; }
+  // The board's tick; BackendError before the first handshake has reported it.
+  double period_s() const override;
   std::string describe() const override;
 
   const LinkStats& stats() const { return stats_; }
@@ -188,7 +190,8 @@ class SerialValve : public ValveBackend {
   SerialLink::Clock::time_point last_time_{};
   uint16_t commanded_ = 0;  // last PWM sent, 1/10000
   uint32_t errors_at_episode_start_ = 0;
-  double period_s_ = 0.05;
+  // The board's tick [s], from its handshake's period_ms; NaN until a handshake reports it.
+  double period_s_ = std::numeric_limits<double>::quiet_NaN();
   LinkStats stats_;
 };
 

@@ -31,6 +31,7 @@
 
 #include "core/config.h"
 #include "core/schedule.h"
+#include "envs/valve_plant.h"
 #include "study/protocol.h"
 
 namespace valverl {
@@ -55,7 +56,8 @@ struct SweepEvaluation {
     v("seed", seed, "evaluation seed", Range{0, 1e18});
   }
   void validate(const YamlReader& r) const {
-    ScheduleContext ctx;  // the valves' defaults; the evaluated env checks it again
+    ScheduleContext ctx;  // the valves' period and length; the evaluated env checks it again
+    ctx.period_s = kValvePeriodS;
     ctx.episode_steps = steps > 0 ? steps : 400;
     ctx.file = r.file();
     ctx.key = r.key_path("schedule");

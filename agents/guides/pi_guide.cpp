@@ -13,7 +13,7 @@ PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std:
   m.a = spec.meta("arx.a", who);
   m.b1 = spec.meta("arx.b1", who);
   m.b2 = spec.meta("arx.b2", who);
-  return design_pi(m, c.zeta, c.rise_time_s, spec.period_s).gains;  // the env's sample time
+  return design_pi(m, c.zeta, c.rise_time_s, spec.period(who)).gains;  // the env's sample time
 }
 
 PiLayout PiLayout::from(const EnvSpec& spec, const std::string& who, bool supply) {

@@ -22,7 +22,7 @@ int run_hysteresis(int argc, char** argv) {
                         cxxopts::value<uint64_t>()->default_value("0"))(
       "repeats", "Number of trials", cxxopts::value<int>()->default_value("5"))(
       "pwm-max", "Top of the staircase (default: the paper's PWM_MAX + 0.10, within U)",
-      cxxopts::value<double>())("hold", "Samples (50 ms) per level",
+      cxxopts::value<double>())("hold", "Samples (control periods) per level",
                                 cxxopts::value<int>()->default_value("40"))(
       "out", "HDF5 file for the records (plot with experiments/plots/valverl_plot.py hysteresis)",
       cxxopts::value<std::string>())("json", "Print one JSON object on stdout");

@@ -46,6 +46,9 @@ TEST(Arx, RecoversAKnownModelFromPrbsData) {
   EXPECT_NEAR(m.rmse, 0.001, 0.0002);
 }
 
+// The sample time the paper's valves were identified at (section II-A).
+constexpr double kPeriod = 0.05;
+
 struct PaperValve {
   double a, b1, b2;
 };
@@ -56,9 +59,9 @@ class PiDesignTest : public ::testing::TestWithParam<PaperValve> {};
 TEST_P(PiDesignTest, MeetsRiseTimeWithoutOvershoot) {
   const ArxModel m{GetParam().a, GetParam().b1, GetParam().b2};
   for (double rise : {0.4, 0.8, 1.5}) {
-    const PiDesign d = design_pi(m, 1.0, rise, 0.05);
-    const StepMetrics s = arx_step_response(m, d.gains);
-    EXPECT_NEAR(s.rise_time_s, rise, 0.051) << "t_R " << rise;
+    const PiDesign d = design_pi(m, 1.0, rise, kPeriod);
+    const StepMetrics s = arx_step_response(m, d.gains, kPeriod);
+    EXPECT_NEAR(s.rise_time_s, rise, kPeriod + 1e-3) << "t_R " << rise;
     EXPECT_LT(s.overshoot, 0.005) << "t_R " << rise;
     EXPECT_NEAR(s.final_value, 1.0, 1e-6);  // integral action: no steady-state error
     EXPECT_LT(std::abs(d.third_pole), d.dominant_pole_radius);  // the double pole dominates
@@ -67,8 +70,8 @@ TEST_P(PiDesignTest, MeetsRiseTimeWithoutOvershoot) {
 
 TEST_P(PiDesignTest, UnderdampedDesignOvershootsAsZetaSays) {
   const ArxModel m{GetParam().a, GetParam().b1, GetParam().b2};
-  const PiDesign d = design_pi(m, 0.5, 0.8, 0.05);
-  const StepMetrics s = arx_step_response(m, d.gains);
+  const PiDesign d = design_pi(m, 0.5, 0.8, kPeriod);
+  const StepMetrics s = arx_step_response(m, d.gains, kPeriod);
   // A pure second-order system with zeta = 0.5 overshoots 16.3 %; the third pole shifts it.
   EXPECT_GT(s.overshoot, 0.08);
   EXPECT_LT(s.overshoot, 0.25);

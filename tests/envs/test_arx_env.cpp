@@ -156,6 +156,22 @@ TEST(ArxEnv, ThePresetPiTracksEveryPresetAndTheResolvedConfigRebuildsIt) {
   }
 }
 
+// The period has no default: a spec that never set one is refused where it is read (here a
+// PI designed for the env's sample time, eq. 1), naming the reader and the env.
+TEST(ArxEnv, ASpecWithoutAPeriodIsRefusedWhereThePeriodIsRead) {
+  EnvSpec spec = arx("{type: arx, preset: valve1}")->spec();
+  EXPECT_EQ(spec.period("test"), 0.05);
+  spec.period_s = EnvSpec{}.period_s;
+  spec.name = "dc_motor";
+  const std::string m = testing::error_message([&] {
+    make_guide({YAML::Load("{type: pi, gains: design}"), "exp.yaml", "guide", spec});
+  });
+  EXPECT_NE(m.find("needs the control period of env 'dc_motor', which sets none"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("exp.yaml"), std::string::npos) << m;
+}
+
 TEST(ArxEnv, TheShippedExperimentLoads) {
   const std::string file = std::string(VALVERL_SOURCE_DIR) + "/experiments/td3_arx_valve1.yaml";
   const ExperimentConfig c = load_experiment(load_yaml_file(file), file);

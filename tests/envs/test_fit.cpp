@@ -47,7 +47,7 @@ class FitTest : public ::testing::Test {
     mark_valve_log(log, "prbs", id.rest_samples + id.settle_samples);
     Rng rng(seed);
     run_identification(rec, rng, id);
-    write_log_episode(log, 0, rec.take(), 0.05, {});
+    write_log_episode(log, 0, rec.take(), kFitPeriod, {});
     return path(name);
   }
   std::string staircase_log(const ValveParams& v, uint64_t seed, const std::string& name,
@@ -63,7 +63,7 @@ class FitTest : public ::testing::Test {
     Rng rng(seed);
     for (int r = 0; r < repeats; ++r) {
       run_staircase(rec, rng, c);
-      write_log_episode(log, r, rec.take(), 0.05, {});
+      write_log_episode(log, r, rec.take(), kFitPeriod, {});
     }
     return path(name);
   }
@@ -237,13 +237,13 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
     log.end_episode({});
     return path(name);
   };
-  e = error_of(write("nopwm.h5", 0.05, 0.3, 1.0, false));
+  e = error_of(write("nopwm.h5", kFitPeriod, 0.3, 1.0, false));
   EXPECT_NE(e.find("no PWM"), std::string::npos) << e;
   e = error_of(write("slow.h5", 0.1, 0.3, 1.0, true));
   EXPECT_NE(e.find("another sample period"), std::string::npos) << e;
   EXPECT_NE(e.find("'steps/time_s' is 0.1 s after"), std::string::npos) << e;
   EXPECT_NE(e.find("slow.h5"), std::string::npos) << e;
-  e = error_of(write("moving.h5", 0.05, 0.3, 0.5, true));
+  e = error_of(write("moving.h5", kFitPeriod, 0.3, 0.5, true));
   EXPECT_NE(e.find("not at rest"), std::string::npos) << e;
   e = error_of(path("absent.h5"));
   EXPECT_NE(e.find("no such log file"), std::string::npos) << e;
@@ -270,7 +270,7 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
     for (const auto& [column, n] : columns) {
       std::vector<double> v(n);
       for (int t = 0; t < n; ++t)
-        v[t] = column == "time_s"    ? 0.05 * (t + 1)
+        v[t] = column == "time_s"    ? kFitPeriod * (t + 1)
                : column == "angle"   ? (t < 5 ? 1.0 : 0.5)
                : column == "episode" ? 0.0
                                      : 0.3;
@@ -326,7 +326,7 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
   for (int t = 0; t < 200; ++t) rec.apply(0.0, rng);
   {
     RunLog log = RunLog::create(path("stop.h5"), {"", 0, "test"});
-    write_log_episode(log, 0, rec.take(), 0.05, {});
+    write_log_episode(log, 0, rec.take(), kFitPeriod, {});
   }
   const ValveLog stop = read_valve_log(path("stop.h5"));
   EXPECT_TRUE(stop.episodes.empty());
@@ -338,7 +338,7 @@ TEST_F(FitTest, BadLogsAreRefusedNamingTheFileAndTheCause) {
     std::vector<LoggedSample> held;
     for (int t = 0; t < 200; ++t) held.push_back({v.control_max, 0.003 * (t % 3)});
     RunLog log = RunLog::create(path("driven.h5"), {"", 0, "test"});
-    write_log_episode(log, 0, held, 0.05, {});
+    write_log_episode(log, 0, held, kFitPeriod, {});
   }
   const ValveLog driven = read_valve_log(path("driven.h5"));
   EXPECT_TRUE(driven.episodes.empty());

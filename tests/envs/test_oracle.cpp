@@ -73,13 +73,13 @@ TEST(Oracle, ThePlanBeatsItsStartingCandidatesAndItsCostIsExact) {
   frozen.friction_walk_std = 0.0;
   const ValvePlant plant(frozen);
   OracleConfig c;
-  MpcOracle oracle(valve.plant, valve.control_min, valve.control_max, 0.05, c);
+  MpcOracle oracle(valve.plant, valve.control_min, valve.control_max, kValvePeriodS, c);
   auto cost_of = [&](const PlantState& s0, const std::vector<double>& u, double ref) {
     Rng unused(0);
     PlantState s = s0;
     double j = 0.0;
     for (double p : u) {
-      s = plant.step(s, p, 0.05, unused);
+      s = plant.step(s, p, kValvePeriodS, unused);
       j += (plant.normalised_angle(s) - ref) * (plant.normalised_angle(s) - ref);
     }
     return j;
@@ -88,7 +88,7 @@ TEST(Oracle, ThePlanBeatsItsStartingCandidatesAndItsCostIsExact) {
   PlantState s;
   Rng rng(3);
   const double hold = 0.35;
-  for (int k = 0; k < 40; ++k) s = plant.step(s, hold, 0.05, rng);
+  for (int k = 0; k < 40; ++k) s = plant.step(s, hold, kValvePeriodS, rng);
   const double alpha0 = plant.normalised_angle(s);
   ASSERT_GT(alpha0, 0.3) << "hold " << hold;
   ASSERT_LT(alpha0, 0.75);

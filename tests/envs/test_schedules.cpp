@@ -348,3 +348,26 @@ TEST(Schedules, BadSpecsSayWhatIsAllowed) {
 
 }  // namespace
 }  // namespace valverl
+
+namespace valverl {
+namespace {
+
+// A schedule dates its samples by the env's period: a caller that never set it is told so,
+// with the file and key of the spec, instead of getting some other env's period.
+TEST(Schedules, AContextWithoutAPeriodIsRefused) {
+  ScheduleContext c = context();
+  c.period_s = std::numeric_limits<double>::quiet_NaN();
+  c.file = "exp.yaml";
+  c.key = "eval.schedule";
+  for (const std::string spec : {"random", "sine:4s", "{type: ramp}"}) {
+    const std::string m = message([&] { make_schedule(spec, c); });
+    EXPECT_NE(m.find("exp.yaml: key 'eval.schedule': built without a control period"),
+              std::string::npos)
+        << spec << ": " << m;
+  }
+  EXPECT_NE(message([] { make_schedule("random", ScheduleContext{}); }).find("control period"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace valverl

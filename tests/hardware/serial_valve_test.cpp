@@ -148,6 +148,21 @@ TEST(SerialValveFaults, AnotherRangeIsRefused) {
       << e;
 }
 
+// The control period is the board's tick as its handshake reports it, not an assumed 50 ms;
+// a board that reports no tick is refused rather than run at a made-up period.
+TEST(SerialValveFaults, ThePeriodIsTheTickTheBoardReports) {
+  FakeBoard board;
+  board.info.period_ms = 20;
+  board.start();
+  SerialValve v(config_for(board), load_valve("valve1"));
+  EXPECT_EQ(v.period_s(), 0.02);
+  FakeBoard broken;
+  broken.info.period_ms = 0;
+  broken.start();
+  const std::string e = error_of([&] { SerialValve w(config_for(broken), load_valve("valve1")); });
+  EXPECT_NE(e.find("reports a tick of 0 ms"), std::string::npos) << e;
+}
+
 TEST(SerialValveFaults, SilentBoardIsAClearError) {
   FakeBoard board;  // never started: nobody answers
   const std::string e = error_of([&] { SerialValve v(config_for(board), load_valve("valve1")); });
