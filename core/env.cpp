@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/config.h"
+#include "core/observation_names.h"
 
 namespace valverl {
 
@@ -14,9 +15,15 @@ std::string join(const std::vector<std::string>& names) {
 }
 }  // namespace
 
+// By name, else by the name's other spelling (core/observation_names.h: a valve's `angle` is
+// the generic `output`).
 int EnvSpec::find(const std::string& observation_name) const {
   for (std::size_t i = 0; i < observation_names.size(); ++i)
     if (observation_names[i] == observation_name) return static_cast<int>(i);
+  const std::string alias = obs::alias_of(observation_name);
+  if (alias.empty()) return -1;
+  for (std::size_t i = 0; i < observation_names.size(); ++i)
+    if (observation_names[i] == alias) return static_cast<int>(i);
   return -1;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/observation_names.h"
 #include "envs/valve_params.h"
 
 namespace valverl {
@@ -96,10 +97,12 @@ ArxEnv::ArxEnv(const ArxEnvConfig& config)
 
   spec_.name = config_.preset == "none" ? fmt::format("arx(na={}, nb={})", p.na(), p.nb())
                                         : fmt::format("arx({})", config_.preset);
-  spec_.observation_names = {"reference", "previous_angle", "angle", "previous_control"};
-  for (int k = 2; k < p.na(); ++k) spec_.observation_names.push_back(fmt::format("angle[t-{}]", k));
-  for (int k = 2; k < p.nb(); ++k)
-    spec_.observation_names.push_back(fmt::format("control[t-{}]", k));
+  // The generic vocabulary (core/observation_names.h); a guide asking for the valve's
+  // `angle` finds `output`.
+  spec_.observation_names = {obs::kReference, obs::kPreviousOutput, obs::kOutput,
+                             obs::kPreviousControl};
+  for (int k = 2; k < p.na(); ++k) spec_.observation_names.push_back(obs::output_lag(k));
+  for (int k = 2; k < p.nb(); ++k) spec_.observation_names.push_back(obs::control_lag(k));
   spec_.control = range_;
   spec_.period_s = config_.period_s;
   spec_.max_episode_steps = config_.episode_steps;

@@ -8,8 +8,10 @@
 //   cost        c_t = |y_t - y_ref_t|, y_t the plant's output before the sensor noise
 //   observation [y_ref_t, y~_{t-1}, y~_t, u_{t-1}, y~_{t-2}, ..., y~_{t-na+1},
 //                u_{t-2}, ..., u_{t-nb+1}],  y~ = y + N(0, sensor_noise)
-//               named reference, previous_angle, angle, previous_control, then angle[t-k]
-//               and control[t-k]: with the lags the window is the plant's whole state
+//               named reference, previous_output, output, previous_control, then
+//               output[t-k] and control[t-k] (core/observation_names.h; the valve's names
+//               angle, previous_angle, angle[t-k] find the same entries): with the lags the
+//               window is the plant's whole state
 //   control     clamp_U(u); a non-finite u applies control_min; clamps are counted
 //   references  from the schedule registry (core/schedule.h), drawn from their own stream
 //

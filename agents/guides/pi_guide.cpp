@@ -4,6 +4,8 @@
 
 #include <map>
 
+#include "core/observation_names.h"
+
 namespace valverl {
 
 PiGains resolve_pi_gains(const PiGuideConfig& c, const EnvSpec& spec, const std::string& who) {
@@ -20,10 +22,11 @@ PiLayout PiLayout::from(const EnvSpec& spec, const std::string& who, bool supply
   PiLayout l;
   if (supply)
     l.supply = spec.index("supply", who + " (supply_compensation: set env.observe_supply)");
-  l.reference = spec.index("reference", who);
-  l.previous_angle = spec.index("previous_angle", who);
-  l.angle = spec.index("angle", who);
-  l.previous_control = spec.index("previous_control", who);
+  // By the generic names (core/observation_names.h): a valve's angle is its output.
+  l.reference = spec.index(obs::kReference, who);
+  l.previous_angle = spec.index(obs::kPreviousOutput, who);
+  l.angle = spec.index(obs::kOutput, who);
+  l.previous_control = spec.index(obs::kPreviousControl, who);
   return l;
 }
 

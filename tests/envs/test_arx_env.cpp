@@ -5,8 +5,10 @@
 
 #include "agents/guides/guide.h"
 #include "core/evaluation.h"
+#include "core/observation_names.h"
 #include "core/trainer.h"
 #include "envs/arx_env.h"
+#include "envs/valve_env.h"
 #include "envs/valve_params.h"
 #include "tests/common/error_message.h"
 
@@ -33,8 +35,8 @@ TEST(ArxEnv, PresetsAreThePapersModelsWithTheirPiGains) {
     auto env = arx(std::string("{type: arx, preset: ") + v.preset + "}");
     const EnvSpec& s = env->spec();
     EXPECT_EQ(s.name, std::string("arx(") + v.preset + ")");
-    EXPECT_EQ(s.observation_names, (std::vector<std::string>{"reference", "previous_angle", "angle",
-                                                             "previous_control"}));
+    EXPECT_EQ(s.observation_names, (std::vector<std::string>{"reference", "previous_output",
+                                                             "output", "previous_control"}));
     EXPECT_EQ(s.control.min, 0.0);
     EXPECT_EQ(s.control.max, v.u_max);
     EXPECT_EQ(s.meta("pi.r0", "test"), v.r0);
@@ -59,8 +61,20 @@ TEST(ArxEnv, HigherOrdersAppendTheirLagsAndTheObservationIsTheState) {
   auto env = arx(yaml);
   const EnvSpec& s = env->spec();
   EXPECT_EQ(s.observation_names,
-            (std::vector<std::string>{"reference", "previous_angle", "angle", "previous_control",
-                                      "angle[t-2]", "control[t-2]", "control[t-3]"}));
+            (std::vector<std::string>{"reference", "previous_output", "output", "previous_control",
+                                      "output[t-2]", "control[t-2]", "control[t-3]"}));
+  // The valve's spelling finds the generic entries (core/observation_names.h).
+  EXPECT_EQ(s.index("angle", "t"), s.index("output", "t"));
+  EXPECT_EQ(s.index("previous_angle", "t"), 1);
+  EXPECT_EQ(s.index("angle[t-2]", "t"), 4);
+  EXPECT_EQ(s.find("angle[t-3]"), -1);
+  // The first four are the valve's layout under the other spelling; the lags are not.
+  const std::vector<std::string> first4(s.observation_names.begin(),
+                                        s.observation_names.begin() + 4);
+  EXPECT_TRUE(obs::same_entries(first4, valve_observation_names()));
+  EXPECT_FALSE(obs::same_entries(s.observation_names, valve_observation_names()));
+  EXPECT_FALSE(obs::same_entries({"reference", "output", "previous_output", "previous_control"},
+                                 valve_observation_names()));
   EXPECT_FALSE(s.has_meta("pi.r0"));
   EXPECT_FALSE(s.has_meta("arx.a"));  // not the (1, 2) model the PI design is written for
   // Noise-free, the observation is the plant's whole state: y_{t+1} follows from x_t and u_t.

@@ -4,6 +4,7 @@
 
 #include "envs/simulated_valve.h"
 #include "envs/valve_env.h"
+#include "envs/valve_params.h"
 
 namespace valverl {
 namespace {
@@ -35,6 +36,18 @@ std::vector<double> rollout(Env& env, uint64_t seed, double (*policy)(const Obse
 double constant_policy(const Observation&) { return 0.2; }
 double bang_policy(const Observation& x) {
   return x[valve_obs::kAngle] > x[valve_obs::kReference] ? 0.5 : 0.0;
+}
+
+// The valve keeps the paper's names (section II-C); the generic ones (core/observation_names.h)
+// find the same entries, so a guide written for any plant reads it.
+TEST(ValveEnv, KeepsThePapersNamesAndAnswersToTheGenericOnes) {
+  const EnvSpec s = valve_spec(load_valve("valve1"));
+  EXPECT_EQ(s.observation_names,
+            (std::vector<std::string>{"reference", "previous_angle", "angle", "previous_control"}));
+  EXPECT_EQ(s.index("output", "t"), valve_obs::kAngle);
+  EXPECT_EQ(s.index("previous_output", "t"), valve_obs::kPreviousAngle);
+  EXPECT_EQ(s.find("output[t-2]"), -1);
+  EXPECT_EQ(s.find("supply"), -1);
 }
 
 TEST(ValveEnv, SameSeedSameNumbers) {
