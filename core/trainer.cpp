@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/observation_memory.h"
 #include "core/random.h"
 #include "core/run_log.h"
 #include "core/schedule.h"
@@ -106,7 +107,9 @@ std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& c, const std::s
                                          const std::string& eval_schedule) {
   YAML::Node env = c.env ? YAML::Clone(c.env) : YAML::Node(YAML::NodeType::Map);
   if (!eval_schedule.empty()) env["schedule"] = eval_schedule;
-  return make_env(EnvContext{env, file, "env"});
+  // A guide with memory sees it in the observation, and so do the agent, its replay and its
+  // critics (core/observation_memory.h).
+  return with_guide_memory(make_env(EnvContext{env, file, "env"}), c.guide, file);
 }
 
 std::unique_ptr<Agent> make_experiment_agent(const ExperimentConfig& c, const std::string& file,

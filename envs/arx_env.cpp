@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/env_test_config.h"
 #include "core/observation_names.h"
 #include "envs/valve_params.h"
 
@@ -189,5 +190,12 @@ VALVERL_REGISTER(
       return std::make_unique<ArxEnv>(read_arx_env_config(ctx.config, ctx.file, ctx.key));
     },
     arx_doc);
+// The tests' configs: the ARX model of each embedded valve, driven by its published PI.
+VALVERL_ENV_TEST("arx", "{type: pi}", [] {
+  std::vector<std::string> sections;
+  for (const auto& v : embedded_valve_names())
+    sections.push_back("{type: arx, preset: " + v + ", episode_steps: 30}");
+  return sections;
+}());
 
 }  // namespace valverl

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "core/env_test_config.h"
 #include "envs/simulated_valve.h"
 
 namespace valverl {
@@ -156,5 +157,13 @@ VALVERL_REGISTER_CONFIG(EnvRegistry, "valve", EnvConfig,
                           return std::make_unique<ValveEnv>(
                               c, valve, std::make_unique<SimulatedValve>(valve));
                         });
+
+// The tests' configs: each embedded valve, driven by its PI.
+VALVERL_ENV_TEST("valve", "{type: pi}", [] {
+  std::vector<std::string> sections;
+  for (const auto& v : embedded_valve_names())
+    sections.push_back("{type: valve, valve: " + v + ", episode_steps: 30}");
+  return sections;
+}());
 
 }  // namespace valverl

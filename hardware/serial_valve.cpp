@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/env_test_config.h"
 #include "envs/valve_env.h"
 
 namespace valverl {
@@ -493,5 +494,7 @@ VALVERL_REGISTER(
       return std::make_unique<ValveEnv>(c, valve, std::make_unique<SerialValve>(h, valve));
     },
     hardware_doc);
+// The bench needs a board: the firmware-in-the-loop tests run this env on the real firmware.
+VALVERL_ENV_TESTED_ELSEWHERE("hardware", "tests/fil (the real firmware in simavr)");
 
 }  // namespace valverl

@@ -1,13 +1,17 @@
 // Tests driven by the registries (STYLE.md, 14): every registered agent trains a tiny budget
-// on every embedded valve and on the ARX family, and its saved policy, reloaded, acts as the
-// trained agent did; every registered guide drives every env. A new agent, guide or valve is
-// tested the moment it registers.
+// on every registered env's test sections (core/env_test_config.h: each embedded valve, the
+// ARX model of each) with the env's own guide, and its saved policy, reloaded, acts as the
+// trained agent did; every registered guide, with its defaults and its examples, drives every
+// env. A new agent, guide, env or valve is tested the moment it registers.
+#include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
 #include "agents/guides/guide.h"
 #include "core/agent.h"
+#include "core/env_test_config.h"
+#include "core/observation_memory.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/valve_params.h"
@@ -18,21 +22,70 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The env sections every agent is tried on: each embedded valve, and the ARX preset of each.
-std::vector<std::string> env_sections() {
-  std::vector<std::string> out;
-  for (const auto& v : embedded_valve_names()) {
-    out.push_back("{type: valve, valve: " + v + ", episode_steps: 30}");
-    out.push_back("{type: arx, preset: " + v + ", episode_steps: 30}");
+// One env section to try, with the guide its env registered beside it.
+struct EnvCase {
+  std::string section, guide;
+};
+
+// Every registered env's test sections; an env run elsewhere (the bench) has none here, and
+// an env that registered no test config fails EveryEnv.RegistersATestConfig.
+std::vector<EnvCase> env_cases() {
+  std::vector<EnvCase> out;
+  for (const auto& name : EnvRegistry::instance().names()) {
+    const auto t = env_test_config(name);
+    if (!t) continue;
+    for (const auto& s : t->sections) out.push_back({s, t->guide});
   }
   return out;
 }
 
+// The suite's check of the env registry, on a list of names so that a test can show it fails
+// for an env without a test config.
+void expect_test_configs(const std::vector<std::string>& envs) {
+  for (const auto& name : envs) {
+    const auto t = env_test_config(name);
+    EXPECT_TRUE(t.has_value())
+        << "env '" << name
+        << "' registers no VALVERL_ENV_TEST (core/env_test_config.h): the tests that iterate "
+           "the env registry cannot run it";
+    if (!t) continue;
+    if (t->elsewhere.empty()) {
+      EXPECT_FALSE(t->sections.empty())
+          << "env '" << name << "': its VALVERL_ENV_TEST lists no sections";
+      EXPECT_FALSE(t->guide.empty()) << "env '" << name << "': its VALVERL_ENV_TEST names no guide";
+    } else {
+      EXPECT_TRUE(t->sections.empty()) << "env '" << name << "' is tested elsewhere and here";
+    }
+  }
+}
+
+TEST(EveryEnv, RegistersATestConfig) {
+  const auto envs = EnvRegistry::instance().names();
+  ASSERT_GE(envs.size(), 3u);  // valve, arx, hardware at least
+  expect_test_configs(envs);
+  for (const auto& name : envs) {
+    const auto t = env_test_config(name);
+    if (t && !t->elsewhere.empty())
+      std::printf("env '%s' is run by %s\n", name.c_str(), t->elsewhere.c_str());
+  }
+}
+
+// A newly registered env without a test config fails the suite's check, with its name. The
+// registration stays for the rest of this process (a registry has no removal): this test comes
+// after RegistersATestConfig, and env_cases() skips an env without sections.
+TEST(EveryEnv, AnEnvWithoutATestConfigFailsTheSuiteNamingIt) {
+  EnvRegistry::instance().add("dc_motor", [](const EnvContext&) -> std::unique_ptr<Env> {
+    throw ConfigError("dc_motor: registered by the test only");
+  });
+  EXPECT_NONFATAL_FAILURE(expect_test_configs(EnvRegistry::instance().names()),
+                          "env 'dc_motor' registers no VALVERL_ENV_TEST");
+}
+
 // The agent's defaults, so that the tiny budget is set only through keys the agent has.
-YAML::Node defaults_of(const std::string& agent, const EnvSpec& spec) {
+YAML::Node defaults_of(const std::string& agent, const EnvSpec& spec, const std::string& guide) {
   AgentContext ctx;
   ctx.config = YAML::Load("{type: " + agent + "}");
-  ctx.guide = YAML::Load("{type: pi}");
+  ctx.guide = YAML::Load(guide);
   ctx.file = "defaults";
   ctx.spec = spec;
   return make_agent(ctx)->resolved_config();
@@ -59,10 +112,14 @@ std::string tiny_agent(const std::string& agent, const YAML::Node& defaults,
 TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
   const auto agents = AgentRegistry::instance().names();
   ASSERT_GE(agents.size(), 4u);  // td3, pirl, pag, sac, guide at least
-  for (const auto& env : env_sections()) {
-    const auto spec = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"})->spec();
+  const auto envs = env_cases();
+  ASSERT_FALSE(envs.empty());
+  for (const auto& [env, guide] : envs) {
+    const auto spec = with_guide_memory(make_env(EnvContext{YAML::Load(env), "every.yaml", "env"}),
+                                        YAML::Load(guide), "every.yaml")
+                          ->spec();
     for (const auto& agent : agents) {
-      const YAML::Node defaults = defaults_of(agent, spec);
+      const YAML::Node defaults = defaults_of(agent, spec, guide);
       // With the Q-filter on, the policy acts on its target critics too: they must come back
       // with it (tau 1, so that they move from the initial weights a fresh agent would have).
       for (const std::string extra : {"", ", q_filter: true, tau: 1"}) {
@@ -70,8 +127,8 @@ TEST(EveryAgent, TrainsOnEveryEnvAndItsReloadedPolicyActsTheSame) {
         SCOPED_TRACE(agent + extra + " on " + env);
         const std::string yaml =
             "name: every\nseed: 1\nepisodes: 3\ncheckpoint_every: 0\nenv: " + env +
-            "\nagent: " + tiny_agent(agent, defaults, extra) +
-            "\nguide: {type: pi}\neval: {every: 3, episodes: 2, seed: 9}\n";
+            "\nagent: " + tiny_agent(agent, defaults, extra) + "\nguide: " + guide +
+            "\neval: {every: 3, episodes: 2, seed: 9}\n";
         const ExperimentConfig c = load_experiment(parse_yaml(yaml, "every.yaml"), "every.yaml");
         const fs::path dir = fs::temp_directory_path() / ("valverl_every_" + agent);
         const TrainResult r = testing::train_run(c, "every.yaml", dir);
@@ -112,21 +169,26 @@ std::vector<double> drive(Env& e, const Guide& guide) {
 }
 
 // Every guide with its defaults and with each of its registered examples (agents/guides/
-// guide.h), on every env: an example's keys must change what the guide computes.
+// guide.h), on every env, the env carrying the guide's memory if it declares one (core/
+// observation_memory.h): an example's keys must change what the guide computes.
 TEST(EveryGuide, DrivesEveryEnvWithinUWithItsDefaultsAndExamplesAndItsBatchFormAgrees) {
+  const auto envs = env_cases();
+  ASSERT_FALSE(envs.empty());
+  auto controls = [](const std::string& env, const std::string& guide) {
+    auto e = with_guide_memory(make_env(EnvContext{YAML::Load(env), "every.yaml", "env"}),
+                               YAML::Load(guide), "every.yaml");
+    return drive(*e, *make_guide({YAML::Load(guide), "every.yaml", "guide", e->spec()}));
+  };
   for (const auto& name : GuideRegistry::instance().names()) {
     const auto& examples = guide_examples(name);
     EXPECT_FALSE(examples.empty())
         << "guide '" << name << "' registers no VALVERL_GUIDE_EXAMPLES (agents/guides/guide.h)";
-    for (const auto& env : env_sections()) {
-      SCOPED_TRACE(name + " on " + env);
-      auto e = make_env(EnvContext{YAML::Load(env), "every.yaml", "env"});
-      const auto defaults = drive(
-          *e, *make_guide({YAML::Load("{type: " + name + "}"), "every.yaml", "guide", e->spec()}));
+    for (const auto& c : envs) {
+      SCOPED_TRACE(name + " on " + c.section);
+      const auto defaults = controls(c.section, "{type: " + name + "}");
       for (const auto& example : examples) {
         SCOPED_TRACE(example);
-        const auto guide = make_guide({YAML::Load(example), "every.yaml", "guide", e->spec()});
-        EXPECT_NE(drive(*e, *guide), defaults) << "the example's keys change nothing";
+        EXPECT_NE(controls(c.section, example), defaults) << "the example's keys change nothing";
       }
     }
   }
