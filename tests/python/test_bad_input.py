@@ -76,8 +76,8 @@ class BadInput(unittest.TestCase):
 
     def test_unknown_guide(self):
         with self.assertRaises(KeyError) as e:
-            valverl.guide("pid", self.env)
-        self.assertIn("unknown guide 'pid' (registered:", str(e.exception))
+            valverl.guide("lqr", self.env)
+        self.assertIn("unknown guide 'lqr' (registered:", str(e.exception))
         self.assertIn("pi", str(e.exception))
 
     def test_step_after_the_episode_ended(self):

@@ -101,7 +101,15 @@ class CheckEveryEnv(unittest.TestCase):
             obs, _ = env.reset(seed=1)
             for g in valverl.guide_types():
                 with self.subTest(env=label, guide=g):
-                    u = valverl.guide(g, env)(obs)
+                    try:
+                        policy = valverl.guide(g, env)
+                    except valverl.ConfigError as e:
+                        # A guide with memory (core/observation_memory.h) reads entries the
+                        # trainer appends, "<guide>.<name>", which a bare env lacks: refused
+                        # with the entry named.
+                        self.assertIn("needs the observation entry '" + g + ".", str(e))
+                        continue
+                    u = policy(obs)
                     self.assertEqual(u.shape, (1,))
                     self.assertTrue(env.task.control_min <= u[0] <= env.task.control_max)
                     env.step(u)
