@@ -1,6 +1,9 @@
 #include "core/env.h"
 
+#include <cmath>
+
 #include "core/config.h"
+#include "core/observation_names.h"
 
 namespace valverl {
 
@@ -12,9 +15,15 @@ std::string join(const std::vector<std::string>& names) {
 }
 }  // namespace
 
+// By name, else by the name's other spelling (core/observation_names.h: a valve's `angle` is
+// the generic `output`).
 int EnvSpec::find(const std::string& observation_name) const {
   for (std::size_t i = 0; i < observation_names.size(); ++i)
     if (observation_names[i] == observation_name) return static_cast<int>(i);
+  const std::string alias = obs::alias_of(observation_name);
+  if (alias.empty()) return -1;
+  for (std::size_t i = 0; i < observation_names.size(); ++i)
+    if (observation_names[i] == alias) return static_cast<int>(i);
   return -1;
 }
 
@@ -24,6 +33,14 @@ int EnvSpec::index(const std::string& observation_name, const std::string& who) 
     throw ConfigError(who + " needs the observation entry '" + observation_name + "', which env '" +
                       name + "' does not have (it has: " + join(observation_names) + ")");
   return i;
+}
+
+double EnvSpec::period(const std::string& who) const {
+  if (!(std::isfinite(period_s) && period_s > 0.0))
+    throw ConfigError(who + " needs the control period of env '" + name +
+                      "', which sets none (EnvSpec::period_s is " + shortest_repr(period_s) +
+                      "; an env sets it when it builds its spec)");
+  return period_s;
 }
 
 double EnvSpec::meta(const std::string& key, const std::string& who) const {
