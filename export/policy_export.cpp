@@ -20,6 +20,7 @@
 #include "agents/td3.h"
 #include "agents/td3_nets.h"
 #include "core/config.h"
+#include "core/observation_names.h"
 #include "core/trainer.h"
 
 namespace valverl {
@@ -103,7 +104,7 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
   // The board computes the valve task's observation itself: the run's env must observe the same.
   const std::unique_ptr<Env> env = make_experiment_env(c, file);
   const EnvSpec& spec = env->spec();
-  if (spec.observation_names != valve_observation_names())
+  if (!obs::same_entries(spec.observation_names, valve_observation_names()))
     throw ConfigError(file + ": key 'env': the board observes [" +
                       fmt::format("{}", fmt::join(valve_observation_names(), ", ")) +
                       "], this run's env [" +

@@ -70,6 +70,21 @@ TEST(Cli, EvalOfAPolicyObservesWhatItsRunObserved) {
   std::filesystem::remove_all(dir);
 }
 
+// A run on the ARX model observes the valve's entries under their generic names (reference,
+// previous_output, output, previous_control): the board computes the same observation.
+TEST(Cli, ExportTakesARunOnTheArxModel) {
+  const auto dir = std::filesystem::temp_directory_path() / "valverl_test_cli_export_arx";
+  std::filesystem::remove_all(dir);
+  Output o = run("train " + std::string(VALVERL_SOURCE_DIR) +
+                 "/experiments/td3_arx_valve1.yaml --episodes 2 --set eval.episodes=1 --out " +
+                 dir.string() + " --quiet");
+  ASSERT_EQ(o.code, 0) << o.text;
+  o = run("export " + dir.string() + " --target avr --out " + (dir / "arx.model").string());
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(std::filesystem::exists(dir / "arx.model")) << o.text;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, BadInputsExitNonZeroWithClearMessages) {
   Output o = run("eval --valve valve9 --episodes 1");
   EXPECT_EQ(o.code, 2);
