@@ -127,6 +127,10 @@ OnboardBench::OnboardBench(const HardwareConfig& config, const ValveParams& valv
                        std::to_string(proto::pwm_duty(info_.pwm_min)) + ", " +
                        std::to_string(proto::pwm_duty(info_.pwm_max)) + "] is not " + valve.name +
                        "'s: run `valverl board setup`");
+  if (info_.period_ms == 0)
+    throw BackendError("bench " + config.port +
+                       ": the firmware reports a tick of 0 ms (its info frame's period_ms); it "
+                       "cannot be the control period");
 }
 
 OnboardBench::~OnboardBench() {
@@ -170,7 +174,7 @@ ReturnType OnboardBench::run_episode(double settle_pwm, int settle_steps,
   const uint32_t t0 = w.sample.tick;
   const int n = static_cast<int>(refs.size());
   auto ref_at = [&](int k) { return proto::angle_units(refs[std::min(k, n - 1)]); };
-  const double period_ms = info_.period_ms > 0 ? info_.period_ms : 50.0;
+  const double period_ms = info_.period_ms;  // the board's tick, checked at the handshake
   const int ticks =
       std::max(1, static_cast<int>(std::lround(config_.reference_timeout_ms / period_ms)));
   proto::StartPayload st{ref_at(0), u_settle, static_cast<uint16_t>(std::min(ticks, 65535))};

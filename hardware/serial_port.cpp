@@ -166,6 +166,4 @@ IoResult SerialPort::read(uint8_t* buf, size_t capacity, Clock::time_point deadl
   }
 }
 
-void SerialPort::discard_input() { tcflush(fd_, TCIFLUSH); }
-
 }  // namespace valverl

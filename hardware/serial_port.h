@@ -52,8 +52,6 @@ class SerialPort {
                  std::chrono::milliseconds timeout = std::chrono::milliseconds(100));
   // Reads what is available, waiting until `deadline` for the first byte.
   IoResult read(uint8_t* buf, size_t capacity, Clock::time_point deadline);
-  // Discards unread input (stale samples from before the host connected).
-  void discard_input();
 
   const std::string& device() const { return device_; }
   // Reads that found data right after a poll() slice had expired without waking: a wakeup

@@ -14,6 +14,7 @@
 #include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
+#include "tests/common/error_message.h"
 #include "tests/common/tiny_training.h"
 
 namespace valverl {
@@ -40,12 +41,7 @@ double offset(Agent& agent, const AgentContext& ctx) {
 }
 
 std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "no ConfigError";
+  return testing::error_message(f, "no ConfigError");
 }
 
 // Only the ramp's boundaries recompute beta; the value at every step is the schedule's, also
