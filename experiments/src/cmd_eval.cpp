@@ -16,6 +16,7 @@
 #include "cli/cli_common.h"
 #include "cli/command.h"
 #include "core/evaluation.h"
+#include "core/observation_memory.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/oracle.h"
@@ -179,18 +180,31 @@ int run_eval(int argc, char** argv) {
         policy_observes.end())
       section.node["observe_supply"] = true;
   }
-  auto env = make_env(EnvContext{section.node, section.source, section.key});
+  const std::string controller = r["controller"].as<std::string>();
+  std::unique_ptr<Env> env = make_env(EnvContext{section.node, section.source, section.key});
+  // A guide with memory (core/observation_memory.h) sees it appended to the observation, as in
+  // training: the run's guide for a policy, the controller's section otherwise.
+  Env* const plain_env = env.get();  // the wrapper below owns it
+  if (r.count("policy")) {
+    const std::string cfg =
+        (std::filesystem::path(r["policy"].as<std::string>()) / "config.yaml").string();
+    env = with_guide_memory(std::move(env), load_yaml_file(cfg)["guide"], cfg);
+  } else if (controller != "oracle") {
+    YAML::Node g(YAML::NodeType::Map);
+    g["type"] = controller;
+    if (r.count("guide-set")) apply_overrides(g, r["guide-set"].as<std::vector<std::string>>());
+    env = with_guide_memory(std::move(env), g, "--controller/--guide-set", "controller");
+  }
   if (r.count("policy") && env->spec().observation_names != policy_observes)
     throw ConfigError("--policy " + r["policy"].as<std::string>() + ": the policy observes [" +
                       fmt::format("{}", fmt::join(policy_observes, ", ")) + "], this env [" +
                       fmt::format("{}", fmt::join(env->spec().observation_names, ", ")) + "]");
-  auto* venv = dynamic_cast<ValveEnv*>(env.get());  // the valve task, if it is one
+  auto* venv = dynamic_cast<ValveEnv*>(plain_env);  // the valve task, if it is one
   const YAML::Node env_resolved = env->resolved_config();
   const std::string env_name = env_key(*env);
   const std::string schedule =
       env_resolved["schedule"] ? env_resolved["schedule"].as<std::string>() : "";
 
-  const std::string controller = r["controller"].as<std::string>();
   if (r.count("oracle-trace") && (controller != "oracle" || r.count("policy")))
     throw ConfigError("--oracle-trace: only with --controller oracle");
   if (r.count("guide-set") && (controller == "oracle" || r.count("policy")))

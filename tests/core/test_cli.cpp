@@ -70,6 +70,26 @@ TEST(Cli, EvalOfAPolicyObservesWhatItsRunObserved) {
   std::filesystem::remove_all(dir);
 }
 
+// A guide with memory (the pid's derivative filter) is appended to the observation in eval as in
+// training: a pid-guided run's evaluation scores what its run's last one did, and the pid runs
+// as a controller.
+TEST(Cli, EvalAppendsAGuidesMemoryAsTrainingDid) {
+  const auto dir = std::filesystem::temp_directory_path() / "valverl_test_cli_pid";
+  std::filesystem::remove_all(dir);
+  const std::string yaml = std::string(VALVERL_SOURCE_DIR) + "/experiments/pirl_pid_arx.yaml";
+  Output o = run("train " + yaml + " --episodes 3 --set eval.every=3 --set eval.episodes=2 --out " +
+                 dir.string() + " --quiet");
+  ASSERT_EQ(o.code, 0) << o.text;
+  o = run("eval --policy " + dir.string() + " --schedule random --episodes 2 --seed 1000 --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto j = nlohmann::json::parse(o.text.substr(o.text.find('{')));
+  EXPECT_EQ(j["mse"].get<double>(),
+            valverl::read_column((dir / "run.h5").string(), "tables/eval/mse").back());
+  o = run("eval --env " + yaml + " --controller pid --schedule 5s --episodes 1 --json");
+  EXPECT_EQ(o.code, 0) << o.text;
+  std::filesystem::remove_all(dir);
+}
+
 // A run on the ARX model observes the valve's entries under their generic names (reference,
 // previous_output, output, previous_control): the board computes the same observation.
 TEST(Cli, ExportTakesARunOnTheArxModel) {
