@@ -8,6 +8,7 @@
 #   valverl train experiments/pirl_valve3.yaml --seeds 0-4 --jobs 2 --out runs/pirl
 base: pirl_paper_valve3.yaml  # the paper's PI-RL; the keys below are what this one changes
 name: pirl_valve3
+label: pirl_assured   # its rows in a sweep's tables, beside the paper's PI-RL (label pirl)
 agent:
   critic_warmup: 2000      # 20 episodes of critic-only steps before the actor's first
   assurance:

@@ -20,12 +20,9 @@ experiments:
   - ../pirl_paper_valve1.yaml
   - ../pirl_paper_valve2.yaml
   - ../pirl_paper_valve3.yaml
-  # The shipped PI-RL is labelled `pirl` as the paper's is, and the sweep refuses two
-  # experiments of one label: these three rows need `label: pirl_shipped` in
-  # experiments/pirl_valveN.yaml first.
-  # - ../pirl_valve1.yaml
-  # - ../pirl_valve2.yaml
-  # - ../pirl_valve3.yaml
+  - ../pirl_valve1.yaml      # the shipped PI-RL (runtime assurance), label pirl_assured
+  - ../pirl_valve2.yaml
+  - ../pirl_valve3.yaml
   - ../pag_sac_valve1.yaml
   - ../pag_sac_valve2.yaml
   - ../pag_sac_valve3.yaml
