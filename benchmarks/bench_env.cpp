@@ -37,7 +37,7 @@ void BM_ValveEnvStep(benchmark::State& state, const std::string& name) {
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
-// The plant alone (no env bookkeeping): one 50 ms period.
+// The plant alone (no env bookkeeping): one control period of the valve.
 void BM_PlantPeriod(benchmark::State& state) {
   const ValveParams valve = load_valve("valve1");
   const ValvePlant plant(valve.plant);
@@ -46,7 +46,7 @@ void BM_PlantPeriod(benchmark::State& state) {
   plant.begin_episode(s, rng);
   int t = 0;
   for (auto _ : state) {
-    s = plant.step(s, (t / 20) % 2 ? 0.6 : 0.1, 0.05, rng);
+    s = plant.step(s, (t / 20) % 2 ? 0.6 : 0.1, kValvePeriodS, rng);
     benchmark::DoNotOptimize(s);
     ++t;
   }
