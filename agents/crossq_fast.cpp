@@ -16,6 +16,7 @@
 #include "agents/fast/mlp_kernel.h"
 #include "agents/fast/packed_weights.h"
 #include "agents/fast/simd.h"
+#include "agents/fast/squashed_gaussian.h"
 #include "agents/serialize.h"
 
 namespace valverl {
@@ -140,19 +141,9 @@ class FastCrossQNets : public CrossQNets {
     squash(actor_forward(x, n, true), n, eps, a_.data(), log_prob);
     map.to_control(x, a_.data(), n, u_.data(), du_da_.data());
     critic_forward(x, u_.data(), n, false);
-    // Loss L = mean_i [max(Q1, Q2)_i + alpha log pi_i]; dL/dQ_k goes to the larger twin
-    // (half to each on a tie, as torch::max's backward).
-    const float* q1 = ce1_.act.back().data();
-    const float* q2 = ce2_.act.back().data();
-    float* g1 = ce1_.grad.back().data();
-    float* g2 = ce2_.grad.back().data();
-    const float inv_n = 1.0f / n;
-    double loss = 0.0;
-    for (int i = 0; i < n; ++i) {
-      loss += double{std::max(q1[i], q2[i]) + alpha * log_prob[i]};
-      g1[i] = q1[i] > q2[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
-      g2[i] = q2[i] > q1[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
-    }
+    const double loss =
+        max_twin_actor_loss(ce1_.act.back().data(), ce2_.act.back().data(), log_prob, alpha, n,
+                            ce1_.grad.back().data(), ce2_.grad.back().data());
     // dL/du through both critics (evaluation mode), the input's last column only.
     for (auto* w : {&ce1_, &ce2_}) {
       w->input_grad = true;
@@ -161,33 +152,19 @@ class FastCrossQNets : public CrossQNets {
     critic_kernel_.backward(critic_flat_.data(), ce1_, nullptr);
     critic_kernel_.backward(critic_flat_.data() + critic_half_, ce2_, nullptr);
     for (auto* w : {&ce1_, &ce2_}) w->input_grad = false;
-    const float* du1 = ce1_.grad[0].data();
-    const float* du2 = ce2_.grad[0].data();
-    // Back through the squash to (mu, s), eps fixed (agents/sac_fast.cpp).
-    const float alpha_n = alpha * inv_n;
-    float* gout = aw_.grad.back().data();
-    for (int i = 0; i < n; ++i) {
-      const int k = (obs_ + 1) * i + obs_;
-      const float a = a_[i], da = (du1[k] + du2[k]) * du_da_[i];
-      const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
-      const float dlog_std = dz * sigma_[i] * eps[i] - alpha_n;
-      gout[2 * i] = dz;
-      gout[2 * i + 1] = dlog_std * simd::kSquashHalfRange * (1.0f - t_[i] * t_[i]);
-    }
+    squash_backward(n, obs_, ce1_.grad[0].data(), ce2_.grad[0].data(), du_da_.data(), a_.data(),
+                    sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
-    return loss / n;
+    return loss;
   }
 
   // In double, then rounded: the same float whichever libm's expf (a correctly rounded exp).
   float alpha() const override { return static_cast<float>(std::exp(double{log_alpha_})); }
 
   void temperature_step(const float* log_prob, int n, double target_entropy) override {
-    const float h = static_cast<float>(target_entropy);
-    float sum = 0.0f;
-    for (int i = 0; i < n; ++i) sum += log_prob[i] + h;
-    const float grad = -alpha() * (sum / n);
+    const float grad = temperature_grad(alpha(), log_prob, n, target_entropy);
     alpha_adam_.step(&log_alpha_, &grad);
   }
 

@@ -14,6 +14,7 @@
 #include "agents/fast/mlp_kernel.h"
 #include "agents/fast/packed_weights.h"
 #include "agents/fast/simd.h"
+#include "agents/fast/squashed_gaussian.h"
 #include "agents/sac_nets.h"
 #include "agents/serialize.h"
 
@@ -104,19 +105,9 @@ class FastSacNets : public SacNets {
     squash(x, n, eps, a_.data(), log_prob);
     map.to_control(x, a_.data(), n, u_.data(), du_da_.data());
     critic_forward(critic_flat_.data(), critic_packed(false), x, u_.data(), n, cw1_, cw2_);
-    // Loss L = mean_i [max(Q1, Q2)_i + alpha log pi_i]; dL/dQ_k goes to the larger twin
-    // (half to each on a tie, as torch::max's backward).
-    const float* q1 = cw1_.act.back().data();
-    const float* q2 = cw2_.act.back().data();
-    float* g1 = cw1_.grad.back().data();
-    float* g2 = cw2_.grad.back().data();
-    const float inv_n = 1.0f / n;
-    double loss = 0.0;
-    for (int i = 0; i < n; ++i) {
-      loss += double{std::max(q1[i], q2[i]) + alpha * log_prob[i]};
-      g1[i] = q1[i] > q2[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
-      g2[i] = q2[i] > q1[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
-    }
+    const double loss =
+        max_twin_actor_loss(cw1_.act.back().data(), cw2_.act.back().data(), log_prob, alpha, n,
+                            cw1_.grad.back().data(), cw2_.grad.back().data());
     // dL/du through both critics, the input gradient's last column only; no critic step.
     for (MlpKernel::Work* w : {&cw1_, &cw2_}) {
       w->input_grad = true;
@@ -125,36 +116,19 @@ class FastSacNets : public SacNets {
     critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);
     critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_, nullptr);
     for (MlpKernel::Work* w : {&cw1_, &cw2_}) w->input_grad = false;
-    const float* du1 = cw1_.grad[0].data();
-    const float* du2 = cw2_.grad[0].data();
-    // Back through the squash to (mu, s): with eps fixed,
-    //   dz = dL/da (1 - a^2) + alpha/n d log pi/dz,  d log pi/dz = 2 tanh z = 2 a
-    //   dmu = dz,  d log sigma = dz sigma eps - alpha/n,  ds = d log sigma (hi - lo)/2 (1 - t^2)
-    const float alpha_n = alpha * inv_n;
-    float* gout = aw_.grad.back().data();
-    for (int i = 0; i < n; ++i) {
-      const int k = (obs_ + 1) * i + obs_;
-      const float a = a_[i], da = (du1[k] + du2[k]) * du_da_[i];
-      const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
-      const float dlog_std = dz * sigma_[i] * eps[i] - alpha_n;
-      gout[2 * i] = dz;
-      gout[2 * i + 1] = dlog_std * simd::kSquashHalfRange * (1.0f - t_[i] * t_[i]);
-    }
+    squash_backward(n, obs_, cw1_.grad[0].data(), cw2_.grad[0].data(), du_da_.data(), a_.data(),
+                    sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
-    return loss / n;
+    return loss;
   }
 
   // In double, then rounded: the same float whichever libm's expf (a correctly rounded exp).
   float alpha() const override { return static_cast<float>(std::exp(double{log_alpha_})); }
 
   void temperature_step(const float* log_prob, int n, double target_entropy) override {
-    // d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
-    const float h = static_cast<float>(target_entropy);
-    float sum = 0.0f;
-    for (int i = 0; i < n; ++i) sum += log_prob[i] + h;
-    const float grad = -alpha() * (sum / n);
+    const float grad = temperature_grad(alpha(), log_prob, n, target_entropy);
     alpha_adam_.step(&log_alpha_, &grad);
   }
 

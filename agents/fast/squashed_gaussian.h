@@ -1,0 +1,54 @@
+// The squashed-Gaussian actor's update on the native kernels, shared by SAC's and CrossQ's
+// fast paths (agents/sac_fast.cpp, agents/crossq_fast.cpp): the actor's loss over the twin
+// critics, its gradient back through the squash, and the temperature's gradient (Haarnoja et
+// al. 2018, eqs. 7 and 18 with the reparameterisation a = tanh(mu + sigma eps)).
+#pragma once
+
+#include <algorithm>
+
+#include "agents/fast/simd.h"
+
+namespace valverl {
+
+// L = mean_i [max(Q1, Q2)_i + alpha log pi_i]; dL/dQ_k into g1, g2: to the larger twin, half
+// to each on a tie (as torch::max's backward). Returns L.
+inline double max_twin_actor_loss(const float* q1, const float* q2, const float* log_prob,
+                                  float alpha, int n, float* g1, float* g2) {
+  const float inv_n = 1.0f / n;
+  double loss = 0.0;
+  for (int i = 0; i < n; ++i) {
+    loss += double{std::max(q1[i], q2[i]) + alpha * log_prob[i]};
+    g1[i] = q1[i] > q2[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
+    g2[i] = q2[i] > q1[i] ? inv_n : q1[i] == q2[i] ? 0.5f * inv_n : 0.0f;
+  }
+  return loss / n;
+}
+
+// Back through the squash to the actor's (mu, s) output rows, eps fixed:
+//   dz = dL/da (1 - a^2) + alpha/n d log pi/dz,  d log pi/dz = 2 tanh z = 2 a
+//   dmu = dz,  d log sigma = dz sigma eps - alpha/n,  ds = d log sigma (hi - lo)/2 (1 - t^2)
+// du1, du2: each critic's input gradient rows (obs + 1 wide; the control is the last column);
+// du_da: the control map's du/da; a, sigma, t: the squash's outputs (t = tanh of s).
+inline void squash_backward(int n, int obs, const float* du1, const float* du2, const float* du_da,
+                            const float* a_rows, const float* sigma, const float* eps,
+                            const float* t, float alpha, float* gout) {
+  const float alpha_n = alpha * (1.0f / n);
+  for (int i = 0; i < n; ++i) {
+    const int k = (obs + 1) * i + obs;
+    const float a = a_rows[i], da = (du1[k] + du2[k]) * du_da[i];
+    const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
+    const float dlog_std = dz * sigma[i] * eps[i] - alpha_n;
+    gout[2 * i] = dz;
+    gout[2 * i + 1] = dlog_std * simd::kSquashHalfRange * (1.0f - t[i] * t[i]);
+  }
+}
+
+// d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
+inline float temperature_grad(float alpha, const float* log_prob, int n, double target_entropy) {
+  const float h = static_cast<float>(target_entropy);
+  float sum = 0.0f;
+  for (int i = 0; i < n; ++i) sum += log_prob[i] + h;
+  return -alpha * (sum / n);
+}
+
+}  // namespace valverl
