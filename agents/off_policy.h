@@ -180,6 +180,27 @@ class OffPolicyAgent : public Agent {
     return filter_ ? filter_(x, xf, a) : a;
   }
   bool filtering() const { return static_cast<bool>(filter_); }
+  // A squashed-Gaussian actor's action (SAC, CrossQ): a filter judges the deterministic action
+  // tanh(mu(x)), as TD3's judges pi(x) before its noise; exploring, one draw whichever it
+  // returns (the stream stays aligned): the policy's sample where it keeps the learner's
+  // action, its own action where it does not. `draw(n)`: n N(0, 1) draws of the run's stream.
+  template <class Nets, class Draw>
+  float squashed_gaussian_action(Nets& nets, const Observation& x, const float* xf, bool explore,
+                                 Draw&& draw) const {
+    float mean, a, log_prob;
+    if (!explore) {
+      nets.mean_action(xf, 1, &mean);
+      return filtered(x, xf, mean);
+    }
+    const float* eps = draw(1);
+    if (filtering()) {
+      nets.mean_action(xf, 1, &mean);
+      const float kept = filtered(x, xf, mean);
+      if (kept != mean) return kept;
+    }
+    nets.sample(xf, 1, eps, &a, &log_prob);
+    return a;
+  }
   // The uniform start's a; TD3 rounds it to the float its networks act in.
   virtual double start_action() { return rng_.uniform(-1.0, 1.0); }
 

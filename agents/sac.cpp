@@ -49,22 +49,7 @@ const float* SacAgent::noise(int n) {
 // ---- the algorithm (Haarnoja et al. 2018, Algorithm 1) ----------------------------------
 
 float SacAgent::action(const Observation& x, const float* xf, bool explore) {
-  // A filter judges the deterministic action tanh(mu(x)), as TD3's judges pi(x) before its
-  // noise; exploring, one draw whichever it returns (the stream stays aligned): the policy's
-  // sample where it keeps the learner's action, its own action where it does not.
-  float mean, a, log_prob;
-  if (!explore) {
-    nets_->mean_action(xf, 1, &mean);
-    return filtered(x, xf, mean);
-  }
-  const float* eps = noise(1);
-  if (filtering()) {
-    nets_->mean_action(xf, 1, &mean);
-    const float kept = filtered(x, xf, mean);
-    if (kept != mean) return kept;
-  }
-  nets_->sample(xf, 1, eps, &a, &log_prob);
-  return a;
+  return squashed_gaussian_action(*nets_, x, xf, explore, [this](int n) { return noise(n); });
 }
 
 void SacAgent::critic_target(const BatchView& b, float* y) {
