@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "agents/crossq_nets.h"
+#include "agents/fast/adam_state.h"
 #include "agents/fast/batch_renorm_kernel.h"
 #include "agents/fast/flat_params.h"
 #include "agents/fast/mlp_kernel.h"
@@ -178,25 +179,12 @@ class FastCrossQNets : public CrossQNets {
         else
           put_floats(o, b.data_ptr<float>(), b.numel());
       }
-    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_, &alpha_adam_}) {
-      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
-      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
-      put(o, adam->t);
-    }
+    put_adams(o, {&actor_adam_, &critic_adam_, &alpha_adam_});
     put_floats(o, &log_alpha_, 1);
   }
 
   void load(std::istream& i, const std::string& path) override {
-    // The autograd path's state is a LibTorch archive, a zip file: say which path wrote it.
-    char magic[4] = {};
-    const auto start = i.tellg();
-    i.read(magic, 4);
-    if (i && std::memcmp(magic, "PK\x03\x04", 4) == 0)
-      throw ConfigError(path +
-                        ": written by CrossQ's autograd path (agent.backend: autograd, the "
-                        "only one before the fast path); resume it with agent.backend: autograd");
-    i.clear();
-    i.seekg(start);
+    refuse_autograd_archive(i, path, "CrossQ");
     get_floats(i, actor_flat_.data(), actor_flat_.size(), path, "actor");
     get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
     for (Network* net : {m_.actor.get(), m_.q1.get(), m_.q2.get()})
@@ -206,11 +194,7 @@ class FastCrossQNets : public CrossQNets {
         else
           get_floats(i, b.data_ptr<float>(), b.numel(), path, "running statistics");
       }
-    for (FlatAdam* adam : {&actor_adam_, &critic_adam_, &alpha_adam_}) {
-      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
-      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
-      get(i, adam->t);
-    }
+    get_adams(i, {&actor_adam_, &critic_adam_, &alpha_adam_}, path);
     get_floats(i, &log_alpha_, 1, path, "log alpha");
     actor_packed_.stale = critic_packed_.stale = true;
   }

@@ -13,6 +13,7 @@
 #include <istream>
 #include <ostream>
 
+#include "agents/fast/adam_state.h"
 #include "agents/fast/flat_params.h"
 #include "agents/fast/mlp_kernel.h"
 #include "agents/fast/packed_weights.h"
@@ -101,11 +102,7 @@ class FastTd3Nets : public Td3Nets {
     put_floats(o, critic_flat_.data(), critic_flat_.size());
     put_floats(o, actor_target_flat_.data(), actor_target_flat_.size());
     put_floats(o, critic_target_flat_.data(), critic_target_flat_.size());
-    for (const FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
-      put_floats(o, adam->m.data(), static_cast<int64_t>(adam->m.size()));
-      put_floats(o, adam->v.data(), static_cast<int64_t>(adam->v.size()));
-      put(o, adam->t);
-    }
+    put_adams(o, {&actor_adam_, &critic_adam_});
   }
 
   void load(std::istream& i, const std::string& path) override {
@@ -113,11 +110,7 @@ class FastTd3Nets : public Td3Nets {
     get_floats(i, critic_flat_.data(), critic_flat_.size(), path, "critic");
     get_floats(i, actor_target_flat_.data(), actor_target_flat_.size(), path, "target actor");
     get_floats(i, critic_target_flat_.data(), critic_target_flat_.size(), path, "target critic");
-    for (FlatAdam* adam : {&actor_adam_, &critic_adam_}) {
-      get_floats(i, adam->m.data(), static_cast<int64_t>(adam->m.size()), path, "Adam m");
-      get_floats(i, adam->v.data(), static_cast<int64_t>(adam->v.size()), path, "Adam v");
-      get(i, adam->t);
-    }
+    get_adams(i, {&actor_adam_, &critic_adam_}, path);
     weights_changed();
   }
 
