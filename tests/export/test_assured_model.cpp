@@ -18,7 +18,7 @@
 #include "export/policy_export.h"
 #include "firmware/logic/board_monitor.h"
 #include "firmware/logic/firmware_core.h"
-#include "tests/common/recording_hal.h"
+#include "tests/common/firmware_bench.h"
 
 namespace valverl {
 namespace {
@@ -246,42 +246,9 @@ TEST(AssuredModel, TheBoardsModuleTakesTheHostsDecisions) {
 
 // ---- on-board mode in the firmware's logic, on the simulated valve ------------------------
 
-using Board = testing::RecordingHal;
-
-struct Bench {
-  Board hal;
-  fw::FirmwareCore core{hal};
-  uint8_t seq = 0;
-  Bench() {
-    fw::Settings s;
-    s.range = {0, 8000};
-    s.calibration = {14720, 1632};
-    const policy::PiGains g = policy::quantise_pi(-2.28, 1.83);
-    s.pi = {g.r0q, g.r1q, g.shift};
-    uint8_t ee[fw::kEepromSize];
-    fw::encode_settings(s, ee);
-    core.begin(ee, false);
-  }
-  template <class F>
-  void feed(F encode) {
-    uint8_t buf[2 * kMaxFrame];
-    const uint8_t n = encode(++seq, buf);
-    for (uint8_t i = 0; i < n; ++i) core.on_byte(buf[i]);
-  }
-  void upload(const std::vector<uint8_t>& m) {
-    feed([&](uint8_t q, uint8_t* b) {
-      return encode_model_begin(q, static_cast<uint16_t>(m.size()),
-                                get_u16(m.data() + m.size() - 2), b);
-    });
-    for (uint16_t at = 0; at < m.size(); at = static_cast<uint16_t>(at + kChunkSize)) {
-      const uint8_t n = static_cast<uint8_t>(std::min<size_t>(kChunkSize, m.size() - at));
-      feed([&](uint8_t q, uint8_t* b) { return encode_model_chunk(q, at, m.data() + at, n, b); });
-    }
-    feed([&](uint8_t q, uint8_t* b) { return encode_model_commit(q, b); });
-  }
-  static uint16_t raw(double angle) {
-    return static_cast<uint16_t>(std::lround(1632 + angle * (14720 - 1632)));
-  }
+// The tests' board with the paper's PI, booted.
+struct Bench : testing::FirmwareBench {
+  Bench() { boot(); }
 };
 
 struct Episode {

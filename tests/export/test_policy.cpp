@@ -10,7 +10,7 @@
 #include "export/policy_export.h"
 #include "firmware/logic/firmware_core.h"
 #include "firmware/logic/policy.h"
-#include "tests/common/recording_hal.h"
+#include "tests/common/firmware_bench.h"
 
 namespace valverl {
 namespace {
@@ -99,47 +99,7 @@ TEST(PolicyFormat, FixedPointFollowsTheFloatPolicy) {
 
 // ---- on-board mode in the firmware's logic -----------------------------------------------
 
-using Board = testing::RecordingHal;
-
-class OnboardCore : public ::testing::Test {
- protected:
-  void boot(bool with_pi = true) {
-    fw::Settings s;
-    s.range = {0, 8000};
-    s.calibration = {14720, 1632};
-    if (with_pi) {
-      const policy::PiGains g = policy::quantise_pi(-2.28, 1.83);
-      s.pi = {g.r0q, g.r1q, g.shift};
-    }
-    uint8_t ee[fw::kEepromSize];
-    fw::encode_settings(s, ee);
-    core.begin(ee, false);
-  }
-  template <class F>
-  void feed(F encode) {
-    uint8_t buf[2 * kMaxFrame];
-    const uint8_t n = encode(++seq, buf);
-    for (uint8_t i = 0; i < n; ++i) core.on_byte(buf[i]);
-  }
-  void upload(const std::vector<uint8_t>& m) {
-    feed([&](uint8_t q, uint8_t* b) {
-      return encode_model_begin(q, static_cast<uint16_t>(m.size()),
-                                get_u16(m.data() + m.size() - 2), b);
-    });
-    for (uint16_t at = 0; at < m.size(); at = static_cast<uint16_t>(at + kChunkSize)) {
-      const uint8_t n = static_cast<uint8_t>(std::min<size_t>(kChunkSize, m.size() - at));
-      feed([&](uint8_t q, uint8_t* b) { return encode_model_chunk(q, at, m.data() + at, n, b); });
-    }
-    feed([&](uint8_t q, uint8_t* b) { return encode_model_commit(q, b); });
-  }
-  uint16_t reference_raw(double angle) const {  // the raw reading the calibration maps to angle
-    return static_cast<uint16_t>(std::lround(1632 + angle * (14720 - 1632)));
-  }
-
-  Board hal;
-  fw::FirmwareCore core{hal};
-  uint8_t seq = 0;
-};
+class OnboardCore : public ::testing::Test, protected testing::FirmwareBench {};
 
 TEST_F(OnboardCore, UploadedModelRunsBitForBitAsOnTheHost) {
   boot();
@@ -184,9 +144,9 @@ TEST_F(OnboardCore, RunsThePolicyEveryTickAndRestsOnAStaleReference) {
   boot();
   const ExportReport e = export_avr(random_actor(policy::kSpan, 4));
   upload(e.model);
-  core.on_tick(reference_raw(0.9), 0);
+  core.on_tick(raw(0.9), 0);
   feed([&](uint8_t q, uint8_t* b) { return encode_pwm(q, 3000, b); });
-  core.on_tick(reference_raw(0.8), 0);
+  core.on_tick(raw(0.8), 0);
   // Start: the control is computed at once from the last sample; the next reference is due
   // at the next tick.
   const uint32_t t0 = hal.samples.back().tick;
@@ -201,7 +161,7 @@ TEST_F(OnboardCore, RunsThePolicyEveryTickAndRestsOnAStaleReference) {
   feed([&](uint8_t q, uint8_t* b) { return encode_pwm(q, 7777, b); });
   EXPECT_EQ(core.pwm(), before);
   EXPECT_GE(core.decoder().errors(kErrMode), 1u);
-  core.on_tick(reference_raw(0.7), 0);
+  core.on_tick(raw(0.7), 0);
   const SamplePayload s = hal.samples.back();
   EXPECT_EQ(s.reference, angle_units(0.4));  // switched at its tick
   EXPECT_EQ(s.mode & 3, kModeOnboard);
@@ -216,15 +176,15 @@ TEST_F(OnboardCore, RunsThePolicyEveryTickAndRestsOnAStaleReference) {
   EXPECT_EQ(s.control, policy::run(mem, md, x, sc).control);
   EXPECT_EQ(core.pwm(), s.control);
   // No reference for 5 ticks: the valve keeps being controlled; after it, PWM 0 and the flag.
-  for (int k = 0; k < 4; ++k) core.on_tick(reference_raw(0.6), 0);
+  for (int k = 0; k < 4; ++k) core.on_tick(raw(0.6), 0);
   EXPECT_FALSE(hal.samples.back().mode & kOnboardStale);
-  core.on_tick(reference_raw(0.6), 0);
+  core.on_tick(raw(0.6), 0);
   EXPECT_TRUE(hal.samples.back().mode & kOnboardStale);
   EXPECT_EQ(core.pwm(), 0);
   EXPECT_EQ(hal.pwm_writes.back(), 0);
   // A fresh reference resumes control from rest.
   feed([&](uint8_t q, uint8_t* b) { return encode_reference(q, {angle_units(0.3), 0}, b); });
-  core.on_tick(reference_raw(0.95), 0);
+  core.on_tick(raw(0.95), 0);
   EXPECT_FALSE(hal.samples.back().mode & kOnboardStale);
   EXPECT_EQ(hal.samples.back().reference, angle_units(0.3));
   // Stop: host mode, PWM 0.
@@ -236,9 +196,9 @@ TEST_F(OnboardCore, RunsThePolicyEveryTickAndRestsOnAStaleReference) {
 TEST_F(OnboardCore, WithoutAModelThePiRunsAndWithoutAPiPwmZero) {
   boot(/*with_pi=*/true);
   EXPECT_EQ(core.model_status(), policy::kModelMissing);
-  core.on_tick(reference_raw(0.9), 0);
+  core.on_tick(raw(0.9), 0);
   feed([&](uint8_t q, uint8_t* b) { return encode_start(q, {angle_units(0.5), 0, 20}, b); });
-  core.on_tick(reference_raw(0.9), 0);
+  core.on_tick(raw(0.9), 0);
   const SamplePayload s = hal.samples.back();
   EXPECT_TRUE(s.mode & kOnboardFallback);
   const policy::Input x{angle_units(0.5), hal.samples[hal.samples.size() - 2].angle, s.angle,
@@ -249,7 +209,7 @@ TEST_F(OnboardCore, WithoutAModelThePiRunsAndWithoutAPiPwmZero) {
   EXPECT_EQ(hal.infos.back().model_status, policy::kModelMissing);
   EXPECT_EQ(hal.infos.back().pi_configured, 1);
 
-  Board bare;
+  testing::RecordingHal bare;
   fw::FirmwareCore none(bare);
   fw::Settings st;
   st.range = {0, 8000};
@@ -260,7 +220,7 @@ TEST_F(OnboardCore, WithoutAModelThePiRunsAndWithoutAPiPwmZero) {
   uint8_t buf[kMaxFrame];
   const uint8_t n = encode_start(1, {angle_units(0.5), 0, 20}, buf);
   for (uint8_t i = 0; i < n; ++i) none.on_byte(buf[i]);
-  none.on_tick(reference_raw(0.9), 0);
+  none.on_tick(raw(0.9), 0);
   EXPECT_TRUE(bare.samples.back().mode & kOnboardNoController);
   EXPECT_EQ(bare.samples.back().control, 0);
   EXPECT_EQ(none.pwm(), 0);
