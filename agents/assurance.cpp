@@ -117,14 +117,14 @@ double RuntimeAssurance::act_greedy(const Observation& x, const std::function<do
 void RuntimeAssurance::add_guard_row(const Transition& t) {
   const PiLayout& at = g_.layout;
   const double next = t.next_x[at.angle];
-  episode_arx_.add(next, t.x[at.angle], t.u, t.x[at.previous_control]);
+  episode_arx_.add(next, t.x[at.angle], t.u[0], t.x[at.previous_control]);
   episode_yy_ += next * next;
 }
 
 void RuntimeAssurance::observe(const Transition& t) {
   const PiLayout& at = g_.layout;
   if (episode_ < c_.identify_episodes)
-    arx_.add(t.next_x[at.angle], t.x[at.angle], t.u, t.x[at.previous_control]);
+    arx_.add(t.next_x[at.angle], t.x[at.angle], t.u[0], t.x[at.previous_control]);
   else if (!assured_ && c_.guard > 0)
     add_guard_row(t);
   if (!(t.terminated || t.truncated)) return;

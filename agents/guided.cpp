@@ -240,9 +240,9 @@ class GuidedAgent : public Agent {
     if (safety.q_filter) base_->set_action_filter(q_filter(*base_, *map_));
     if (trust().enabled()) map_->hold_beta(1.0 - open_);
   }
-  double act(const Observation& x, bool explore) override {
+  Action act(const Observation& x, bool explore) override {
     if (!assurance_) return base_->act(x, explore);
-    const auto learner = [&] { return base_->act(x, explore); };
+    const auto learner = [&] { return base_->act(x, explore)[0]; };  // one channel (assured)
     const auto guide = [&] { return map_->to_control(x, 0.0); };
     return explore ? assurance_->act_training(x, learner, guide)
                    : assurance_->act_greedy(x, learner, guide);
@@ -402,6 +402,13 @@ using BaseFactory =
 std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
                                    const BaseFactory& make_base, YAML::Node resolved) {
   const int obs = ctx.spec.observation_size();
+  // The decision module's model is the single-input ARX of section III-A: it is not
+  // generalised to several channels, so an env with more is refused here, at the edge.
+  if (c.safety.assurance.enabled && ctx.spec.action_size() > 1)
+    throw ConfigError(fmt::format(
+        "{}: key '{}.assurance.enabled': runtime assurance takes an env of one input channel; "
+        "env '{}' has {} (set it false, or drive a single-input env)",
+        ctx.file, ctx.key, ctx.spec.name, ctx.spec.action_size()));
   std::shared_ptr<Guide> guide = make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
   auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control, obs);
   auto base = make_base(map, mixing(guide, c.target_mixing, obs));

@@ -88,9 +88,15 @@ OffPolicyAgent::OffPolicyAgent(const OffPolicyConfig& c, const AgentContext& ctx
       algorithm_(c.type),
       buffer_(c.buffer_size, obs_),
       batch_(c.batch_size, obs_),
-      xf_(obs_) {}
+      xf_(obs_) {
+  // The actors, critics and replay rows hold one control (ControlMap, BatchView::u).
+  if (ctx.spec.action_size() != 1)
+    throw ConfigError(
+        fmt::format("{}: key '{}.type': agent '{}' acts on one input channel; env '{}' has {}",
+                    ctx.file, ctx.key, c.type, ctx.spec.name, ctx.spec.action_size()));
+}
 
-double OffPolicyAgent::act(const Observation& x, bool explore) {
+Action OffPolicyAgent::act(const Observation& x, bool explore) {
   if (static_cast<int>(x.size()) != obs_)  // would read past it, or act on a truncated state
     throw std::invalid_argument(fmt::format(
         "{}: an observation of {} entries; this agent observes {}", algorithm_, x.size(), obs_));

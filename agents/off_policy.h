@@ -135,7 +135,7 @@ class OffPolicyAgent : public Agent {
   OffPolicyAgent(const OffPolicyConfig& c, const AgentContext& ctx, uint64_t salt,
                  std::shared_ptr<ControlMap> map, TargetMix mix);
 
-  double act(const Observation& x, bool explore) final;
+  Action act(const Observation& x, bool explore) final;
   void observe(const Transition& t) final;
   UpdateStats update() final;
   void save_checkpoint(const std::string& path) const final;

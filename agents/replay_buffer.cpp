@@ -30,7 +30,7 @@ void ReplayBuffer::add(const Transition& t) {
     r[k] = static_cast<float>(t.x[k]);
     r[obs_ + k] = static_cast<float>(t.next_x[k]);
   }
-  r[2 * obs_] = static_cast<float>(t.u);
+  r[2 * obs_] = static_cast<float>(t.u[0]);
   r[2 * obs_ + 1] = static_cast<float>(t.cost);
   r[2 * obs_ + 2] = t.terminated ? 0.0f : 1.0f;
   terminated_[i] = t.terminated;
@@ -74,7 +74,7 @@ Transition ReplayBuffer::at(int64_t k) const {
   Transition t;
   t.x.assign(r, r + obs_);
   t.next_x.assign(r + obs_, r + 2 * obs_);
-  t.u = r[2 * obs_];
+  t.u = static_cast<double>(r[2 * obs_]);
   t.cost = r[2 * obs_ + 1];
   t.terminated = terminated_[i];
   t.truncated = truncated_[i];

@@ -3,8 +3,8 @@
 //
 //   Observation x = env.reset(seed);
 //   for (;;) {
-//     double u = agent.act(x, /*explore=*/true);
-//     StepResult r = env.step(u);
+//     const Action u = agent.act(x, /*explore=*/true);
+//     const StepResult& r = env.step(u);
 //     agent.observe({x, r.info.control, r.cost, r.observation, r.terminated, r.truncated});
 //     agent.update();                       // gradient steps, if the agent learns
 //     if (r.terminated || r.truncated) break;
@@ -33,7 +33,7 @@ namespace valverl {
 // One environment transition, as the replay buffer stores it.
 struct Transition {
   Observation x;
-  double u = 0.0;  // the control the env applied (clamped to U, before injected noise)
+  Action u;  // the control the env applied, per channel (clamped to U, before injected noise)
   double cost = 0.0;
   Observation next_x;
   bool terminated = false;  // a true terminal: the target does not bootstrap
@@ -67,8 +67,9 @@ class Agent {
   static constexpr const char* kKind = "agent";
   virtual ~Agent() = default;
 
-  // The control for x; `explore` adds the agent's exploration (training only).
-  virtual double act(const Observation& x, bool explore) = 0;
+  // The control for x, one entry per channel of the env's spec; `explore` adds the agent's
+  // exploration (training only).
+  virtual Action act(const Observation& x, bool explore) = 0;
   virtual void observe(const Transition& t) = 0;
   // Whatever learning is due after the last observe(): zero or more gradient steps.
   virtual UpdateStats update() = 0;

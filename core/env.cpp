@@ -1,6 +1,9 @@
 #include "core/env.h"
 
 #include <cmath>
+#include <ostream>
+#include <stdexcept>
+#include <utility>
 
 #include "core/config.h"
 #include "core/observation_names.h"
@@ -33,6 +36,27 @@ int EnvSpec::index(const std::string& observation_name, const std::string& who) 
     throw ConfigError(who + " needs the observation entry '" + observation_name + "', which env '" +
                       name + "' does not have (it has: " + join(observation_names) + ")");
   return i;
+}
+
+std::ostream& operator<<(std::ostream& o, const Action& a) {
+  o << '{';
+  for (int k = 0; k < a.size(); ++k) o << (k ? ", " : "") << a[k];
+  return o << '}';
+}
+
+void EnvSpec::set_actions(std::vector<ActionChannel> channels) {
+  if (channels.empty() || static_cast<int>(channels.size()) > kMaxActionSize)
+    throw std::invalid_argument("env '" + name + "' declares " + std::to_string(channels.size()) +
+                                " input channels; valverl takes 1 to " +
+                                std::to_string(kMaxActionSize));
+  actions = std::move(channels);
+  control = actions.front().range;
+}
+
+int EnvSpec::find_action(const std::string& channel) const {
+  for (std::size_t i = 0; i < actions.size(); ++i)
+    if (actions[i].name == channel) return static_cast<int>(i);
+  return -1;
 }
 
 double EnvSpec::period(const std::string& who) const {

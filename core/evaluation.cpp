@@ -14,7 +14,7 @@ EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t see
     int steps = 0;
     int64_t clamps = 0;
     for (;;) {
-      const StepResult r = env.step(policy(x));
+      const StepResult& r = env.step(policy(x));
       const double reference = r.info.reference;
       const double err = r.info.output - reference;
       ep_sq += err * err;
@@ -22,9 +22,10 @@ EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t see
       ++steps;
       clamps = r.info.clamp_count;
       if (log) {
+        // The first channel's control: the run's "control" column (docs/run-format.md).
         log->record_step(ep, {static_cast<double>(r.info.step), r.info.time_s, reference,
-                              r.info.output, r.info.control, r.cost, r.info.true_output,
-                              r.info.applied_control, r.info.observed_output});
+                              r.info.output, r.info.control[0], r.cost, r.info.true_output,
+                              r.info.applied_control[0], r.info.observed_output});
       }
       if (r.terminated || r.truncated) break;
       x = r.observation;

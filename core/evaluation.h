@@ -17,7 +17,9 @@
 
 namespace valverl {
 
-using PolicyFn = std::function<double(const Observation&)>;
+// A controller: the action for an observation (a callable returning a double is a
+// single-input one).
+using PolicyFn = std::function<Action(const Observation&)>;
 
 struct EvalResult {
   double mse = 0.0;

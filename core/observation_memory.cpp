@@ -31,12 +31,19 @@ class MemoryEnv : public Env {
     return x;
   }
 
-  StepResult step(double control) override {
-    StepResult r = inner_->step(control);
-    r.observation.resize(spec_.observation_names.size());
-    memory_->update(last_, r.observation, r.observation.data() + size_);
-    last_ = r.observation;
-    return r;
+  // The inner result copied into this wrapper's own, whose storage is reused step to step.
+  const StepResult& step(const Action& u) override {
+    const StepResult& inner = inner_->step(u);
+    result_.cost = inner.cost;
+    result_.terminated = inner.terminated;
+    result_.truncated = inner.truncated;
+    result_.info = inner.info;
+    Observation& x = result_.observation;
+    x.resize(spec_.observation_names.size());
+    std::copy(inner.observation.begin(), inner.observation.end(), x.begin());
+    memory_->update(last_, inner.observation, x.data() + size_);
+    last_ = x;
+    return result_;
   }
 
   const EnvSpec& spec() const override { return spec_; }
@@ -48,6 +55,7 @@ class MemoryEnv : public Env {
   EnvSpec spec_;
   std::size_t size_ = 0;  // the env's own entries
   Observation last_;      // x_t, memory included: what update() reads
+  StepResult result_;
 };
 
 }  // namespace

@@ -21,6 +21,8 @@ constexpr const char* kReference = "reference";
 constexpr const char* kOutput = "output";
 constexpr const char* kPreviousOutput = "previous_output";
 constexpr const char* kPreviousControl = "previous_control";
+// The input channel of a single-input plant (EnvSpec::actions; the valves call theirs "pwm").
+constexpr const char* kControl = "control";
 
 // output[t-k] and control[t-k], k >= 2 (k = 1 is previous_output, previous_control).
 std::string output_lag(int k);

@@ -178,7 +178,7 @@ std::vector<double> guide_training_costs(const ExperimentConfig& c, const std::s
     Observation x = env->reset(training_episode_seed(c.seed, k));
     double sum = 0.0;
     for (;;) {
-      const StepResult r = env->step(guide->act(x, false));
+      const StepResult& r = env->step(guide->act(x, false));
       sum += r.cost;
       if (r.terminated || r.truncated) break;
       x = r.observation;
@@ -289,6 +289,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
   const int64_t steps_before = state.env_steps;
   double recent_cost = std::numeric_limits<double>::quiet_NaN();
   int done_this_call = 0;
+  Transition transition;
 
   try {
     while (state.episode < c.episodes) {
@@ -300,13 +301,21 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
       // A fresh env per episode, seeded by the episode's index: the episode does not depend
       // on the plate state the last one left, so a resumed run repeats an uninterrupted one.
       auto env = make_experiment_env(c, file);
-      Observation x = env->reset(training_episode_seed(c.seed, state.episode));
+      // The transition's storage is reused from step to step (copies into vectors of the
+      // observation's size allocate nothing).
+      Transition& t = transition;
+      t.x = env->reset(training_episode_seed(c.seed, state.episode));
+      const Observation& x = t.x;
       double cost_sum = 0.0, critic_sum = 0.0, actor_sum = 0.0, q_sum = 0.0;
       int64_t critic_n = 0, actor_n = 0, steps = 0;
       for (;;) {
-        const double u = agent->act(x, true);
-        const StepResult r = env->step(u);
-        agent->observe({x, r.info.control, r.cost, r.observation, r.terminated, r.truncated});
+        const StepResult& r = env->step(agent->act(x, true));
+        t.u = r.info.control;
+        t.cost = r.cost;
+        t.next_x = r.observation;
+        t.terminated = r.terminated;
+        t.truncated = r.truncated;
+        agent->observe(t);
         const UpdateStats s = agent->update();
         if (s.gradient_steps > 0) {
           critic_sum += s.critic_loss;
@@ -320,7 +329,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
         cost_sum += r.cost;
         ++steps;
         if (r.terminated || r.truncated) break;
-        x = r.observation;
+        std::swap(t.x, t.next_x);
       }
       // ---- bookkeeping --------------------------------------------------------------------
       ++state.episode;

@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "core/env_test_config.h"
 #include "core/observation_names.h"
@@ -104,7 +107,7 @@ ArxEnv::ArxEnv(const ArxEnvConfig& config)
                              obs::kPreviousControl};
   for (int k = 2; k < p.na(); ++k) spec_.observation_names.push_back(obs::output_lag(k));
   for (int k = 2; k < p.nb(); ++k) spec_.observation_names.push_back(obs::control_lag(k));
-  spec_.control = range_;
+  spec_.set_actions({{obs::kControl, range_}});
   spec_.period_s = config_.period_s;
   spec_.max_episode_steps = config_.episode_steps;
   if (!std::isnan(config_.pi_r0)) {
@@ -120,10 +123,11 @@ ArxEnv::ArxEnv(const ArxEnvConfig& config)
   }
 }
 
-// Sized once: the returned vector is the step's one allocation (no regrowth for higher orders).
-Observation ArxEnv::observe() const {
+// In place: the observation's size is fixed by the model, so after the first step no step
+// allocates.
+void ArxEnv::observe(Observation& x) const {
   const ArxParams& p = config_.model;
-  Observation x(4 + std::max(0, p.na() - 2) + std::max(0, p.nb() - 2));
+  x.resize(4 + std::max(0, p.na() - 2) + std::max(0, p.nb() - 2));
   x[0] = reference_;
   x[1] = measured_[1];
   x[2] = measured_[0];
@@ -131,7 +135,6 @@ Observation ArxEnv::observe() const {
   std::size_t i = 4;
   for (int k = 2; k < p.na(); ++k) x[i++] = measured_[k];
   for (int k = 2; k < p.nb(); ++k) x[i++] = state_.u[k - 1];
-  return x;
 }
 
 Observation ArxEnv::reset(std::optional<uint64_t> seed) {
@@ -150,19 +153,28 @@ Observation ArxEnv::reset(std::optional<uint64_t> seed) {
   t_ = 0;
   clamp_count_ = 0;
   reference_ = schedule_->reference(0, reference_rng_);
-  return observe();
+  Observation x;
+  observe(x);
+  return x;
 }
 
-StepResult ArxEnv::step(double control) {
-  StepResult r;
+const StepResult& ArxEnv::step(const Action& action) {
+  if (action.size() != 1)
+    throw std::invalid_argument(spec_.name + ": an action of " + std::to_string(action.size()) +
+                                " channels; the env has 1");
+  StepResult& r = result_;
   StepInfo& info = r.info;
+  info = StepInfo{};
+  const double control = action[0];
   info.commanded_control = control;
   const double u = std::isfinite(control) ? range_.clamp(control) : range_.min;
   info.clamped = u != control;
   clamp_count_ += info.clamped;
-  info.control = info.applied_control = u;
+  info.control = u;
+  info.applied_control = u;
 
-  state_ = plant_.step(state_, u, plant_rng_);
+  plant_.step(state_, u, plant_rng_, next_state_);
+  std::swap(state_, next_state_);
   ++t_;
   std::rotate(measured_.rbegin(), measured_.rbegin() + 1, measured_.rend());
   measured_[0] = plant_.measure(state_, noise_rng_);
@@ -172,7 +184,7 @@ StepResult ArxEnv::step(double control) {
   info.reference = reference_;
   reference_ = schedule_->reference(t_, reference_rng_);
 
-  r.observation = observe();
+  observe(r.observation);
   r.truncated = t_ >= config_.episode_steps;
   r.terminated = false;  // a linear plant has no terminal states
   info.step = t_;

@@ -83,7 +83,7 @@ class ArxEnv : public Env {
   explicit ArxEnv(const ArxEnvConfig& config);
 
   Observation reset(std::optional<uint64_t> seed = std::nullopt) override;
-  StepResult step(double control) override;
+  const StepResult& step(const Action& u) override;
   const EnvSpec& spec() const override { return spec_; }
   YAML::Node resolved_config() const override { return to_yaml(config_); }
 
@@ -92,7 +92,7 @@ class ArxEnv : public Env {
   double reference() const { return reference_; }
 
  private:
-  Observation observe() const;
+  void observe(Observation& x) const;  // writes in place (sized once)
 
   ArxEnvConfig config_;
   ArxPlant plant_;
@@ -103,11 +103,13 @@ class ArxEnv : public Env {
   Rng plant_rng_;      // process noise
   Rng noise_rng_;      // sensor noise
   ArxState state_;
+  ArxState next_state_;           // step()'s output buffer, swapped with state_
   std::vector<double> measured_;  // y~_t, y~_{t-1}, ...: the observed output lags
   double reference_ = 0.5;
   int t_ = 0;
   int64_t clamp_count_ = 0;
   bool seeded_ = false;
+  StepResult result_;  // what step() returns, rewritten in place
 };
 
 }  // namespace valverl

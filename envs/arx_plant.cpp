@@ -55,6 +55,11 @@ ArxState ArxPlant::steady_state(double u, double y_if_integrator) const {
 
 ArxState ArxPlant::step(const ArxState& s, double u, Rng& rng) const {
   ArxState next;
+  step(s, u, rng, next);
+  return next;
+}
+
+void ArxPlant::step(const ArxState& s, double u, Rng& rng, ArxState& next) const {
   next.u.resize(nu_);
   next.u[0] = u;  // u_t, now applied
   std::copy(s.u.begin(), s.u.begin() + (nu_ - 1), next.u.begin() + 1);
@@ -66,7 +71,6 @@ ArxState ArxPlant::step(const ArxState& s, double u, Rng& rng) const {
   next.y.resize(ny_);
   next.y[0] = clamp(y);
   std::copy(s.y.begin(), s.y.begin() + (ny_ - 1), next.y.begin() + 1);
-  return next;
 }
 
 double ArxPlant::measure(const ArxState& s, Rng& rng) const {

@@ -81,6 +81,8 @@ class ArxPlant {
   // Applies u_t for one sample: returns the window after sample t+1. Draws one normal
   // from `rng` if process_noise > 0, none otherwise.
   ArxState step(const ArxState& s, double u, Rng& rng) const;
+  // The same into `next` (not `s`), whose storage is reused: a step that allocates nothing.
+  void step(const ArxState& s, double u, Rng& rng, ArxState& next) const;
   // y~_t = y_t + N(0, sensor_noise): one normal if sensor_noise > 0, none otherwise.
   double measure(const ArxState& s, Rng& rng) const;
   // The noise-free output y_t of a window.

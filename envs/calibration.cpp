@@ -308,7 +308,7 @@ std::vector<TrackingBand> tracking_bands(const ValveParams& v,
       std::vector<double> err;
       for (int k = 0; k < kHold; ++k) {
         const double u = policy(x);
-        const StepResult r = env.step(u);
+        const StepResult& r = env.step(u);
         if (trace)
           *trace << ep << "," << r.info.time_s << "," << ref << "," << r.info.output << "," << u
                  << "\n";

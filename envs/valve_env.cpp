@@ -1,6 +1,8 @@
 #include "envs/valve_env.h"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "core/env_test_config.h"
 #include "envs/simulated_valve.h"
@@ -26,7 +28,7 @@ ValveEnv::ValveEnv(const EnvConfig& config, const ValveParams& valve,
                         " does not measure its supply (only simulated valves do)");
     spec_.observation_names.push_back("supply");
   }
-  spec_.control = range_;
+  spec_.set_actions({{"pwm", range_}});
   spec_.period_s = backend_->period_s();
   spec_.max_episode_steps = config_.episode_steps;
   spec_.metadata = valve_metadata(valve_);
@@ -84,33 +86,43 @@ Observation ValveEnv::reset(std::optional<uint64_t> seed) {
   reference_ = schedule_->reference(0, reference_rng_);
   observed_angle_ = sensor_angle_ + config_.noise.output_std * noise_rng_.normal();
   previous_observed_angle_ = observed_angle_;
-  return observation();
+  Observation x;
+  observe(x);
+  return x;
 }
 
-Observation ValveEnv::observation() const {
-  if (!config_.observe_supply)
-    return {reference_, previous_observed_angle_, observed_angle_, previous_control_};
-  // One allocation a step, as without the supply (a push_back would grow the vector again).
-  return {reference_, previous_observed_angle_, observed_angle_, previous_control_,
-          *backend_->supply_scale()};
+void ValveEnv::observe(Observation& x) const {
+  x.resize(config_.observe_supply ? 5 : 4);
+  x[valve_obs::kReference] = reference_;
+  x[valve_obs::kPreviousAngle] = previous_observed_angle_;
+  x[valve_obs::kAngle] = observed_angle_;
+  x[valve_obs::kPreviousControl] = previous_control_;
+  if (config_.observe_supply) x[4] = *backend_->supply_scale();
 }
 
-StepResult ValveEnv::step(double control) {
+const StepResult& ValveEnv::step(const Action& action) {
   if (failed_)
     throw BackendError(backend_->describe() + ": the episode ended in the error state (" +
                        backend_->error() + "); reset() starts a new one");
-  StepResult r;
+  if (action.size() != 1)
+    throw std::invalid_argument(backend_->describe() + ": an action of " +
+                                std::to_string(action.size()) +
+                                " channels; the valve has one (pwm)");
+  StepResult& r = result_;
   StepInfo& info = r.info;
+  info = StepInfo{};
+  const double control = action[0];
   info.commanded_control = control;
   const double u = std::isfinite(control) ? range_.clamp(control) : range_.min;
   info.clamped = u != control;
   clamp_count_ += info.clamped;
   info.control = u;
   const double noisy = u + config_.noise.control_std * noise_rng_.normal();
-  info.applied_control = range_.clamp(noisy);
+  const double applied = range_.clamp(noisy);
+  info.applied_control = applied;
 
   ValveSample s;
-  if (backend_->write_read(info.applied_control, plant_rng_, s) != ReturnType::kOk) {
+  if (backend_->write_read(applied, plant_rng_, s) != ReturnType::kOk) {
     // The backend's error state (it has commanded PWM 0): this episode is over.
     failed_ = true;
     throw BackendError(backend_->error());
@@ -125,7 +137,7 @@ StepResult ValveEnv::step(double control) {
   info.reference = reference_;
   reference_ = schedule_->reference(t_, reference_rng_);
 
-  r.observation = observation();
+  observe(r.observation);
   r.truncated = t_ >= config_.episode_steps;
   r.terminated = false;  // the valve has no terminal states
   info.step = t_;

@@ -10,6 +10,7 @@
 //   observation [alpha_ref_t, alpha~_{t-1}, alpha~_t, u_{t-1}], alpha~ = alpha + N(0, s_out)
 //               (then the episode's supply / nominal with observe_supply)
 //   applied PWM clamp_U(clamp_U(u) + N(0, s_ctl)); a commanded u outside U is counted
+//   action      one channel, "pwm" (the duty u in U)
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -104,7 +105,7 @@ class ValveEnv : public Env {
            std::unique_ptr<ValveBackend> backend);
 
   Observation reset(std::optional<uint64_t> seed = std::nullopt) override;
-  StepResult step(double control) override;
+  const StepResult& step(const Action& u) override;
   // Metadata: the paper's PI gains (pi.r0, pi.r1) and ARX model (arx.a, arx.b1, arx.b2).
   const EnvSpec& spec() const override { return spec_; }
   YAML::Node resolved_config() const override { return to_yaml(config_); }
@@ -117,7 +118,7 @@ class ValveEnv : public Env {
 
  private:
   void settle(double pwm);
-  Observation observation() const;
+  void observe(Observation& x) const;  // writes in place (sized once)
 
   EnvConfig config_;
   ValveParams valve_;
@@ -137,6 +138,7 @@ class ValveEnv : public Env {
   int64_t clamp_count_ = 0;
   bool seeded_ = false;
   bool failed_ = false;  // the backend returned kError: no step until reset()
+  StepResult result_;    // what step() returns, rewritten in place
 };
 
 // The registered env `config.type` names ("valve", "hardware"), built from a typed config;

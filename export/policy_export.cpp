@@ -222,7 +222,7 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
 double TrainedActor::action(const Observation& x) const { return std::tanh(forward(*this, x)[0]); }
 
 double TrainedActor::control(const Observation& x) const {
-  return host ? host(x) : float_control(x);
+  return host ? host(x)[0] : float_control(x);
 }
 
 double TrainedActor::float_control(const Observation& x) const {

@@ -127,13 +127,14 @@ class PyEnv {
     return x;
   }
 
-  StepResult step_raw(double control) {
+  // The env's own result, valid until the next step or reset of this env.
+  const StepResult& step_raw(const Action& u) {
     if (!started_) throw std::runtime_error("step() before reset(): call reset() first");
     if (done_)
       throw std::runtime_error("step() after the episode ended (" + std::string(end_reason_) +
                                " at step " + std::to_string(steps_) +
                                "): call reset() to start the next one");
-    StepResult r = env_->step(control);
+    const StepResult& r = env_->step(u);
     ++steps_;
     if (r.terminated || r.truncated) {
       done_ = true;
@@ -142,49 +143,74 @@ class PyEnv {
     return r;
   }
 
-  // The control an action names: a float, or an array of shape (1,) or () (Gymnasium's Box of
-  // shape (1,)). NaN or infinity is refused (the env would apply control_min).
-  double control_of(py::handle action) const { return control_from(action, spec_); }
+  // The action an argument names: a float (a single-input env), or an array or sequence of
+  // the env's action size (shape (n,), or () for n = 1: Gymnasium's Box). NaN or infinity is
+  // refused (the env would apply control_min).
+  Action control_of(py::handle action) const { return control_from(action, spec_); }
 
-  static double control_from(py::handle action, const EnvSpec& spec) {
-    double u;
-    if (PyFloat_Check(action.ptr())) {
+  static Action control_from(py::handle action, const EnvSpec& spec) {
+    const int n = spec.action_size();
+    // Built only for a message: a step that succeeds makes no string.
+    const auto want = [&] {
+      return n == 1 ? "shape (1,) (the control in " + range(spec) + ")"
+                    : "shape (" + std::to_string(n) +
+                          ",) (one control per channel: " + channel_names(spec) + ")";
+    };
+    Action u;
+    if (PyFloat_Check(action.ptr()) && n == 1) {
       u = PyFloat_AS_DOUBLE(action.ptr());
     } else if (py::isinstance<py::array>(action)) {
       const auto a = py::reinterpret_borrow<py::array>(action);
-      if (a.size() != 1 || a.ndim() > 1)
-        throw py::value_error("action: expected shape (1,) (the control in " + range(spec) +
-                              "), got shape " + shape_text(a));
+      if (a.size() != n || a.ndim() > 1 || (a.ndim() == 0 && n != 1))
+        throw py::value_error("action: expected " + want() + ", got shape " + shape_text(a));
+      u.resize(n);
       if (a.dtype().is(py::dtype::of<double>()))
-        u = *static_cast<const double*>(a.data());
+        for (int k = 0; k < n; ++k) u[k] = static_cast<const double*>(a.data())[k];
       else if (a.dtype().is(py::dtype::of<float>()))
-        u = *static_cast<const float*>(a.data());
-      else
-        u = py::array_t<double, py::array::forcecast>::ensure(a).at(0);
+        for (int k = 0; k < n; ++k) u[k] = static_cast<const float*>(a.data())[k];
+      else {
+        const auto d = py::array_t<double, py::array::forcecast>::ensure(a);
+        for (int k = 0; k < n; ++k) u[k] = d.data()[k];
+      }
     } else if (PyNumber_Check(action.ptr()) && !PyBool_Check(action.ptr()) &&
                !PySequence_Check(action.ptr())) {
       // An int or a numpy scalar (np.float32(0.3)): its float value.
-      u = PyFloat_AsDouble(action.ptr());
-      if (u == -1.0 && PyErr_Occurred()) {
+      const double v = PyFloat_AsDouble(action.ptr());
+      if (v == -1.0 && PyErr_Occurred()) {
         PyErr_Clear();
         throw py::value_error("action: " + std::string(py::str(action)) +
                               " is not a control (range " + range(spec) + ")");
       }
+      if (n != 1)
+        throw py::value_error("action: expected " + want() + ", got the number " +
+                              std::string(py::str(action)));
+      u = v;
     } else if (PySequence_Check(action.ptr()) && !PyUnicode_Check(action.ptr()) &&
                !PyBytes_Check(action.ptr())) {
       const auto a = py::array_t<double, py::array::forcecast>::ensure(action);
-      if (!a || a.size() != 1 || a.ndim() > 1)
-        throw py::value_error("action: expected shape (1,) (the control in " + range(spec) +
-                              "), got " + std::string(py::str(action)));
-      u = *a.data();
+      if (!a || a.size() != n || a.ndim() > 1)
+        throw py::value_error("action: expected " + want() + ", got " +
+                              std::string(py::str(action)));
+      u.assign(a.data(), a.data() + n);
     } else {
-      throw py::value_error("action: expected a float or an array of shape (1,), got " +
-                            std::string(py::str(py::type::of(action).attr("__name__"))));
+      throw py::value_error(
+          "action: expected " + std::string(n == 1 ? "a float or an array of " : "an array of ") +
+          want() + ", got " + std::string(py::str(py::type::of(action).attr("__name__"))));
     }
-    if (!std::isfinite(u))
-      throw py::value_error("action: " + shortest_repr(u) + " is not a finite control (range " +
-                            range(spec) + ")");
+    for (int k = 0; k < n; ++k)
+      if (!std::isfinite(u[k]))
+        throw py::value_error(
+            "action: " + shortest_repr(u[k]) + " is not a finite control (" +
+            (n == 1 ? "range " + range(spec) : "channel " + spec.actions[k].name) + ")");
     return u;
+  }
+
+  static std::string channel_names(const EnvSpec& spec) {
+    std::string s;
+    for (const auto& c : spec.actions)
+      s += (s.empty() ? "" : ", ") + c.name + " in [" + shortest_repr(c.range.min) + ", " +
+           shortest_repr(c.range.max) + "]";
+    return s;
   }
 
   static std::string range(const EnvSpec& spec) {
@@ -225,13 +251,19 @@ py::dict step_info(const StepInfo& i) {
   // The error evaluate() squares for the MSE: the sensor's reading, not the observed one.
   d[k.error] = i.output - i.reference;
   d[k.clamped] = i.clamped;
-  d[k.control] = i.control;
+  if (i.control.size() == 1) {
+    d[k.control] = i.control[0];
+  } else {
+    py::array_t<double> c(i.control.size());
+    std::copy(i.control.begin(), i.control.end(), c.mutable_data());
+    d[k.control] = c;
+  }
   d[k.step] = i.step;
   return d;
 }
 
 py::tuple env_step(PyEnv& e, py::handle action) {
-  const StepResult r = e.step_raw(e.control_of(action));
+  const StepResult& r = e.step_raw(e.control_of(action));
   return py::make_tuple(e.observation_array(r.observation), -r.cost, r.terminated, r.truncated,
                         step_info(r.info));
 }
@@ -281,17 +313,22 @@ class PyVecEnv {
 
   py::tuple step(py::handle actions) {
     const int n = num_envs();
+    const int d = envs_[0]->spec().action_size();
     const auto a = py::array_t<double, py::array::forcecast>::ensure(actions);
-    if (!a || !(a.ndim() == 1 || (a.ndim() == 2 && a.shape(1) == 1)) || a.shape(0) != n)
-      throw py::value_error("actions: expected shape (" + std::to_string(n) + ", 1) or (" +
-                            std::to_string(n) + ",), got " +
-                            (a ? PyEnv::shape_text(a) : std::string("no array")));
-    const double* u = a.data();
+    if (!a || !((a.ndim() == 1 && d == 1) || (a.ndim() == 2 && a.shape(1) == d)) || a.shape(0) != n)
+      throw py::value_error("actions: expected shape (" + std::to_string(n) + ", " +
+                            std::to_string(d) + ")" +
+                            (d == 1 ? " or (" + std::to_string(n) + ",)" : std::string()) +
+                            ", got " + (a ? PyEnv::shape_text(a) : std::string("no array")));
+    const double* u = a.data();  // row-major: env i's channels at u[i * d]
     for (int i = 0; i < n; ++i)
-      if (!autoreset_[i] && !std::isfinite(u[i]))
-        throw py::value_error("actions[" + std::to_string(i) + "]: " + shortest_repr(u[i]) +
-                              " is not a finite control (range " + PyEnv::range(envs_[0]->spec()) +
-                              ")");
+      for (int k = 0; k < d; ++k)
+        if (!autoreset_[i] && !std::isfinite(u[i * d + k]))
+          throw py::value_error("actions[" + std::to_string(i) +
+                                "]: " + shortest_repr(u[i * d + k]) + " is not a finite control (" +
+                                (d == 1 ? "range " + PyEnv::range(envs_[0]->spec())
+                                        : "channel " + envs_[0]->spec().actions[k].name) +
+                                ")");
     py::array_t<double> reward(n), reference(n), angle(n), error(n), control(n);
     py::array_t<bool> terminated(n), truncated(n), clamped(n);
     double *rw = reward.mutable_data(), *ref = reference.mutable_data(),
@@ -311,7 +348,9 @@ class PyVecEnv {
           ref[i] = ang[i] = err[i] = ctl[i] = std::nan("");
           continue;
         }
-        const StepResult r = envs_[i]->step_raw(u[i]);
+        Action ui;
+        ui.assign(u + i * d, u + (i + 1) * d);
+        const StepResult& r = envs_[i]->step_raw(ui);
         std::copy(r.observation.begin(), r.observation.end(), x);
         rw[i] = -r.cost;
         te[i] = r.terminated;
@@ -320,7 +359,7 @@ class PyVecEnv {
         ref[i] = r.info.reference;
         ang[i] = r.info.true_output;
         err[i] = r.info.output - r.info.reference;
-        ctl[i] = r.info.control;
+        ctl[i] = r.info.control[0];  // the first channel's (info["control"])
         autoreset_[i] = r.terminated || r.truncated;
       }
     }
@@ -360,21 +399,23 @@ class PyVecEnv {
   bool float64_ = false;
 };
 
-// Rows of observations (a 1-D observation or an (n, size) batch) as doubles.
+// Rows of observations (a 1-D observation or an (n, size) batch) as doubles; out: the
+// actions, shape (width,) or (n, width), width the env's action size.
 template <class F>
-py::array act_rows(py::handle obs, int size, F&& control) {
+py::array act_rows(py::handle obs, int size, int width, F&& control) {
   const auto x = py::array_t<double, py::array::forcecast>::ensure(obs);
   if (!x || x.ndim() < 1 || x.ndim() > 2 || x.shape(x.ndim() - 1) != size)
     throw py::value_error("observation: expected shape (" + std::to_string(size) + ",) or (n, " +
                           std::to_string(size) + "), got " +
                           (x ? PyEnv::shape_text(x) : std::string("no array")));
   const py::ssize_t n = x.ndim() == 1 ? 1 : x.shape(0);
-  py::array_t<double> out(x.ndim() == 1 ? std::vector<py::ssize_t>{1}
-                                        : std::vector<py::ssize_t>{n, 1});
+  py::array_t<double> out(x.ndim() == 1 ? std::vector<py::ssize_t>{width}
+                                        : std::vector<py::ssize_t>{n, width});
   Observation row(size);
   for (py::ssize_t i = 0; i < n; ++i) {
     std::copy(x.data() + i * size, x.data() + (i + 1) * size, row.begin());
-    out.mutable_data()[i] = control(row);
+    const Action u = control(row);
+    std::copy(u.begin(), u.end(), out.mutable_data() + i * width);
   }
   return std::move(out);
 }
@@ -395,6 +436,15 @@ py::dict spec_dict(const EnvSpec& s) {
   d["observation_names"] = s.observation_names;
   d["control_min"] = s.control.min;
   d["control_max"] = s.control.max;
+  py::list channels;
+  for (const auto& c : s.actions) {
+    py::dict ch;
+    ch["name"] = c.name;
+    ch["min"] = c.range.min;
+    ch["max"] = c.range.max;
+    channels.append(ch);
+  }
+  d["actions"] = channels;
   d["period_s"] = s.period_s;
   d["max_episode_steps"] = s.max_episode_steps;
   d["metadata"] = s.metadata;
@@ -513,8 +563,8 @@ PYBIND11_MODULE(_core, m) {
            py::arg("name"), py::arg("overrides"), py::arg("env"))
       .def("__call__",
            [](const PyGuide& g, py::handle obs) {
-             return act_rows(obs, g.spec.observation_size(),
-                             [&](const Observation& x) { return g.guide->control(x); });
+             return act_rows(obs, g.spec.observation_size(), 1,
+                             [&](const Observation& x) { return Action(g.guide->control(x)); });
            })
       .def("describe", [](const PyGuide& g) { return g.guide->describe(); });
 
@@ -528,7 +578,7 @@ PYBIND11_MODULE(_core, m) {
            py::arg("run_dir"))
       .def("__call__",
            [](const PyPolicy& p, py::handle obs) {
-             return act_rows(obs, p.spec.observation_size(),
+             return act_rows(obs, p.spec.observation_size(), p.spec.action_size(),
                              [&](const Observation& x) { return p.agent->act(x, false); });
            })
       .def_property_readonly("spec", [](const PyPolicy& p) { return spec_dict(p.spec); })

@@ -290,23 +290,30 @@ ThroughputResult measure_throughput(const ThroughputConfig& c) {
     ctx.spec = env->spec();
     ctx.seed = c.seed + k;
     auto agent = make_agent(ctx);
-    Observation x = env->reset(ctx.seed);
+    // The trainer's loop (core/trainer.cpp): one transition whose storage is reused.
+    Transition t;
+    t.x = env->reset(ctx.seed);
     double episode_cost = 0.0;
     for (int64_t step = 0; step < steps + starts; ++step) {
       if (step == starts) {  // in lockstep: the last seed to get here starts the clock
         t0 = Clock::now();
         cpu0 = thread_cpu_s();
       }
-      const double u = agent->act(x, true);
-      const StepResult st = env->step(u);
-      agent->observe({x, st.info.control, st.cost, st.observation, st.terminated, st.truncated});
+      const StepResult& st = env->step(agent->act(t.x, true));
+      t.u = st.info.control;
+      t.cost = st.cost;
+      t.next_x = st.observation;
+      t.terminated = st.terminated;
+      t.truncated = st.truncated;
+      agent->observe(t);
       agent->update();
       episode_cost += st.cost;
-      x = st.observation;
       if (st.terminated || st.truncated) {
         recent[k] = 0.9 * recent[k] + 0.1 * episode_cost;
         episode_cost = 0.0;
-        x = env->reset();
+        t.x = env->reset();
+      } else {
+        std::swap(t.x, t.next_x);
       }
     }
     if (k == 0) out.describe = agent->describe();

@@ -75,6 +75,11 @@ std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   std::string type = "pi";
   if (ctx.config && ctx.config.IsMap() && ctx.config["type"])
     type = ctx.config["type"].as<std::string>();
+  // A guide's control is one number (Guide::control): it drives a single-input env.
+  if (ctx.spec.action_size() > 1)
+    throw ConfigError(
+        fmt::format("{}: key '{}.type': guide '{}' drives one input channel; env '{}' has {}",
+                    ctx.file, ctx.key, type, ctx.spec.name, ctx.spec.action_size()));
   return GuideRegistry::instance().create(type, ctx.file + ": key '" + ctx.key + ".type'", ctx);
 }
 

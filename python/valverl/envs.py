@@ -83,8 +83,9 @@ def _seed(seed, who="seed"):
 
 @dataclass
 class Task:
-    """What a valverl env says of itself (its EnvSpec): observation names, U, period, time
-    limit and the numbers it publishes for guides (pi.r0, pi.r1, arx.a, ...)."""
+    """What a valverl env says of itself (its EnvSpec): observation names, U (of the first
+    input channel), period, time limit, the numbers it publishes for guides (pi.r0, pi.r1,
+    arx.a, ...) and its input channels (actions: one {name, min, max} each)."""
 
     name: str
     observation_names: list
@@ -93,12 +94,13 @@ class Task:
     period_s: float
     max_episode_steps: int
     metadata: dict = field(default_factory=dict)
+    actions: list = field(default_factory=list)
 
     @classmethod
     def of(cls, spec):
         return cls(spec["name"], list(spec["observation_names"]), spec["control_min"],
                    spec["control_max"], spec["period_s"], spec["max_episode_steps"],
-                   dict(spec["metadata"]))
+                   dict(spec["metadata"]), [dict(c) for c in spec["actions"]])
 
 
 @dataclass
@@ -126,15 +128,18 @@ def _gym_spec(name, keys, steps):
     return Spec(id=gym_id, max_episode_steps=steps, kwargs=kwargs)
 
 
+def _action_bounds(spec):
+    """Per-channel lower and upper bounds (float32 arrays of the env's action size)."""
+    low = np.array([c["min"] for c in spec["actions"]], dtype=np.float32)
+    high = np.array([c["max"] for c in spec["actions"]], dtype=np.float32)
+    return low, high
+
+
 def _spaces(spec, dtype):
     n = len(spec["observation_names"])
     obs = Box(low=-np.inf, high=np.inf, shape=(n,), dtype=dtype)
-    act = Box(
-        low=np.float32(spec["control_min"]),
-        high=np.float32(spec["control_max"]),
-        shape=(1,),
-        dtype=np.float32,
-    )
+    low, high = _action_bounds(spec)
+    act = Box(low=low, high=high, shape=low.shape, dtype=np.float32)
     return obs, act
 
 
@@ -170,7 +175,8 @@ class ValverlEnv(_EnvBase):
         return self._core.reset(seed)
 
     def step(self, action):
-        """(obs, reward, terminated, truncated, info) for an action of shape (1,)."""
+        """(obs, reward, terminated, truncated, info) for an action of shape (action size,)
+        (a float for a single-input env)."""
         return self._core.step(action)
 
     def config(self):
@@ -206,12 +212,9 @@ class ValverlVectorEnv(_VectorBase):
         self.single_observation_space, self.single_action_space = _spaces(s, dtype)
         n, d = self.num_envs, len(s["observation_names"])
         self.observation_space = Box(-np.inf, np.inf, shape=(n, d), dtype=dtype)
-        self.action_space = Box(
-            low=np.float32(s["control_min"]),
-            high=np.float32(s["control_max"]),
-            shape=(n, 1),
-            dtype=np.float32,
-        )
+        low, high = _action_bounds(s)
+        self.action_space = Box(low=np.tile(low, (n, 1)), high=np.tile(high, (n, 1)),
+                                shape=(n, len(low)), dtype=np.float32)
         self.metadata = {"render_modes": [], "render_fps": 1.0 / s["period_s"]}
         if HAVE_GYMNASIUM:
             self.metadata["autoreset_mode"] = gymnasium.vector.AutoresetMode.NEXT_STEP

@@ -140,7 +140,7 @@ TEST(CrossQ, TheCriticTargetIsTheOnlineJointPassWithTerminalsAndRenormCorrection
     };
     for (int k = 0; k < 40; ++k) {
       const Observation x = observation(), nx = observation();
-      q.observe({x, q.act(x, true), std::abs(x[0] - x[2]), nx, k % 3 == 0, false});
+      q.observe({x, q.act(x, true)[0], std::abs(x[0] - x[2]), nx, k % 3 == 0, false});
     }
     for (int k = 0; k < 6; ++k) q.update();  // 6 joint passes: past the critics' warm-up of 4
 

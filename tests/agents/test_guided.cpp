@@ -37,7 +37,7 @@ AgentContext pirl_context(const std::string& agent) {
 // The control's offset from the guide at one state.
 double offset(Agent& agent, const AgentContext& ctx) {
   const auto guide = make_guide({ctx.guide, ctx.file, "guide", ctx.spec});
-  return agent.act(kX, false) - guide->control(kX);
+  return agent.act(kX, false)[0] - guide->control(kX);
 }
 
 std::string message_of(const std::function<void()>& f) {
@@ -135,12 +135,12 @@ TEST(GuidedActingState, SurvivesCheckpointAndPolicyAndNamesDamagedFiles) {
   auto a = make_agent(ctx), b = make_agent(ctx);
   a->load_checkpoint(ckpt);
   b->load_policy(pol);
-  EXPECT_EQ(a->act(kX, false), agent->act(kX, false));
-  EXPECT_EQ(b->act(kX, false), agent->act(kX, false));
+  EXPECT_EQ(a->act(kX, false)[0], agent->act(kX, false)[0]);
+  EXPECT_EQ(b->act(kX, false)[0], agent->act(kX, false)[0]);
   // The open fraction itself came back: one more good evaluation doubles it in both.
   agent->on_evaluation({10, 1000, 0.5, 1.0});
   a->on_evaluation({10, 1000, 0.5, 1.0});
-  EXPECT_EQ(a->act(kX, false), agent->act(kX, false));
+  EXPECT_EQ(a->act(kX, false)[0], agent->act(kX, false)[0]);
 
   // Another version of the record: named, with both versions.
   {

@@ -109,7 +109,7 @@ std::vector<double> feed(Agent& a, Rng& rng, int steps) {
                         rng.uniform(0, 0.8)};
     const Observation nx{rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1),
                          rng.uniform(0, 0.8)};
-    const double u = a.act(x, true);
+    const double u = a.act(x, true)[0];
     a.observe({x, u, std::abs(x[0] - x[2]), nx, k % 23 == 22, k % 10 == 9});
     const UpdateStats s = a.update();
     seen.insert(seen.end(), {u, s.critic_loss, s.q_mean});
@@ -264,8 +264,8 @@ TEST(OffPolicy, ATd3CheckpointOfVersion0Loads) {
     const Observation x{rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1),
                         rng.uniform(0, 0.8)};
     // The networks came from the file: the policy the run saved with them, bit for bit.
-    EXPECT_EQ(from_checkpoint->act(x, false), from_policy->act(x, false)) << k;
-    moved += from_checkpoint->act(x, false) != fresh->act(x, false);
+    EXPECT_EQ(from_checkpoint->act(x, false)[0], from_policy->act(x, false)[0]) << k;
+    moved += from_checkpoint->act(x, false)[0] != fresh->act(x, false)[0];
   }
   EXPECT_GT(moved, 10);  // and they are not the initial networks (the run trained 2000 steps)
   // The counters and the buffer: 3000 env steps of the run, so learning continues at once.
@@ -295,16 +295,16 @@ TEST(GuidedOverEveryBase, CriticWarmupLeavesTheActorAlone) {
   for (const auto& name : base_learners()) {
     Guided g = guided_base(name, 2);
     g.base->set_critic_warmup(40);
-    const double u0 = g.base->act(probe, false);
+    const double u0 = g.base->act(probe, false)[0];
     Rng rng(3);
     for (int k = 0; k < 60; ++k) {  // gradient steps 1..40 after learning_starts 20
       feed(*g.base, rng, 1);
       if (g.base->gradient_steps() <= 40) {
-        EXPECT_EQ(g.base->act(probe, false), u0) << name;
+        EXPECT_EQ(g.base->act(probe, false)[0], u0) << name;
       }
     }
     feed(*g.base, rng, 20);
-    EXPECT_NE(g.base->act(probe, false), u0) << name << ": the actor never stepped";
+    EXPECT_NE(g.base->act(probe, false)[0], u0) << name << ": the actor never stepped";
   }
 }
 
@@ -318,9 +318,9 @@ TEST(GuidedOverEveryBase, QFilterActsAsTheGuideWhereTheCriticsSayNo) {
       const Observation x{rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1),
                           rng.uniform(0, 0.8)};
       g.base->set_action_filter(nullptr);
-      const double u_actor = g.base->act(x, false);
+      const double u_actor = g.base->act(x, false)[0];
       g.base->set_action_filter(q_filter(*g.base, *g.map));
-      const double u = g.base->act(x, false);
+      const double u = g.base->act(x, false)[0];
       const double u_guide = g.map->to_control(x, 0.0);
       std::vector<float> xf(x.begin(), x.end());
       float q_actor, q_guide, ua = static_cast<float>(u_actor), ug = static_cast<float>(u_guide);
@@ -354,8 +354,8 @@ TEST(GuidedOverEveryBase, EveryBaseFiltersItsDeterministicActionAndDrawsOnce) {
       seen.push_back(a);
       return a;
     });
-    g.base->act(x, false);
-    g.base->act(x, true);
+    g.base->act(x, false)[0];
+    g.base->act(x, true)[0];
     ASSERT_EQ(seen.size(), 2u) << name;
     EXPECT_EQ(seen[1], seen[0]) << name << ": exploring, the filter saw another action";
 
@@ -365,10 +365,10 @@ TEST(GuidedOverEveryBase, EveryBaseFiltersItsDeterministicActionAndDrawsOnce) {
     feed(*b.base, rb, 40);
     a.base->set_action_filter(keep);
     b.base->set_action_filter([](const Observation&, const float*, float) { return 0.0f; });
-    a.base->act(x, true);
-    b.base->act(x, true);  // the guide's action instead of the learner's
+    a.base->act(x, true)[0];
+    b.base->act(x, true)[0];  // the guide's action instead of the learner's
     b.base->set_action_filter(keep);
-    EXPECT_EQ(a.base->act(x, true), b.base->act(x, true)) << name << ": the streams parted";
+    EXPECT_EQ(a.base->act(x, true)[0], b.base->act(x, true)[0]) << name << ": the streams parted";
   }
 }
 
@@ -421,7 +421,7 @@ TEST(GuidedOverEveryBase, TrustRegionAndWarmupAndFilterFromYamlOnEveryBase) {
     for (int k = 0; k < 20; ++k) {
       const Observation x{rng.uniform(0.1, 0.9), rng.uniform(0, 1), rng.uniform(0, 1),
                           rng.uniform(0, 0.8)};
-      EXPECT_EQ(b->act(x, false), a->act(x, false)) << name;
+      EXPECT_EQ(b->act(x, false)[0], a->act(x, false)[0]) << name;
     }
   }
   for (const char* suffix : {"", ".critics", ".guided"}) fs::remove(policy.string() + suffix);

@@ -56,7 +56,7 @@ std::vector<double> drive(SacAgent& agent, int steps, uint64_t data_seed) {
   std::vector<double> seen;
   for (int k = 0; k < steps; ++k) {
     const Observation x = random_obs(rng), nx = random_obs(rng);
-    const double u = agent.act(x, true);
+    const double u = agent.act(x, true)[0];
     agent.observe({x, u, std::abs(x[0] - x[2]), nx, k % 17 == 0, k % 10 == 9});
     const UpdateStats s = agent.update();
     seen.insert(seen.end(), {u, s.critic_loss, s.actor_loss, s.q_mean, agent.alpha()});
@@ -84,11 +84,11 @@ TEST(Sac, MinimisesTheCostOnABandit) {
   auto agent = make(c, 0, 1);
   const Observation x = {0.5};
   for (int k = 0; k < 1500; ++k) {
-    const double u = agent->act(x, true);
+    const double u = agent->act(x, true)[0];
     agent->observe({x, u, std::abs(u - 0.3), x, true, false});
     agent->update();
   }
-  EXPECT_NEAR(agent->act(x, false), 0.3, 0.05);
+  EXPECT_NEAR(agent->act(x, false)[0], 0.3, 0.05);
 }
 
 TEST(Sac, TargetStopsAtTerminalsAndMixesTheGuideAtTheNextState) {
@@ -164,11 +164,11 @@ TEST(Sac, ReloadedPolicyActsIdentically) {
     auto b = make(small_on(backend), 8);
     Rng rng(4);
     const Observation probe = random_obs(rng);
-    EXPECT_NE(a->act(probe, false), b->act(probe, false));
+    EXPECT_NE(a->act(probe, false)[0], b->act(probe, false)[0]);
     b->load_policy(path.string());
     for (int k = 0; k < 100; ++k) {
       const Observation x = random_obs(rng);
-      ASSERT_EQ(a->act(x, false), b->act(x, false));
+      ASSERT_EQ(a->act(x, false)[0], b->act(x, false)[0]);
     }
   }
 }
@@ -185,7 +185,7 @@ TEST(Sac, PolicyFileIsTheSameOnBothPaths) {
   Rng rng(4);
   for (int k = 0; k < 100; ++k) {
     const Observation x = random_obs(rng);
-    ASSERT_NEAR(fast->act(x, false), autograd->act(x, false), 1e-6);
+    ASSERT_NEAR(fast->act(x, false)[0], autograd->act(x, false)[0], 1e-6);
   }
 }
 

@@ -393,7 +393,7 @@ TEST(RuntimeAssurance, ResumedRunsAndSavedPoliciesActAsTheRunDid) {
   auto agent = load_agent(full.string());
   auto env = make_experiment_env(c, "resume.yaml", c.eval.schedule);
   const EvalResult e = evaluate(
-      *env, [&](const Observation& x) { return agent->act(x, false); }, c.eval.episodes,
+      *env, [&](const Observation& x) { return agent->act(x, false)[0]; }, c.eval.episodes,
       c.eval.seed);
   EXPECT_EQ(e.mse, read_column((full / "run.h5").string(), "tables/eval/mse").back());
   // Without its parameters the policy does not load, and the message names the file and key.

@@ -176,7 +176,7 @@ TEST(PiRl, ZeroPerturbationIsTheGuideExactly) {
   Rng rng(5);
   for (int k = 0; k < 200; ++k) {
     const Observation x = random_obs(rng);
-    EXPECT_EQ(agent->act(x, false), agent.guide().control(x));
+    EXPECT_EQ(agent->act(x, false)[0], agent.guide().control(x));
   }
 }
 
@@ -195,7 +195,7 @@ TEST(PiRl, PerturbationNeverLeavesItsBound) {
       agent->update();
       const Observation q = random_obs(rng);
       for (bool explore : {false, true}) {
-        const double u = agent->act(q, explore);
+        const double u = agent->act(q, explore)[0];
         EXPECT_LE(std::abs(u - agent.guide().control(q)), bound + 1e-6) << name;
         EXPECT_TRUE(valve.control_range().contains(u));
       }
@@ -330,7 +330,7 @@ TEST(PiRl, CriticWarmupActsAsTheGuidePlusNoiseNotUniformly) {
   double sum_sq = 0.0;
   for (int k = 0; k < 400; ++k) {
     const Observation x = random_obs(rng);
-    const double d = (agent->act(x, true) - agent.guide().control(x)) / h;
+    const double d = (agent->act(x, true)[0] - agent.guide().control(x)) / h;
     sum_sq += d * d;
   }
   // a = 0 + N(0, 0.1) (a few clamped at U's edges): far below uniform's variance of 1/3.
@@ -356,7 +356,7 @@ TEST(PiRl, QFilterActsAsTheGuideWhereTheCriticsSayNo) {
     float q_pert, q_guide;
     agent->nets().target_q_max(xf.data(), &u_pert, 1, &q_pert);
     agent->nets().target_q_max(xf.data(), &u_guide, 1, &q_guide);
-    const double u = agent->act(x, false);
+    const double u = agent->act(x, false)[0];
     if (q_pert < q_guide) {  // the perturbation lowers the expected cost-to-go: applied
       EXPECT_EQ(u, agent.map->to_control(x, a));
       ++perturbed;
@@ -383,7 +383,7 @@ TEST(PiRl, TrustRegionOpensOnGoodEvaluationsAndClosesOnBadOnes) {
   auto agent = make_agent(ctx);
   const auto guide = make_guide({ctx.guide, ctx.file, "guide", ctx.spec});
   const Observation x{0.4, 0.5, 0.45, 0.3};
-  const auto offset = [&] { return agent->act(x, false) - guide->control(x); };
+  const auto offset = [&] { return agent->act(x, false)[0] - guide->control(x); };
   const double quarter = offset();  // a quarter of S(U) open at the start
   EXPECT_NE(quarter, 0.0);
   agent->on_evaluation({0, 0, 1.2, 1.0});  // exactly ratio x the guide's: no evidence, holds
@@ -401,15 +401,15 @@ TEST(PiRl, TrustRegionOpensOnGoodEvaluationsAndClosesOnBadOnes) {
   agent->save_checkpoint(p.string());
   auto again = make_agent(ctx);
   again->load_checkpoint(p.string());
-  EXPECT_EQ(again->act(x, false), agent->act(x, false));
+  EXPECT_EQ(again->act(x, false)[0], agent->act(x, false)[0]);
   fs::remove(p);
   // So does a saved policy: a reloaded trust-region policy acts with its open fraction.
   const fs::path pol = fs::temp_directory_path() / "valverl_trust_region.pt";
   agent->save_policy(pol.string());
   auto loaded = make_agent(ctx);
   loaded->load_policy(pol.string());
-  EXPECT_EQ(loaded->act(x, false), agent->act(x, false));
-  EXPECT_NE(loaded->act(x, false), guide->control(x));
+  EXPECT_EQ(loaded->act(x, false)[0], agent->act(x, false)[0]);
+  EXPECT_NE(loaded->act(x, false)[0], guide->control(x));
   fs::remove(pol);
   fs::remove(pol.string() + ".guided");
 }
@@ -489,7 +489,7 @@ TEST(ReplayBuffer, WrapsAroundAndRoundTrips) {
 void feed(Agent& a, Rng& rng, int steps, std::vector<double>* out) {
   for (int k = 0; k < steps; ++k) {
     const Observation x = random_obs(rng);
-    const double u = a.act(x, true);
+    const double u = a.act(x, true)[0];
     a.observe({x, u, std::abs(x[valve_obs::kAngle] - x[valve_obs::kReference]), random_obs(rng),
                false, k % 10 == 9});
     const UpdateStats s = a.update();
@@ -534,7 +534,7 @@ TEST(Td3, PolicyRoundTrip) {
   b.load_policy(path.string());
   for (int k = 0; k < 20; ++k) {
     const Observation x = random_obs(rng);
-    EXPECT_EQ(a.act(x, false), b.act(x, false));
+    EXPECT_EQ(a.act(x, false)[0], b.act(x, false)[0]);
   }
   fs::remove(path);
 }
@@ -642,7 +642,7 @@ TEST(Td3, ExplorationStaysInURandomBeforeLearningStarts) {
   Rng rng(0);
   double lo = 1, hi = 0;
   for (int k = 0; k < 100; ++k) {
-    const double u = a.act(random_obs(rng), true);
+    const double u = a.act(random_obs(rng), true)[0];
     lo = std::min(lo, u);
     hi = std::max(hi, u);
     EXPECT_TRUE(valve.control_range().contains(u));

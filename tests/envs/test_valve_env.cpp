@@ -90,15 +90,15 @@ TEST(ValveEnv, ControlsOutsideTheRangeAreClampedAndCounted) {
   env->reset(1);
   StepResult r = env->step(1.5);
   EXPECT_TRUE(r.info.clamped);
-  EXPECT_DOUBLE_EQ(r.info.control, 0.8);
+  EXPECT_DOUBLE_EQ(r.info.control[0], 0.8);
   EXPECT_DOUBLE_EQ(r.observation[valve_obs::kPreviousControl], 0.8);
   r = env->step(-0.1);
-  EXPECT_DOUBLE_EQ(r.info.control, 0.0);
+  EXPECT_DOUBLE_EQ(r.info.control[0], 0.0);
   r = env->step(0.3);
   EXPECT_FALSE(r.info.clamped);
   r = env->step(std::nan(""));
   EXPECT_TRUE(r.info.clamped);
-  EXPECT_DOUBLE_EQ(r.info.control, 0.0);
+  EXPECT_DOUBLE_EQ(r.info.control[0], 0.0);
   EXPECT_EQ(r.info.clamp_count, 3);
   env->reset();
   EXPECT_EQ(env->step(0.3).info.clamp_count, 0);
@@ -110,7 +110,7 @@ TEST(ValveEnv, Valve3HasItsOwnRange) {
   auto env = make_env(c, "test");
   EXPECT_DOUBLE_EQ(env->control_range().max, 0.6);
   env->reset(0);
-  EXPECT_DOUBLE_EQ(env->step(0.7).info.control, 0.6);
+  EXPECT_DOUBLE_EQ(env->step(0.7).info.control[0], 0.6);
 }
 
 TEST(ValveEnv, InjectedNoiseDisturbsTheObservationNotTheCost) {
@@ -123,7 +123,7 @@ TEST(ValveEnv, InjectedNoiseDisturbsTheObservationNotTheCost) {
   for (int t = 0; t < 99; ++t) {
     const StepResult r = env->step(0.2);
     obs_dev += std::abs(r.observation[valve_obs::kAngle] - r.info.output);
-    ctl_dev += std::abs(r.info.applied_control - r.info.control);
+    ctl_dev += std::abs(r.info.applied_control[0] - r.info.control[0]);
     EXPECT_DOUBLE_EQ(r.cost, std::abs(r.info.output - r.observation[valve_obs::kReference]));
   }
   EXPECT_NEAR(obs_dev / 99, 0.1 * std::sqrt(2 / M_PI), 0.02);  // E|N(0, s)| = s sqrt(2/pi)

@@ -496,7 +496,7 @@ TEST(Fil, HardwareEnvFromYaml) {
   StepResult r;
   for (int k = 0; k < 20; ++k) r = env->step(0.3);
   EXPECT_TRUE(r.truncated);
-  EXPECT_NEAR(r.info.applied_control, 0.3, 1e-3);
+  EXPECT_NEAR(r.info.applied_control[0], 0.3, 1e-3);
   EXPECT_LT(r.observation[valve_obs::kAngle], 0.95);  // the plate moved
 }
 
@@ -511,7 +511,7 @@ TEST(Fil, HardwareEnvFromFlatYaml) {
   std::unique_ptr<Env> env = make_env(c, "exp.yaml");
   EXPECT_EQ(env->name(), "bench valve1 on " + emu.pty());
   env->reset(1);
-  EXPECT_NEAR(env->step(0.2).info.applied_control, 0.2, 1e-3);
+  EXPECT_NEAR(env->step(0.2).info.applied_control[0], 0.2, 1e-3);
 }
 
 // The paper's identification (section III-A) on the emulated bench and on the simulator: a

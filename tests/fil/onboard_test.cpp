@@ -84,7 +84,7 @@ void logged_observations(const PolicyFn& host, int episodes, std::vector<Observa
   for (int ep = 0; ep < episodes; ++ep) {
     Observation x = env.reset(ep == 0 ? std::optional<uint64_t>(77) : std::nullopt);
     for (;;) {
-      const double u = host(x);
+      const double u = host(x)[0];
       xs.push_back(x);
       us.push_back(u);
       const StepResult r = env.step(u);

@@ -38,7 +38,7 @@ class LinearTrackingEnv : public Env {
   explicit LinearTrackingEnv(const LinearTrackingConfig& c) : c_(c) {
     spec_.name = "linear";
     spec_.observation_names = {"reference", "previous_angle", "angle", "previous_control"};
-    spec_.control = {0.0, 0.8};
+    spec_.set_actions({{"control", {0.0, 0.8}}});
     spec_.max_episode_steps = c.episode_steps;
   }
   Observation reset(std::optional<uint64_t> seed) override {
@@ -49,13 +49,13 @@ class LinearTrackingEnv : public Env {
     t_ = 0;
     return {ref_, y_prev_, y_, u_prev_};
   }
-  StepResult step(double u) override {
-    u = control_range().clamp(u);
+  const StepResult& step(const Action& a) override {
+    const double u = control_range().clamp(a[0]);
     y_prev_ = y_;
     y_ = 0.7 * y_ + 0.3 * u / 0.8;
     u_prev_ = u;
     ++t_;
-    StepResult r;
+    StepResult& r = result_;
     r.cost = std::abs(y_ - ref_);
     r.observation = {ref_, y_prev_, y_, u_prev_};
     r.truncated = t_ >= c_.episode_steps;
@@ -72,6 +72,7 @@ class LinearTrackingEnv : public Env {
   LinearTrackingConfig c_;
   EnvSpec spec_;
   Rng rng_;
+  StepResult result_;
   double ref_ = 0.5, y_ = 0.5, y_prev_ = 0.5, u_prev_ = 0.0;
   int t_ = 0;
 };

@@ -116,6 +116,18 @@ class Episodes(unittest.TestCase):
         self.assertTrue(info["clamped"])
         self.assertEqual(info["control"], 0.8)
 
+    def test_the_action_channels_are_the_specs(self):
+        for name, channel in (("valve1", "pwm"), ("arx", "control")):
+            env = valverl.make(name)
+            lo, hi = env.task.control_min, env.task.control_max
+            self.assertEqual(env.task.actions, [{"name": channel, "min": lo, "max": hi}])
+            self.assertEqual(env.action_space.shape, (1,))
+            self.assertEqual(float(env.action_space.low[0]), float(np.float32(lo)))
+            self.assertEqual(float(env.action_space.high[0]), float(np.float32(hi)))
+        venv = valverl.make_vec("valve1", num_envs=3)
+        self.assertEqual(venv.action_space.shape, (3, 1))
+        self.assertEqual(venv.single_action_space.shape, (1,))
+
     def test_episode_ends_truncated_at_its_length(self):
         env = valverl.make("valve1", episode_steps=7)
         env.reset(seed=1)
