@@ -139,19 +139,20 @@ class AvrHal : public valverl::fw::Hal {
     using namespace valverl;
     fw::narrow_cache_bytes = 0;
     if (!m) return;
-    uint16_t best = 0, best_offset = 0;
+    uint16_t best = 0;
+    uint8_t best_layer = 0;
     for (uint8_t l = 0; l < m->layers; ++l) {
       if (fw::ModelMem{}.u8(m->offset[l]) != policy::kNarrow) continue;
       const uint16_t n = static_cast<uint16_t>(m->sizes[l] * m->sizes[l + 1]);
       if (n > best && n <= fw::kNarrowCacheSize) {
         best = n;
-        best_offset = static_cast<uint16_t>(m->offset[l] + 2 + m->sizes[l + 1] * policy::kRowSize);
+        best_layer = l;
       }
     }
-    for (uint16_t i = 0; i < best; ++i)
-      fw::narrow_cache[i] = pgm_read_byte(fw::kModelFlashBase + best_offset + i);
-    fw::narrow_cache_offset = best_offset;
-    fw::narrow_cache_bytes = best;
+    if (best == 0) return;
+    const uint16_t n_in = m->sizes[best_layer], n_out = m->sizes[best_layer + 1];
+    fw::cache_narrow(static_cast<uint16_t>(m->offset[best_layer] + 2 + n_out * policy::kRowSize),
+                     n_in, n_out);
   }
   void kick() override { wdt_reset(); }
 };

@@ -1,9 +1,16 @@
-// The model region in the ATmega2560's flash, read by the policy's inference (policy.h).
+// The model region in the ATmega2560's flash, read by the policy's inference (policy.h), and
+// the AVR's kernels for policy::layer's integers.
 //
 // 0x8000-0xFFFF: below 64 kB, so plain LPM reads it (no RAMPZ) and simavr's SPM (whose
 // address is 16 bits) writes it; the firmware's code must end below 0x8000 (checked at build).
-// The narrow layers' dot product is here in assembly: 10 cycles per multiply-accumulate
-// (lpm 3, ld 2, mul 2, add/adc/adc 3), sixteen per loop turn.
+//
+// Where a tick's cycles go is the multiply-accumulates and, per output unit, the
+// requantisation: both are assembly here. A unit (`unit`) is its bias, the 16 x 16 multiply of
+// mul_hi16 and policy.h's rounding shift in one block (~80 cycles plus 7 per bit of shift)
+// instead of calls through 32-bit C. The largest narrow layer's weights are copied into RAM
+// when the model is checked, four rows interleaved (`cache_narrow`), so that each input byte
+// is loaded once for four rows: 7.5 cycles per multiply-accumulate (ld 2, mul 2, three adds)
+// against 9 row by row. The first layer's four u16 inputs take MUL/MULSU (~28 cycles a term).
 #pragma once
 
 #include <avr/io.h>
@@ -17,11 +24,238 @@ namespace fw {
 
 constexpr uint16_t kModelFlashBase = 0x8000;
 
-// The largest narrow layer's weights, copied to RAM when the model is checked (board.cpp):
-// ld takes 2 cycles where lpm takes 3, 4096 cycles per inference for a 64 x 64 layer.
+// The largest narrow layer's weights, copied to RAM when the model is checked (board.cpp,
+// cache_narrow): ld takes 2 cycles where lpm takes 3, and the interleaved rows share loads.
 constexpr uint16_t kNarrowCacheSize = 4096;
 extern uint8_t narrow_cache[kNarrowCacheSize];
 extern uint16_t narrow_cache_offset, narrow_cache_bytes;  // the model bytes it holds
+
+// The cache's order: rows in blocks of four, each block input-major (w[4b+0][j], w[4b+1][j],
+// w[4b+2][j], w[4b+3][j] for j = 0 .. n_in - 1), then the last n_out % 4 rows row by row.
+inline void cache_narrow(uint16_t offset, uint16_t n_in, uint16_t n_out) {
+  const uint16_t blocks = static_cast<uint16_t>(n_out / 4);
+  uint16_t at = 0;
+  for (uint16_t b = 0; b < blocks; ++b)
+    for (uint16_t j = 0; j < n_in; ++j)
+      for (uint16_t r = 0; r < 4; ++r)
+        narrow_cache[at++] = pgm_read_byte(kModelFlashBase + offset + (4 * b + r) * n_in + j);
+  for (uint16_t i = static_cast<uint16_t>(4 * blocks * n_in); i < n_out * n_in; ++i)
+    narrow_cache[at++] = pgm_read_byte(kModelFlashBase + offset + i);
+  narrow_cache_offset = offset;
+  narrow_cache_bytes = static_cast<uint16_t>(n_out * n_in);
+}
+
+// One output unit of policy::layer for acc = bias + v (v: the dot product, less a narrow
+// layer's offset): 0 if acc < 0, else round(mul_hi16(acc, M) / 2^S) as policy.h rounds it,
+// ((t >> (S - 1)) + 1) >> 1, clamped to 255 (qhi 0: an 8-bit output) or 65535 (qhi 0xFF).
+// Reads the row's s32 bias, u16 M and u8 S at flash z and leaves z past them.
+inline uint16_t unit(uint16_t& z, int32_t v, uint8_t qhi) {
+  uint32_t t;
+  uint8_t m0, m1, s, p1, zero;
+  asm volatile(
+      "lpm %[p1], Z+\n\t"  // acc = v + bias
+      "add %A[v], %[p1]\n\t"
+      "lpm %[p1], Z+\n\t"
+      "adc %B[v], %[p1]\n\t"
+      "lpm %[p1], Z+\n\t"
+      "adc %C[v], %[p1]\n\t"
+      "lpm %[p1], Z+\n\t"
+      "adc %D[v], %[p1]\n\t"
+      "brpl 1f\n\t"
+      "adiw r30, 3\n\t"  // ReLU: no multiply for an inactive unit
+      "clr %A[t]\n\t"
+      "clr %B[t]\n\t"
+      "movw %C[t], %A[t]\n\t"
+      "rjmp 9f\n"
+      "1:\n\t"
+      "lpm %[m0], Z+\n\t"
+      "lpm %[m1], Z+\n\t"
+      "lpm %[s], Z+\n\t"
+      "clr %[zero]\n\t"
+      // t = (acc M) >> 16: the 48-bit product's bytes 2-5, byte 1 kept for its carries
+      "mul %A[v], %[m0]\n\t"  // bytes 0-1
+      "mov %[p1], r1\n\t"
+      "mul %B[v], %[m1]\n\t"  // bytes 2-3
+      "movw %A[t], r0\n\t"
+      "mul %D[v], %[m1]\n\t"  // bytes 4-5
+      "movw %C[t], r0\n\t"
+      "mul %A[v], %[m1]\n\t"  // bytes 1-2
+      "add %[p1], r0\n\t"
+      "adc %A[t], r1\n\t"
+      "adc %B[t], %[zero]\n\t"
+      "adc %C[t], %[zero]\n\t"
+      "adc %D[t], %[zero]\n\t"
+      "mul %B[v], %[m0]\n\t"  // bytes 1-2
+      "add %[p1], r0\n\t"
+      "adc %A[t], r1\n\t"
+      "adc %B[t], %[zero]\n\t"
+      "adc %C[t], %[zero]\n\t"
+      "adc %D[t], %[zero]\n\t"
+      "mul %C[v], %[m0]\n\t"  // bytes 2-3
+      "add %A[t], r0\n\t"
+      "adc %B[t], r1\n\t"
+      "adc %C[t], %[zero]\n\t"
+      "adc %D[t], %[zero]\n\t"
+      "mul %C[v], %[m1]\n\t"  // bytes 3-4
+      "add %B[t], r0\n\t"
+      "adc %C[t], r1\n\t"
+      "adc %D[t], %[zero]\n\t"
+      "mul %D[v], %[m0]\n\t"  // bytes 3-4
+      "add %B[t], r0\n\t"
+      "adc %C[t], r1\n\t"
+      "adc %D[t], %[zero]\n\t"
+      "clr __zero_reg__\n\t"
+      // round(t / 2^S) = ((t >> (S - 1)) + 1) >> 1; S = 0: t
+      "subi %[s], 1\n\t"
+      "brcs 9f\n\t"
+      "cpi %[s], 16\n\t"
+      "brlo 2f\n\t"
+      "movw %A[t], %C[t]\n\t"
+      "clr %C[t]\n\t"
+      "clr %D[t]\n\t"
+      "subi %[s], 16\n"
+      "2:\n\t"
+      "cpi %[s], 8\n\t"
+      "brlo 3f\n\t"
+      "mov %A[t], %B[t]\n\t"
+      "mov %B[t], %C[t]\n\t"
+      "mov %C[t], %D[t]\n\t"
+      "clr %D[t]\n\t"
+      "subi %[s], 8\n"
+      "3:\n\t"
+      "tst %[s]\n\t"
+      "breq 4f\n"
+      "5:\n\t"
+      "lsr %D[t]\n\t"
+      "ror %C[t]\n\t"
+      "ror %B[t]\n\t"
+      "ror %A[t]\n\t"
+      "dec %[s]\n\t"
+      "brne 5b\n"
+      "4:\n\t"
+      "subi %A[t], 0xFF\n\t"  // + 1
+      "sbci %B[t], 0xFF\n\t"
+      "sbci %C[t], 0xFF\n\t"
+      "sbci %D[t], 0xFF\n\t"
+      "lsr %D[t]\n\t"
+      "ror %C[t]\n\t"
+      "ror %B[t]\n\t"
+      "ror %A[t]\n"
+      "9:\n\t"  // the clamp: t >= 2^16, or t >= 2^8 for an 8-bit output
+      "or %D[t], %C[t]\n\t"
+      "brne 6f\n\t"
+      "cp %[qhi], %B[t]\n\t"
+      "brsh 7f\n"
+      "6:\n\t"
+      "ldi %A[t], 0xFF\n\t"
+      "mov %B[t], %[qhi]\n"
+      "7:\n\t"
+      : [t] "=&d"(t), [v] "+r"(v), [m0] "=&r"(m0), [m1] "=&r"(m1), [s] "=&d"(s), [p1] "=&r"(p1),
+        [zero] "=&r"(zero), "+z"(z)
+      : [qhi] "r"(qhi)
+      : "r0");
+  return static_cast<uint16_t>(t);
+}
+
+// Four rows' dot products from the interleaved cache, each less the layer's offset:
+// d_r = sum_j w[r][j] h[j] - offset (u8 x u8). In 24 bits: n <= kMaxWidth = 128, so
+// |d_r| <= 128 x 128 x 255 < 2^23, and the sums start from -offset modulo 2^24.
+// w advances past the block.
+struct Dot4 {
+  __int24 d0, d1, d2, d3;
+};
+inline Dot4 dot4(const uint8_t*& w, const uint8_t* h, uint8_t n, __int24 neg_offset) {
+  Dot4 d;
+  uint8_t wv, x, zero;
+  uint8_t groups = static_cast<uint8_t>(n >> 2), rest = static_cast<uint8_t>(n & 3);
+#define VALVERL_MAC4(acc) \
+  "ld %[w], Z+\n\t"       \
+  "mul %[w], %[x]\n\t"    \
+  "add %A[" acc           \
+  "], r0\n\t"             \
+  "adc %B[" acc           \
+  "], r1\n\t"             \
+  "adc %C[" acc "], %[zero]\n\t"
+#define VALVERL_STEP4 \
+  "ld %[x], X+\n\t" VALVERL_MAC4("d0") VALVERL_MAC4("d1") VALVERL_MAC4("d2") VALVERL_MAC4("d3")
+  asm volatile(
+      "clr %[zero]\n\t"
+      "mov %A[d0], %A[init]\n\t"
+      "mov %B[d0], %B[init]\n\t"
+      "mov %C[d0], %C[init]\n\t"
+      "mov %A[d1], %A[init]\n\t"
+      "mov %B[d1], %B[init]\n\t"
+      "mov %C[d1], %C[init]\n\t"
+      "mov %A[d2], %A[init]\n\t"
+      "mov %B[d2], %B[init]\n\t"
+      "mov %C[d2], %C[init]\n\t"
+      "mov %A[d3], %A[init]\n\t"
+      "mov %B[d3], %B[init]\n\t"
+      "mov %C[d3], %C[init]\n\t"
+      "tst %[groups]\n\t"
+      "brne 1f\n\t"
+      "rjmp 2f\n"  // breq cannot reach past the unrolled block
+      "1:\n\t" VALVERL_STEP4 VALVERL_STEP4 VALVERL_STEP4 VALVERL_STEP4
+      "dec %[groups]\n\t"
+      "breq 2f\n\t"
+      "rjmp 1b\n"
+      "2:\n\t"
+      "tst %[rest]\n\t"
+      "breq 4f\n"
+      "3:\n\t" VALVERL_STEP4
+      "dec %[rest]\n\t"
+      "brne 3b\n"
+      "4:\n\t"
+      "clr __zero_reg__\n\t"
+      : [d0] "=&r"(d.d0), [d1] "=&r"(d.d1), [d2] "=&r"(d.d2), [d3] "=&r"(d.d3), [w] "=&r"(wv),
+        [x] "=&r"(x), [zero] "=&r"(zero), [groups] "+r"(groups), [rest] "+r"(rest), "+z"(w), "+x"(h)
+      : [init] "r"(neg_offset)
+      : "r0", "memory");
+#undef VALVERL_STEP4
+#undef VALVERL_MAC4
+  return d;
+}
+
+// The first layer's dot product for one row: sum_j s16 flash[z + 2 j] * u16 h[j], j < 4 (the
+// format's observation), unrolled; z advances past the row's weights.
+inline int32_t dot_first(uint16_t& z, const uint16_t* h) {
+  int32_t acc;
+  uint8_t wl, wh, hl, hh, zero;
+#define VALVERL_TERM                                                       \
+  "lpm %[wl], Z+\n\t"                                                      \
+  "lpm %[wh], Z+\n\t"                                                      \
+  "ld %[hl], X+\n\t"                                                       \
+  "ld %[hh], X+\n\t"                                                       \
+  "mul %[wl], %[hl]\n\t" /* bits 0-15, unsigned */                         \
+  "add %A[acc], r0\n\t"                                                    \
+  "adc %B[acc], r1\n\t"                                                    \
+  "adc %C[acc], %[zero]\n\t"                                               \
+  "adc %D[acc], %[zero]\n\t"                                               \
+  "mul %[wl], %[hh]\n\t" /* bits 8-23, unsigned */                         \
+  "add %B[acc], r0\n\t"                                                    \
+  "adc %C[acc], r1\n\t"                                                    \
+  "adc %D[acc], %[zero]\n\t"                                               \
+  "mulsu %[wh], %[hl]\n\t" /* bits 8-23, signed: the sign (carry) first */ \
+  "sbc %D[acc], %[zero]\n\t"                                               \
+  "add %B[acc], r0\n\t"                                                    \
+  "adc %C[acc], r1\n\t"                                                    \
+  "adc %D[acc], %[zero]\n\t"                                               \
+  "mulsu %[wh], %[hh]\n\t" /* bits 16-31, signed (the top: modulo 2^32) */ \
+  "add %C[acc], r0\n\t"                                                    \
+  "adc %D[acc], r1\n\t"
+  asm volatile(
+      "clr %[zero]\n\t"
+      "clr %A[acc]\n\t"
+      "clr %B[acc]\n\t"
+      "movw %C[acc], %A[acc]\n\t" VALVERL_TERM VALVERL_TERM VALVERL_TERM VALVERL_TERM
+      "clr __zero_reg__\n\t"
+      : [acc] "=&r"(acc), [wl] "=&r"(wl), [wh] "=&a"(wh), [hl] "=&a"(hl), [hh] "=&a"(hh),
+        [zero] "=&r"(zero), "+z"(z), "+x"(h)
+      :
+      : "r0", "memory");
+#undef VALVERL_TERM
+  return acc;
+}
 
 struct ModelMem {
   uint8_t u8(uint16_t o) const { return pgm_read_byte(kModelFlashBase + o); }
@@ -84,8 +318,6 @@ struct ModelMem {
 
   // sum_j flash[o + j] * h[j], unsigned (the weights are stored offset by 128); n <= 256.
   __attribute__((noinline)) uint32_t dot_narrow(uint16_t o, const uint8_t* h, uint16_t n) const {
-    if (o >= narrow_cache_offset && o + n <= narrow_cache_offset + narrow_cache_bytes)
-      return dot_narrow_ram(narrow_cache + (o - narrow_cache_offset), h, n);
     uint32_t acc;
     uint8_t w, x;
     uint8_t groups = static_cast<uint8_t>(n >> 4), rest = static_cast<uint8_t>(n & 15);
@@ -128,15 +360,11 @@ struct ModelMem {
     return acc;
   }
 
-  // The weights at [o, o + n) in RAM, if the cache holds them.
-  const uint8_t* cached(uint16_t o, uint16_t n) const {
-    if (o >= narrow_cache_offset && o + n <= narrow_cache_offset + narrow_cache_bytes)
-      return narrow_cache + (o - narrow_cache_offset);
-    return nullptr;
-  }
-  static uint32_t dot_ram(const uint8_t* w, const uint8_t* h, uint16_t n) {
-    return dot_narrow_ram(w, h, n);
-  }
+  // policy::layer's integers (policy.h): the kernels above, one unit() per row.
+  // Not inlined: the row loop has the registers to itself.
+  inline void layer(uint8_t kind, uint16_t rows, const uint16_t* in, const uint8_t* narrow,
+                    uint16_t n_in, uint16_t n_out, uint8_t bits, uint16_t* out, int32_t& zq) const
+      __attribute__((noinline));
 
   // The same from RAM (the cache): ld Z+ for the weight, 9 cycles per multiply-accumulate.
   static __attribute__((noinline)) uint32_t dot_narrow_ram(const uint8_t* w, const uint8_t* h,
@@ -183,6 +411,60 @@ struct ModelMem {
     return acc;
   }
 };
+
+inline void ModelMem::layer(uint8_t kind, uint16_t rows, const uint16_t* in, const uint8_t* narrow,
+                            uint16_t n_in, uint16_t n_out, uint8_t bits, uint16_t* out,
+                            int32_t& zq) const {
+  uint16_t z = static_cast<uint16_t>(kModelFlashBase + rows);           // each row's bias, M, S
+  uint16_t w = static_cast<uint16_t>(rows + n_out * policy::kRowSize);  // the weights
+  const uint8_t qhi = bits == 8 ? 0x00 : 0xFF;
+  if (kind == policy::kWide && n_in == policy::kInputs && bits != 0) {  // the first layer
+    uint16_t wz = static_cast<uint16_t>(kModelFlashBase + w);
+    for (uint16_t i = 0; i < n_out; ++i) out[i] = unit(z, dot_first(wz, in), qhi);
+    return;
+  }
+  int32_t offset = 0;  // narrow: the weights' +128 offset, 128 sum_j h_j
+  if (kind == policy::kNarrow) {
+    uint16_t sum_h = 0;  // n_in <= kMaxWidth: at most 128 x 255
+    for (uint16_t j = 0; j < n_in; ++j) sum_h = static_cast<uint16_t>(sum_h + narrow[j]);
+    offset = static_cast<int32_t>(static_cast<uint32_t>(sum_h) << 7);
+    if (bits != 0 && narrow_cache_bytes == n_out * n_in && w == narrow_cache_offset) {
+      const uint8_t* ram = narrow_cache;  // the interleaved cache (cache_narrow)
+      const __int24 neg = static_cast<__int24>(-offset);
+      uint16_t i = 0;
+      for (; i + 4 <= n_out; i = static_cast<uint16_t>(i + 4)) {
+        const Dot4 d = dot4(ram, narrow, static_cast<uint8_t>(n_in), neg);
+        out[i] = unit(z, d.d0, qhi);
+        out[i + 1] = unit(z, d.d1, qhi);
+        out[i + 2] = unit(z, d.d2, qhi);
+        out[i + 3] = unit(z, d.d3, qhi);
+      }
+      for (; i < n_out; ++i, ram += n_in)
+        out[i] = unit(z, static_cast<int32_t>(dot_narrow_ram(ram, narrow, n_in)) - offset, qhi);
+      return;
+    }
+  }
+  // Any other layer (the output layer; a narrow layer the cache does not hold), row by row.
+  for (uint16_t i = 0; i < n_out; ++i) {
+    int32_t v;
+    if (kind == policy::kWide) {
+      v = dot_wide(w, in, n_in);
+      w = static_cast<uint16_t>(w + 2 * n_in);
+    } else {
+      v = static_cast<int32_t>(dot_narrow(w, narrow, n_in)) - offset;
+      w = static_cast<uint16_t>(w + n_in);
+    }
+    if (bits == 0) {  // the output layer (one unit), signed: policy::requantise
+      const uint16_t o = static_cast<uint16_t>(z - kModelFlashBase);
+      const int32_t acc = static_cast<int32_t>(u32(o)) + v;
+      zq = policy::requantise(acc, u16(static_cast<uint16_t>(o + 4)),
+                              u8(static_cast<uint16_t>(o + 6)));
+      z = static_cast<uint16_t>(z + policy::kRowSize);
+    } else {
+      out[i] = unit(z, v, qhi);
+    }
+  }
+}
 
 inline void ModelMem::read(uint16_t o, void* dst, uint16_t n) const {
   uint16_t z = static_cast<uint16_t>(kModelFlashBase + o);

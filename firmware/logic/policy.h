@@ -15,8 +15,8 @@
 //   wide   s16 weights, u16 inputs, int32 accumulators (the first layer, the output layer);
 //          the exporter bounds every row so that no accumulator can overflow
 //   narrow s8 weights stored offset by +128 (u8), u8 inputs: sum (w + 128) h fits 24 bits for
-//          up to 256 inputs and needs only unsigned 8x8 multiplies (firmware/avr: 10 cycles
-//          per multiply-accumulate); the offset is removed with 128 sum_j h_j
+//          up to 256 inputs and needs only unsigned 8x8 multiplies (firmware/avr/model_flash.h:
+//          7.5 cycles per multiply-accumulate); the offset is removed with 128 sum_j h_j
 // tanh is a 257-entry table over [0, 8] (tanh_table.h) with linear interpolation (error
 // < 1e-4). The exporter (export/policy_export.cpp) writes the format.
 //
@@ -235,10 +235,10 @@ inline int16_t tanh_q15(int32_t zq) {
 
 // Mem: uint8_t u8(uint16_t offset) const; void read(uint16_t offset, void*, uint16_t n) const;
 //      void mark(uint8_t) const (a profiling marker);
-//      int32_t dot_wide(uint16_t offset, const uint16_t* h, uint16_t n) const
-//      = sum_j stored_s16[offset + 2 j] * h[j];
-//      uint32_t dot_narrow(uint16_t offset, const uint8_t* h, uint16_t n) const
-//      = sum_j stored_u8[offset + j] * h[j]   (the AVR layer does this one in assembly)
+//      void layer(uint8_t kind, uint16_t rows, const uint16_t* in, const uint8_t* narrow,
+//                 uint16_t n_in, uint16_t n_out, uint8_t bits, uint16_t* out, int32_t& zq) const
+//      = one layer as policy::layer below computes it (RamMem calls it; the AVR's ModelMem,
+//      firmware/avr/model_flash.h, has its own kernels for the same integers)
 template <class Mem>
 uint16_t get_u16(const Mem& m, uint16_t o) {
   return static_cast<uint16_t>(m.u8(o) | (m.u8(static_cast<uint16_t>(o + 1)) << 8));
@@ -350,12 +350,10 @@ struct Scratch {
   uint8_t narrow[kMaxWidth];  // u8 copy of the input of a narrow layer
 };
 
-// One layer: accumulators, requantisation, ReLU. Its own (not inlined) function so that the
-// row loop has the AVR's registers to itself (inlined, it spilled ~100 cycles per row).
+// One layer: accumulators, requantisation, ReLU. The definition of the format's arithmetic
+// (the host runs it; the AVR's kernels must give the same integers). Mem here: u8, u16, u32,
+// dot_wide, cached, dot_ram, dot_narrow as RamMem has them.
 template <class Mem, uint8_t kKind>
-#ifdef __AVR__
-__attribute__((noinline))
-#endif
 void layer(const Mem& m, uint16_t rows, const uint16_t* in, const uint8_t* narrow, uint16_t n_in,
            uint16_t n_out, uint8_t bits, uint16_t* out, int32_t& zq) {
   uint16_t w = static_cast<uint16_t>(rows + n_out * kRowSize);
@@ -415,12 +413,9 @@ Output run(const Mem& m, const Model& md, const Input& x, Scratch& s) {
     const uint16_t base = md.offset[l];
     const uint8_t kind = m.u8(base), bits = m.u8(static_cast<uint16_t>(base + 1));
     const uint16_t rows = static_cast<uint16_t>(base + 2);
-    if (kind == kNarrow) {
+    if (kind == kNarrow)
       for (uint16_t j = 0; j < n_in; ++j) s.narrow[j] = static_cast<uint8_t>(in[j]);
-      layer<Mem, kNarrow>(m, rows, in, s.narrow, n_in, n_out, bits, out, zq);
-    } else {
-      layer<Mem, kWide>(m, rows, in, s.narrow, n_in, n_out, bits, out, zq);
-    }
+    m.layer(kind, rows, in, s.narrow, n_in, n_out, bits, out, zq);
     uint16_t* t = in;
     in = out;
     out = t;
@@ -458,6 +453,13 @@ struct RamMem {
     return acc;
   }
   uint8_t u8(uint16_t o) const { return p[o]; }
+  void layer(uint8_t kind, uint16_t rows, const uint16_t* in, const uint8_t* narrow, uint16_t n_in,
+             uint16_t n_out, uint8_t bits, uint16_t* out, int32_t& zq) const {
+    if (kind == kNarrow)
+      policy::layer<RamMem, kNarrow>(*this, rows, in, narrow, n_in, n_out, bits, out, zq);
+    else
+      policy::layer<RamMem, kWide>(*this, rows, in, narrow, n_in, n_out, bits, out, zq);
+  }
   uint32_t dot_narrow(uint16_t o, const uint8_t* h, uint16_t n) const {
     return dot_ram(p + o, h, n);
   }

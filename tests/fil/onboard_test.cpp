@@ -431,9 +431,10 @@ TEST(FilOnboard, TheShippedPirlWithItsModuleTracksOnBoardAsFromTheHost) {
                (proto::kOnboardFallback | proto::kOnboardNoController | proto::kOnboardStale));
   EXPECT_NEAR(t.on_board.mse / t.host_run.mse, 1.0, 0.10);
   EXPECT_NEAR(alone.on_board.mse / t.on_board.mse, 1.0, 0.5);  // the same actor
-  // The actor alone keeps the 10 % budget (as every exported actor must); with the module the
-  // paper's 2x64 actor does not (docs/bench.md, "The decision module on the board"): what is
-  // held here is the module's own cost, at most 2 % of the tick, so that it cannot grow unseen.
+  // The whole control tick, the paper's 2x64 actor and its module, keeps the 10 % budget, and
+  // so does the actor alone (as every exported actor must); the module's own cost is held to
+  // 2 % of the tick, so that neither can grow unseen.
+  EXPECT_LE(t.cycles[3], static_cast<double>(kCycleBudget));
   EXPECT_LE(alone.cycles[3], static_cast<double>(kCycleBudget));
   EXPECT_LE(module_max, 0.02 * 800000)
       << "the module's share of the worst tick: " << module_max << " cycles";
