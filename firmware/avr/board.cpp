@@ -137,7 +137,7 @@ class AvrHal : public valverl::fw::Hal {
   void mark(uint8_t v) override { GPIOR0 = v; }
   void model_ready(const valverl::policy::Model* m) override {
     using namespace valverl;
-    fw::narrow_cache_bytes = 0;
+    fw::narrow_cache_offset = 0;
     if (!m) return;
     uint16_t best = 0;
     uint8_t best_layer = 0;
@@ -149,10 +149,7 @@ class AvrHal : public valverl::fw::Hal {
         best_layer = l;
       }
     }
-    if (best == 0) return;
-    const uint16_t n_in = m->sizes[best_layer], n_out = m->sizes[best_layer + 1];
-    fw::cache_narrow(static_cast<uint16_t>(m->offset[best_layer] + 2 + n_out * policy::kRowSize),
-                     n_in, n_out);
+    if (best != 0) fw::cache_narrow(*m, best_layer);
   }
   void kick() override { wdt_reset(); }
 };
@@ -210,7 +207,9 @@ uint16_t read_oversampled(uint8_t channel) {
 namespace valverl {
 namespace fw {
 uint8_t narrow_cache[kNarrowCacheSize];
-uint16_t narrow_cache_offset = 0, narrow_cache_bytes = 0;
+uint16_t narrow_cache_offset = 0;
+uint8_t live_rows[policy::kMaxWidth], live_cols[policy::kMaxWidth], live_inputs[policy::kMaxWidth];
+uint8_t n_live_rows = 0, n_live_cols = 0;
 }  // namespace fw
 }  // namespace valverl
 

@@ -28,21 +28,45 @@ constexpr uint16_t kModelFlashBase = 0x8000;
 // cache_narrow): ld takes 2 cycles where lpm takes 3, and the interleaved rows share loads.
 constexpr uint16_t kNarrowCacheSize = 4096;
 extern uint8_t narrow_cache[kNarrowCacheSize];
-extern uint16_t narrow_cache_offset, narrow_cache_bytes;  // the model bytes it holds
+extern uint16_t narrow_cache_offset;  // the layer's weights in the model; 0: no cache
+// The cached layer's live units. A unit whose multiplier M is 0 outputs 0 whatever its inputs
+// (policy.h: mul_hi16(acc, 0) = 0 rounds to 0); the exporter writes one for a unit never
+// active on its observation box. Such a row of the cached layer is not computed, and the
+// cached layer's weights on such an input are not read: the same integers, fewer MACs.
+extern uint8_t live_rows[policy::kMaxWidth], live_cols[policy::kMaxWidth];
+extern uint8_t n_live_rows, n_live_cols;
+extern uint8_t live_inputs[policy::kMaxWidth];  // the live inputs' values, gathered per inference
 
-// The cache's order: rows in blocks of four, each block input-major (w[4b+0][j], w[4b+1][j],
-// w[4b+2][j], w[4b+3][j] for j = 0 .. n_in - 1), then the last n_out % 4 rows row by row.
-inline void cache_narrow(uint16_t offset, uint16_t n_in, uint16_t n_out) {
-  const uint16_t blocks = static_cast<uint16_t>(n_out / 4);
+inline bool unit_is_dead(uint16_t row_params) {
+  return pgm_read_word(kModelFlashBase + row_params + 4) == 0;
+}
+
+// Layer l (narrow, l > 0) into the cache: its live rows in blocks of four, each block
+// input-major over the live inputs (w[r0][c0], w[r1][c0], w[r2][c0], w[r3][c0], w[r0][c1], ...),
+// then the last n_live_rows % 4 live rows row by row over the live inputs.
+inline void cache_narrow(const policy::Model& m, uint8_t l) {
+  const uint16_t n_in = m.sizes[l], n_out = m.sizes[l + 1];
+  const uint16_t rows = static_cast<uint16_t>(m.offset[l] + 2);
+  const uint16_t prev_rows = static_cast<uint16_t>(m.offset[l - 1] + 2);
+  const uint16_t weights = static_cast<uint16_t>(rows + n_out * policy::kRowSize);
+  n_live_rows = n_live_cols = 0;
+  for (uint16_t j = 0; j < n_in; ++j)
+    if (!unit_is_dead(static_cast<uint16_t>(prev_rows + j * policy::kRowSize)))
+      live_cols[n_live_cols++] = static_cast<uint8_t>(j);
+  for (uint16_t i = 0; i < n_out; ++i)
+    if (!unit_is_dead(static_cast<uint16_t>(rows + i * policy::kRowSize)))
+      live_rows[n_live_rows++] = static_cast<uint8_t>(i);
+  auto weight = [&](uint8_t r, uint8_t c) {
+    return pgm_read_byte(kModelFlashBase + weights + live_rows[r] * n_in + live_cols[c]);
+  };
+  const uint8_t blocked = static_cast<uint8_t>(n_live_rows & ~3u);
   uint16_t at = 0;
-  for (uint16_t b = 0; b < blocks; ++b)
-    for (uint16_t j = 0; j < n_in; ++j)
-      for (uint16_t r = 0; r < 4; ++r)
-        narrow_cache[at++] = pgm_read_byte(kModelFlashBase + offset + (4 * b + r) * n_in + j);
-  for (uint16_t i = static_cast<uint16_t>(4 * blocks * n_in); i < n_out * n_in; ++i)
-    narrow_cache[at++] = pgm_read_byte(kModelFlashBase + offset + i);
-  narrow_cache_offset = offset;
-  narrow_cache_bytes = static_cast<uint16_t>(n_out * n_in);
+  for (uint8_t b = 0; b < blocked; b = static_cast<uint8_t>(b + 4))
+    for (uint8_t c = 0; c < n_live_cols; ++c)
+      for (uint8_t r = 0; r < 4; ++r) narrow_cache[at++] = weight(static_cast<uint8_t>(b + r), c);
+  for (uint8_t r = blocked; r < n_live_rows; ++r)
+    for (uint8_t c = 0; c < n_live_cols; ++c) narrow_cache[at++] = weight(r, c);
+  narrow_cache_offset = weights;
 }
 
 // One output unit of policy::layer for acc = bias + v (v: the dot product, less a narrow
@@ -420,7 +444,15 @@ inline void ModelMem::layer(uint8_t kind, uint16_t rows, const uint16_t* in, con
   const uint8_t qhi = bits == 8 ? 0x00 : 0xFF;
   if (kind == policy::kWide && n_in == policy::kInputs && bits != 0) {  // the first layer
     uint16_t wz = static_cast<uint16_t>(kModelFlashBase + w);
-    for (uint16_t i = 0; i < n_out; ++i) out[i] = unit(z, dot_first(wz, in), qhi);
+    for (uint16_t i = 0; i < n_out; ++i) {
+      if (unit_is_dead(static_cast<uint16_t>(z - kModelFlashBase))) {  // always 0
+        out[i] = 0;
+        z = static_cast<uint16_t>(z + policy::kRowSize);
+        wz = static_cast<uint16_t>(wz + 2 * policy::kInputs);
+      } else {
+        out[i] = unit(z, dot_first(wz, in), qhi);
+      }
+    }
     return;
   }
   int32_t offset = 0;  // narrow: the weights' +128 offset, 128 sum_j h_j
@@ -428,19 +460,34 @@ inline void ModelMem::layer(uint8_t kind, uint16_t rows, const uint16_t* in, con
     uint16_t sum_h = 0;  // n_in <= kMaxWidth: at most 128 x 255
     for (uint16_t j = 0; j < n_in; ++j) sum_h = static_cast<uint16_t>(sum_h + narrow[j]);
     offset = static_cast<int32_t>(static_cast<uint32_t>(sum_h) << 7);
-    if (bits != 0 && narrow_cache_bytes == n_out * n_in && w == narrow_cache_offset) {
-      const uint8_t* ram = narrow_cache;  // the interleaved cache (cache_narrow)
+    if (bits != 0 && w == narrow_cache_offset) {  // the cache (cache_narrow): live units only
+      const uint8_t cols = n_live_cols;
+      for (uint8_t c = 0; c < cols; ++c) live_inputs[c] = narrow[live_cols[c]];
+      for (uint16_t i = 0; i < n_out; ++i) out[i] = 0;  // a dead unit's output
+      const uint8_t* ram = narrow_cache;
       const __int24 neg = static_cast<__int24>(-offset);
-      uint16_t i = 0;
-      for (; i + 4 <= n_out; i = static_cast<uint16_t>(i + 4)) {
-        const Dot4 d = dot4(ram, narrow, static_cast<uint8_t>(n_in), neg);
-        out[i] = unit(z, d.d0, qhi);
-        out[i + 1] = unit(z, d.d1, qhi);
-        out[i + 2] = unit(z, d.d2, qhi);
-        out[i + 3] = unit(z, d.d3, qhi);
+      auto row = [&](uint8_t r) {
+        const uint8_t i = live_rows[r];
+        return static_cast<uint16_t>(z + (static_cast<uint16_t>(i) << 3) - i);  // z + 7 i
+      };
+      const uint8_t blocked = static_cast<uint8_t>(n_live_rows & ~3u);
+      uint8_t r = 0;
+      for (; r < blocked; r = static_cast<uint8_t>(r + 4)) {
+        const Dot4 d = dot4(ram, live_inputs, cols, neg);
+        uint16_t zr = row(r);
+        out[live_rows[r]] = unit(zr, d.d0, qhi);
+        zr = row(static_cast<uint8_t>(r + 1));
+        out[live_rows[r + 1]] = unit(zr, d.d1, qhi);
+        zr = row(static_cast<uint8_t>(r + 2));
+        out[live_rows[r + 2]] = unit(zr, d.d2, qhi);
+        zr = row(static_cast<uint8_t>(r + 3));
+        out[live_rows[r + 3]] = unit(zr, d.d3, qhi);
       }
-      for (; i < n_out; ++i, ram += n_in)
-        out[i] = unit(z, static_cast<int32_t>(dot_narrow_ram(ram, narrow, n_in)) - offset, qhi);
+      for (; r < n_live_rows; ++r, ram += cols) {
+        uint16_t zr = row(r);
+        out[live_rows[r]] =
+            unit(zr, static_cast<int32_t>(dot_narrow_ram(ram, live_inputs, cols)) - offset, qhi);
+      }
       return;
     }
   }

@@ -302,6 +302,51 @@ TEST(FilOnboard, CyclesPerInferenceByWidth) {
   EXPECT_EQ(largest_fitting, 64);  // the paper's 2x64 fits
 }
 
+// The board skips a unit whose multiplier is 0 (firmware/avr/model_flash.h: one the exporter
+// found never active) and the multiply of a unit that is not active at this observation; an
+// actor with no dead unit and every unit active is the dense worst case. The trained 2x64
+// actor with every hidden unit's bias raised above what its inputs can take off: the board
+// still computes the host's integers, within the budget; what it leaves the decision module
+// is printed (docs/bench.md states it against the module's worst tick).
+TEST(FilOnboard, AnActorWithEveryUnitActiveIsExactAndWithinTheBudget) {
+  REQUIRE_EMULATOR();
+  TrainedActor a = read_trained_actor(trained_run());
+  for (size_t l = 0; l + 1 < a.bias.size(); ++l)  // above what the layer's inputs can take off
+    for (double& b : a.bias[l]) b = std::max(b, 0.0) + (l == 0 ? 2.0 : 1000.0);
+  a.host = {};
+  const std::vector<uint8_t> model = export_avr(a).model;
+  policy::RamMem mem{model.data()};
+  policy::Model md;
+  ASSERT_EQ(policy::parse(mem, static_cast<uint16_t>(model.size()), {mem.u16(10), mem.u16(12)}, md),
+            policy::kModelOk);
+  for (uint8_t l = 0; l + 1 < md.layers; ++l)
+    for (uint16_t i = 0; i < md.sizes[l + 1]; ++i)
+      ASSERT_NE(mem.u16(static_cast<uint16_t>(md.offset[l] + 2 + i * policy::kRowSize + 4)), 0)
+          << "layer " << int(l) << " unit " << i << " is dead";
+  const std::string file = temp_path("no_dead_units");
+  write_file(file, model);
+  std::vector<Observation> xs;
+  std::vector<double> us;
+  logged_observations(load_policy(trained_run()), 3, xs, us);
+  Emulator emu({"valve1", 1.0, false, "", {}, true, true, file});
+  SerialLink link(config_for(emu));
+  ASSERT_EQ(link.handshake().model_status, policy::kModelOk);
+  double worst = 0.0;
+  for (const Observation& x : xs) {
+    const proto::PolicyOutPayload o = eval_on_board(link, to_board_input(x));
+    worst = std::max(worst, std::abs(proto::pwm_duty(o.control) - board_control(model, x)));
+  }
+  const std::vector<double> c = Emulator::inference_cycles(emu.stop());
+  std::remove(file.c_str());
+  ASSERT_EQ(c.size(), 4u);
+  std::printf(
+      "[ measured ] 2x64, every unit active, none dead: cycles mean %.0f max %.0f over %.0f = "
+      "%.2f %% of the tick; %.0f cycles left for the decision module\n",
+      c[2], c[3], c[0], 100.0 * c[3] / 800000.0, static_cast<double>(kCycleBudget) - c[3]);
+  EXPECT_EQ(worst, 0.0);  // the host's integers
+  EXPECT_LE(c[3], static_cast<double>(kCycleBudget));
+}
+
 // The same policy tracking the 5 s schedule on the emulated bench, once run from the host (a
 // PWM command per tick) and once on the board (the host sends references): same references,
 // same starts.
