@@ -347,6 +347,64 @@ TEST(FilOnboard, AnActorWithEveryUnitActiveIsExactAndWithinTheBudget) {
   EXPECT_LE(c[3], static_cast<double>(kCycleBudget));
 }
 
+// The board's other paths: three hidden layers (the second narrow layer is not cached: it
+// runs from flash), widths that are not multiples of four (the cache's last rows one by one),
+// random weights that leave some units never active. The trained actor's guide and range with
+// hidden layers 30, 42, 22: the board computes the host's integers.
+TEST(FilOnboard, ADeeperActorOfOddWidthsIsTheHostsIntegersOnTheBoard) {
+  REQUIRE_EMULATOR();
+  TrainedActor a = read_trained_actor(trained_run());
+  a.sizes = {4, 30, 42, 22, 1};
+  a.weight.assign(a.sizes.size() - 1, {});
+  a.bias.assign(a.sizes.size() - 1, {});
+  Rng rng(3);
+  for (size_t l = 0; l + 1 < a.sizes.size(); ++l) {
+    const double scale = 1.5 / std::sqrt(static_cast<double>(a.sizes[l]));
+    for (int k = 0; k < a.sizes[l] * a.sizes[l + 1]; ++k)
+      a.weight[l].push_back(scale * rng.uniform(-1.0, 1.0));
+    for (int i = 0; i < a.sizes[l + 1]; ++i) a.bias[l].push_back(0.3 * rng.uniform(-1.0, 1.0));
+  }
+  a.host = {};
+  const std::vector<uint8_t> model = export_avr(a).model;
+  policy::RamMem mem{model.data()};
+  policy::Model md;
+  ASSERT_EQ(policy::parse(mem, static_cast<uint16_t>(model.size()), {mem.u16(10), mem.u16(12)}, md),
+            policy::kModelOk);
+  int dead = 0;
+  for (uint8_t l = 0; l + 1 < md.layers; ++l)
+    for (uint16_t i = 0; i < md.sizes[l + 1]; ++i)
+      dead += mem.u16(static_cast<uint16_t>(md.offset[l] + 2 + i * policy::kRowSize + 4)) == 0;
+  const std::string file = temp_path("deeper_actor");
+  write_file(file, model);
+  std::vector<Observation> xs;
+  std::vector<double> us;
+  logged_observations(load_policy(trained_run()), 3, xs, us);
+  Emulator emu({"valve1", 1.0, false, "", {}, true, true, file});
+  SerialLink link(config_for(emu));
+  ASSERT_EQ(link.handshake().model_status, policy::kModelOk);
+  double worst = 0.0, spread = 0.0;
+  int actions_differ = 0;
+  policy::Scratch scratch;
+  for (const Observation& x : xs) {
+    const double u = board_control(model, x);
+    const proto::PolicyOutPayload o = eval_on_board(link, to_board_input(x));
+    worst = std::max(worst, std::abs(proto::pwm_duty(o.control) - u));
+    actions_differ += o.action != policy::run(mem, md, to_board_input(x), scratch).action;
+    spread = std::max(spread, std::abs(u - board_control(model, xs.front())));
+  }
+  const std::vector<double> c = Emulator::inference_cycles(emu.stop());
+  std::remove(file.c_str());
+  ASSERT_EQ(c.size(), 4u);
+  std::printf(
+      "[ measured ] 4-30-42-22-1 actor, %d never-active units: %zu observations, max |u_board - "
+      "u_host_int| %.1e, actions (Q15) differing %d, controls spread over %.3f PWM; cycles max "
+      "%.0f\n",
+      dead, xs.size(), worst, actions_differ, spread, c[3]);
+  EXPECT_EQ(worst, 0.0);  // the host's integers
+  EXPECT_EQ(actions_differ, 0);
+  EXPECT_GT(spread, 0.01);  // the actor does act: the comparison is not of constants
+}
+
 // The same policy tracking the 5 s schedule on the emulated bench, once run from the host (a
 // PWM command per tick) and once on the board (the host sends references): same references,
 // same starts.
