@@ -5,12 +5,13 @@
 // address is 16 bits) writes it; the firmware's code must end below 0x8000 (checked at build).
 //
 // Where a tick's cycles go is the multiply-accumulates and, per output unit, the
-// requantisation: both are assembly here. A unit (`unit`) is its bias, the 16 x 16 multiply of
-// mul_hi16 and policy.h's rounding shift in one block (~80 cycles plus 7 per bit of shift)
-// instead of calls through 32-bit C. The largest narrow layer's weights are copied into RAM
-// when the model is checked, four rows interleaved (`cache_narrow`), so that each input byte
-// is loaded once for four rows: 7.5 cycles per multiply-accumulate (ld 2, mul 2, three adds)
-// against 9 row by row. The first layer's four u16 inputs take MUL/MULSU (~28 cycles a term).
+// requantisation: both are assembly here. A unit (`unit`) is its bias, the 16 x 16 multiplies
+// of mul_hi16, policy.h's rounding shift and the clamp in one block (~85 cycles plus 7 per bit
+// of shift) instead of calls through 32-bit C. The largest narrow layer's weights are copied
+// into RAM when the model is checked, four rows interleaved (`cache_narrow`), so that each
+// input byte is loaded once for four rows: 7.5 cycles per multiply-accumulate (ld 2, mul 2,
+// three adds) against 9 row by row. The first layer's four u16 inputs take MUL/MULSU (~28
+// cycles a term). A unit the exporter wrote with multiplier 0 is not computed (live_rows).
 #pragma once
 
 #include <avr/io.h>
@@ -291,7 +292,7 @@ struct ModelMem {
   // A few bytes (1..255): a row's bias, multiplier and shift.
   void read(uint16_t o, void* dst, uint16_t n) const;
 
-  // sum_j s16[o + 2 j] * u16 h[j] (the first and the output layer): four MULs per term, the
+  // sum_j s16[o + 2 j] * u16 h[j] (the output layer): four MULs per term, the
   // signed partial products sign-extended by hand, ~34 cycles.
   __attribute__((noinline)) int32_t dot_wide(uint16_t o, const uint16_t* h, uint16_t n) const {
     int32_t acc;
@@ -390,7 +391,8 @@ struct ModelMem {
                     uint16_t n_in, uint16_t n_out, uint8_t bits, uint16_t* out, int32_t& zq) const
       __attribute__((noinline));
 
-  // The same from RAM (the cache): ld Z+ for the weight, 9 cycles per multiply-accumulate.
+  // The same from RAM (the cache's last n_live_rows % 4 rows): ld Z+ for the weight, 9 cycles
+  // per multiply-accumulate.
   static __attribute__((noinline)) uint32_t dot_narrow_ram(const uint8_t* w, const uint8_t* h,
                                                            uint16_t n) {
     uint32_t acc;
