@@ -99,6 +99,18 @@ TEST(StepAllocations, TheGuideMemoryWrapperStepsWithoutAllocating) {
   }
 }
 
+// The count sees what a step used to do: a copy of the result allocates its observation.
+TEST(StepAllocations, TheCountSeesAFreshObservation) {
+  for (const Case& c : cases()) {
+    auto env = build(c, YAML::Node());
+    env->reset(5);
+    const long before = g_allocations.load();
+    const StepResult copy = env->step(0.3);
+    EXPECT_GE(g_allocations.load() - before, 1) << c.env;
+    EXPECT_FALSE(copy.observation.empty());
+  }
+}
+
 // The result is the env's own: one object, its observation's storage kept from step to step.
 TEST(StepAllocations, TheResultIsTheEnvsOwnAndKeepsItsStorage) {
   for (const Case& c : cases()) {
