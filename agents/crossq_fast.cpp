@@ -153,8 +153,9 @@ class FastCrossQNets : public CrossQNets {
     critic_kernel_.backward(critic_flat_.data(), ce1_, nullptr);
     critic_kernel_.backward(critic_flat_.data() + critic_half_, ce2_, nullptr);
     for (auto* w : {&ce1_, &ce2_}) w->input_grad = false;
-    squash_backward(n, obs_, ce1_.grad[0].data(), ce2_.grad[0].data(), du_da_.data(), a_.data(),
-                    sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+    squash_backward(n, obs_ + 1, ce1_.grad[0].data() + obs_, ce2_.grad[0].data() + obs_,
+                    du_da_.data(), a_.data(), sigma_.data(), eps, t_.data(), alpha,
+                    aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;

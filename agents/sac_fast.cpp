@@ -64,7 +64,11 @@ class FastSacNets : public SacNets {
     aw_ = actor_kernel_.make_work(n);
     cw1_ = critic_kernel_.make_work(n);
     cw2_ = critic_kernel_.make_work(n);
-    for (auto* v : {&a_, &u_, &du_da_}) v->resize(n);
+    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(n);
+    rows_ = critic_kernel_.make_work(n);
+    rows_.input_grad = true;
+    rows_.input_grad_from = obs_;
+    rows_idx_.resize(n);
     actor_grad_.resize(actor_flat_.size());
     critic_grad_.resize(critic_flat_.size());
   }
@@ -110,15 +114,11 @@ class FastSacNets : public SacNets {
         max_twin_actor_loss(cw1_.act.back().data(), cw2_.act.back().data(), log_prob, alpha, n,
                             cw1_.grad.back().data(), cw2_.grad.back().data());
     // dL/du through both critics, the input gradient's last column only; no critic step.
-    for (MlpKernel::Work* w : {&cw1_, &cw2_}) {
-      w->input_grad = true;
-      w->input_grad_from = obs_;
-    }
-    critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);
-    critic_kernel_.backward(critic_flat_.data() + critic_half_, cw2_, nullptr);
-    for (MlpKernel::Work* w : {&cw1_, &cw2_}) w->input_grad = false;
-    squash_backward(n, obs_, cw1_.grad[0].data(), cw2_.grad[0].data(), du_da_.data(), a_.data(),
-                    sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+    // Each critic on the rows where it is the larger twin only: the others have dL/dQ_k = 0.
+    winners_input_grad(critic_flat_.data(), cw1_, n, du1_.data());
+    winners_input_grad(critic_flat_.data() + critic_half_, cw2_, n, du2_.data());
+    squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
+                    t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -203,6 +203,36 @@ class FastSacNets : public SacNets {
     critic_kernel_.forward(params + critic_half_, w2,
                            packed ? packed + critic_kernel_.packed_size() : nullptr);
   }
+  // d loss / d u (du, n) through the critic at `params` after its forward into w, d loss / d Q
+  // in w.grad.back(): the backward (input gradient only, no parameter gradient) on the rows
+  // where d loss / d Q != 0, gathered into rows_. A row's input gradient depends on that row
+  // only, and on a row with d loss / d Q = +0 it is +0 (every term +-0, summed from +0, for
+  // finite weights): the bits of the backward over all n rows, in about half its time.
+  void winners_input_grad(const float* params, const MlpKernel::Work& w, int n, float* du) {
+    const float* g = w.grad.back().data();
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      rows_idx_[m] = i;
+      m += g[i] != 0.0f;
+    }
+    for (int i = 0; i < n; ++i) du[i] = 0.0f;
+    if (m == 0) return;
+    const int hidden = static_cast<int>(w.act.size()) - 2;  // act[1 .. hidden]: ReLU outputs
+    for (int l = 1; l <= hidden; ++l) {
+      const int width = static_cast<int>(w.act[l].size()) / w.n;
+      const float* src = w.act[l].data();
+      float* dst = rows_.act[l].data();
+      for (int r = 0; r < m; ++r)
+        std::memcpy(dst + static_cast<int64_t>(r) * width,
+                    src + static_cast<int64_t>(rows_idx_[r]) * width, sizeof(float) * width);
+    }
+    float* gr = rows_.grad.back().data();
+    for (int r = 0; r < m; ++r) gr[r] = g[rows_idx_[r]];
+    rows_.n = m;
+    critic_kernel_.backward(params, rows_, nullptr);
+    const float* dx = rows_.grad[0].data();
+    for (int r = 0; r < m; ++r) du[rows_idx_[r]] = dx[(obs_ + 1) * r + obs_];
+  }
   const float* critic_packed(bool target) {
     return target ? critic_target_packed_.get(critic_kernel_, critic_target_flat_.data(), 2,
                                               critic_half_)
@@ -226,6 +256,10 @@ class FastSacNets : public SacNets {
   // The squash's rows (its backward reads t = tanh s, sigma and a of the actor step's).
   std::vector<float> mu_, s_, t_, sigma_;
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
+  // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
+  MlpKernel::Work rows_;
+  std::vector<int> rows_idx_;
+  std::vector<float> du1_, du2_;
 };
 
 }  // namespace

@@ -27,14 +27,15 @@ inline double max_twin_actor_loss(const float* q1, const float* q2, const float*
 // Back through the squash to the actor's (mu, s) output rows, eps fixed:
 //   dz = dL/da (1 - a^2) + alpha/n d log pi/dz,  d log pi/dz = 2 tanh z = 2 a
 //   dmu = dz,  d log sigma = dz sigma eps - alpha/n,  ds = d log sigma (hi - lo)/2 (1 - t^2)
-// du1, du2: each critic's input gradient rows (obs + 1 wide; the control is the last column);
-// du_da: the control map's du/da; a, sigma, t: the squash's outputs (t = tanh of s).
-inline void squash_backward(int n, int obs, const float* du1, const float* du2, const float* du_da,
-                            const float* a_rows, const float* sigma, const float* eps,
-                            const float* t, float alpha, float* gout) {
+// du1, du2: each critic's dL/du, row i's at [du_stride i] (an input gradient's control column,
+// or one float a row); du_da: the control map's du/da; a, sigma, t: the squash's outputs (t =
+// tanh of s).
+inline void squash_backward(int n, int du_stride, const float* du1, const float* du2,
+                            const float* du_da, const float* a_rows, const float* sigma,
+                            const float* eps, const float* t, float alpha, float* gout) {
   const float alpha_n = alpha * (1.0f / n);
   for (int i = 0; i < n; ++i) {
-    const int k = (obs + 1) * i + obs;
+    const int k = du_stride * i;
     const float a = a_rows[i], da = (du1[k] + du2[k]) * du_da[i];
     const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
     const float dlog_std = dz * sigma[i] * eps[i] - alpha_n;
