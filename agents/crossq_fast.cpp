@@ -69,7 +69,8 @@ class FastCrossQNets : public CrossQNets {
     bind_states();
     const int n = o.batch_size;
     aw_ = actor_kernel_.make_work(n);
-    for (auto* v : {&a_, &u_, &du_da_}) v->resize(n);
+    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(n);
+    rows_idx_.resize(n);
     actor_grad_.resize(actor_flat_.size());
     critic_grad_.resize(critic_flat_.size());
   }
@@ -145,17 +146,12 @@ class FastCrossQNets : public CrossQNets {
     const double loss =
         max_twin_actor_loss(ce1_.act.back().data(), ce2_.act.back().data(), log_prob, alpha, n,
                             ce1_.grad.back().data(), ce2_.grad.back().data());
-    // dL/du through both critics (evaluation mode), the input's last column only.
-    for (auto* w : {&ce1_, &ce2_}) {
-      w->input_grad = true;
-      w->input_grad_from = obs_;
-    }
-    critic_kernel_.backward(critic_flat_.data(), ce1_, nullptr);
-    critic_kernel_.backward(critic_flat_.data() + critic_half_, ce2_, nullptr);
-    for (auto* w : {&ce1_, &ce2_}) w->input_grad = false;
-    squash_backward(n, obs_ + 1, ce1_.grad[0].data() + obs_, ce2_.grad[0].data() + obs_,
-                    du_da_.data(), a_.data(), sigma_.data(), eps, t_.data(), alpha,
-                    aw_.grad.back().data());
+    // dL/du through both critics (evaluation mode), the input's last column only; each critic
+    // on the rows where it is the larger twin only (the others have dL/dQ_k = 0).
+    winners_input_grad(critic_flat_.data(), ce1_, n, du1_.data());
+    winners_input_grad(critic_flat_.data() + critic_half_, ce2_, n, du2_.data());
+    squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
+                    t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -250,6 +246,44 @@ class FastCrossQNets : public CrossQNets {
                            packed ? packed + critic_kernel_.packed_size() : nullptr, ce2_,
                            q2_state_, training);
   }
+  // d loss / d u (du, n) through the critic at `params` after its evaluation-mode forward
+  // into w, d loss / d Q in w.grad.back(): the backward (input gradient only) on the rows where
+  // d loss / d Q != 0, gathered into rows_. In evaluation mode the normalisation is a fixed
+  // affine map per feature, so a row's input gradient depends on that row only, and on a row
+  // with d loss / d Q = +0 it is +0 (for finite weights): the full backward's bits.
+  void winners_input_grad(const float* params, const BatchRenormMlpKernel::Work& w, int n,
+                          float* du) {
+    const float* g = w.grad.back().data();
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      rows_idx_[m] = i;
+      m += g[i] != 0.0f;
+    }
+    for (int i = 0; i < n; ++i) du[i] = 0.0f;
+    if (m == 0) return;
+    if (rows_.n < n) {
+      rows_ = critic_kernel_.make_work(n);
+      rows_.input_grad = true;
+      rows_.input_grad_from = obs_;
+    }
+    for (int l = 1; l < critic_kernel_.layers(); ++l) {  // the ReLU outputs: the masks
+      const int width = critic_kernel_.size(l);
+      const float* src = w.act[l].data();
+      float* dst = rows_.act[l].data();
+      for (int r = 0; r < m; ++r)
+        std::memcpy(dst + static_cast<int64_t>(r) * width,
+                    src + static_cast<int64_t>(rows_idx_[r]) * width, sizeof(float) * width);
+    }
+    rows_.sd = w.sd;  // the normalisation's sqrt(running_var + eps), per layer and feature
+    float* gr = rows_.grad.back().data();
+    for (int r = 0; r < m; ++r) gr[r] = g[rows_idx_[r]];
+    rows_.n = m;
+    rows_.training = false;
+    critic_kernel_.backward(params, rows_, nullptr);
+    rows_.n = n;
+    const float* dx = rows_.grad[0].data();
+    for (int r = 0; r < m; ++r) du[rows_idx_[r]] = dx[(obs_ + 1) * r + obs_];
+  }
   const float* critic_packed() {
     return critic_packed_.get(critic_kernel_, critic_flat_.data(), 2, critic_half_);
   }
@@ -269,6 +303,10 @@ class FastCrossQNets : public CrossQNets {
   PackedWeights actor_packed_, critic_packed_;
   std::vector<float> mu_, s_, t_, sigma_;
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
+  // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
+  BatchRenormMlpKernel::Work rows_;
+  std::vector<int> rows_idx_;
+  std::vector<float> du1_, du2_;
 };
 
 std::optional<BatchRenormShape> shape(const Network& n) { return n.batch_renorm_relu(); }

@@ -49,6 +49,8 @@ BatchRenormMlpKernel::Work BatchRenormMlpKernel::make_work(int n) const {
   for (auto* v : {&w.a, &w.c, &w.c2}) v->assign(widest, 0.0f);
   for (auto* v : {&w.sum, &w.sum_sq, &w.coef}) v->assign(widest, 0.0);
   w.scratch.assign(largest, 0.0f);
+  w.narrow_t.assign(static_cast<std::size_t>(n) * widest, 0.0f);
+  w.narrow_c.assign(static_cast<std::size_t>(n) * widest, 0.0f);
   w.lanes.assign(static_cast<std::size_t>(n) * 16, 0.0f);
   return w;
 }
@@ -80,17 +82,9 @@ void BatchRenormMlpKernel::normalise(int l, Work& w, const BatchRenormState& s, 
     std::vector<double>& sum = w.sum;
     std::vector<double>& sq = w.sum_sq;
     std::vector<double>& mean = w.coef;
-    sum.assign(f, 0.0);
-    sq.assign(f, 0.0);
-    mean.resize(f);
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < f; ++j) sum[j] += x[i * f + j];
+    k_.col_sums(n, f, x, sum.data());
     for (int j = 0; j < f; ++j) mean[j] = sum[j] / n;
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < f; ++j) {
-        const double e = x[i * f + j] - mean[j];
-        sq[j] += e * e;
-      }
+    k_.col_sq_dev(n, f, x, mean.data(), sq.data());
     const bool renorm = *s.steps[l] > o_.warmup_steps;
     w.renorm[l] = renorm;
     const float r_max = static_cast<float>(o_.r_max), d_max = static_cast<float>(o_.d_max);
@@ -125,13 +119,15 @@ void BatchRenormMlpKernel::normalise(int l, Work& w, const BatchRenormState& s, 
     a[j] = scale[j] / sd[j];
     c[j] = bias[j] - a[j] * mu[j];
   }
-  for (int i = 0; i < n; ++i, x += f, y += f)
-    for (int j = 0; j < f; ++j) y[j] = a[j] * x[j] + c[j];
+  k_.affine_rows(n, f, x, a, c, y);
 }
 
 // grad[l] (columns from `from` on, if dx) and the BRN's parameter gradients from gnorm[l].
+// With mask (act[l], a ReLU's output: l > 0), the ReLU's backward goes on grad[l] in the same
+// pass, and with db the bias gradient of layer l - 1 (its column sums).
 void BatchRenormMlpKernel::normalise_back(int l, Work& w, const float* scale, float* dscale,
-                                          float* dbias, int from, bool want_dx) const {
+                                          float* dbias, int from, bool want_dx, const float* mask,
+                                          float* db) const {
   const int n = w.n, f = sizes_[l];
   const float* x = w.act[l].data();
   const float* g = w.gnorm[l].data();
@@ -139,20 +135,13 @@ void BatchRenormMlpKernel::normalise_back(int l, Work& w, const float* scale, fl
   const float* mu = w.mu[l].data();
   const float* sd = w.sd[l].data();
   // sum_i g and sum_i g (x - mu') per feature, in double; sum_i g x - mu' sum_i g is that
-  // second sum without a subtraction an element.
+  // second sum without a subtraction an element. In evaluation mode only dscale reads them.
   std::vector<double>& sg = w.sum;
   std::vector<double>& sgx = w.sum_sq;
-  sg.assign(f, 0.0);
-  sgx.assign(f, 0.0);
-  for (int i = 0; i < n; ++i) {
-    const float* gi = g + static_cast<int64_t>(i) * f;
-    const float* xi = x + static_cast<int64_t>(i) * f;
-    for (int j = from; j < f; ++j) {
-      sg[j] += gi[j];
-      sgx[j] += double{gi[j]} * xi[j];
-    }
+  if (dscale || w.training) {
+    k_.col_sums_gx(n, f, from, g, x, sg.data(), sgx.data());
+    for (int j = from; j < f; ++j) sgx[j] -= double{mu[j]} * sg[j];
   }
-  for (int j = from; j < f; ++j) sgx[j] -= double{mu[j]} * sg[j];
   if (dscale)
     for (int j = from; j < f; ++j) {
       dbias[j] = static_cast<float>(sg[j]);
@@ -164,8 +153,7 @@ void BatchRenormMlpKernel::normalise_back(int l, Work& w, const float* scale, fl
   float* cc = w.c2.data();
   if (!w.training) {  // an affine map per feature
     for (int j = from; j < f; ++j) ca[j] = scale[j] / sd[j];
-    for (int i = 0; i < n; ++i)
-      for (int j = from; j < f; ++j) dx[i * f + j] = ca[j] * g[i * f + j];
+    k_.affine_back(n, f, from, g, x, ca, nullptr, nullptr, mask, dx, db);
     return;
   }
   // Through the batch statistics: y = scale (x - mu') / sd', mu' and sd' functions of
@@ -182,12 +170,7 @@ void BatchRenormMlpKernel::normalise_back(int l, Work& w, const float* scale, fl
     cb[j] = static_cast<float>(per_dev);
     cc[j] = static_cast<float>(dmu / n - per_dev * w.batch_mu[l][j]);
   }
-  for (int i = 0; i < n; ++i) {
-    const float* gi = g + static_cast<int64_t>(i) * f;
-    const float* xi = x + static_cast<int64_t>(i) * f;
-    float* di = dx + static_cast<int64_t>(i) * f;
-    for (int j = from; j < f; ++j) di[j] = ca[j] * gi[j] + (cb[j] * xi[j] + cc[j]);
-  }
+  k_.affine_back(n, f, from, g, x, ca, cb, cc, mask, dx, db);
 }
 
 void BatchRenormMlpKernel::forward(const float* params, const float* packed, Work& w,
@@ -221,11 +204,9 @@ void BatchRenormMlpKernel::backward(const float* params, Work& w, float* param_g
   for (int l = layers() - 1; l >= 0; --l) {
     const int in = sizes_[l], out = sizes_[l + 1];
     const bool hidden = l + 1 < layers();
-    float* dz = w.grad[l + 1].data();  // becomes d loss / d pre-activation, in place
-    if (hidden) {
-      const float* y = w.act[l + 1].data();
-      for (int i = 0; i < n * out; ++i) dz[i] = y[i] > 0.0f ? dz[i] : 0.0f;
-    }
+    // d loss / d pre-activation: below the top layer, the layer above's normalise_back did
+    // the ReLU's backward and this layer's bias gradient in its last pass.
+    float* dz = w.grad[l + 1].data();
     const float* x = w.norm[l].data();
     const float* wt = params + weight_off_[l];
     if (param_grad) {
@@ -238,10 +219,12 @@ void BatchRenormMlpKernel::backward(const float* params, Work& w, float* param_g
         k_.gemm(in, out, n, x, 1, in, dz, out, w.scratch.data(), out, nullptr, false, false);
         k_.transpose(in, out, w.scratch.data(), dw);
       }
-      float* db = param_grad + bias_off_[l];
-      std::fill(db, db + out, 0.0f);
-      for (int i = 0; i < n; ++i)
-        for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
+      if (!hidden) {
+        float* db = param_grad + bias_off_[l];
+        std::fill(db, db + out, 0.0f);
+        for (int i = 0; i < n; ++i)
+          for (int j = 0; j < out; ++j) db[j] += dz[i * out + j];
+      }
     }
     // d loss / d norm[l] = dz W, then back through BRN_l; on the first layer only what is
     // asked for: its parameters' gradients (every column) and the input's (from
@@ -249,10 +232,26 @@ void BatchRenormMlpKernel::backward(const float* params, Work& w, float* param_g
     const bool dx = l > 0 || w.input_grad;
     if (!dx && !param_grad) continue;
     const int from = l == 0 && !param_grad ? std::clamp(w.input_grad_from, 0, in) : 0;
-    k_.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.gnorm[l].data() + from, in, nullptr,
-            false, hidden);
+    const int cols = in - from;
+    if (cols < k_.width && out > 1) {
+      // Fewer columns than a vector (the first layer's: its input is [x, u]): as C^T = W^T
+      // dz^T, the batch along the vectors, then transposed back. Each element is the same
+      // chain of fused multiply-adds over the outputs, in order, from zero.
+      float* dz_t = w.narrow_t.data();  // out x n
+      float* g_t = w.narrow_c.data();   // cols x n
+      k_.transpose(n, out, dz, dz_t);
+      k_.gemm(cols, n, out, wt + from, 1, in, dz_t, n, g_t, n, nullptr, false, false);
+      float* gn = w.gnorm[l].data();
+      for (int j = 0; j < cols; ++j)
+        for (int i = 0; i < n; ++i) gn[static_cast<int64_t>(i) * in + from + j] = g_t[j * n + i];
+    } else {
+      k_.gemm(n, cols, out, dz, out, 1, wt + from, in, w.gnorm[l].data() + from, in, nullptr, false,
+              hidden);
+    }
     normalise_back(l, w, params + scale_off_[l], param_grad ? param_grad + scale_off_[l] : nullptr,
-                   param_grad ? param_grad + shift_off_[l] : nullptr, from, dx);
+                   param_grad ? param_grad + shift_off_[l] : nullptr, from, dx,
+                   l > 0 ? w.act[l].data() : nullptr,
+                   l > 0 && param_grad ? param_grad + bias_off_[l - 1] : nullptr);
   }
 }
 

@@ -56,6 +56,7 @@ class BatchRenormMlpKernel {
     std::vector<std::vector<float>> mu, sd, batch_mu, batch_var, r, d;
     std::vector<bool> renorm;
     std::vector<float> scratch, lanes;
+    std::vector<float> narrow_t, narrow_c;  // the first layer's input gradient, transposed
     std::vector<float> a, c, c2;            // per-feature coefficients of a pass
     std::vector<double> sum, sum_sq, coef;  // per-feature sums of a pass
     bool input_grad = false;                // compute grad[0] in backward()
@@ -80,7 +81,7 @@ class BatchRenormMlpKernel {
   void normalise(int l, Work& w, const BatchRenormState& s, bool training, const float* scale,
                  const float* bias) const;
   void normalise_back(int l, Work& w, const float* scale, float* dscale, float* dbias, int from,
-                      bool want_dx) const;
+                      bool want_dx, const float* mask, float* db) const;
 
   const simd::Kernels& k_;
   BatchRenormOptions o_;

@@ -62,6 +62,20 @@ struct Kernels {
   // so the bits do not depend on the libm either.
   void (*squash)(int n, const float* mu, const float* s, const float* eps, float* t, float* sigma,
                  float* a, float* log_prob);
+  // Batch renormalisation's passes over n rows of f features (agents/fast/batch_renorm_kernel.h),
+  // each feature's sum in row order, in double for the statistics:
+  // sum[j] = sum_i x[i, j];  sq[j] = sum_i (x[i, j] - mean[j])^2;
+  void (*col_sums)(int n, int f, const float* x, double* sum);
+  void (*col_sq_dev)(int n, int f, const float* x, const double* mean, double* sq);
+  // y[i, j] = a[j] x[i, j] + c[j];
+  void (*affine_rows)(int n, int f, const float* x, const float* a, const float* c, float* y);
+  // for j in [from, f): sg[j] = sum_i g[i, j], sgx[j] = sum_i g[i, j] x[i, j];
+  void (*col_sums_gx)(int n, int f, int from, const float* g, const float* x, double* sg,
+                      double* sgx);
+  // dx[i, j] = ca[j] g[i, j] (+ (cb[j] x[i, j] + cc[j]) if cb), then with mask (may be null)
+  // dx = mask > 0 ? dx : 0 and with db (may be null) db[j] = sum_i dx[i, j] (float).
+  void (*affine_back)(int n, int f, int from, const float* g, const float* x, const float* ca,
+                      const float* cb, const float* cc, const float* mask, float* dx, float* db);
   // 12 independent chains of `iters` vector fused multiply-adds (12 iters W FMAs): a loop at
   // the core's FMA peak for this ISA. Returns a sum of the chains (so they are computed).
   float (*fma_loop)(int64_t iters);

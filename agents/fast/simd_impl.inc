@@ -749,6 +749,86 @@ void squash_n(int n, const float* mu, const float* s, const float* eps, float* t
   }
 }
 
+// ---- Batch renormalisation's per-feature passes (agents/fast/batch_renorm_kernel.h): plain
+// loops over the rows, each feature's sum in row order, features side by side, which the
+// compiler vectorises with this compilation's vectors. Element by element the same IEEE
+// operations in every compilation (no contraction, no reassociation), so the same bits.
+
+// sum[j] = sum_i x[i, j] (double, from 0, i in order), j < f.
+void col_sums(int n, int f, const float* __restrict x, double* __restrict sum) {
+  for (int j = 0; j < f; ++j) sum[j] = 0.0;
+  for (int i = 0; i < n; ++i, x += f)
+    for (int j = 0; j < f; ++j) sum[j] += x[j];
+}
+
+// sq[j] = sum_i (x[i, j] - mean[j])^2 (double, from 0, i in order).
+void col_sq_dev(int n, int f, const float* __restrict x, const double* __restrict mean,
+                double* __restrict sq) {
+  for (int j = 0; j < f; ++j) sq[j] = 0.0;
+  for (int i = 0; i < n; ++i, x += f)
+    for (int j = 0; j < f; ++j) {
+      const double e = x[j] - mean[j];
+      sq[j] += e * e;
+    }
+}
+
+// y[i, j] = a[j] x[i, j] + c[j] (float: a multiply, then an add).
+void affine_rows(int n, int f, const float* __restrict x, const float* __restrict a,
+                 const float* __restrict c, float* __restrict y) {
+  for (int i = 0; i < n; ++i, x += f, y += f)
+    for (int j = 0; j < f; ++j) y[j] = a[j] * x[j] + c[j];
+}
+
+// For j in [from, f): sg[j] = sum_i g[i, j] and sgx[j] = sum_i g[i, j] x[i, j] (double, from 0,
+// i in order).
+void col_sums_gx(int n, int f, int from, const float* __restrict g, const float* __restrict x,
+                 double* __restrict sg, double* __restrict sgx) {
+  for (int j = from; j < f; ++j) sg[j] = sgx[j] = 0.0;
+  for (int i = 0; i < n; ++i, g += f, x += f)
+    for (int j = from; j < f; ++j) {
+      sg[j] += g[j];
+      sgx[j] += double{g[j]} * x[j];
+    }
+}
+
+template <bool kBatch, bool kMask, bool kDb>
+inline void affine_back_t(int n, int f, int from, const float* __restrict g,
+                          const float* __restrict x, const float* __restrict ca,
+                          const float* __restrict cb, const float* __restrict cc,
+                          const float* __restrict mask, float* __restrict dx,
+                          float* __restrict db) {
+  if constexpr (kDb)
+    for (int j = from; j < f; ++j) db[j] = 0.0f;
+  for (int i = 0; i < n; ++i) {
+    const int64_t o = static_cast<int64_t>(i) * f;
+    for (int j = from; j < f; ++j) {
+      float v = ca[j] * g[o + j];
+      if constexpr (kBatch) v = v + (cb[j] * x[o + j] + cc[j]);
+      if constexpr (kMask) v = mask[o + j] > 0.0f ? v : 0.0f;
+      if constexpr (kDb) db[j] = db[j] + v;
+      dx[o + j] = v;
+    }
+  }
+}
+
+// dx[i, j] = ca[j] g[i, j] (+ (cb[j] x[i, j] + cc[j]) if cb), j in [from, f); then, with a
+// mask (the ReLU output below, same shape), dx = mask > 0 ? dx : 0 and, with db, db[j] = sum_i
+// dx[i, j] (float, from 0, i in order): the ReLU's backward and the bias gradient of the layer
+// below in the same pass.
+void affine_back(int n, int f, int from, const float* g, const float* x, const float* ca,
+                 const float* cb, const float* cc, const float* mask, float* dx, float* db) {
+  if (cb) {
+    if (mask && db)
+      return affine_back_t<true, true, true>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+    if (mask) return affine_back_t<true, true, false>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+    return affine_back_t<true, false, false>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+  }
+  if (mask && db)
+    return affine_back_t<false, true, true>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+  if (mask) return affine_back_t<false, true, false>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+  affine_back_t<false, false, false>(n, f, from, g, x, ca, cb, cc, mask, dx, db);
+}
+
 // 12 independent chains of vector fused multiply-adds, `iters` steps each: enough chains in
 // flight to fill two FMA units of latency up to 6 cycles, so the loop runs at the core's FMA
 // peak for this ISA (the floor of `valverl bench train`, study/throughput.h). Without
@@ -769,5 +849,6 @@ float fma_loop(int64_t iters) {
   return out[0];
 }
 
-const Kernels table{&gemm,   &gemm_relu_back, &gemm_dot, &dot_rows, &lane_tree, &adam,
-                    &polyak, &transpose,      &tanh_n,   &squash_n, &fma_loop,  V::W};
+const Kernels table{&gemm,        &gemm_relu_back, &gemm_dot,    &dot_rows, &lane_tree, &adam,
+                    &polyak,      &transpose,      &tanh_n,      &squash_n, &col_sums,  &col_sq_dev,
+                    &affine_rows, &col_sums_gx,    &affine_back, &fma_loop, V::W};

@@ -403,5 +403,71 @@ TEST(Simd, SquashIsTheSameOnEveryIsaAndMatchesDouble) {
   EXPECT_LT(worst_lp, 1e-6);
 }
 
+// Batch renormalisation's passes (agents/fast/batch_renorm_kernel.h): every compilation gives
+// the bits of the scalar loops they replaced (each feature's sum in row order), with feature
+// counts that leave vector tails (5: the critic's input; 64; 67) and a mask with zeros.
+TEST(Simd, BatchRenormPassesAreTheScalarLoopsOnEveryIsa) {
+  Rng rng(33);
+  auto all = other_compilations();
+  all.emplace_back("plain", &simd::kernels(Isa::plain));
+  for (const int f : {5, 64, 67}) {
+    const int n = 515, from = f == 5 ? 4 : 0;
+    const std::vector<float> x = normals(rng, n * f), g = normals(rng, n * f),
+                             mask = normals(rng, n * f), a = normals(rng, f), c = normals(rng, f),
+                             cc = normals(rng, f);
+    // The reference: the loops as written before they were kernels.
+    std::vector<double> sum(f, 0.0), mean(f), sq(f, 0.0), sg(f, 0.0), sgx(f, 0.0);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < f; ++j) sum[j] += x[i * f + j];
+    for (int j = 0; j < f; ++j) mean[j] = sum[j] / n;
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < f; ++j) {
+        const double e = x[i * f + j] - mean[j];
+        sq[j] += e * e;
+      }
+    std::vector<float> y(n * f), dx(n * f), db(f, 0.0f);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < f; ++j) y[i * f + j] = a[j] * x[i * f + j] + c[j];
+    for (int i = 0; i < n; ++i)
+      for (int j = from; j < f; ++j) {
+        sg[j] += g[i * f + j];
+        sgx[j] += double{g[i * f + j]} * x[i * f + j];
+        float v = a[j] * g[i * f + j] + (c[j] * x[i * f + j] + cc[j]);
+        v = mask[i * f + j] > 0.0f ? v : 0.0f;
+        db[j] += v;
+        dx[i * f + j] = v;
+      }
+    for (const auto& [isa, k] : all) {
+      std::vector<double> ksum(f), ksq(f), ksg(f), ksgx(f);
+      std::vector<float> ky(n * f), kdx(n * f, 0.0f), kdb(f, 0.0f), kdx_eval(n * f, 0.0f);
+      k->col_sums(n, f, x.data(), ksum.data());
+      k->col_sq_dev(n, f, x.data(), mean.data(), ksq.data());
+      k->affine_rows(n, f, x.data(), a.data(), c.data(), ky.data());
+      k->col_sums_gx(n, f, from, g.data(), x.data(), ksg.data(), ksgx.data());
+      k->affine_back(n, f, from, g.data(), x.data(), a.data(), c.data(), cc.data(), mask.data(),
+                     kdx.data(), kdb.data());
+      k->affine_back(n, f, from, g.data(), x.data(), a.data(), nullptr, nullptr, nullptr,
+                     kdx_eval.data(), nullptr);
+      EXPECT_EQ(std::memcmp(ksum.data(), sum.data(), sizeof(double) * f), 0) << isa << " f " << f;
+      EXPECT_EQ(std::memcmp(ksq.data(), sq.data(), sizeof(double) * f), 0) << isa << " f " << f;
+      EXPECT_TRUE(same_bits(ky, y)) << isa << " f " << f;
+      for (int j = from; j < f; ++j) {
+        EXPECT_EQ(std::memcmp(&ksg[j], &sg[j], sizeof(double)), 0) << isa << " f " << f;
+        EXPECT_EQ(std::memcmp(&ksgx[j], &sgx[j], sizeof(double)), 0) << isa << " f " << f;
+        EXPECT_EQ(std::memcmp(&kdb[j], &db[j], sizeof(float)), 0) << isa << " f " << f;
+      }
+      int differ = 0, differ_eval = 0;
+      for (int i = 0; i < n; ++i)
+        for (int j = from; j < f; ++j) {
+          const float e = a[j] * g[i * f + j];
+          differ += std::memcmp(&kdx[i * f + j], &dx[i * f + j], sizeof(float)) != 0;
+          differ_eval += std::memcmp(&kdx_eval[i * f + j], &e, sizeof(float)) != 0;
+        }
+      EXPECT_EQ(differ, 0) << isa << " f " << f;
+      EXPECT_EQ(differ_eval, 0) << isa << " f " << f;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace valverl
