@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "agents/fast/narrow_product.h"
+
 namespace valverl {
 
 namespace {
@@ -49,8 +51,8 @@ BatchRenormMlpKernel::Work BatchRenormMlpKernel::make_work(int n) const {
   for (auto* v : {&w.a, &w.c, &w.c2}) v->assign(widest, 0.0f);
   for (auto* v : {&w.sum, &w.sum_sq, &w.coef}) v->assign(widest, 0.0);
   w.scratch.assign(largest, 0.0f);
-  w.narrow_t.assign(static_cast<std::size_t>(n) * widest, 0.0f);
-  w.narrow_c.assign(static_cast<std::size_t>(n) * widest, 0.0f);
+  w.narrow_t.assign(widest * 16, 0.0f);
+  w.narrow_c.assign(static_cast<std::size_t>(n) * 16, 0.0f);
   w.lanes.assign(static_cast<std::size_t>(n) * 16, 0.0f);
   return w;
 }
@@ -233,17 +235,9 @@ void BatchRenormMlpKernel::backward(const float* params, Work& w, float* param_g
     if (!dx && !param_grad) continue;
     const int from = l == 0 && !param_grad ? std::clamp(w.input_grad_from, 0, in) : 0;
     const int cols = in - from;
-    if (cols < k_.width && out > 1) {
-      // Fewer columns than a vector (the first layer's: its input is [x, u]): as C^T = W^T
-      // dz^T, the batch along the vectors, then transposed back. Each element is the same
-      // chain of fused multiply-adds over the outputs, in order, from zero.
-      float* dz_t = w.narrow_t.data();  // out x n
-      float* g_t = w.narrow_c.data();   // cols x n
-      k_.transpose(n, out, dz, dz_t);
-      k_.gemm(cols, n, out, wt + from, 1, in, dz_t, n, g_t, n, nullptr, false, false);
-      float* gn = w.gnorm[l].data();
-      for (int j = 0; j < cols; ++j)
-        for (int i = 0; i < n; ++i) gn[static_cast<int64_t>(i) * in + from + j] = g_t[j * n + i];
+    if (cols > 0 && cols < k_.width && out > 1) {  // the first layer's: its input is [x, u]
+      gemm_narrow(k_, n, cols, out, dz, out, wt + from, in, w.gnorm[l].data() + from, in, hidden,
+                  w.narrow_t.data(), w.narrow_c.data());
     } else {
       k_.gemm(n, cols, out, dz, out, 1, wt + from, in, w.gnorm[l].data() + from, in, nullptr, false,
               hidden);

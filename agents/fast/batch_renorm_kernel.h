@@ -56,7 +56,7 @@ class BatchRenormMlpKernel {
     std::vector<std::vector<float>> mu, sd, batch_mu, batch_var, r, d;
     std::vector<bool> renorm;
     std::vector<float> scratch, lanes;
-    std::vector<float> narrow_t, narrow_c;  // the first layer's input gradient, transposed
+    std::vector<float> narrow_t, narrow_c;  // a narrow layer's W and input gradient, padded
     std::vector<float> a, c, c2;            // per-feature coefficients of a pass
     std::vector<double> sum, sum_sq, coef;  // per-feature sums of a pass
     bool input_grad = false;                // compute grad[0] in backward()

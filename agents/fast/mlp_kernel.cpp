@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <stdexcept>
 
+#include "agents/fast/narrow_product.h"
 #include "agents/fast/simd.h"
 
 // Fortran BLAS, whichever libblas.so.3 the system selects (OpenBLAS after setup.sh). A build
@@ -332,8 +333,13 @@ void MlpKernel::backward_native(const float* params, Work& w, float* param_grad)
                        param_grad ? param_grad + bias_offset_[l - 1] : nullptr, sparse);
     } else if (w.input_grad) {
       const int from = std::clamp(w.input_grad_from, 0, in);
-      k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,
-             false, sparse);
+      if (in - from > 0 && in - from < k.width && out > 1 &&
+          out * 16 <= static_cast<int>(w.scratch.size()))
+        gemm_narrow(k, n, in - from, out, dz, out, wt + from, in, w.grad[0].data() + from, in,
+                    sparse, w.scratch.data(), w.lanes.data());  // lanes: n x 16, free here
+      else
+        k.gemm(n, in - from, out, dz, out, 1, wt + from, in, w.grad[0].data() + from, in, nullptr,
+               false, sparse);
     }
   }
 }
