@@ -804,7 +804,10 @@ inline void affine_back_t(int n, int f, int from, const float* __restrict g,
     for (int j = from; j < f; ++j) {
       float v = ca[j] * g[o + j];
       if constexpr (kBatch) v = v + (cb[j] * x[o + j] + cc[j]);
-      if constexpr (kMask) v = mask[o + j] > 0.0f ? v : 0.0f;
+      if constexpr (kMask) {  // mask > 0 ? v : +0, without a branch (it would mispredict)
+        const uint32_t keep = 0u - static_cast<uint32_t>(mask[o + j] > 0.0f);
+        v = __builtin_bit_cast(float, __builtin_bit_cast(uint32_t, v) & keep);
+      }
       if constexpr (kDb) db[j] = db[j] + v;
       dx[o + j] = v;
     }
