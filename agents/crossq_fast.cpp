@@ -148,6 +148,7 @@ class FastCrossQNets : public CrossQNets {
                             ce1_.grad.back().data(), ce2_.grad.back().data());
     // dL/du through both critics (evaluation mode), the input's last column only; each critic
     // on the rows where it is the larger twin only (the others have dL/dQ_k = 0).
+    for (auto* v : {&du1_, &du2_}) v->resize(n);
     winners_input_grad(critic_flat_.data(), ce1_, n, du1_.data());
     winners_input_grad(critic_flat_.data() + critic_half_, ce2_, n, du2_.data());
     squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
@@ -254,6 +255,12 @@ class FastCrossQNets : public CrossQNets {
   void winners_input_grad(const float* params, const BatchRenormMlpKernel::Work& w, int n,
                           float* du) {
     const float* g = w.grad.back().data();
+    if (rows_.n < n) {  // the first call, or more rows than before
+      rows_ = critic_kernel_.make_work(n);
+      rows_.input_grad = true;
+      rows_.input_grad_from = obs_;
+      rows_idx_.resize(n);
+    }
     int m = 0;
     for (int i = 0; i < n; ++i) {
       rows_idx_[m] = i;
@@ -261,11 +268,6 @@ class FastCrossQNets : public CrossQNets {
     }
     for (int i = 0; i < n; ++i) du[i] = 0.0f;
     if (m == 0) return;
-    if (rows_.n < n) {
-      rows_ = critic_kernel_.make_work(n);
-      rows_.input_grad = true;
-      rows_.input_grad_from = obs_;
-    }
     for (int l = 1; l < critic_kernel_.layers(); ++l) {  // the ReLU outputs: the masks
       const int width = critic_kernel_.size(l);
       const float* src = w.act[l].data();

@@ -115,6 +115,7 @@ class FastSacNets : public SacNets {
                             cw1_.grad.back().data(), cw2_.grad.back().data());
     // dL/du through both critics, the input gradient's last column only; no critic step.
     // Each critic on the rows where it is the larger twin only: the others have dL/dQ_k = 0.
+    for (auto* v : {&du1_, &du2_}) v->resize(n);
     winners_input_grad(critic_flat_.data(), cw1_, n, du1_.data());
     winners_input_grad(critic_flat_.data() + critic_half_, cw2_, n, du2_.data());
     squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
@@ -210,6 +211,12 @@ class FastSacNets : public SacNets {
   // finite weights): the bits of the backward over all n rows, in about half its time.
   void winners_input_grad(const float* params, const MlpKernel::Work& w, int n, float* du) {
     const float* g = w.grad.back().data();
+    if (static_cast<int>(rows_idx_.size()) < n) {  // more rows than the batch's
+      rows_ = critic_kernel_.make_work(n);
+      rows_.input_grad = true;
+      rows_.input_grad_from = obs_;
+      rows_idx_.resize(n);
+    }
     int m = 0;
     for (int i = 0; i < n; ++i) {
       rows_idx_[m] = i;
