@@ -78,7 +78,23 @@ void ArxAccumulator::load(std::istream& i) {
 
 RuntimeAssurance::RuntimeAssurance(const AssuranceConfig& c, const AssuredGuide& g,
                                    double half_width, uint64_t seed)
-    : c_(c), g_(g), h_(half_width), rng_(Rng(seed).split(0x41535552ull /* "ASUR" */)) {}
+    : c_(c),
+      g_(g),
+      h_(half_width),
+      rng_(Rng(seed).split(0x41535552ull /* "ASUR" */)),
+      supply_model_(g.supply >= 0) {}
+
+void RuntimeAssurance::follow_supply(fw::SafetyMonitor& m, float& at, const Observation& x) {
+  if (!supply_model_) return;
+  const float s = static_cast<float>(x[static_cast<size_t>(g_.supply)]);
+  if (s == at) return;
+  // The saved b1, b2 are per nominal supply; at s the motor sees s times the duty.
+  fw::MonitorParams p = params_;
+  p.b1 = params_.b1 * s;
+  p.b2 = params_.b2 * s;
+  m.configure(p);
+  at = s;
+}
 
 double RuntimeAssurance::step_monitor(fw::SafetyMonitor& m, const Observation& x,
                                       const std::function<double()>& learner,
@@ -101,6 +117,7 @@ double RuntimeAssurance::act_training(const Observation& x, const std::function<
                                       const std::function<double()>& guide) {
   if (episode_ < c_.identify_episodes)
     return g_.range.clamp(guide() + c_.identify_noise * h_ * rng_.normal());
+  follow_supply(train_, train_supply_, x);
   if (!assured_) {  // calibrating: the module predicts, the guide acts
     const auto never = [&]() -> double { return guide(); };
     return step_monitor(train_, x, never, guide);
@@ -111,21 +128,23 @@ double RuntimeAssurance::act_training(const Observation& x, const std::function<
 double RuntimeAssurance::act_greedy(const Observation& x, const std::function<double()>& learner,
                                     const std::function<double()>& guide) {
   if (!assured_) return guide();
+  follow_supply(greedy_, greedy_supply_, x);
   return step_monitor(greedy_, x, learner, guide);
 }
 
 void RuntimeAssurance::add_guard_row(const Transition& t) {
   const PiLayout& at = g_.layout;
-  const double next = t.next_x[at.angle];
-  episode_arx_.add(next, t.x[at.angle], t.u, t.x[at.previous_control]);
+  const double next = t.next_x[at.angle], s = supply_of(t.x);
+  episode_arx_.add(next, t.x[at.angle], s * t.u, s * t.x[at.previous_control]);
   episode_yy_ += next * next;
 }
 
 void RuntimeAssurance::observe(const Transition& t) {
   const PiLayout& at = g_.layout;
-  if (episode_ < c_.identify_episodes)
-    arx_.add(t.next_x[at.angle], t.x[at.angle], t.u, t.x[at.previous_control]);
-  else if (!assured_ && c_.guard > 0)
+  if (episode_ < c_.identify_episodes) {
+    const double s = supply_of(t.x);  // the effective voltage's rows (1: the plain ARX's)
+    arx_.add(t.next_x[at.angle], t.x[at.angle], s * t.u, s * t.x[at.previous_control]);
+  } else if (!assured_ && c_.guard > 0)
     add_guard_row(t);
   if (!(t.terminated || t.truncated)) return;
   const bool identifying = episode_ < c_.identify_episodes;
@@ -202,6 +221,7 @@ void RuntimeAssurance::end_identification() {
   p.latch = c_.latch ? 1 : 0;
   params_ = p;
   train_.configure(p);
+  train_supply_ = NAN;
 }
 
 namespace {
@@ -264,15 +284,28 @@ void RuntimeAssurance::set_params(const fw::MonitorParams& p) {
   params_ = p;
   train_.configure(p);
   greedy_.configure(p);
+  train_supply_ = greedy_supply_ = NAN;
   train_.set_credit(0, 0);
   greedy_.set_credit(0, 0);
   assured_ = true;
 }
 
+void RuntimeAssurance::load_policy_file(const std::string& path) {
+  const bool supply = read_supply_model(path);
+  if (supply && g_.supply < 0)
+    throw ConfigError(path +
+                      ": key 'supply': the decision module's model takes the observed supply, "
+                      "and this env's observation has none (set env.observe_supply: true)");
+  set_params(read_params(path));
+  supply_model_ = supply;
+}
+
 namespace {
 // Version 2 adds the guard's sums and decision after version 1's fields; a version-1 record
-// (no guard) still loads.
+// (no guard) still loads. Version 3 is version 2 of a model that takes the observed supply (its
+// sums are in the effective voltage's rows), and only such a run reads or writes it.
 constexpr uint32_t kRecordVersion = 2;
+constexpr uint32_t kSupplyRecordVersion = 3;
 void put_vec(std::ostream& o, const std::vector<double>& v) {
   put(o, static_cast<uint64_t>(v.size()));
   for (double x : v) put(o, x);
@@ -290,7 +323,7 @@ void get_vec(std::istream& i, std::vector<double>& v) {
 }  // namespace
 
 void RuntimeAssurance::save(std::ostream& o) const {
-  put(o, kRecordVersion);
+  put(o, supply_model_ ? kSupplyRecordVersion : kRecordVersion);
   put(o, episode_);
   arx_.save(o);
   for (double v : model_) put(o, v);
@@ -316,11 +349,16 @@ void RuntimeAssurance::save(std::ostream& o) const {
 void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   uint32_t version = 0;
   get(i, version);
-  if (i && version != 1 && version != kRecordVersion)
+  if (i && version != 1 && version != kRecordVersion && version != kSupplyRecordVersion)
     throw ConfigError(
         fmt::format("{}: runtime-assurance record of version {}, this valverl reads "
                     "versions 1 to {}",
-                    path, version, kRecordVersion));
+                    path, version, kSupplyRecordVersion));
+  if (i && (version == kSupplyRecordVersion) != supply_model_)
+    throw ConfigError(fmt::format(
+        "{}: the runtime-assurance record's model {} the observed supply, the run's config's {} "
+        "(env.observe_supply): resume with the config and the valverl that wrote it",
+        path, supply_model_ ? "does not take" : "takes", supply_model_ ? "does" : "does not"));
   get(i, episode_);
   arx_.load(i);
   for (double& v : model_) get(i, v);
@@ -342,7 +380,7 @@ void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   get(i, st);
   uint8_t guarded = 0;
   guard_statistic_ = NAN;
-  if (version >= 2) {
+  if (version >= 2) {  // version 3: the same fields
     get_vec(i, rss_model_);
     get_vec(i, rss_own_);
     get(i, guard_statistic_);
@@ -362,17 +400,21 @@ void RuntimeAssurance::load(std::istream& i, const std::string& path) {
 }
 
 void RuntimeAssurance::write_policy_file(const std::string& path) const {
-  write_params(path, params_, c_.guard > 0 ? &guard_statistic_ : nullptr, guarded_, c_.guard);
+  write_params(path, params_, c_.guard > 0 ? &guard_statistic_ : nullptr, guarded_, c_.guard,
+               supply_model_);
 }
 
 void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorParams& p,
-                                    const double* guard_statistic, bool guarded, double threshold) {
+                                    const double* guard_statistic, bool guarded, double threshold,
+                                    bool supply) {
   YAML::Emitter e;
   e.SetFloatPrecision(9);
   e << YAML::BeginMap;
   fw::MonitorParams::visit(p, [&](const char* key, const auto& v) {
     e << YAML::Key << key << YAML::Value << static_cast<float>(v);
   });
+  // The model's input is u s (b1, b2 per nominal supply); absent: the plain model's u.
+  if (supply) e << YAML::Key << "supply" << YAML::Value << true;
   if (guard_statistic) {  // for the reader: the module's parameters above already say it all
     e << YAML::Key << "guard" << YAML::Value << YAML::BeginMap;
     e << YAML::Key << "statistic" << YAML::Value << *guard_statistic;
@@ -385,6 +427,18 @@ void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorPa
   o << e.c_str() << "\n";
   o.close();
   if (!o) throw ConfigError(path + ": cannot be written");
+}
+
+bool RuntimeAssurance::read_supply_model(const std::string& path) {
+  const YAML::Node v = load_yaml_file(path)["supply"];
+  if (!v) return false;
+  try {
+    return v.as<bool>();
+  } catch (const YAML::Exception&) {
+    throw ConfigError(path +
+                      ": key 'supply' must be true or false (the decision module's model "
+                      "takes the observed supply; retrain if the file is damaged)");
+  }
 }
 
 fw::MonitorParams RuntimeAssurance::read_params(const std::string& path) {

@@ -17,6 +17,16 @@
 // are not one plant's (a vehicle valve's supply, unobserved by the model, changes from episode
 // to episode), and the module never hands a tick to the learner: the run acts as the guide.
 //
+// Where the observation has the vehicle valves' "supply" entry (env.observe_supply: the
+// episode's supply over the nominal, s), the model's input is the effective voltage u s: the
+// motor sees duty x supply (envs/valve_plant.cpp), so eq. 2 becomes
+//   alpha_{t+1} = a alpha_t + s (b1 u_t + b2 u_{t-1}) + c,
+// in the identification, the guard's rows, the simulated guide and the recovery prediction
+// alike, with s as observed at the tick and held over the prediction horizon (the env draws it
+// per episode, so within an episode this is exact). A plant that varies only by its supply is
+// then one plant to the guard. Host-side only: the board's observation has no supply (the bench's
+// is fixed, at s = 1 the saved b1, b2 are the model), and `valverl export` refuses it.
+//
 // The guarantee (docs/safety.md, "Runtime assurance"): with the model, scaled by kappa, not
 // over-predicting the guide's cost, and the real recovery after a learned tick within the
 // module's predicted excess plus the slack, each episode costs at most (1 + alpha) its guide's
@@ -107,6 +117,7 @@ struct AssuredGuide {
   PiGains gains;
   ControlRange range;
   PiLayout layout;
+  int supply = -1;  // the observation's "supply" entry: the model's input is u s; -1: none
 };
 
 // The least-squares ARX alpha_{t+1} = a alpha_t + b1 u_t + b2 u_{t-1} + c from transitions.
@@ -146,6 +157,11 @@ class RuntimeAssurance {
   const fw::MonitorParams& params() const { return params_; }
   // A loaded policy acts with its saved parameters.
   void set_params(const fw::MonitorParams& p);
+  // Both from the policy's companion file (write_policy_file): the parameters, and whether its
+  // model takes the observed supply (a file without the key: the plain model).
+  void load_policy_file(const std::string& path);
+  // The model takes the observed supply (AssuredGuide::supply, or the loaded policy's file).
+  bool supply_model() const { return supply_model_; }
   // Training episodes assured so far and those of them with a switch (for tests and docs).
   int64_t assured_episodes() const { return assured_episodes_; }
   int64_t switched_episodes() const { return switched_episodes_; }
@@ -165,11 +181,19 @@ class RuntimeAssurance {
   // The module's parameters; with the guard on, its statistic and decision beside them.
   static void write_params(const std::string& path, const fw::MonitorParams& p,
                            const double* guard_statistic = nullptr, bool guarded = false,
-                           double threshold = 0);
+                           double threshold = 0, bool supply = false);
   void write_policy_file(const std::string& path) const;
   static fw::MonitorParams read_params(const std::string& path);
+  static bool read_supply_model(const std::string& path);
 
  private:
+  // The observed supply over the nominal (1 without the supply model), and the monitor set to
+  // the model at that supply: b1 s, b2 s. The monitor restarts its episode when reconfigured,
+  // which is where the supply changes (an episode's start).
+  double supply_of(const Observation& x) const {
+    return supply_model_ ? x[static_cast<size_t>(g_.supply)] : 1.0;
+  }
+  void follow_supply(fw::SafetyMonitor& m, float& at, const Observation& x);
   double step_monitor(fw::SafetyMonitor& m, const Observation& x,
                       const std::function<double()>& learner, const std::function<double()>& guide);
   void end_identification();
@@ -198,6 +222,8 @@ class RuntimeAssurance {
   std::vector<double> rss_model_, rss_own_;
   double guard_statistic_ = NAN;
   bool guarded_ = false;
+  bool supply_model_ = false;
+  float train_supply_ = NAN, greedy_supply_ = NAN;  // the supply each monitor is set to
 };
 
 }  // namespace valverl

@@ -324,8 +324,7 @@ class GuidedAgent : public Agent {
                           "its decision module, whose parameters are saved beside it (retrain, " +
                           "or evaluate with agent.assurance.enabled: false for the actor alone)");
       const YAML::Node n = load_yaml_file(path);
-      if (!(n["calibrated"] && !n["calibrated"].as<bool>(true)))
-        assurance_->set_params(RuntimeAssurance::read_params(path));
+      if (!(n["calibrated"] && !n["calibrated"].as<bool>(true))) assurance_->load_policy_file(path);
     }
     if (safety_.q_filter) {
       const std::string critics = p + ".critics";
@@ -426,7 +425,8 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
     const std::string who = ctx.file + ": " + ctx.key + ".assurance";
     assurance = std::make_unique<RuntimeAssurance>(
         c.safety.assurance,
-        AssuredGuide{pi->gains(), ctx.spec.control, PiLayout::from(ctx.spec, who)},
+        AssuredGuide{pi->gains(), ctx.spec.control, PiLayout::from(ctx.spec, who),
+                     ctx.spec.find("supply")},
         map->search_half_width(), ctx.seed);
   }
   return std::make_unique<GuidedAgent>(std::move(base), map, resolved, c.safety,

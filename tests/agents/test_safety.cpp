@@ -12,10 +12,12 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <memory>
 #include <string>
 
 #include "agents/assurance.h"
 #include "agents/guides/pi_guide.h"
+#include "core/identification.h"
 #include "core/random.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
@@ -273,14 +275,20 @@ struct GuardOutcome {
 
 // The guard with the shipped threshold: the phases, then `episodes` assured episodes of the bad
 // learner, each compared with the guide alone on the same reset seed.
-GuardOutcome run_guard(Harness& h, int episodes) {
+// observe_supply: the env's observation has the supply (its fifth entry) and the module's model
+// takes it.
+GuardOutcome run_guard(Harness& h, int episodes, bool observe_supply = false) {
   h.config.enabled = true;
   h.config.guard = 6.0;
-  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
-                      h.half_width, 7);
+  RuntimeAssurance ra(
+      h.config,
+      AssuredGuide{h.guide.gains(), h.params.control_range(), {}, observe_supply ? 4 : -1},
+      h.half_width, 7);
+  EXPECT_EQ(ra.supply_model(), observe_supply);
   Rng rng(11);
   const Controller learner = bad_learner(h, false, rng);
-  const EnvConfig cfg = valve_env(h.valve);
+  EnvConfig cfg = valve_env(h.valve);
+  cfg.observe_supply = observe_supply;
   const int warm = static_cast<int>(h.config.identify_episodes + h.config.calibration_episodes);
   GuardOutcome o;
   for (int k = 0; k < warm + episodes; ++k) {
@@ -304,8 +312,8 @@ GuardOutcome run_guard(Harness& h, int episodes) {
   std::printf(
       "%s: guard statistic %.2f (threshold %.0f): %s; %d learned ticks in %d episodes, "
       "%d of them equal to the guide's\n",
-      h.valve.c_str(), o.statistic, h.config.guard, o.guarded ? "guarded" : "not guarded",
-      o.accepted, o.episodes, o.equal_to_guide);
+      (h.valve + (observe_supply ? ", supply observed" : "")).c_str(), o.statistic, h.config.guard,
+      o.guarded ? "guarded" : "not guarded", o.accepted, o.episodes, o.equal_to_guide);
   return o;
 }
 
@@ -439,6 +447,163 @@ TEST(RuntimeAssurance, AGuardedRunResumesAndItsPolicyIsTheGuide) {
   EXPECT_TRUE(n["guard"]["guarded"].as<bool>());
   EXPECT_GT(n["guard"]["statistic"].as<double>(), 1.0);
   EXPECT_EQ(n["kappa_abs"].as<double>(), 0.0);
+  fs::remove_all(full);
+  fs::remove_all(part);
+}
+
+// An ARX plant whose input gain is the episode's supply s (the motor sees duty x supply):
+//   alpha_{t+1} = a alpha_t + s (b1 u_t + b2 u_{t-1}) + c,  s uniform in [0.5, 4/3] per episode
+// (a vehicle valve's 6-16 V over its nominal 12 V), under its PI (designed at s = 1), the
+// references stepping every 25 ticks in [0.4, 0.8]. The observation is the valve's, with the
+// supply as its fifth entry.
+struct SupplyArx {
+  double a = 0.8, b1 = -0.2, b2 = -0.25, c = 0.3;
+  ControlRange range{0.0, 1.0};
+  PiGains gains = design_pi(ArxModel{0.8, -0.2, -0.25}, 1.0, 0.8, 0.05).gains;
+  PiGuide guide{gains, range};
+
+  // One episode of `steps` ticks from rest at the first reference; `control` proposes, the
+  // assurance (if any) decides. Returns the squared error the evaluations sum.
+  double episode(uint64_t seed, int steps, const std::function<double(const Observation&)>& act,
+                 const std::function<void(const Transition&)>& observe) const {
+    Rng rng(seed);
+    const double s = 0.5 + (4.0 / 3.0 - 0.5) * rng.uniform();
+    double ref = 0.4 + 0.4 * rng.uniform();
+    // Settled at the first reference: the duty that holds it at this supply.
+    const double u0 = range.clamp(((1 - a) * ref - c) / (s * (b1 + b2)));
+    double angle = (c + s * (b1 + b2) * u0) / (1 - a), prev_angle = angle, prev_u = u0;
+    double sq = 0;
+    for (int t = 0; t < steps; ++t) {
+      if (t > 0 && t % 25 == 0) ref = 0.4 + 0.4 * rng.uniform();
+      const Observation x{ref, prev_angle, angle, prev_u, s};
+      const double u = range.clamp(act(x));
+      const double next = a * angle + s * (b1 * u + b2 * prev_u) + c;
+      const Observation nx{ref, angle, next, u, s};
+      const double e = next - ref;
+      sq += e * e;
+      if (observe) observe({x, u, std::abs(e), nx, false, t + 1 == steps});
+      prev_angle = angle;
+      angle = next;
+      prev_u = u;
+    }
+    return sq;
+  }
+};
+
+// The supply-aware model predicts a supply-varying ARX plant where the plain one cannot: on the
+// same episodes (the guide acting, with exploration while identifying), the supply-aware fit
+// recovers the plant's parameters, its simulated guide predicts every calibration episode's
+// real cost (kappa = 1: the plant is its model), and the guard sees one plant (statistic at
+// its floor, 1); the plain fit's single input gain is the mean of the episodes', its
+// predictions are off by episode (kappa far below 1), and the guard holds it.
+TEST(RuntimeAssurance, TheSupplyModelPredictsASupplyVaryingPlant) {
+  const SupplyArx plant;
+  // The phases on the plant's first 30 episodes; `guard` 0 leaves kappa as calibrated.
+  const auto calibrated = [&](bool supply, double guard) {
+    AssuranceConfig cfg;
+    cfg.enabled = true;
+    cfg.identify_noise = 0.3;
+    cfg.guard = guard;
+    auto ra = std::make_unique<RuntimeAssurance>(
+        cfg, AssuredGuide{plant.gains, plant.range, {}, supply ? 4 : -1}, 0.25, 7);
+    Rng rng(5);
+    const auto learner = [&] { return rng.uniform(); };
+    for (int k = 0; k < 30; ++k)
+      plant.episode(
+          300 + k, 100,
+          [&](const Observation& x) {
+            return ra->act_training(x, learner, [&] { return plant.guide.control(x); });
+          },
+          [&](const Transition& t) { ra->observe(t); });
+    EXPECT_TRUE(ra->assured());
+    return ra;
+  };
+  for (const bool supply : {true, false}) {
+    SCOPED_TRACE(supply ? "supply model" : "plain model");
+    const auto ra = calibrated(supply, 0.0);
+    const auto guarded = calibrated(supply, 6.0);
+    const fw::MonitorParams& p = ra->params();
+    std::printf("%s: a %.4f b1 %.4f b2 %.4f c %.4f; kappa %.3f, %.3f; guard statistic %.2f\n",
+                supply ? "supply model" : "plain model", p.a, p.b1, p.b2, p.c, p.kappa_abs,
+                p.kappa_sq, guarded->guard_statistic());
+    if (supply) {
+      EXPECT_NEAR(p.a, plant.a, 1e-4);
+      EXPECT_NEAR(p.b1, plant.b1, 1e-4);
+      EXPECT_NEAR(p.b2, plant.b2, 1e-4);
+      EXPECT_NEAR(p.c, plant.c, 1e-4);
+      EXPECT_NEAR(p.kappa_abs, 1.0, 1e-3);
+      EXPECT_NEAR(p.kappa_sq, 1.0, 1e-3);
+      EXPECT_LT(guarded->guard_statistic(), 1.01);
+      EXPECT_FALSE(guarded->guarded());
+    } else {
+      EXPECT_GT(std::abs(p.b1 + p.b2 - (plant.b1 + plant.b2)), 0.02);
+      EXPECT_LT(p.kappa_sq, 0.8);
+      EXPECT_GT(guarded->guard_statistic(), 6.0);
+      EXPECT_TRUE(guarded->guarded());
+    }
+  }
+}
+
+// The simulated vehicle valves (supply 6-16 V, drawn per episode), the bad-learner harness's
+// episodes: with the supply observed the supply-aware model leaves less residual over the
+// calibration episodes than the plain one does without it, on every valve; on valve 3 within the
+// guard's threshold, so the module lets the learner act, while without the supply the guard holds
+// all three (valve 2, supply observed, stays above the threshold here: docs/safety.md, "The
+// vehicle valves: a model that sees the supply").
+TEST(RuntimeAssurance, TheGuardPassesAVehicleValveWhoseSupplyIsObserved) {
+  for (const char* valve : {"valve1_vehicle", "valve2_vehicle", "valve3_vehicle"}) {
+    SCOPED_TRACE(valve);
+    Harness observed = harness_on(valve), unobserved = harness_on(valve);
+    const GuardOutcome o = run_guard(observed, 10, true);
+    const GuardOutcome u = run_guard(unobserved, 10, false);
+    EXPECT_LT(o.statistic, 0.8 * u.statistic);
+    EXPECT_TRUE(u.guarded);
+    EXPECT_EQ(u.accepted, 0);
+    if (std::string(valve) == "valve3_vehicle") {
+      EXPECT_FALSE(o.guarded);
+      EXPECT_LT(o.statistic, 6.0);
+      EXPECT_GT(o.accepted, 0);
+    }
+  }
+}
+
+// A supply-aware run through the real trainer: resumed from checkpoints in each phase it equals
+// the uninterrupted run (its record says its model takes the supply), its saved policy acts as
+// its last evaluation did, and a policy file that says so refuses an env without the supply.
+TEST(RuntimeAssurance, ASupplyAwareRunResumesAndItsPolicyActsAsTheRunDid) {
+  const std::string yaml =
+      "name: supply\nseed: 3\nepisodes: 12\ncheckpoint_every: 1\n"
+      "env: {valve: valve2_vehicle, episode_steps: 40, observe_supply: true}\n"
+      "agent: {type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+      "buffer_size: 2000, assurance: {enabled: true, identify_episodes: 3, "
+      "calibration_episodes: 3}}\nguide: {type: pi}\neval: {every: 1, episodes: 2, seed: 7}\n";
+  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "supply.yaml"), "supply.yaml");
+  const fs::path full = fs::temp_directory_path() / "valverl_supply_full";
+  const fs::path part = fs::temp_directory_path() / "valverl_supply_part";
+  ASSERT_FALSE(testing::train_run(c, "supply.yaml", full).diverged);
+  EXPECT_EQ(testing::train_run(c, "supply.yaml", part, false, 2).episodes, 2);  // identifying
+  EXPECT_EQ(testing::train_run(c, "supply.yaml", part, true, 2).episodes, 4);   // calibrating
+  EXPECT_EQ(testing::train_run(c, "supply.yaml", part, true, 3).episodes, 7);   // assured
+  EXPECT_EQ(testing::train_run(c, "supply.yaml", part, true).episodes, 12);
+  for (const char* col : {"tables/train/cost", "tables/eval/mse"}) {
+    SCOPED_TRACE(col);
+    EXPECT_EQ(read_column((full / "run.h5").string(), col),
+              read_column((part / "run.h5").string(), col));
+  }
+  const std::string pol = (full / "policy.pt").string();
+  EXPECT_TRUE(YAML::LoadFile(pol + ".assurance")["supply"].as<bool>());
+  auto agent = load_agent(full.string());
+  auto env = make_experiment_env(c, "supply.yaml", c.eval.schedule);
+  const EvalResult e = evaluate(
+      *env, [&](const Observation& x) { return agent->act(x, false); }, c.eval.episodes,
+      c.eval.seed);
+  EXPECT_EQ(e.mse, read_column((full / "run.h5").string(), "tables/eval/mse").back());
+  // The same module on an env without the supply: refused, naming the file and the key.
+  AssuranceConfig on;
+  on.enabled = true;
+  RuntimeAssurance plain(on, AssuredGuide{}, 0.1, 1);
+  const std::string m = error_of([&] { plain.load_policy_file(pol + ".assurance"); });
+  EXPECT_NE(m.find(pol + ".assurance: key 'supply'"), std::string::npos) << m;
   fs::remove_all(full);
   fs::remove_all(part);
 }
