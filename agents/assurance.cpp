@@ -92,6 +92,10 @@ void RuntimeAssurance::follow_supply(fw::SafetyMonitor& m, float& at, const Obse
   fw::MonitorParams p = params_;
   p.b1 = params_.b1 * s;
   p.b2 = params_.b2 * s;
+  if (g_.supply_compensated) {  // u_{t-1} + du / s: eq. 1 with the gains over s
+    p.r0 = params_.r0 / s;
+    p.r1 = params_.r1 / s;
+  }
   m.configure(p);
   at = s;
 }

@@ -21,11 +21,12 @@
 // episode's supply over the nominal, s), the model's input is the effective voltage u s: the
 // motor sees duty x supply (envs/valve_plant.cpp), so eq. 2 becomes
 //   alpha_{t+1} = a alpha_t + s (b1 u_t + b2 u_{t-1}) + c,
-// in the identification, the guard's rows, the simulated guide and the recovery prediction
-// alike, with s as observed at the tick and held over the prediction horizon (the env draws it
-// per episode, so within an episode this is exact). A plant that varies only by its supply is
-// then one plant to the guard. Host-side only: the board's observation has no supply (the bench's
-// is fixed, at s = 1 the saved b1, b2 are the model), and `valverl export` refuses it.
+// in the identification, the guard's rows, the simulated guide (its gains over s where the guide
+// is supply-compensated) and the recovery prediction alike, with s as observed at the tick and held
+// over the prediction horizon (the env draws it per episode, so within an episode this is exact). A
+// plant that varies only by its supply is then one plant to the guard. Host-side only: the board's
+// observation has no supply (the bench's is fixed, at s = 1 the saved b1, b2 are the model), and
+// `valverl export` refuses it.
 //
 // The guarantee (docs/safety.md, "Runtime assurance"): with the model, scaled by kappa, not
 // over-predicting the guide's cost, and the real recovery after a learned tick within the
@@ -118,6 +119,9 @@ struct AssuredGuide {
   ControlRange range;
   PiLayout layout;
   int supply = -1;  // the observation's "supply" entry: the model's input is u s; -1: none
+  // The guide divides its increment by the observed supply (guide.supply_compensation): the
+  // simulated PI's gains are r0 / s, r1 / s.
+  bool supply_compensated = false;
 };
 
 // The least-squares ARX alpha_{t+1} = a alpha_t + b1 u_t + b2 u_{t-1} + c from transitions.

@@ -426,7 +426,7 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
     assurance = std::make_unique<RuntimeAssurance>(
         c.safety.assurance,
         AssuredGuide{pi->gains(), ctx.spec.control, PiLayout::from(ctx.spec, who),
-                     ctx.spec.find("supply")},
+                     ctx.spec.find("supply"), ctx.guide["supply_compensation"].as<bool>(false)},
         map->search_half_width(), ctx.seed);
   }
   return std::make_unique<GuidedAgent>(std::move(base), map, resolved, c.safety,

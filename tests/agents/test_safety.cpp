@@ -461,6 +461,12 @@ struct SupplyArx {
   ControlRange range{0.0, 1.0};
   PiGains gains = design_pi(ArxModel{0.8, -0.2, -0.25}, 1.0, 0.8, 0.05).gains;
   PiGuide guide{gains, range};
+  PiLayout compensating = [] {  // guide.supply_compensation: the increment over the supply
+    PiLayout l;
+    l.supply = 4;
+    return l;
+  }();
+  PiGuide compensated{gains, range, compensating};
 
   // One episode of `steps` ticks from rest at the first reference; `control` proposes, the
   // assurance (if any) decides. Returns the squared error the evaluations sum.
@@ -493,26 +499,27 @@ struct SupplyArx {
 // The supply-aware model predicts a supply-varying ARX plant where the plain one cannot: on the
 // same episodes (the guide acting, with exploration while identifying), the supply-aware fit
 // recovers the plant's parameters, its simulated guide predicts every calibration episode's
-// real cost (kappa = 1: the plant is its model), and the guard sees one plant (statistic at
-// its floor, 1); the plain fit's single input gain is the mean of the episodes', its
-// predictions are off by episode (kappa far below 1), and the guard holds it.
+// real cost (kappa = 1: the plant is its model; with a supply-compensated guide too), and the
+// guard sees one plant (statistic at its floor, 1); the plain fit's single input gain is the mean
+// of the episodes', its predictions are off by episode (kappa far below 1), and the guard holds it.
 TEST(RuntimeAssurance, TheSupplyModelPredictsASupplyVaryingPlant) {
   const SupplyArx plant;
   // The phases on the plant's first 30 episodes; `guard` 0 leaves kappa as calibrated.
-  const auto calibrated = [&](bool supply, double guard) {
+  const auto calibrated = [&](bool supply, double guard, bool compensated = false) {
+    const PiGuide& guide = compensated ? plant.compensated : plant.guide;
     AssuranceConfig cfg;
     cfg.enabled = true;
     cfg.identify_noise = 0.3;
     cfg.guard = guard;
     auto ra = std::make_unique<RuntimeAssurance>(
-        cfg, AssuredGuide{plant.gains, plant.range, {}, supply ? 4 : -1}, 0.25, 7);
+        cfg, AssuredGuide{plant.gains, plant.range, {}, supply ? 4 : -1, compensated}, 0.25, 7);
     Rng rng(5);
     const auto learner = [&] { return rng.uniform(); };
     for (int k = 0; k < 30; ++k)
       plant.episode(
           300 + k, 100,
           [&](const Observation& x) {
-            return ra->act_training(x, learner, [&] { return plant.guide.control(x); });
+            return ra->act_training(x, learner, [&] { return guide.control(x); });
           },
           [&](const Transition& t) { ra->observe(t); });
     EXPECT_TRUE(ra->assured());
@@ -542,6 +549,11 @@ TEST(RuntimeAssurance, TheSupplyModelPredictsASupplyVaryingPlant) {
       EXPECT_TRUE(guarded->guarded());
     }
   }
+  // A supply-compensated guide (u_{t-1} + du / s): the simulated PI's gains over s predict it.
+  const fw::MonitorParams q = calibrated(true, 0.0, true)->params();
+  std::printf("supply model, compensated guide: kappa %.3f, %.3f\n", q.kappa_abs, q.kappa_sq);
+  EXPECT_NEAR(q.kappa_abs, 1.0, 1e-3);
+  EXPECT_NEAR(q.kappa_sq, 1.0, 1e-3);
 }
 
 // The simulated vehicle valves (supply 6-16 V, drawn per episode), the bad-learner harness's
