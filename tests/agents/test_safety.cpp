@@ -13,6 +13,7 @@
 #include <functional>
 #include <iterator>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include "agents/assurance.h"
@@ -616,6 +617,20 @@ TEST(RuntimeAssurance, ASupplyAwareRunResumesAndItsPolicyActsAsTheRunDid) {
   RuntimeAssurance plain(on, AssuredGuide{}, 0.1, 1);
   const std::string m = error_of([&] { plain.load_policy_file(pol + ".assurance"); });
   EXPECT_NE(m.find(pol + ".assurance: key 'supply'"), std::string::npos) << m;
+  // A checkpoint's record of either model resumes only under a config with the same model.
+  for (const bool supply : {true, false}) {
+    SCOPED_TRACE(supply ? "supply record" : "plain record");
+    RuntimeAssurance writer(on, AssuredGuide{{}, {}, {}, supply ? 4 : -1}, 0.1, 1);
+    std::stringstream record;
+    writer.save(record);
+    RuntimeAssurance same(on, AssuredGuide{{}, {}, {}, supply ? 4 : -1}, 0.1, 1);
+    same.load(record, "ckpt.bin");
+    record.seekg(0);
+    RuntimeAssurance other(on, AssuredGuide{{}, {}, {}, supply ? -1 : 4}, 0.1, 1);
+    const std::string e = error_of([&] { other.load(record, "ckpt.bin"); });
+    EXPECT_NE(e.find("ckpt.bin: the runtime-assurance record's model"), std::string::npos) << e;
+    EXPECT_NE(e.find("env.observe_supply"), std::string::npos) << e;
+  }
   fs::remove_all(full);
   fs::remove_all(part);
 }
