@@ -137,21 +137,19 @@ class AvrHal : public valverl::fw::Hal {
   void mark(uint8_t v) override { GPIOR0 = v; }
   void model_ready(const valverl::policy::Model* m) override {
     using namespace valverl;
-    fw::narrow_cache_bytes = 0;
+    fw::narrow_cache_offset = 0;
     if (!m) return;
-    uint16_t best = 0, best_offset = 0;
+    uint16_t best = 0;
+    uint8_t best_layer = 0;
     for (uint8_t l = 0; l < m->layers; ++l) {
       if (fw::ModelMem{}.u8(m->offset[l]) != policy::kNarrow) continue;
       const uint16_t n = static_cast<uint16_t>(m->sizes[l] * m->sizes[l + 1]);
       if (n > best && n <= fw::kNarrowCacheSize) {
         best = n;
-        best_offset = static_cast<uint16_t>(m->offset[l] + 2 + m->sizes[l + 1] * policy::kRowSize);
+        best_layer = l;
       }
     }
-    for (uint16_t i = 0; i < best; ++i)
-      fw::narrow_cache[i] = pgm_read_byte(fw::kModelFlashBase + best_offset + i);
-    fw::narrow_cache_offset = best_offset;
-    fw::narrow_cache_bytes = best;
+    if (best != 0) fw::cache_narrow(*m, best_layer);
   }
   void kick() override { wdt_reset(); }
 };
@@ -209,7 +207,9 @@ uint16_t read_oversampled(uint8_t channel) {
 namespace valverl {
 namespace fw {
 uint8_t narrow_cache[kNarrowCacheSize];
-uint16_t narrow_cache_offset = 0, narrow_cache_bytes = 0;
+uint16_t narrow_cache_offset = 0;
+uint8_t live_rows[policy::kMaxWidth], live_cols[policy::kMaxWidth], live_inputs[policy::kMaxWidth];
+uint8_t n_live_rows = 0, n_live_cols = 0;
 }  // namespace fw
 }  // namespace valverl
 
