@@ -6,6 +6,15 @@ include(GoogleTest)
 valverl_layer(tests HEADERS tests)
 target_include_directories(valverl_tests INTERFACE ${CMAKE_BINARY_DIR}/generated)
 
+# The tests' scratch files go to a folder of this build's own (TMPDIR, which
+# std::filesystem::temp_directory_path and Python's tempfile honour), so that two builds'
+# suites running at once do not write the same fixed names; short, in /tmp, because MPI puts
+# its sockets under TMPDIR and a socket's path is limited to 108 bytes.
+string(MD5 valverl_build_hash "${CMAKE_BINARY_DIR}")
+string(SUBSTRING "${valverl_build_hash}" 0 12 valverl_build_hash)
+set(VALVERL_TEST_TMP "/tmp/valverl-tests-${valverl_build_hash}")
+add_custom_target(valverl_test_tmp ALL COMMAND ${CMAKE_COMMAND} -E make_directory ${VALVERL_TEST_TMP})
+
 # One binary per area; learning-quality tests are their own binary under the label
 # "learning" so they can be run apart (ctest -L learning / -LE learning).
 function(valverl_test_area area)
@@ -19,7 +28,8 @@ function(valverl_test_area area)
   target_compile_definitions(${target} PRIVATE VALVERL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     VALVERL_BINARY_DIR="${CMAKE_BINARY_DIR}")
   gtest_discover_tests(${target} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${area}" ${ARGN})
+    PROPERTIES LABELS "${area}" ENVIRONMENT "TMPDIR=${VALVERL_TEST_TMP}" ${ARGN})
+  add_dependencies(${target} valverl_test_tmp)
 endfunction()
 
 valverl_test_area(core)
