@@ -38,6 +38,16 @@ struct Transition {
   Observation next_x;
   bool terminated = false;  // a true terminal: the target does not bootstrap
   bool truncated = false;   // a time limit: the target bootstraps through it
+
+  // The outcome of one env step from x, copied into this transition's storage (the loops keep
+  // one transition and reuse its vectors, so a step allocates nothing).
+  void set_outcome(const StepResult& r) {
+    u = r.info.control;
+    cost = r.cost;
+    next_x = r.observation;
+    terminated = r.terminated;
+    truncated = r.truncated;
+  }
 };
 
 // What update() measured, for the learning curves (NaN where not computed).

@@ -310,11 +310,7 @@ TrainResult train(const ExperimentConfig& c, const std::string& file, const Trai
       int64_t critic_n = 0, actor_n = 0, steps = 0;
       for (;;) {
         const StepResult& r = env->step(agent->act(x, true));
-        t.u = r.info.control;
-        t.cost = r.cost;
-        t.next_x = r.observation;
-        t.terminated = r.terminated;
-        t.truncated = r.truncated;
+        t.set_outcome(r);
         agent->observe(t);
         const UpdateStats s = agent->update();
         if (s.gradient_steps > 0) {

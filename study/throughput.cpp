@@ -300,11 +300,7 @@ ThroughputResult measure_throughput(const ThroughputConfig& c) {
         cpu0 = thread_cpu_s();
       }
       const StepResult& st = env->step(agent->act(t.x, true));
-      t.u = st.info.control;
-      t.cost = st.cost;
-      t.next_x = st.observation;
-      t.terminated = st.terminated;
-      t.truncated = st.truncated;
+      t.set_outcome(st);
       agent->observe(t);
       agent->update();
       episode_cost += st.cost;

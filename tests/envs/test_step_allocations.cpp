@@ -142,11 +142,7 @@ TEST(StepAllocations, TheTrainersLoopWithTheGuideAllocatesNothing) {
       const long before = g_allocations.load();
       for (;;) {
         const StepResult& r = env->step(agent->act(t.x, true));
-        t.u = r.info.control;
-        t.cost = r.cost;
-        t.next_x = r.observation;
-        t.terminated = r.terminated;
-        t.truncated = r.truncated;
+        t.set_outcome(r);
         agent->observe(t);
         agent->update();
         if (r.terminated || r.truncated) break;
