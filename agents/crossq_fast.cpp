@@ -18,6 +18,7 @@
 #include "agents/fast/packed_weights.h"
 #include "agents/fast/simd.h"
 #include "agents/fast/squashed_gaussian.h"
+#include "agents/fast/winner_rows.h"
 #include "agents/serialize.h"
 
 namespace valverl {
@@ -249,9 +250,8 @@ class FastCrossQNets : public CrossQNets {
   }
   // d loss / d u (du, n) through the critic at `params` after its evaluation-mode forward
   // into w, d loss / d Q in w.grad.back(): the backward (input gradient only) on the rows where
-  // d loss / d Q != 0, gathered into rows_. In evaluation mode the normalisation is a fixed
-  // affine map per feature, so a row's input gradient depends on that row only, and on a row
-  // with d loss / d Q = +0 it is +0 (for finite weights): the full backward's bits.
+  // d loss / d Q != 0 (agents/fast/winner_rows.h). In evaluation mode the normalisation is a
+  // fixed affine map per feature, so a row's input gradient depends on that row only.
   void winners_input_grad(const float* params, const BatchRenormMlpKernel::Work& w, int n,
                           float* du) {
     const float* g = w.grad.back().data();
@@ -261,30 +261,18 @@ class FastCrossQNets : public CrossQNets {
       rows_.input_grad_from = obs_;
       rows_idx_.resize(n);
     }
-    int m = 0;
-    for (int i = 0; i < n; ++i) {
-      rows_idx_[m] = i;
-      m += g[i] != 0.0f;
+    const int m = nonzero_rows(g, n, rows_idx_);
+    if (m > 0) {
+      for (int l = 1; l < critic_kernel_.layers(); ++l)  // the ReLU outputs: the masks
+        gather_rows(w.act[l].data(), critic_kernel_.size(l), rows_idx_, m, rows_.act[l].data());
+      rows_.sd = w.sd;  // the normalisation's sqrt(running_var + eps), per layer and feature
+      gather_rows(g, 1, rows_idx_, m, rows_.grad.back().data());
+      rows_.n = m;
+      rows_.training = false;
+      critic_kernel_.backward(params, rows_, nullptr);
+      rows_.n = n;
     }
-    for (int i = 0; i < n; ++i) du[i] = 0.0f;
-    if (m == 0) return;
-    for (int l = 1; l < critic_kernel_.layers(); ++l) {  // the ReLU outputs: the masks
-      const int width = critic_kernel_.size(l);
-      const float* src = w.act[l].data();
-      float* dst = rows_.act[l].data();
-      for (int r = 0; r < m; ++r)
-        std::memcpy(dst + static_cast<int64_t>(r) * width,
-                    src + static_cast<int64_t>(rows_idx_[r]) * width, sizeof(float) * width);
-    }
-    rows_.sd = w.sd;  // the normalisation's sqrt(running_var + eps), per layer and feature
-    float* gr = rows_.grad.back().data();
-    for (int r = 0; r < m; ++r) gr[r] = g[rows_idx_[r]];
-    rows_.n = m;
-    rows_.training = false;
-    critic_kernel_.backward(params, rows_, nullptr);
-    rows_.n = n;
-    const float* dx = rows_.grad[0].data();
-    for (int r = 0; r < m; ++r) du[rows_idx_[r]] = dx[(obs_ + 1) * r + obs_];
+    scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
   }
   const float* critic_packed() {
     return critic_packed_.get(critic_kernel_, critic_flat_.data(), 2, critic_half_);

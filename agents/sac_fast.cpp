@@ -16,6 +16,7 @@
 #include "agents/fast/packed_weights.h"
 #include "agents/fast/simd.h"
 #include "agents/fast/squashed_gaussian.h"
+#include "agents/fast/winner_rows.h"
 #include "agents/sac_nets.h"
 #include "agents/serialize.h"
 
@@ -206,9 +207,8 @@ class FastSacNets : public SacNets {
   }
   // d loss / d u (du, n) through the critic at `params` after its forward into w, d loss / d Q
   // in w.grad.back(): the backward (input gradient only, no parameter gradient) on the rows
-  // where d loss / d Q != 0, gathered into rows_. A row's input gradient depends on that row
-  // only, and on a row with d loss / d Q = +0 it is +0 (every term +-0, summed from +0, for
-  // finite weights): the bits of the backward over all n rows, in about half its time.
+  // where d loss / d Q != 0 (agents/fast/winner_rows.h; a row's input gradient depends on that
+  // row only).
   void winners_input_grad(const float* params, const MlpKernel::Work& w, int n, float* du) {
     const float* g = w.grad.back().data();
     if (static_cast<int>(rows_idx_.size()) < n) {  // more rows than the batch's
@@ -217,28 +217,17 @@ class FastSacNets : public SacNets {
       rows_.input_grad_from = obs_;
       rows_idx_.resize(n);
     }
-    int m = 0;
-    for (int i = 0; i < n; ++i) {
-      rows_idx_[m] = i;
-      m += g[i] != 0.0f;
+    const int m = nonzero_rows(g, n, rows_idx_);
+    if (m > 0) {
+      const int hidden = static_cast<int>(w.act.size()) - 2;  // act[1 .. hidden]: ReLU outputs
+      for (int l = 1; l <= hidden; ++l)
+        gather_rows(w.act[l].data(), static_cast<int>(w.act[l].size()) / w.n, rows_idx_, m,
+                    rows_.act[l].data());
+      gather_rows(g, 1, rows_idx_, m, rows_.grad.back().data());
+      rows_.n = m;
+      critic_kernel_.backward(params, rows_, nullptr);
     }
-    for (int i = 0; i < n; ++i) du[i] = 0.0f;
-    if (m == 0) return;
-    const int hidden = static_cast<int>(w.act.size()) - 2;  // act[1 .. hidden]: ReLU outputs
-    for (int l = 1; l <= hidden; ++l) {
-      const int width = static_cast<int>(w.act[l].size()) / w.n;
-      const float* src = w.act[l].data();
-      float* dst = rows_.act[l].data();
-      for (int r = 0; r < m; ++r)
-        std::memcpy(dst + static_cast<int64_t>(r) * width,
-                    src + static_cast<int64_t>(rows_idx_[r]) * width, sizeof(float) * width);
-    }
-    float* gr = rows_.grad.back().data();
-    for (int r = 0; r < m; ++r) gr[r] = g[rows_idx_[r]];
-    rows_.n = m;
-    critic_kernel_.backward(params, rows_, nullptr);
-    const float* dx = rows_.grad[0].data();
-    for (int r = 0; r < m; ++r) du[rows_idx_[r]] = dx[(obs_ + 1) * r + obs_];
+    scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
   }
   const float* critic_packed(bool target) {
     return target ? critic_target_packed_.get(critic_kernel_, critic_target_flat_.data(), 2,
