@@ -119,6 +119,7 @@ double RuntimeAssurance::step_monitor(fw::SafetyMonitor& m, const Observation& x
 
 double RuntimeAssurance::act_training(const Observation& x, const std::function<double()>& learner,
                                       const std::function<double()>& guide) {
+  evaluation_open_ = false;  // the next greedy call starts an evaluation
   if (episode_ < c_.identify_episodes)
     return g_.range.clamp(guide() + c_.identify_noise * h_ * rng_.normal());
   follow_supply(train_, train_supply_, x);
@@ -132,8 +133,45 @@ double RuntimeAssurance::act_training(const Observation& x, const std::function<
 double RuntimeAssurance::act_greedy(const Observation& x, const std::function<double()>& learner,
                                     const std::function<double()>& guide) {
   if (!assured_) return guide();
+  if (c_.evaluation_budget) carry_evaluation_balance(x);
   follow_supply(greedy_, greedy_supply_, x);
   return step_monitor(greedy_, x, learner, guide);
+}
+
+void RuntimeAssurance::carry_evaluation_balance(const Observation& x) {
+  const PiLayout& at = g_.layout;
+  if (!evaluation_open_) {
+    evaluation_open_ = true;
+    evaluation_episode_ = false;
+    evaluation_balance_abs_ = evaluation_balance_sq_ = 0;
+  }
+  if (greedy_.continues(static_cast<float>(x[at.previous_angle]),
+                        static_cast<float>(x[at.previous_control])))
+    return;
+  // A guarded run's module accepts nothing (kappa 0, a negative slack): no balance either.
+  const fw::MonitorParams& p = params_;
+  const bool carries = p.kappa_abs > 0 && p.kappa_sq > 0 && p.slack_abs >= 0 && p.slack_sq >= 0;
+  if (evaluation_episode_ && carries) {
+    // The episode just ended: its budget (1 + alpha) B + slack, B = kappa G^ where the learner
+    // acted, the episode's own cost where the guide acted throughout (it was the guide's cost:
+    // Garcelon et al.'s baseline earns alpha of its own), less what it cost.
+    const fw::MonitorSums& s = greedy_.sums();
+    const bool guide_only = s.accepted == 0;
+    const double a = 1.0 + p.alpha;
+    // Only what is left carries, never an overspend (a recovery slower than the model's): the
+    // evaluation's bound is then the per-episode budget's, (1 + alpha) its guide's plus 2 n
+    // slacks, with the savings of its better episodes open to the later ones.
+    evaluation_balance_abs_ = std::max(
+        0.0, evaluation_balance_abs_ + a * (guide_only ? s.cost_abs : p.kappa_abs * s.guide_abs) +
+                 p.slack_abs - s.cost_abs);
+    evaluation_balance_sq_ = std::max(
+        0.0, evaluation_balance_sq_ + a * (guide_only ? s.cost_sq : p.kappa_sq * s.guide_sq) +
+                 p.slack_sq - s.cost_sq);
+  }
+  evaluation_episode_ = true;
+  if (carries)
+    greedy_.set_balance(static_cast<float>(evaluation_balance_abs_),
+                        static_cast<float>(evaluation_balance_sq_));
 }
 
 void RuntimeAssurance::add_guard_row(const Transition& t) {

@@ -64,6 +64,7 @@ struct AssuranceConfig {
   int64_t horizon = 20;
   bool latch = false;
   bool cumulative = true;
+  bool evaluation_budget = false;
   double guard = 0.0;
 
   template <class V>
@@ -105,6 +106,11 @@ struct AssuranceConfig {
     v("cumulative", cumulative,
       "also keep the training cost since the calibration within (1 + alpha) of the guide's plus "
       "one slack (Garcelon et al.'s budget), not only each episode's");
+    v("evaluation_budget", evaluation_budget,
+      "an evaluation's episodes share one budget: each episode may also spend what the earlier "
+      "ones left unspent of theirs, so the evaluation's cost (its MSE), not each episode's, "
+      "stays within (1 + alpha) the guide's plus two slacks per episode (false: each episode "
+      "on its own budget)");
     v("guard", guard,
       "0: off; else at least 1: if the run's ARX leaves more than this times the residual of "
       "each calibration episode's own ARX fit (summed over them), the episodes are not one "
@@ -198,6 +204,9 @@ class RuntimeAssurance {
     return supply_model_ ? x[static_cast<size_t>(g_.supply)] : 1.0;
   }
   void follow_supply(fw::SafetyMonitor& m, float& at, const Observation& x);
+  // The evaluation's budget (evaluation_budget): at an evaluation episode's first tick, the
+  // balance its earlier episodes left.
+  void carry_evaluation_balance(const Observation& x);
   double step_monitor(fw::SafetyMonitor& m, const Observation& x,
                       const std::function<double()>& learner, const std::function<double()>& guide);
   void end_identification();
@@ -228,6 +237,10 @@ class RuntimeAssurance {
   bool guarded_ = false;
   bool supply_model_ = false;
   float train_supply_ = NAN, greedy_supply_ = NAN;  // the supply each monitor is set to
+  // The evaluation's budget: an evaluation is a run of greedy calls with no training call
+  // between them (the trainer's periodic evaluations, or one `valverl eval`).
+  bool evaluation_open_ = false, evaluation_episode_ = false;
+  double evaluation_balance_abs_ = 0, evaluation_balance_sq_ = 0;
 };
 
 }  // namespace valverl

@@ -19,3 +19,4 @@ agent:
     calibration_episodes: 20  # guide alone: kappa, the model's lower calibration quantile
     excess_factor: 2       # the ARX's predicted recovery excess, doubled: it has no dry friction
     guard: 6               # the guide alone if the episodes are not one plant's (docs/safety.md)
+    evaluation_budget: true  # an evaluation's episodes share its budget: its MSE is what is bounded

@@ -18,8 +18,9 @@
 //        C > (1 + alpha) kappa G + slack + credit
 //      kappa: the model's calibration against reality (a lower quantile of actual / predicted
 //      guide cost, so that kappa G under-estimates the guide's real cost); slack: an absolute
-//      allowance (at the start G = 0); credit <= 0: what earlier episodes overspent of a
-//      cumulative budget (the host's; 0 on the board: each episode on its own).
+//      allowance (at the start G = 0); credit: in training (<= 0) what earlier episodes
+//      overspent of a cumulative budget, in an evaluation with its own budget what its earlier
+//      episodes left of it, either sign (the host's; 0 on the board: each episode on its own).
 // The guide is the verified controller; in velocity form its memory u_{t-1} is the applied
 // control in the observation, so the switch is bumpless.
 //
@@ -92,8 +93,18 @@ class SafetyMonitor {
     credit_abs_ = credit_abs < 0 ? credit_abs : 0;
     credit_sq_ = credit_sq < 0 ? credit_sq : 0;
   }
+  // An evaluation's balance for this episode, of either sign: what its earlier episodes left
+  // of the evaluation's budget (the host's evaluation budget; the board budgets each episode).
+  void set_balance(float balance_abs, float balance_sq) {
+    credit_abs_ = balance_abs;
+    credit_sq_ = balance_sq;
+  }
   // The next observe() starts an episode.
   void begin() { started_ = false; }
+  // Whether a tick with this observation continues the episode (else observe() starts one).
+  bool continues(float prev_angle, float prev_control) const {
+    return started_ && prev_angle == last_angle_ && prev_control == last_control_;
+  }
 
   // Every tick, first: the tick's observation (eq. 1's inputs). Adds the last tick's actual
   // and predicted costs, and advances the simulated guide.

@@ -635,6 +635,218 @@ TEST(RuntimeAssurance, ASupplyAwareRunResumesAndItsPolicyActsAsTheRunDid) {
   fs::remove_all(part);
 }
 
+// The module's prediction of the guide's costs on an episode (the guide acting alone from
+// reset(seed)): the sums kappa scales, for A1.
+fw::MonitorSums guide_prediction(const fw::MonitorParams& p, const EnvConfig& cfg, uint64_t seed,
+                                 const Harness& h) {
+  fw::SafetyMonitor m;
+  m.configure(p);
+  auto env = make_env(cfg, "test");
+  Observation x = env->reset(seed);
+  for (;;) {
+    m.observe(x[0], x[1], x[2], x[3]);
+    const double u = h.guide_u(x);
+    m.applied(static_cast<float>(u));
+    const StepResult r = env->step(u);
+    x = r.observation;
+    if (r.truncated || r.terminated) break;
+  }
+  m.close(static_cast<float>(x[2]));
+  return m.sums();
+}
+
+struct EvaluationOutcome {
+  int evaluations = 0, above_bound = 0, kappa_fails = 0, above_where_holds = 0;
+  int episodes_above_episode_bound = 0;  // episodes above (1 + alpha) G + 2 S on their own
+  int64_t accepted = 0;                  // learned ticks over every evaluation episode
+  double worst_abs = 0, worst_sq = 0;    // evaluation cost / its bound
+};
+
+// The assurance's phases on the bad learner (training), then `evaluations` evaluations of `n`
+// episodes each through the greedy path, one training episode between two (which closes an
+// evaluation, as in the trainer). Each evaluation is judged by the harness against the guide
+// alone on the same reset seeds, with the evaluation budget's bound: its summed cost within
+// (1 + alpha) the guide's plus 2 n slacks (docs/safety.md, "The evaluation's budget").
+EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations, int n) {
+  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
+                      h.half_width, 7);
+  Rng rng(11);
+  const Controller learner = bad_learner(h, adversarial, rng);
+  const EnvConfig cfg = valve_env(h.valve);
+  const auto train = [&](uint64_t seed) {
+    run_episode(
+        cfg, seed,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+  };
+  const int warm = static_cast<int>(h.config.identify_episodes + h.config.calibration_episodes);
+  for (int k = 0; k < warm; ++k) {
+    EnvConfig c = cfg;
+    if (k < h.config.identify_episodes) c.episode_steps = h.identify_steps;
+    run_episode(
+        c, 5000 + k,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+  }
+  EXPECT_TRUE(ra.assured());
+  const fw::MonitorParams& p = ra.params();
+  EvaluationOutcome o;
+  for (int e = 0; e < evaluations; ++e) {
+    train(7000 + e);
+    EpisodeCost cost, guide;
+    double predicted_abs = 0, predicted_sq = 0;
+    for (int k = 0; k < n; ++k) {
+      const uint64_t seed = 9000 + 100 * e + k;
+      int accepted = 0;
+      const EpisodeCost c = run_episode(cfg, seed, [&](const Observation& x) {
+        const double proposed = learner(x);
+        const double u = ra.act_greedy(
+            x, [&] { return proposed; }, [&] { return h.guide_u(x); });
+        accepted += u == h.params.control_range().clamp(proposed) && u != h.guide_u(x);
+        return u;
+      });
+      const EpisodeCost g =
+          run_episode(cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
+      const fw::MonitorSums s = guide_prediction(p, cfg, seed, h);
+      o.accepted += accepted;
+      o.episodes_above_episode_bound += c.abs > (1 + h.config.alpha) * g.abs + 2 * p.slack_abs ||
+                                        c.sq > (1 + h.config.alpha) * g.sq + 2 * p.slack_sq;
+      cost.abs += c.abs;
+      cost.sq += c.sq;
+      guide.abs += g.abs;
+      guide.sq += g.sq;
+      predicted_abs += s.guide_abs;
+      predicted_sq += s.guide_sq;
+    }
+    const double bound_abs = (1 + h.config.alpha) * guide.abs + 2 * n * p.slack_abs;
+    const double bound_sq = (1 + h.config.alpha) * guide.sq + 2 * n * p.slack_sq;
+    // A1 over the evaluation: kappa times the model's prediction not above the guide's real cost.
+    const bool kappa_holds =
+        p.kappa_abs * predicted_abs <= guide.abs && p.kappa_sq * predicted_sq <= guide.sq;
+    const bool above = cost.abs > bound_abs || cost.sq > bound_sq;
+    ++o.evaluations;
+    o.above_bound += above;
+    o.kappa_fails += !kappa_holds;
+    o.above_where_holds += above && kappa_holds;
+    o.worst_abs = std::max(o.worst_abs, cost.abs / bound_abs);
+    o.worst_sq = std::max(o.worst_sq, cost.sq / bound_sq);
+  }
+  std::printf(
+      "%s, evaluation budget %s: %d evaluations of %d episodes (kappa's assumption fails on %d), "
+      "%d above the evaluation's bound (%d where kappa's holds); worst cost / bound %.3f (|e|), "
+      "%.3f (e^2); %d episodes above their own episode bound; %lld learned ticks; kappa %.3f, "
+      "%.3f\n",
+      adversarial ? "adversarial" : "random", h.config.evaluation_budget ? "on" : "off",
+      o.evaluations, n, o.kappa_fails, o.above_bound, o.above_where_holds, o.worst_abs, o.worst_sq,
+      o.episodes_above_episode_bound, static_cast<long long>(o.accepted), p.kappa_abs, p.kappa_sq);
+  return o;
+}
+
+// The evaluation's budget where its assumptions hold: the bad learners of the harness above, on
+// valve 1, through the greedy path. Every evaluation whose episodes kappa does not over-predict
+// stays within (1 + alpha) the guide's plus 2 n slacks (the per-episode budget's bound on an
+// evaluation), and an episode may pass the per-episode bound, which this budget does not promise:
+// the learner spends what the earlier episodes left (alpha of the guide's cost where the guide
+// acted, the unspent slack), so it acts on more ticks than with a budget per episode.
+TEST(RuntimeAssurance, AnEvaluationsBudgetBoundsTheEvaluation) {
+  for (const bool adversarial : {false, true}) {
+    SCOPED_TRACE(adversarial ? "adversarial" : "random");
+    Harness per_episode, whole;
+    per_episode.config.enabled = whole.config.enabled = true;
+    whole.config.evaluation_budget = true;
+    const EvaluationOutcome e = run_evaluations(per_episode, adversarial, 8, 10);
+    const EvaluationOutcome w = run_evaluations(whole, adversarial, 8, 10);
+    EXPECT_EQ(w.above_where_holds, 0);
+    EXPECT_GT(w.accepted, e.accepted);
+    EXPECT_EQ(e.above_where_holds, 0);
+  }
+}
+
+// Where kappa's assumption fails by construction (kappa 3): the evaluation's budget is about
+// 3 (1 + alpha) the guide's real cost, the bad learner spends it, and the evaluations pass the
+// bound the harness checks; never (1 + alpha) kappa the guide's plus the slacks, what the module
+// believes it keeps.
+TEST(RuntimeAssurance, AnEvaluationsBudgetWithAKappaAboveTheCalibrationBreaks) {
+  Harness h;
+  h.config.enabled = true;
+  h.config.evaluation_budget = true;
+  h.config.kappa = 3.0;
+  const EvaluationOutcome o = run_evaluations(h, false, 4, 10);
+  EXPECT_EQ(o.above_bound, 4);
+  EXPECT_EQ(o.kappa_fails, 4);
+}
+
+// A guarded run's evaluations with the evaluation's budget are the guide's to the bit: its
+// module accepts nothing and carries no balance.
+TEST(RuntimeAssurance, AGuardedRunsEvaluationsWithTheEvaluationsBudgetAreTheGuides) {
+  Harness h = harness_on("valve2_vehicle");
+  h.config.evaluation_budget = true;
+  const GuardOutcome g = run_guard(h, 2);
+  ASSERT_TRUE(g.guarded);
+  RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
+                      h.half_width, 7);
+  Rng rng(11);
+  const Controller learner = bad_learner(h, false, rng);
+  const EnvConfig cfg = valve_env(h.valve);
+  for (int k = 0; k < 30; ++k)
+    run_episode(
+        cfg, 5000 + k,
+        [&](const Observation& x) {
+          return ra.act_training(
+              x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+        },
+        [&](const Transition& t) { ra.observe(t); });
+  ASSERT_TRUE(ra.guarded());
+  for (int k = 0; k < 10; ++k) {
+    const uint64_t seed = 9000 + k;
+    const EpisodeCost c = run_episode(cfg, seed, [&](const Observation& x) {
+      return ra.act_greedy(
+          x, [&] { return learner(x); }, [&] { return h.guide_u(x); });
+    });
+    const EpisodeCost g =
+        run_episode(cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
+    EXPECT_EQ(c.abs, g.abs);
+    EXPECT_EQ(c.sq, g.sq);
+  }
+}
+
+// Through the real trainer: the evaluation's budget changes the evaluations only (the training
+// costs equal the run without it to the bit), and the saved policy evaluated on its own, as
+// `valverl eval` does, equals the run's last evaluation: the trainer's evaluations and a loaded
+// policy's open and close an evaluation's budget alike.
+TEST(RuntimeAssurance, TheEvaluationsBudgetLeavesTrainingAsItWas) {
+  const std::string base =
+      "name: evb\nseed: 3\nepisodes: 14\n"
+      "env: {valve: valve1, episode_steps: 40}\n"
+      "agent: {type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+      "buffer_size: 2000, assurance: {enabled: true, identify_episodes: 3, "
+      "calibration_episodes: 3";
+  const std::string tail = "}}\nguide: {type: pi}\neval: {every: 2, episodes: 4, seed: 7}\n";
+  const ExperimentConfig off = load_experiment(parse_yaml(base + tail, "evb.yaml"), "evb.yaml");
+  const ExperimentConfig on = load_experiment(
+      parse_yaml(base + ", evaluation_budget: true" + tail, "evb.yaml"), "evb.yaml");
+  const fs::path a = fs::temp_directory_path() / "valverl_evb_off";
+  const fs::path b = fs::temp_directory_path() / "valverl_evb_on";
+  ASSERT_FALSE(testing::train_run(off, "evb.yaml", a).diverged);
+  ASSERT_FALSE(testing::train_run(on, "evb.yaml", b).diverged);
+  EXPECT_EQ(read_column((a / "run.h5").string(), "tables/train/cost"),
+            read_column((b / "run.h5").string(), "tables/train/cost"));
+  auto agent = load_agent(b.string());
+  auto env = make_experiment_env(on, "evb.yaml", on.eval.schedule);
+  const EvalResult e = evaluate(
+      *env, [&](const Observation& x) { return agent->act(x, false); }, on.eval.episodes,
+      on.eval.seed);
+  EXPECT_EQ(e.mse, read_column((b / "run.h5").string(), "tables/eval/mse").back());
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
 // The decision module simulates a PI: another guide is refused at construction, naming the key.
 TEST(RuntimeAssurance, NeedsAPiGuide) {
   AgentContext ctx;
