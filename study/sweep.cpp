@@ -1,5 +1,6 @@
 #include "study/sweep.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -9,6 +10,7 @@
 #include "core/lockstep.h"
 #include "core/trainer.h"
 #include "study/guide_comparison.h"
+#include "study/throughput.h"
 
 namespace fs = std::filesystem;
 
@@ -113,6 +115,42 @@ SweepJob eval_job(const std::string& dir, const std::string& group, const std::s
   ev.tags = tags;
   ev.tags.update(eval_tags(e));
   return ev;
+}
+
+// The training steps of a run of `root` (its resolved config) times the matrix products' FLOP
+// of one gradient step from its networks' shapes: what the sweep orders its training jobs by.
+// An estimate read loosely (the run validates its config itself): absent keys take the
+// shipped defaults, an agent the FLOP count does not know costs as TD3.
+double train_cost(const YAML::Node& root, int episodes_override) {
+  auto num = [](const YAML::Node& n, double fallback) {
+    try {
+      return n && n.IsScalar() ? n.as<double>() : fallback;
+    } catch (const YAML::Exception&) {
+      return fallback;
+    }
+  };
+  const YAML::Node agent = root["agent"];
+  const YAML::Node env = root["env"];
+  const double episodes = episodes_override >= 0 ? episodes_override : num(root["episodes"], 0);
+  const double steps = episodes * num(env ? env["episode_steps"] : YAML::Node(), 100);
+  const double updates =
+      std::max(0.0, steps - num(agent ? agent["learning_starts"] : YAML::Node(), 1000)) *
+      num(agent ? agent["updates_per_step"] : YAML::Node(), 1);
+  std::vector<int> hidden{64, 64};
+  const YAML::Node net = agent ? agent["network"] : YAML::Node();
+  if (net && net.IsMap() && net["hidden"] && net["hidden"].IsSequence()) {
+    hidden.clear();
+    for (const auto& h : net["hidden"]) hidden.push_back(static_cast<int>(num(h, 64)));
+  }
+  auto text = [&](const char* key) {
+    return agent && agent.IsMap() && agent[key] && agent[key].IsScalar() ? agent[key].Scalar()
+                                                                         : std::string();
+  };
+  // The valve task's observation (4); another env's width moves only the first layer's share.
+  const int batch = static_cast<int>(num(agent ? agent["batch_size"] : YAML::Node(), 256));
+  double flop = learner_flop_per_step(text("type"), text("base"), 4, hidden, batch);
+  if (flop <= 0) flop = learner_flop_per_step("td3", "", 4, hidden, batch);
+  return updates * flop + steps;  // + steps: runs without updates still order by length
 }
 
 }  // namespace
@@ -248,6 +286,7 @@ Manifest expand_sweep(const SweepConfig& s, const std::string& sweep_path, const
             train.batch_args[5] = m.dir + "/runs/" + batch + "__seed{seed}";
             train.batch_args.insert(train.batch_args.begin() + 6, "--batched");
           }
+          train.cost = train_cost(root, overrides.episodes);
           train.done = run_dir + "/DONE";
           train.log = m.dir + "/logs/" + id + ".log";
           train.tags = {{"experiment", exp.stem().string()},

@@ -129,6 +129,10 @@ struct SweepJob {
   // directory, id and done file.
   std::string batch;
   std::vector<std::string> batch_args;
+  // A training run's work, estimated for the order the pool starts them in (longest first)
+  // and nothing else: its gradient steps x the FLOP of one (study/throughput.h). 0 for an
+  // evaluation.
+  double cost = 0;
 };
 
 struct Manifest {

@@ -144,13 +144,16 @@ SweepRunResult run_sweep_jobs(const Manifest& m, const SweepRunOptions& o) {
       jobs.push_back(job);
       chosen.push_back(&j);
     }
-    // The evaluations that need no training (controllers: the oracle's take seconds where a
-    // policy's take a fraction of one) first, so that the short ones fill the workers at the
-    // end instead of a long one running alone.
+    // Longest first, so that the short ones fill the workers at the end instead of a long one
+    // running alone (longest-processing-time scheduling: the last job to start is the
+    // shortest): training runs by their estimated work (SweepJob::cost), then the evaluations
+    // that need no training (controllers: the oracle's take seconds where a policy's take a
+    // fraction of one) before the others. Each job is independent: the order moves no number.
     {
       std::vector<std::size_t> order(jobs.size());
       for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
       std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+        if (chosen[x]->cost != chosen[y]->cost) return chosen[x]->cost > chosen[y]->cost;
         return chosen[x]->after.empty() > chosen[y]->after.empty();
       });
       std::vector<Job> sorted_jobs;
