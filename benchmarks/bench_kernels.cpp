@@ -189,6 +189,71 @@ void TanhStd(benchmark::State& state) {
 }
 BENCHMARK(TanhStd);
 
+// Batch renormalisation's per-feature passes (CrossQ) on the joint critic pass's hidden layer:
+// 2 x 256 rows of 64 features. Arg: the features (64 hidden, 5 the first layer's [x, u]).
+void BrnColSums(benchmark::State& state) {
+  const int f = static_cast<int>(state.range(0)), n = 2 * kBatch;
+  const auto x = normals(n * f, 1);
+  std::vector<double> sum(f);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.col_sums(n, f, x.data(), sum.data());
+    benchmark::DoNotOptimize(sum.data());
+  }
+}
+BENCHMARK(BrnColSums)->Arg(64)->Arg(5);
+
+void BrnColSqDev(benchmark::State& state) {
+  const int f = static_cast<int>(state.range(0)), n = 2 * kBatch;
+  const auto x = normals(n * f, 1);
+  std::vector<double> mean(f, 0.1), sq(f);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.col_sq_dev(n, f, x.data(), mean.data(), sq.data());
+    benchmark::DoNotOptimize(sq.data());
+  }
+}
+BENCHMARK(BrnColSqDev)->Arg(64)->Arg(5);
+
+void BrnAffineRows(benchmark::State& state) {
+  const int f = static_cast<int>(state.range(0)), n = 2 * kBatch;
+  const auto x = normals(n * f, 1), a = normals(f, 2), c = normals(f, 3);
+  std::vector<float> y(n * f);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.affine_rows(n, f, x.data(), a.data(), c.data(), y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+}
+BENCHMARK(BrnAffineRows)->Arg(64)->Arg(5);
+
+void BrnColSumsGx(benchmark::State& state) {
+  const int f = static_cast<int>(state.range(0)), n = 2 * kBatch;
+  const auto g = normals(n * f, 1), x = normals(n * f, 2);
+  std::vector<double> sg(f), sgx(f);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.col_sums_gx(n, f, 0, g.data(), x.data(), sg.data(), sgx.data());
+    benchmark::DoNotOptimize(sgx.data());
+  }
+}
+BENCHMARK(BrnColSumsGx)->Arg(64)->Arg(5);
+
+// The training-mode backward with the ReLU's mask and the bias gradient below.
+void BrnAffineBack(benchmark::State& state) {
+  const int f = static_cast<int>(state.range(0)), n = 2 * kBatch;
+  const auto g = normals(n * f, 1), x = normals(n * f, 2), m = normals(n * f, 3);
+  const auto ca = normals(f, 4), cb = normals(f, 5), cc = normals(f, 6);
+  std::vector<float> dx(n * f), db(f);
+  const simd::Kernels& k = simd::kernels();
+  for (auto _ : state) {
+    k.affine_back(n, f, 0, g.data(), x.data(), ca.data(), cb.data(), cc.data(), m.data(), dx.data(),
+                  db.data());
+    benchmark::DoNotOptimize(dx.data());
+  }
+}
+BENCHMARK(BrnAffineBack)->Arg(64)->Arg(5);
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -754,16 +754,56 @@ void squash_n(int n, const float* mu, const float* s, const float* eps, float* t
 // compiler vectorises with this compilation's vectors. Element by element the same IEEE
 // operations in every compilation (no contraction, no reassociation), so the same bits.
 
+// The widths the networks have (64: a hidden layer; 4 and 5: the valve's observation and the
+// critic's [x, u]) get their own loops, whose sums the compiler keeps in registers for the
+// whole batch (with a run-time width they go through memory every row, a store and a load in
+// each sum's chain). The same operations in the same order: the same bits.
+#define VALVERL_BRN_WIDTHS(CALL, f, ...) \
+  switch (f) {                           \
+    case 64:                             \
+      return CALL<64>(__VA_ARGS__);      \
+    case 5:                              \
+      return CALL<5>(__VA_ARGS__);       \
+    case 4:                              \
+      return CALL<4>(__VA_ARGS__);       \
+    default:                             \
+      break;                             \
+  }
+
+template <int F>
+inline void col_sums_f(int n, const float* __restrict x, double* __restrict sum) {
+  double s[F];
+  for (int j = 0; j < F; ++j) s[j] = 0.0;
+  for (int i = 0; i < n; ++i, x += F)
+    for (int j = 0; j < F; ++j) s[j] += x[j];
+  for (int j = 0; j < F; ++j) sum[j] = s[j];
+}
+
 // sum[j] = sum_i x[i, j] (double, from 0, i in order), j < f.
 void col_sums(int n, int f, const float* __restrict x, double* __restrict sum) {
+  VALVERL_BRN_WIDTHS(col_sums_f, f, n, x, sum)
   for (int j = 0; j < f; ++j) sum[j] = 0.0;
   for (int i = 0; i < n; ++i, x += f)
     for (int j = 0; j < f; ++j) sum[j] += x[j];
 }
 
+template <int F>
+inline void col_sq_dev_f(int n, const float* __restrict x, const double* __restrict mean,
+                         double* __restrict sq) {
+  double s[F], m[F];
+  for (int j = 0; j < F; ++j) s[j] = 0.0, m[j] = mean[j];
+  for (int i = 0; i < n; ++i, x += F)
+    for (int j = 0; j < F; ++j) {
+      const double e = x[j] - m[j];
+      s[j] += e * e;
+    }
+  for (int j = 0; j < F; ++j) sq[j] = s[j];
+}
+
 // sq[j] = sum_i (x[i, j] - mean[j])^2 (double, from 0, i in order).
 void col_sq_dev(int n, int f, const float* __restrict x, const double* __restrict mean,
                 double* __restrict sq) {
+  VALVERL_BRN_WIDTHS(col_sq_dev_f, f, n, x, mean, sq)
   for (int j = 0; j < f; ++j) sq[j] = 0.0;
   for (int i = 0; i < n; ++i, x += f)
     for (int j = 0; j < f; ++j) {
@@ -773,16 +813,42 @@ void col_sq_dev(int n, int f, const float* __restrict x, const double* __restric
 }
 
 // y[i, j] = a[j] x[i, j] + c[j] (float: a multiply, then an add).
+template <int F>
+inline void affine_rows_f(int n, const float* __restrict x, const float* __restrict a,
+                          const float* __restrict c, float* __restrict y) {
+  float ra[F], rc[F];
+  for (int j = 0; j < F; ++j) ra[j] = a[j], rc[j] = c[j];
+  for (int i = 0; i < n; ++i, x += F, y += F)
+    for (int j = 0; j < F; ++j) y[j] = ra[j] * x[j] + rc[j];
+}
+
 void affine_rows(int n, int f, const float* __restrict x, const float* __restrict a,
                  const float* __restrict c, float* __restrict y) {
+  VALVERL_BRN_WIDTHS(affine_rows_f, f, n, x, a, c, y)
   for (int i = 0; i < n; ++i, x += f, y += f)
     for (int j = 0; j < f; ++j) y[j] = a[j] * x[j] + c[j];
 }
 
 // For j in [from, f): sg[j] = sum_i g[i, j] and sgx[j] = sum_i g[i, j] x[i, j] (double, from 0,
 // i in order).
+template <int F>
+inline void col_sums_gx_f(int n, const float* __restrict g, const float* __restrict x,
+                          double* __restrict sg, double* __restrict sgx) {
+  double a[F], b[F];
+  for (int j = 0; j < F; ++j) a[j] = b[j] = 0.0;
+  for (int i = 0; i < n; ++i, g += F, x += F)
+    for (int j = 0; j < F; ++j) {
+      a[j] += g[j];
+      b[j] += double{g[j]} * x[j];
+    }
+  for (int j = 0; j < F; ++j) sg[j] = a[j], sgx[j] = b[j];
+}
+
 void col_sums_gx(int n, int f, int from, const float* __restrict g, const float* __restrict x,
                  double* __restrict sg, double* __restrict sgx) {
+  if (from == 0) {
+    VALVERL_BRN_WIDTHS(col_sums_gx_f, f, n, g, x, sg, sgx)
+  }
   for (int j = from; j < f; ++j) sg[j] = sgx[j] = 0.0;
   for (int i = 0; i < n; ++i, g += f, x += f)
     for (int j = from; j < f; ++j) {
@@ -791,12 +857,42 @@ void col_sums_gx(int n, int f, int from, const float* __restrict g, const float*
     }
 }
 
+// affine_back_t at a width known here, its coefficients and bias sums in registers.
+template <int F, bool kBatch, bool kMask, bool kDb>
+inline void affine_back_f(int n, const float* __restrict g, const float* __restrict x,
+                          const float* __restrict ca, const float* __restrict cb,
+                          const float* __restrict cc, const float* __restrict mask,
+                          float* __restrict dx, float* __restrict db) {
+  float a[F], b[F], c[F], s[F];
+  for (int j = 0; j < F; ++j) {
+    a[j] = ca[j];
+    b[j] = kBatch ? cb[j] : 0.0f;
+    c[j] = kBatch ? cc[j] : 0.0f;
+    s[j] = 0.0f;
+  }
+  for (int i = 0; i < n; ++i, g += F, x += F, mask += kMask ? F : 0, dx += F)
+    for (int j = 0; j < F; ++j) {
+      float v = a[j] * g[j];
+      if constexpr (kBatch) v = v + (b[j] * x[j] + c[j]);
+      if constexpr (kMask) {
+        const uint32_t keep = 0u - static_cast<uint32_t>(mask[j] > 0.0f);
+        v = __builtin_bit_cast(float, __builtin_bit_cast(uint32_t, v) & keep);
+      }
+      if constexpr (kDb) s[j] = s[j] + v;
+      dx[j] = v;
+    }
+  if constexpr (kDb)
+    for (int j = 0; j < F; ++j) db[j] = s[j];
+}
+
 template <bool kBatch, bool kMask, bool kDb>
 inline void affine_back_t(int n, int f, int from, const float* __restrict g,
                           const float* __restrict x, const float* __restrict ca,
                           const float* __restrict cb, const float* __restrict cc,
                           const float* __restrict mask, float* __restrict dx,
                           float* __restrict db) {
+  if (from == 0 && f == 64)
+    return affine_back_f<64, kBatch, kMask, kDb>(n, g, x, ca, cb, cc, mask, dx, db);
   if constexpr (kDb)
     for (int j = from; j < f; ++j) db[j] = 0.0f;
   for (int i = 0; i < n; ++i) {

@@ -410,8 +410,10 @@ TEST(Simd, BatchRenormPassesAreTheScalarLoopsOnEveryIsa) {
   Rng rng(33);
   auto all = other_compilations();
   all.emplace_back("plain", &simd::kernels(Isa::plain));
-  for (const int f : {5, 64, 67}) {
-    const int n = 515, from = f == 5 ? 4 : 0;
+  // The networks' widths (4, 5, 64: loops of their own), another (67), and the first
+  // layer's input gradient from column 4 on.
+  for (const auto [f, from] : {std::pair{5, 4}, {5, 0}, {4, 0}, {64, 0}, {67, 0}}) {
+    const int n = 515;
     const std::vector<float> x = normals(rng, n * f), g = normals(rng, n * f),
                              mask = normals(rng, n * f), a = normals(rng, f), c = normals(rng, f),
                              cc = normals(rng, f);
