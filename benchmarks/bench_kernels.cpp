@@ -79,23 +79,25 @@ void ForwardWithOutput(benchmark::State& state) {
 }
 BENCHMARK(ForwardWithOutput)->Arg(0)->Arg(41);
 
-// dW (64 x 64) = dz^T x over the batch: k = 256, in slices. The argument: the percentage of
-// dz's units that are dead (their rows of dW skipped by sparse_a if not 0; in training about
-// 58 % of the second hidden layer's units are dead for a whole batch).
+// dW (64 x 64) = dz^T x over the batch: k = 256, in slices. The arguments: the percentage of
+// dz's units that are dead (in TD3's training about 58 % of the second hidden layer's units
+// are dead for a whole batch; in CrossQ's, behind the normalisation, few), and whether
+// sparse_a looks for them (their rows of dW skipped).
 void WeightGradient(benchmark::State& state) {
   const double zeros = state.range(0) / 100.0;
+  const bool sparse = state.range(1) != 0;
   const auto dz = dead_units(normals(kBatch * kHidden, 1), kHidden, zeros, 5),
              x = normals(kBatch * kHidden, 2);
   std::vector<float> dw(kHidden * kHidden);
   const simd::Kernels& k = simd::kernels();
   for (auto _ : state) {
     k.gemm(kHidden, kHidden, kBatch, dz.data(), 1, kHidden, x.data(), kHidden, dw.data(), kHidden,
-           nullptr, false, zeros > 0);
+           nullptr, false, sparse);
     benchmark::DoNotOptimize(dw.data());
   }
   report(state, 1.0 * kBatch * kHidden * kHidden);
 }
-BENCHMARK(WeightGradient)->Arg(0)->Arg(58);
+BENCHMARK(WeightGradient)->Args({0, 0})->Args({0, 1})->Args({5, 1})->Args({58, 1});
 
 // dx = dz W, then the ReLU's backward below it (mask, bias gradient) in the same pass. The
 // argument: the percentage of dz's units that are dead (in training, the second hidden
