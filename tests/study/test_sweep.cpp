@@ -7,6 +7,7 @@
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 
 #include "core/config.h"
@@ -320,6 +321,43 @@ TEST(Sweep, BatchSeedsTrainsTheSeedsInOneProcessAndEqualsTheUnbatchedSweep) {
               read_column((d / "p" / "runs" / id / "run.h5").string(), "tables/eval/mse"))
         << id;
   }
+}
+
+// Longest-processing-time order: the pool starts the run with the most work first, so that
+// the short ones fill the workers at the end. The costs follow the budget and the learner
+// (SAC's update does more products than TD3's), and with one worker the longest run is the
+// first to finish although the manifest lists it last.
+TEST(Sweep, TrainingRunsStartLongestFirst) {
+  const fs::path d = scratch("longest_first");
+  const std::string agent =
+      "{type: td3, hidden: [16, 16], learning_starts: 50, batch_size: 16, buffer_size: 5000}";
+  write_file(d / "short.yaml",
+             "name: short\nepisodes: 3\nenv: {valve: valve1, episode_steps: "
+             "50}\nagent: " +
+                 agent + "\neval: {every: 3, episodes: 1}\n");
+  write_file(d / "long.yaml",
+             "name: long\nlabel: td3_long\nepisodes: 12\nenv: {valve: valve1, episode_steps: "
+             "50}\nagent: " +
+                 agent + "\neval: {every: 12, episodes: 1}\n");
+  write_file(d / "sac.yaml",
+             "name: sac\nepisodes: 3\nenv: {valve: valve1, episode_steps: 50}\n"
+             "agent: {type: sac, hidden: [16, 16], learning_starts: 50, "
+             "batch_size: 16, buffer_size: 5000}\neval: {every: 3, episodes: 1}\n");
+  const std::string sweep = write_file(
+      d / "s.yaml", "name: s\nexperiments: [short.yaml, sac.yaml, long.yaml]\nseeds: [0]\n");
+  const Manifest m = expand_sweep(load_sweep(sweep), sweep, (d / "o").string(), {});
+  std::map<std::string, double> cost;
+  for (const SweepJob& j : m.jobs)
+    if (j.kind == "train") cost[j.group] = j.cost;
+  ASSERT_EQ(cost.size(), 3u);
+  EXPECT_GT(cost["long__seed0"], 3 * cost["short__seed0"]);
+  EXPECT_GT(cost["sac__seed0"], cost["short__seed0"]);
+
+  std::string out;
+  ASSERT_EQ(run("sweep " + sweep + " --out " + (d / "o").string() + " --jobs 1", &out), 0) << out;
+  auto done = [&](const char* id) { return fs::last_write_time(d / "o" / "runs" / id / "DONE"); };
+  EXPECT_LT(done("long__seed0"), done("sac__seed0"));
+  EXPECT_LT(done("sac__seed0"), done("short__seed0"));
 }
 
 // An agent that cannot batch is refused when the sweep is expanded, not by the batch's
