@@ -33,7 +33,10 @@
 // module's predicted excess plus the slack, each episode costs at most (1 + alpha) its guide's
 // plus two slacks, and the cumulative training cost after the calibration at most (1 + alpha)
 // the guide's plus two slacks, for both the cost |e| and the squared error the evaluations' MSE
-// sums.
+// sums. With the evaluation's budget (evaluation_budget) an evaluation episode may also spend
+// what the evaluation's earlier episodes left unspent (never an overspend): the evaluation, n
+// episodes, then costs at most (1 + alpha) its guide's plus 2 n slacks, the per-episode budget's
+// bound on it, and single episodes may cost more than their own bound.
 #pragma once
 
 #include <cmath>
