@@ -14,32 +14,36 @@ torch::Tensor rows(const float* p, int n, int cols) {
 torch::Tensor control_of(const ControlMap& map, const float* x, const torch::Tensor& a) {
   const int n = static_cast<int>(a.size(0));
   const auto ad = a.detach().contiguous();
-  auto u = torch::empty({n, 1}), du_da = torch::empty({n, 1});
+  auto u = torch::empty({n, a.size(1)}), du_da = torch::empty({n, a.size(1)});
   map.to_control(x, ad.data_ptr<float>(), n, u.data_ptr<float>(), du_da.data_ptr<float>());
   return u + du_da * (a - ad);  // the map's value, and its derivative du/da for autograd
 }
 
 SquashedSample squashed_gaussian(const torch::Tensor& out, Rng& rng) {
-  std::vector<float> eps(out.size(0));
+  std::vector<float> eps(out.size(0) * (out.size(1) / 2));
   for (auto& e : eps) e = static_cast<float>(rng.normal());
   return squashed_gaussian(out, eps.data());
 }
 
 SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps) {
-  const auto mean = out.narrow(1, 0, 1);
+  const int64_t m = out.size(1) / 2;  // action channels: the means, then the raw log stds
+  const auto mean = out.narrow(1, 0, m);
   // log sigma squashed into [-5, 2] (CleanRL's bounds), smooth where a clamp is not.
   const auto log_std = kSacLogStdMin + 0.5 * (kSacLogStdMax - kSacLogStdMin) *
-                                           (torch::tanh(out.narrow(1, 1, 1)) + 1.0);
-  const auto noise = torch::from_blob(const_cast<float*>(eps), {out.size(0), 1}).clone();
+                                           (torch::tanh(out.narrow(1, m, m)) + 1.0);
+  const auto noise = torch::from_blob(const_cast<float*>(eps), {out.size(0), m}).clone();
   const auto z = mean + log_std.exp() * noise;
   // log N(z; mu, sigma) with (z - mu) / sigma = noise, minus log |da/dz| = log(1 - tanh^2 z),
   // written as 2 (log 2 - z - softplus(-2 z)) so it stays finite where tanh saturates.
   const auto log_prob = -0.5 * noise * noise - log_std - 0.5 * std::log(2.0 * 3.141592653589793) -
                         2.0 * (std::log(2.0) - z - torch::softplus(-2.0 * z));
-  return {torch::tanh(z), log_prob};
+  // The channels are independent: log pi(a|x) is the sum of theirs.
+  return {torch::tanh(z), m == 1 ? log_prob : log_prob.sum(1, /*keepdim=*/true)};
 }
 
-torch::Tensor squashed_mean(const torch::Tensor& out) { return torch::tanh(out.narrow(1, 0, 1)); }
+torch::Tensor squashed_mean(const torch::Tensor& out) {
+  return torch::tanh(out.narrow(1, 0, out.size(1) / 2));
+}
 
 Temperature::Temperature(double initial_alpha, double lr, double beta1)
     : log_alpha_(torch::full({1}, std::log(initial_alpha), torch::kFloat32).requires_grad_(true)),

@@ -22,17 +22,17 @@ torch::Tensor rows(const float* p, int n, int cols);
 // u = map(x, a) with its derivative du/da for autograd (the map's value exactly).
 torch::Tensor control_of(const ControlMap& map, const float* x, const torch::Tensor& a);
 
-// A squashed Gaussian policy's sample: a = tanh(z) and log pi(a|x), n x 1 each.
+// A squashed Gaussian policy's sample: a = tanh(z), n x |A|, and log pi(a|x), n x 1.
 struct SquashedSample {
   torch::Tensor a, log_prob;
 };
-// The sample of a squashed Gaussian whose network outputs (mean, raw log std) per row; the
-// noise comes from `rng` (the run's seed, not torch's generator).
+// The sample of a squashed Gaussian whose network outputs (means, raw log stds) per row, |A|
+// of each; the noise comes from `rng` (the run's seed, not torch's generator).
 SquashedSample squashed_gaussian(const torch::Tensor& out, Rng& rng);
-// The same with the noise given: eps[i] ~ N(0, 1) for row i.
+// The same with the noise given: eps[|A| i + k] ~ N(0, 1) for row i, channel k.
 SquashedSample squashed_gaussian(const torch::Tensor& out, const float* eps);
 
-// The squashed Gaussian's deterministic action tanh(mean), n x 1.
+// The squashed Gaussian's deterministic action tanh(mean), n x |A|.
 torch::Tensor squashed_mean(const torch::Tensor& out);
 
 // The automatic temperature of a squashed Gaussian actor (Haarnoja et al. 2018, section 5;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <stdexcept>
 #include <tuple>
 
@@ -16,19 +17,27 @@ CrossQAgent::CrossQAgent(const CrossQConfig& c, const AgentContext& ctx,
   // built: actor (mean and log std of z), q1, q2.
   torch::manual_seed(ctx.seed);
   CrossQModules m;
-  m.actor = make_side_network(c, ctx, true, obs_, 2);
-  m.q1 = make_side_network(c, ctx, false, obs_ + 1, 1);
-  m.q2 = make_side_network(c, ctx, false, obs_ + 1, 1);
-  const CrossQNetsOptions o{obs_,       c.batch_size, c.actor_lr,     c.critic_lr,
-                            c.alpha_lr, c.adam_beta1, c.initial_alpha};
-  const bool fast = c.backend != "autograd" && crossq_fast_path_applies(m);
+  m.actor = make_side_network(c, ctx, true, obs_, 2 * na_);
+  m.q1 = make_side_network(c, ctx, false, obs_ + na_, 1);
+  m.q2 = make_side_network(c, ctx, false, obs_ + na_, 1);
+  if (std::isnan(c_.target_entropy)) c_.target_entropy = -na_;  // -|A|
+  const CrossQNetsOptions o{obs_,       c.batch_size, c.actor_lr,      c.critic_lr,
+                            c.alpha_lr, c.adam_beta1, c.initial_alpha, na_};
+  // The fast kernels are laid out for one action channel.
+  if (c.backend == "fast" && na_ > 1)
+    throw ConfigError(fmt::format(
+        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
+        "one action column); env '{}' has {} (use auto or autograd)",
+        ctx.file, ctx.key, ctx.spec.name, na_));
+  const bool fast = c.backend != "autograd" && na_ == 1 && crossq_fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs batch_renorm_mlp networks with ReLU, "
                       "the same for both critics (use auto or autograd)");
   nets_ =
       fast ? make_fast_crossq_nets(std::move(m), o) : make_autograd_crossq_nets(std::move(m), o);
-  for (auto* v : {&y_, &a_next_, &u_next_, &q_next_, &log_prob_}) v->resize(c.batch_size);
+  for (auto* v : {&y_, &q_next_, &log_prob_}) v->resize(c.batch_size);
+  for (auto* v : {&a_next_, &u_next_}) v->resize(static_cast<std::size_t>(c.batch_size) * na_);
 }
 
 CrossQAgent::~CrossQAgent() = default;
@@ -44,8 +53,9 @@ const float* CrossQAgent::noise(int n) {
 
 // ---- the algorithm (Bhatt et al. 2024, Algorithm 1) -------------------------------------
 
-float CrossQAgent::action(const Observation& x, const float* xf, bool explore) {
-  return squashed_gaussian_action(*nets_, x, xf, explore, [this](int n) { return noise(n); });
+void CrossQAgent::action(const Observation& x, const float* xf, bool explore, float* a) {
+  squashed_gaussian_action(
+      *nets_, x, xf, explore, [this](int n) { return noise(n); }, a);
 }
 
 StepLosses CrossQAgent::train_step(const BatchView& b) {
@@ -56,7 +66,7 @@ StepLosses CrossQAgent::train_step(const BatchView& b) {
 
   // Critics: one joint pass over (x, u) and (x', u'), a' ~ pi(.|x') (actor in eval mode);
   // y = c + gamma (1 - term) (max Q(x', u') + alpha log pi(a'|x')), no gradient through it.
-  nets_->sample(b.next_x, n, noise(n), a_next_.data(), log_prob_.data());
+  nets_->sample(b.next_x, n, noise(n * na_), a_next_.data(), log_prob_.data());
   map_->to_control(b.next_x, a_next_.data(), n, u_next_.data(), nullptr);
   nets_->joint_forward(b.x, b.u, b.next_x, u_next_.data(), n, q_next_.data());
   for (int i = 0; i < n; ++i) q_next_[i] = q_next_[i] + alpha * log_prob_[i];
@@ -73,7 +83,7 @@ StepLosses CrossQAgent::train_step(const BatchView& b) {
 
   // Delayed policy updates: actor and temperature, the critics in evaluation mode.
   if (gradient_steps() % c_.policy_delay == 0 && (l.actor_stepped = actor_may_step())) {
-    l.actor = nets_->actor_step(b.x, n, noise(n), *map_, alpha, log_prob_.data());
+    l.actor = nets_->actor_step(b.x, n, noise(n * na_), *map_, alpha, log_prob_.data());
     if (c_.autotune) nets_->temperature_step(log_prob_.data(), n, c_.target_entropy);
   }
   return l;

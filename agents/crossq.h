@@ -12,7 +12,7 @@
 //   critic loss    1/2 sum_k mean (Q_k(x, u) - y)^2
 //   every `policy_delay` steps:
 //     actor        minimise E[ max_k Q_k(x, u(a)) + alpha log pi(a|x) ]   (critics in eval mode)
-//     temperature  minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A| = -1
+//     temperature  minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A|
 // The arithmetic runs on CrossQNets (agents/crossq_nets.h): the fast kernels for
 // batch_renorm_mlp networks with ReLU, LibTorch autograd for any other, or either one when the
 // config says so.
@@ -36,7 +36,8 @@ struct CrossQConfig : OffPolicyConfig {
   double alpha_lr = 1e-3;
   double initial_alpha = 1.0;
   bool autotune = true;
-  double target_entropy = -1.0;  // -|A|
+  // -|A| (NaN until the agent knows its env's channels).
+  double target_entropy = std::numeric_limits<double>::quiet_NaN();
 
   CrossQConfig() {
     type = "crossq";
@@ -53,7 +54,8 @@ struct CrossQConfig : OffPolicyConfig {
     v("alpha_lr", alpha_lr, "Adam learning rate of log alpha", Range{0.0, 1.0});
     v("initial_alpha", initial_alpha, "initial temperature alpha", Range{1e-12, 1e6});
     v("autotune", autotune, "learn alpha towards the target entropy (else alpha stays fixed)");
-    v("target_entropy", target_entropy, "target entropy of pi in a-space (-|A| = -1)",
+    v("target_entropy", target_entropy,
+      "target entropy of pi in a-space (default .nan: -|A|, minus the env's action channels)",
       Range{-100.0, 100.0});
   }
   void validate(const YamlReader& r) const {
@@ -68,7 +70,7 @@ class CrossQAgent : public OffPolicyAgent {
               std::shared_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
   ~CrossQAgent() override;
 
-  float action(const Observation& x, const float* xf, bool explore) override;
+  void action(const Observation& x, const float* xf, bool explore, float* a) override;
   StepLosses train_step(const BatchView& batch) override;
   void q_value(const float* x, const float* u, int n, float* q) override;
   void save_state(std::ostream& out) const override;

@@ -14,6 +14,7 @@ class AutogradCrossQNets : public CrossQNets {
   AutogradCrossQNets(CrossQModules m, const CrossQNetsOptions& o)
       : m_(std::move(m)),
         obs_(o.obs_size),
+        na_(o.action_size),
         temperature_(o.initial_alpha, o.alpha_lr, o.adam_beta1) {
     std::vector<torch::Tensor> critic_params = m_.q1->parameters();
     for (const auto& p : m_.q2->parameters()) critic_params.push_back(p);
@@ -37,7 +38,7 @@ class AutogradCrossQNets : public CrossQNets {
 
   void q_max(const float* x, const float* u, int n, float* q) override {
     torch::NoGradGuard no_grad;
-    copy_out(max_q(rows(x, n, obs_), rows(u, n, 1), false), q);
+    copy_out(max_q(rows(x, n, obs_), rows(u, n, na_), false), q);
   }
 
   void joint_forward(const float* x, const float* u, const float* next_x, const float* next_u,
@@ -45,7 +46,7 @@ class AutogradCrossQNets : public CrossQNets {
     m_.q1->train();
     m_.q2->train();
     const auto xu = torch::cat({torch::cat({rows(x, n, obs_), rows(next_x, n, obs_)}),
-                                torch::cat({rows(u, n, 1), rows(next_u, n, 1)})},
+                                torch::cat({rows(u, n, na_), rows(next_u, n, na_)})},
                                1);
     q1_all_ = m_.q1->forward(xu);
     q2_all_ = m_.q2->forward(xu);
@@ -122,6 +123,7 @@ class AutogradCrossQNets : public CrossQNets {
 
   CrossQModules m_;
   int obs_;
+  int na_;  // action channels
   Temperature temperature_;
   std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
   torch::Tensor q1_all_, q2_all_;  // the joint pass, until its critic step

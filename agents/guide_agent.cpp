@@ -25,7 +25,7 @@ struct GuideAgentConfig {
 class GuideAgent : public Agent {
  public:
   explicit GuideAgent(std::unique_ptr<Guide> guide) : guide_(std::move(guide)) {}
-  Action act(const Observation& x, bool) override { return guide_->control(x); }
+  Action act(const Observation& x, bool) override { return guide_->control_action(x); }
   void observe(const Transition&) override {}
   UpdateStats update() override {
     UpdateStats s;

@@ -54,8 +54,8 @@ void GuidedMap::to_control(const float* x, const float* a, int n, float* u, floa
   }
 }
 
-double GuidedMap::to_control(const Observation& x, double a) const {
-  return range_.clamp(guide_->control(x) + (1.0 - beta_) * h_ * a);
+void GuidedMap::to_control(const Observation& x, const double* a, Action& u) const {
+  u = range_.clamp(guide_->control(x) + (1.0 - beta_) * h_ * a[0]);
 }
 
 std::string GuidedMap::describe() const {
@@ -408,6 +408,12 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
         "{}: key '{}.assurance.enabled': runtime assurance takes an env of one input channel; "
         "env '{}' has {} (set it false, or drive a single-input env)",
         ctx.file, ctx.key, ctx.spec.name, ctx.spec.action_size()));
+  // The guided map perturbs one control (GuidedMap): the guide's, of a single-input env.
+  if (ctx.spec.action_size() > 1)
+    throw ConfigError(fmt::format(
+        "{}: key '{}.type': the guided agent '{}' perturbs one input channel (its guide's); env "
+        "'{}' has {} (train an off-policy learner alone: td3, sac or crossq)",
+        ctx.file, ctx.key, c.type, ctx.spec.name, ctx.spec.action_size()));
   std::shared_ptr<Guide> guide = make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
   auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control, obs);
   auto base = make_base(map, mixing(guide, c.target_mixing, obs));

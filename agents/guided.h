@@ -120,14 +120,16 @@ struct GuidedActingState {
 // naming the file if the companion is damaged. For readers of a finished run, e.g. the exporter.
 std::optional<GuidedActingState> read_guided_acting_state(const std::string& policy);
 
-// The guided control map (agents/control_map.h).
+// The guided control map (agents/control_map.h), of one channel (a guide's control is one
+// number, agents/guides/guide.h).
 class GuidedMap : public ControlMap {
  public:
   GuidedMap(std::shared_ptr<Guide> guide, double phi, const BetaSchedule& beta,
             const ControlRange& range, int obs_size);
+  using ControlMap::to_control;
   void to_control(const float* x, const float* a, int n, float* u, float* du_da) const override;
-  double to_control(const Observation& x, double a) const override;
-  double search_half_width() const override { return h_; }
+  void to_control(const Observation& x, const double* a, Action& u) const override;
+  double search_half_width(int = 0) const override { return h_; }
   std::string describe() const override;
   // beta changes only where the ramp steps (every `every_steps`): pow only there.
   void on_env_step(int64_t env_steps) override {

@@ -81,29 +81,35 @@ YAML::Node with_built_networks(YAML::Node n, const Network& actor, const Network
 OffPolicyAgent::OffPolicyAgent(const OffPolicyConfig& c, const AgentContext& ctx, uint64_t salt,
                                std::shared_ptr<ControlMap> map, TargetMix mix)
     : obs_(ctx.spec.observation_size()),
-      map_(map ? std::move(map) : std::make_shared<SpanMap>(ctx.spec.control)),
+      na_(ctx.spec.action_size()),
+      map_(map ? std::move(map) : std::make_shared<SpanMap>(action_ranges(ctx.spec))),
       mix_(std::move(mix)),
       rng_(Rng(ctx.seed).split(salt)),
       c_(c),
       algorithm_(c.type),
-      buffer_(c.buffer_size, obs_),
-      batch_(c.batch_size, obs_),
+      buffer_(c.buffer_size, obs_, na_),
+      batch_(c.batch_size, obs_, na_),
       xf_(obs_) {
-  // The actors, critics and replay rows hold one control (ControlMap, BatchView::u).
-  if (ctx.spec.action_size() != 1)
-    throw ConfigError(
-        fmt::format("{}: key '{}.type': agent '{}' acts on one input channel; env '{}' has {}",
-                    ctx.file, ctx.key, c.type, ctx.spec.name, ctx.spec.action_size()));
+  if (map_->channels() != na_)  // a map built for another env
+    throw std::invalid_argument(fmt::format("{}: a control map of {} channels on env '{}' of {}",
+                                            c.type, map_->channels(), ctx.spec.name, na_));
 }
 
 Action OffPolicyAgent::act(const Observation& x, bool explore) {
   if (static_cast<int>(x.size()) != obs_)  // would read past it, or act on a truncated state
     throw std::invalid_argument(fmt::format(
         "{}: an observation of {} entries; this agent observes {}", algorithm_, x.size(), obs_));
-  if (explore && env_steps_ < c_.learning_starts && critic_warmup_ == 0)
-    return map_->to_control(x, start_action());  // uniform over the searched range
+  Action u;
+  if (explore && env_steps_ < c_.learning_starts && critic_warmup_ == 0) {
+    for (int k = 0; k < na_; ++k) ad_[k] = start_action();  // uniform over the searched range
+    map_->to_control(x, ad_, u);
+    return u;
+  }
   for (int k = 0; k < obs_; ++k) xf_[k] = static_cast<float>(x[k]);
-  return map_->to_control(x, action(x, xf_.data(), explore));
+  action(x, xf_.data(), explore, af_);
+  for (int k = 0; k < na_; ++k) ad_[k] = af_[k];
+  map_->to_control(x, ad_, u);
+  return u;
 }
 
 void OffPolicyAgent::observe(const Transition& t) {

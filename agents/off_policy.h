@@ -6,7 +6,7 @@
 // update loop with its divergence check and statistics, and one versioned checkpoint envelope.
 // An algorithm subclasses it and writes
 //
-//   action(x, explore)    a in [-1, 1]^1 for one observation (the base maps it to a control)
+//   action(x, explore)    a in [-1, 1]^|A| for one observation (the base maps it to a control)
 //   train_step(batch)     one gradient step: critics, actor when due, targets; its losses
 //   q_value(x, u, n, q)   the pessimistic cost-to-go estimate it acts and bootstraps with
 //   save_state/load_state its networks and optimisers (the envelope's algorithm blob)
@@ -125,6 +125,7 @@ struct StepLosses {
 // (agents/guided.h: the Q-filter): the observation (double and float) and a; returns a. Every
 // algorithm hands it its deterministic action (TD3 pi(x) before its noise, SAC and CrossQ
 // tanh(mu(x)) before their sample) and explores after it with one draw whichever it returns.
+// Of one channel: a guided agent drives a single-input env (agents/guided.h).
 using ActionFilter = std::function<float(const Observation& x, const float* xf, float a)>;
 
 class OffPolicyAgent : public Agent {
@@ -142,11 +143,13 @@ class OffPolicyAgent : public Agent {
   void load_checkpoint(const std::string& path) final;
 
   // ---- the algorithm -------------------------------------------------------------------
-  // a for one observation x (obs_size floats): deterministic, or with exploration.
-  virtual float action(const Observation& x, const float* xf, bool explore) = 0;
+  // a (action_size() floats) for one observation x (obs_size floats): deterministic, or with
+  // exploration.
+  virtual void action(const Observation& x, const float* xf, bool explore, float* a) = 0;
   // One gradient step on a batch; gradient_steps() already counts it.
   virtual StepLosses train_step(const BatchView& batch) = 0;
-  // The pessimistic (max over the twins) cost-to-go of (x, u) for n rows, from the networks
+  // The pessimistic (max over the twins) cost-to-go of (x, u) for n rows (u: action_size()
+  // floats a row), from the networks
   // the algorithm bootstraps from: the Q-function interface a guided agent works through.
   virtual void q_value(const float* x, const float* u, int n, float* q) = 0;
   // The algorithm blob of the checkpoint: networks, optimisers, anything else it learns.
@@ -172,6 +175,7 @@ class OffPolicyAgent : public Agent {
   int64_t env_steps() const { return env_steps_; }
   int64_t gradient_steps() const { return gradient_steps_; }
   int obs_size() const { return obs_; }
+  int action_size() const { return na_; }
 
  protected:
   // Past the critic warm-up: the actor may step.
@@ -184,27 +188,33 @@ class OffPolicyAgent : public Agent {
   // tanh(mu(x)), as TD3's judges pi(x) before its noise; exploring, one draw whichever it
   // returns (the stream stays aligned): the policy's sample where it keeps the learner's
   // action, its own action where it does not. `draw(n)`: n N(0, 1) draws of the run's stream.
+  // The filter is of one channel (ActionFilter), so it runs on single-channel agents only.
   template <class Nets, class Draw>
-  float squashed_gaussian_action(Nets& nets, const Observation& x, const float* xf, bool explore,
-                                 Draw&& draw) const {
-    float mean, a, log_prob;
+  void squashed_gaussian_action(Nets& nets, const Observation& x, const float* xf, bool explore,
+                                Draw&& draw, float* a) const {
     if (!explore) {
-      nets.mean_action(xf, 1, &mean);
-      return filtered(x, xf, mean);
+      nets.mean_action(xf, 1, a);
+      a[0] = filtered(x, xf, a[0]);
+      return;
     }
-    const float* eps = draw(1);
+    const float* eps = draw(na_);
     if (filtering()) {
+      float mean;
       nets.mean_action(xf, 1, &mean);
       const float kept = filtered(x, xf, mean);
-      if (kept != mean) return kept;
+      if (kept != mean) {
+        a[0] = kept;
+        return;
+      }
     }
-    nets.sample(xf, 1, eps, &a, &log_prob);
-    return a;
+    float log_prob;
+    nets.sample(xf, 1, eps, a, &log_prob);
   }
   // The uniform start's a; TD3 rounds it to the float its networks act in.
   virtual double start_action() { return rng_.uniform(-1.0, 1.0); }
 
   int obs_;
+  int na_;  // action channels (EnvSpec::actions)
   std::shared_ptr<ControlMap> map_;
   TargetMix mix_;
   Rng rng_;  // exploration, target noise, batch sampling
@@ -218,6 +228,8 @@ class OffPolicyAgent : public Agent {
   ReplayBuffer buffer_;
   ReplayBuffer::Batch batch_;
   std::vector<float> xf_;
+  float af_[kMaxActionSize] = {};
+  double ad_[kMaxActionSize] = {};
   int64_t critic_warmup_ = 0;
   ActionFilter filter_;
   int64_t env_steps_ = 0;

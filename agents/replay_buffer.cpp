@@ -8,15 +8,19 @@
 
 namespace valverl {
 
-ReplayBuffer::ReplayBuffer(int64_t capacity, int obs_size)
+ReplayBuffer::ReplayBuffer(int64_t capacity, int obs_size, int action_size)
     : capacity_(capacity),
       obs_(obs_size),
-      row_(2 * obs_size + 3),
+      na_(action_size),
+      row_(2 * obs_size + action_size + 2),
       rows_(capacity > 0 && obs_size > 0 ? row_ * capacity : 0),
       terminated_(capacity > 0 ? capacity : 0),
       truncated_(capacity > 0 ? capacity : 0) {
   if (capacity <= 0) throw std::invalid_argument("ReplayBuffer: capacity must be positive");
   if (obs_size <= 0) throw std::invalid_argument("ReplayBuffer: observation size must be positive");
+  if (action_size <= 0 || action_size > kMaxActionSize)
+    throw std::invalid_argument("ReplayBuffer: action size must be in [1, " +
+                                std::to_string(kMaxActionSize) + "]");
 }
 
 void ReplayBuffer::add(const Transition& t) {
@@ -25,14 +29,18 @@ void ReplayBuffer::add(const Transition& t) {
     throw std::invalid_argument("ReplayBuffer: a transition's observation has " +
                                 std::to_string(t.x.size()) + " entries, the buffer " +
                                 std::to_string(obs_));
+  if (t.u.size() != na_)
+    throw std::invalid_argument("ReplayBuffer: a transition's control has " +
+                                std::to_string(t.u.size()) + " channels, the buffer " +
+                                std::to_string(na_));
   float* r = row(i);
   for (int k = 0; k < obs_; ++k) {
     r[k] = static_cast<float>(t.x[k]);
     r[obs_ + k] = static_cast<float>(t.next_x[k]);
   }
-  r[2 * obs_] = static_cast<float>(t.u[0]);
-  r[2 * obs_ + 1] = static_cast<float>(t.cost);
-  r[2 * obs_ + 2] = t.terminated ? 0.0f : 1.0f;
+  for (int k = 0; k < na_; ++k) r[2 * obs_ + k] = static_cast<float>(t.u[k]);
+  r[2 * obs_ + na_] = static_cast<float>(t.cost);
+  r[2 * obs_ + na_ + 1] = t.terminated ? 0.0f : 1.0f;
   terminated_[i] = t.terminated;
   truncated_[i] = t.truncated;
   next_ = (next_ + 1) % capacity_;
@@ -61,9 +69,9 @@ void ReplayBuffer::sample(Rng& rng, const BatchView& b) const {
         b.x[obs_ * k + j] = r[j];
         b.next_x[obs_ * k + j] = r[obs_ + j];
       }
-      b.u[k] = r[2 * obs_];
-      b.cost[k] = r[2 * obs_ + 1];
-      b.not_terminal[k] = r[2 * obs_ + 2];
+      for (int j = 0; j < na_; ++j) b.u[na_ * k + j] = r[2 * obs_ + j];
+      b.cost[k] = r[2 * obs_ + na_];
+      b.not_terminal[k] = r[2 * obs_ + na_ + 1];
     }
   }
 }
@@ -74,8 +82,9 @@ Transition ReplayBuffer::at(int64_t k) const {
   Transition t;
   t.x.assign(r, r + obs_);
   t.next_x.assign(r + obs_, r + 2 * obs_);
-  t.u = static_cast<double>(r[2 * obs_]);
-  t.cost = r[2 * obs_ + 1];
+  t.u.resize(na_);
+  for (int k = 0; k < na_; ++k) t.u[k] = static_cast<double>(r[2 * obs_ + k]);
+  t.cost = r[2 * obs_ + na_];
   t.terminated = terminated_[i];
   t.truncated = truncated_[i];
   return t;
@@ -92,7 +101,8 @@ void read_vec(std::istream& in, std::vector<T>& v, int64_t n) {
 }
 }  // namespace
 
-// The checkpoint is one array per field (x, u, cost, next_x, terminated, truncated), the
+// The checkpoint is one array per field (x, u (n x action size), cost, next_x, terminated,
+// truncated), the
 // layout of TD3's format-version-0 checkpoints too, so those load; only the filled part is written:
 // a 1M-transition buffer after 10k steps stays small.
 void ReplayBuffer::save(std::ostream& out) const {
@@ -106,8 +116,8 @@ void ReplayBuffer::save(std::ostream& out) const {
     write_vec(out, v, width * size_);
   };
   field(0, obs_);
-  field(2 * obs_, 1);
-  field(2 * obs_ + 1, 1);
+  field(2 * obs_, na_);
+  field(2 * obs_ + na_, 1);
   field(obs_, obs_);
   write_vec(out, terminated_, size_);
   write_vec(out, truncated_, size_);
@@ -133,13 +143,13 @@ void ReplayBuffer::load(std::istream& in) {
       for (int k = 0; k < width; ++k) row(i)[offset + k] = v[width * i + k];
   };
   field(0, obs_);
-  field(2 * obs_, 1);
-  field(2 * obs_ + 1, 1);
+  field(2 * obs_, na_);
+  field(2 * obs_ + na_, 1);
   field(obs_, obs_);
   read_vec(in, terminated_, size_);
   read_vec(in, truncated_, size_);
   if (!in) throw std::runtime_error("replay buffer checkpoint is truncated");
-  for (int64_t i = 0; i < size_; ++i) row(i)[2 * obs_ + 2] = terminated_[i] ? 0.0f : 1.0f;
+  for (int64_t i = 0; i < size_; ++i) row(i)[2 * obs_ + na_ + 1] = terminated_[i] ? 0.0f : 1.0f;
 }
 
 }  // namespace valverl

@@ -1,6 +1,6 @@
 // A ring buffer of transitions in preallocated storage, one row of floats per transition
-// (x, next_x, u, cost, not_terminal): a sampled transition is one or two cache lines, where
-// an array per field made it five misses in a buffer larger than the cache.
+// (x, next_x, u (one float per action channel), cost, not_terminal): a sampled transition is one or
+// two cache lines, where an array per field made it five misses in a buffer larger than the cache.
 //
 // sample() gathers a batch into caller-owned contiguous arrays (row-major float32, the
 // layout the networks consume), so a gradient step allocates nothing. `terminated` is kept
@@ -22,7 +22,8 @@ struct BatchView {
   int n = 0;
   int obs_size = 0;               // observation entries per row
   float* x = nullptr;             // n x obs_size
-  float* u = nullptr;             // n
+  int action_size = 1;            // control entries per row
+  float* u = nullptr;             // n x action_size
   float* cost = nullptr;          // n
   float* next_x = nullptr;        // n x obs_size
   float* not_terminal = nullptr;  // n: 0 for a true terminal, 1 otherwise (incl. truncated)
@@ -30,30 +31,32 @@ struct BatchView {
 
 class ReplayBuffer {
  public:
-  ReplayBuffer(int64_t capacity, int obs_size);
+  ReplayBuffer(int64_t capacity, int obs_size, int action_size = 1);
 
   void add(const Transition& t);
   int64_t size() const { return size_; }
   int64_t capacity() const { return capacity_; }
   int obs_size() const { return obs_; }
+  int action_size() const { return na_; }
 
   // Owns the arrays of one batch; allocate once, sample into it every step.
   struct Batch {
-    Batch(int n, int obs_size)
+    Batch(int n, int obs_size, int action_size = 1)
         : x(obs_size * n),
-          u(n),
+          u(action_size * n),
           cost(n),
           next_x(obs_size * n),
           not_terminal(n),
           n_(n),
-          obs_(obs_size) {}
+          obs_(obs_size),
+          na_(action_size) {}
     BatchView view() {
-      return {n_, obs_, x.data(), u.data(), cost.data(), next_x.data(), not_terminal.data()};
+      return {n_, obs_, x.data(), na_, u.data(), cost.data(), next_x.data(), not_terminal.data()};
     }
     std::vector<float> x, u, cost, next_x, not_terminal;
 
    private:
-    int n_, obs_;
+    int n_, obs_, na_;
   };
 
   // Uniform sampling with replacement (as TD3 and SB3 do). Requires size() > 0.
@@ -68,9 +71,10 @@ class ReplayBuffer {
  private:
   int64_t capacity_;
   int obs_;  // observation entries per transition
+  int na_;   // control entries per transition
   int64_t size_ = 0;
   int64_t next_ = 0;
-  int row_;  // floats per row: x (obs_), next_x (obs_), u, cost, not_terminal
+  int row_;  // floats per row: x (obs_), next_x (obs_), u (na_), cost, not_terminal
   std::vector<float> rows_;
   std::vector<uint8_t> terminated_, truncated_;
   const float* row(int64_t i) const { return &rows_[static_cast<std::size_t>(row_ * i)]; }

@@ -19,20 +19,29 @@ SacAgent::SacAgent(const SacConfig& c, const AgentContext& ctx, std::shared_ptr<
   // order torch's generator is drawn in); the nets start the targets as copies.
   torch::manual_seed(ctx.seed);
   SacModules m;
-  m.actor = make_side_network(c, ctx, true, obs_, 2);  // mu and s (log sigma's pre-squash)
-  m.q1 = make_side_network(c, ctx, false, obs_ + 1, 1);
-  m.q2 = make_side_network(c, ctx, false, obs_ + 1, 1);
-  m.q1_target = make_side_network(c, ctx, false, obs_ + 1, 1);
-  m.q2_target = make_side_network(c, ctx, false, obs_ + 1, 1);
+  // mu and s (log sigma's pre-squash) per channel
+  m.actor = make_side_network(c, ctx, true, obs_, 2 * na_);
+  m.q1 = make_side_network(c, ctx, false, obs_ + na_, 1);
+  m.q2 = make_side_network(c, ctx, false, obs_ + na_, 1);
+  m.q1_target = make_side_network(c, ctx, false, obs_ + na_, 1);
+  m.q2_target = make_side_network(c, ctx, false, obs_ + na_, 1);
+  if (std::isnan(c_.target_entropy)) c_.target_entropy = -na_;  // -|A|
   const SacNetsOptions o{obs_,       c.batch_size,    c.actor_lr, c.critic_lr,
-                         c.alpha_lr, c.initial_alpha, true};
-  const bool fast = c.backend != "autograd" && sac_fast_path_applies(m);
+                         c.alpha_lr, c.initial_alpha, true,       na_};
+  // The fast kernels are laid out for one action channel.
+  if (c.backend == "fast" && na_ > 1)
+    throw ConfigError(fmt::format(
+        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
+        "one action column); env '{}' has {} (use auto or autograd)",
+        ctx.file, ctx.key, ctx.spec.name, na_));
+  const bool fast = c.backend != "autograd" && na_ == 1 && sac_fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs plain ReLU MLP networks "
                       "with the same widths for both critics (use auto or autograd)");
   nets_ = fast ? make_fast_sac_nets(std::move(m), o) : make_autograd_sac_nets(std::move(m), o);
-  for (auto* v : {&y_, &a_next_, &u_next_, &q_next_, &log_prob_}) v->resize(c.batch_size);
+  for (auto* v : {&y_, &q_next_, &log_prob_}) v->resize(c.batch_size);
+  for (auto* v : {&a_next_, &u_next_}) v->resize(static_cast<std::size_t>(c.batch_size) * na_);
 }
 
 SacAgent::~SacAgent() = default;
@@ -48,14 +57,15 @@ const float* SacAgent::noise(int n) {
 
 // ---- the algorithm (Haarnoja et al. 2018, Algorithm 1) ----------------------------------
 
-float SacAgent::action(const Observation& x, const float* xf, bool explore) {
-  return squashed_gaussian_action(*nets_, x, xf, explore, [this](int n) { return noise(n); });
+void SacAgent::action(const Observation& x, const float* xf, bool explore, float* a) {
+  squashed_gaussian_action(
+      *nets_, x, xf, explore, [this](int n) { return noise(n); }, a);
 }
 
 void SacAgent::critic_target(const BatchView& b, float* y) {
   const int n = b.n;
   // y = c + gamma (1 - term) (max Q'(x', u') + alpha log pi(a'|x')), a' ~ pi(.|x')
-  nets_->sample(b.next_x, n, noise(n), a_next_.data(), log_prob_.data());
+  nets_->sample(b.next_x, n, noise(n * na_), a_next_.data(), log_prob_.data());
   map_->to_control(b.next_x, a_next_.data(), n, u_next_.data(), nullptr);
   nets_->target_q_max(b.next_x, u_next_.data(), n, q_next_.data());
   const float alpha = nets_->alpha();
@@ -81,7 +91,7 @@ StepLosses SacAgent::train_step(const BatchView& b) {
   std::tie(l.critic, l.q_mean) = nets_->critic_step(b.x, b.u, y_.data(), b.n);
   if ((l.actor_stepped = actor_may_step())) {
     // Actor: minimise E[max Q(x, u(a)) + alpha log pi(a|x)], a = tanh(mu + sigma eps).
-    l.actor = nets_->actor_step(b.x, b.n, noise(b.n), *map_, alpha, log_prob_.data());
+    l.actor = nets_->actor_step(b.x, b.n, noise(b.n * na_), *map_, alpha, log_prob_.data());
     // Temperature: minimise E[-alpha (log pi + target entropy)].
     if (c_.autotune) nets_->temperature_step(log_prob_.data(), b.n, c_.target_entropy);
   }

@@ -9,7 +9,7 @@
 // entropy bonus -alpha log pi becomes +alpha log pi on costs:
 //   critic target  y = c + gamma (1 - terminated) (max(Q1', Q2')(x', u') + alpha log pi(a'|x'))
 //   actor          minimise E[ max(Q1, Q2)(x, u(a)) + alpha log pi(a|x) ],  a ~ pi(.|x)
-//   temperature    minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A| = -1
+//   temperature    minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A|
 // With PAG's target mix: y = c + gamma (1 - d) [lambda maxQ'(x', u_g') + (1 - lambda) soft Q'].
 #pragma once
 
@@ -28,7 +28,8 @@ struct SacConfig : OffPolicyConfig {
   double alpha_lr = 3e-4;
   double initial_alpha = 1.0;
   bool autotune = true;
-  double target_entropy = -1.0;  // -|A|
+  // -|A| (NaN until the agent knows its env's channels).
+  double target_entropy = std::numeric_limits<double>::quiet_NaN();
 
   SacConfig() {
     type = "sac";
@@ -42,7 +43,8 @@ struct SacConfig : OffPolicyConfig {
     v("alpha_lr", alpha_lr, "Adam learning rate of log alpha", Range{0.0, 1.0});
     v("initial_alpha", initial_alpha, "initial temperature alpha", Range{1e-12, 1e6});
     v("autotune", autotune, "learn alpha towards the target entropy (else alpha stays fixed)");
-    v("target_entropy", target_entropy, "target entropy of pi in a-space (-|A| = -1)",
+    v("target_entropy", target_entropy,
+      "target entropy of pi in a-space (default .nan: -|A|, minus the env's action channels)",
       Range{-100.0, 100.0});
   }
 };
@@ -53,7 +55,7 @@ class SacAgent : public OffPolicyAgent {
            std::shared_ptr<ControlMap> map = nullptr, TargetMix mix = nullptr);
   ~SacAgent() override;
 
-  float action(const Observation& x, const float* xf, bool explore) override;
+  void action(const Observation& x, const float* xf, bool explore, float* a) override;
   StepLosses train_step(const BatchView& batch) override;
   void q_value(const float* x, const float* u, int n, float* q) override;
   void save_state(std::ostream& out) const override;

@@ -14,7 +14,10 @@ namespace {
 class AutogradSacNets : public SacNets {
  public:
   AutogradSacNets(SacModules m, const SacNetsOptions& o)
-      : m_(std::move(m)), obs_(o.obs_size), temperature_(o.initial_alpha, o.alpha_lr) {
+      : m_(std::move(m)),
+        obs_(o.obs_size),
+        na_(o.action_size),
+        temperature_(o.initial_alpha, o.alpha_lr) {
     // The targets start as copies.
     valverl::polyak(*m_.q1_target, *m_.q1, 1.0);
     valverl::polyak(*m_.q2_target, *m_.q2, 1.0);
@@ -40,12 +43,12 @@ class AutogradSacNets : public SacNets {
 
   void target_q_max(const float* x, const float* u, int n, float* q) override {
     torch::NoGradGuard no_grad;
-    copy_out(max_q(*m_.q1_target, *m_.q2_target, rows(x, n, obs_), rows(u, n, 1)), q);
+    copy_out(max_q(*m_.q1_target, *m_.q2_target, rows(x, n, obs_), rows(u, n, na_)), q);
   }
 
   std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
                                         int n) override {
-    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, 1)}, 1);
+    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, na_)}, 1);
     const auto yt = rows(y, n, 1);
     const auto q1 = m_.q1->forward(xu), q2 = m_.q2->forward(xu);
     const auto loss = torch::mse_loss(q1, yt) + torch::mse_loss(q2, yt);
@@ -117,6 +120,7 @@ class AutogradSacNets : public SacNets {
 
   SacModules m_;
   int obs_;
+  int na_;  // action channels
   Temperature temperature_;
   std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
 };

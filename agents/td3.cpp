@@ -17,19 +17,26 @@ Td3Agent::Td3Agent(const Td3Config& c, const AgentContext& ctx, std::shared_ptr<
   torch::manual_seed(ctx.seed);
   const std::string key = ctx.key + ".";
   Td3Modules m =
-      make_td3_modules({c.actor_section(), ctx.file, key + c.actor_key(), obs_, 1},
-                       {c.critic_section(), ctx.file, key + c.critic_key(), obs_ + 1, 1});
+      make_td3_modules({c.actor_section(), ctx.file, key + c.actor_key(), obs_, na_},
+                       {c.critic_section(), ctx.file, key + c.critic_key(), obs_ + na_, 1});
   check_side_network(c, ctx, true, *m.actor->net);
   check_side_network(c, ctx, false, *m.critic->q1);
-  const Td3NetsOptions o{obs_, c.batch_size, c.actor_lr, c.critic_lr, c.kernels == "native"};
-  const bool fast = c.backend != "autograd" && fast_path_applies(m);
+  const Td3NetsOptions o{obs_, c.batch_size, c.actor_lr, c.critic_lr, c.kernels == "native", na_};
+  // The fast kernels are laid out for one control column (agents/fast/td3_bits.h).
+  if (c.backend == "fast" && na_ > 1)
+    throw ConfigError(fmt::format(
+        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
+        "one control column); env '{}' has {} (use auto or autograd)",
+        ctx.file, ctx.key, ctx.spec.name, na_));
+  const bool fast = c.backend != "autograd" && na_ == 1 && fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs plain ReLU MLP networks "
                       "with the same widths for both critics (use auto or autograd)");
   nets_ = fast ? make_fast_td3_nets(std::move(m), o) : make_autograd_td3_nets(std::move(m), o);
   if (c.zero_init_output) nets_->zero_actor_output();
-  for (auto* v : {&y_, &a_next_, &u_next_, &q_next_}) v->resize(c.batch_size);
+  for (auto* v : {&y_, &q_next_}) v->resize(c.batch_size);
+  for (auto* v : {&a_next_, &u_next_}) v->resize(static_cast<std::size_t>(c.batch_size) * na_);
 }
 
 Td3Agent::~Td3Agent() = default;
@@ -38,12 +45,13 @@ const char* Td3Agent::backend() const { return nets_->path(); }
 
 // ---- the algorithm (Fujimoto et al. 2018, Algorithm 1) ----------------------------------
 
-float Td3Agent::action(const Observation& x, const float* xf, bool explore) {
-  float a;
-  nets_->actor(xf, 1, /*target=*/false, &a);
-  a = filtered(x, xf, a);
-  if (!explore) return a;
-  return std::clamp(a + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f, 1.0f);
+void Td3Agent::action(const Observation& x, const float* xf, bool explore, float* a) {
+  nets_->actor(xf, 1, /*target=*/false, a);
+  a[0] = filtered(x, xf, a[0]);  // a filter runs on single-channel agents only
+  if (!explore) return;
+  for (int k = 0; k < na_; ++k)  // Gaussian exploration, channel by channel
+    a[k] = std::clamp(a[k] + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f,
+                      1.0f);
 }
 
 void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
@@ -52,7 +60,7 @@ void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
   nets_->actor(b.next_x, n, /*target=*/true, a_next_.data());
   if (smoothing) {
     const double clip = config_.target_noise_clip;
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n * na_; ++i) {
       const double eps = std::clamp(config_.target_noise * rng_.normal(), -clip, clip);
       a_next_[i] = std::clamp(a_next_[i] + static_cast<float>(eps), -1.0f, 1.0f);
     }

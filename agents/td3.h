@@ -6,7 +6,8 @@
 // and the actor minimises Q1(x, u(x, pi(x))). The max of the twin cost estimates is
 // Fujimoto's clipped double-Q (the min of two *return* estimates, return = -cost).
 //
-// The actor ends in tanh and outputs a in [-1, 1]; a ControlMap (agents/control_map.h)
+// The actor ends in tanh and outputs a in [-1, 1]^|A| (one entry per input channel of the
+// env's spec; the critics take [x, u], obs + |A| inputs); a ControlMap (agents/control_map.h)
 // turns it into the control: the whole of U for plain TD3, a bounded perturbation of a
 // guide for PAG / PI-RL (agents/guided.h). Exploration and target-smoothing noise are
 // Gaussian in a-space, so they scale with the range the agent searches.
@@ -25,7 +26,8 @@ namespace valverl {
 class Td3Nets;
 
 struct Td3Config : OffPolicyConfig {
-  // auto: the fast kernels when every network is a plain ReLU MLP, autograd otherwise.
+  // auto: the fast kernels when every network is a plain ReLU MLP and the env has one input
+  // channel, autograd otherwise.
   std::string backend = "auto";
   // The fast path's matrix products: native (agents/fast/simd.h: AVX-512/AVX2/C++ chosen at
   // run time, the same bits on every CPU and whatever BLAS is installed) or blas (the
@@ -64,7 +66,7 @@ class Td3Agent : public OffPolicyAgent {
       : Td3Agent(config, AgentContext{{}, {}, "agent", "agent", spec, seed}, std::move(map)) {}
   ~Td3Agent() override;
 
-  float action(const Observation& x, const float* xf, bool explore) override;
+  void action(const Observation& x, const float* xf, bool explore, float* a) override;
   StepLosses train_step(const BatchView& batch) override;
   void q_value(const float* x, const float* u, int n, float* q) override;
   void save_state(std::ostream& out) const override;

@@ -39,6 +39,7 @@ class AutogradTd3Nets : public Td3Nets {
   AutogradTd3Nets(Td3Modules m, const Td3NetsOptions& o)
       : m_(std::move(m)),
         obs_(o.obs_size),
+        na_(o.action_size),
         actor_opt_(m_.actor->parameters(), torch::optim::AdamOptions(o.actor_lr)),
         critic_opt_(m_.critic->parameters(), torch::optim::AdamOptions(o.critic_lr)) {
     copy_params(*m_.actor_target, *m_.actor);
@@ -50,12 +51,12 @@ class AutogradTd3Nets : public Td3Nets {
   void actor(const float* x, int n, bool target, float* a) override {
     torch::NoGradGuard no_grad;
     const auto out = (target ? m_.actor_target : m_.actor)->forward(rows(x, n, obs_)).contiguous();
-    std::memcpy(a, out.data_ptr<float>(), sizeof(float) * n);
+    std::memcpy(a, out.data_ptr<float>(), sizeof(float) * n * na_);
   }
 
   void target_q_max(const float* x, const float* u, int n, float* q) override {
     torch::NoGradGuard no_grad;
-    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, 1)}, 1);
+    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, na_)}, 1);
     const auto out =
         torch::max(m_.critic_target->q1->forward(xu), m_.critic_target->q2->forward(xu))
             .contiguous();
@@ -64,7 +65,7 @@ class AutogradTd3Nets : public Td3Nets {
 
   std::pair<double, double> critic_step(const float* x, const float* u, const float* y,
                                         int n) override {
-    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, 1)}, 1);
+    const auto xu = torch::cat({rows(x, n, obs_), rows(u, n, na_)}, 1);
     const auto target = rows(y, n, 1);
     const auto q1 = m_.critic->q1->forward(xu), q2 = m_.critic->q2->forward(xu);
     const auto loss = torch::mse_loss(q1, target) + torch::mse_loss(q2, target);
@@ -79,9 +80,10 @@ class AutogradTd3Nets : public Td3Nets {
     const auto a = m_.actor->forward(xt);
     // u = map(x, a) with its exact derivative du/da (agents/control_map.h).
     const auto a_val = a.detach().contiguous();
-    std::vector<float> u(n), du_da(n);
+    std::vector<float> u(n * na_), du_da(n * na_);
     map.to_control(x, a_val.data_ptr<float>(), n, u.data(), du_da.data());
-    const auto u_t = rows(u.data(), n, 1).clone() + rows(du_da.data(), n, 1).clone() * (a - a_val);
+    const auto u_t =
+        rows(u.data(), n, na_).clone() + rows(du_da.data(), n, na_).clone() * (a - a_val);
     const auto loss = m_.critic->q1->forward(torch::cat({xt, u_t}, 1)).mean();
     actor_opt_.zero_grad();
     loss.backward();  // the critics' gradients it leaves are cleared by the next critic step
@@ -169,6 +171,7 @@ class AutogradTd3Nets : public Td3Nets {
 
   mutable Td3Modules m_;  // saving a module is not const in LibTorch
   int obs_;
+  int na_;  // action channels
   torch::optim::Adam actor_opt_, critic_opt_;
 };
 

@@ -51,7 +51,7 @@ Td3Modules make_td3_modules(const NetworkContext& actor, const NetworkContext& c
 class Td3Nets {
  public:
   virtual ~Td3Nets() = default;
-  // a = tanh(pi(x)) for n rows of the online or the target actor.
+  // a = tanh(pi(x)) for n rows (action_size floats each) of the online or the target actor.
   virtual void actor(const float* x, int n, bool target, float* a) = 0;
   // max(Q1', Q2')(x, u) of the target critics (the pessimistic cost estimate).
   virtual void target_q_max(const float* x, const float* u, int n, float* q) = 0;
@@ -78,6 +78,7 @@ struct Td3NetsOptions {
   int batch_size = 256;
   double actor_lr = 1e-3, critic_lr = 1e-3;
   bool native_kernels = false;  // the fast path's products: native kernels, not sgemm
+  int action_size = 1;          // control entries per row (the fast path takes 1)
 };
 
 // The fast kernels apply when actor and critics are plain ReLU MLPs (the critics alike).

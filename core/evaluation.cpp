@@ -22,10 +22,11 @@ EvalResult evaluate(Env& env, const PolicyFn& policy, int episodes, uint64_t see
       ++steps;
       clamps = r.info.clamp_count;
       if (log) {
-        // The first channel's control: the run's "control" column (docs/run-format.md).
+        // The first channel's control is the run's "control" column, the others' columns of
+        // their own (docs/run-format.md).
         log->record_step(ep, {static_cast<double>(r.info.step), r.info.time_s, reference,
                               r.info.output, r.info.control[0], r.cost, r.info.true_output,
-                              r.info.applied_control[0], r.info.observed_output});
+                              r.info.applied_control[0], r.info.observed_output, &r.info.control});
       }
       if (r.terminated || r.truncated) break;
       x = r.observation;

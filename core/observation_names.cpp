@@ -6,6 +6,15 @@ namespace valverl::obs {
 
 std::string output_lag(int k) { return "output[t-" + std::to_string(k) + "]"; }
 std::string control_lag(int k) { return "control[t-" + std::to_string(k) + "]"; }
+std::string control_channel(int j) {
+  return j == 0 ? kControl : std::string(kControl) + "." + std::to_string(j);
+}
+std::string previous_control_of(int j) {
+  return j == 0 ? kPreviousControl : std::string(kPreviousControl) + "." + std::to_string(j);
+}
+std::string control_lag_of(int j, int k) {
+  return control_channel(j) + "[t-" + std::to_string(k) + "]";
+}
 
 std::string alias_of(const std::string& name) {
   static const std::pair<const char*, const char*> kPairs[] = {

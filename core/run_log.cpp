@@ -2,6 +2,7 @@
 
 #include <H5Cpp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <map>
@@ -57,6 +58,9 @@ struct RunLog::Impl {
   H5::Group steps_group, tables_group;
   std::vector<H5::DataSet> step_columns;
   std::vector<std::vector<double>> step_buffer = std::vector<std::vector<double>>(kNumStepColumns);
+  // Channels 2.. of a multi-input env: their columns and buffers (RunMeta::more_controls).
+  std::vector<H5::DataSet> control_columns;
+  std::vector<std::vector<double>> control_buffer;
   struct Table {
     H5::Group group;
     std::vector<std::string> columns;
@@ -69,6 +73,18 @@ struct RunLog::Impl {
     tables_group = file.openGroup("tables");
     step_columns.clear();
     for (const char* c : kStepColumns) step_columns.push_back(steps_group.openDataSet(c));
+    control_columns.clear();
+    if (steps_group.attrExists("more_controls")) {
+      H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+      std::string names;
+      steps_group.openAttribute("more_controls").read(type, names);
+      for (std::size_t start = 0; start < names.size();) {
+        const std::size_t comma = std::min(names.find(',', start), names.size());
+        control_columns.push_back(steps_group.openDataSet(names.substr(start, comma - start)));
+        start = comma + 1;
+      }
+    }
+    control_buffer.assign(control_columns.size(), {});
     for (hsize_t i = 0; i < tables_group.getNumObjs(); ++i) {
       const std::string name = tables_group.getObjnameByIdx(i);
       Table t;
@@ -146,6 +162,12 @@ RunLog RunLog::create(const std::string& path, const RunMeta& meta) {
   config.write(meta.config_yaml, type);
   H5::Group steps = impl->file.createGroup("steps");
   for (const char* c : kStepColumns) make_column(steps, c);
+  std::string names;  // in channel order, kept in an attribute: HDF5 lists links alphabetically
+  for (const auto& name : meta.more_controls) {
+    make_column(steps, name);
+    names += (names.empty() ? "" : ",") + name;
+  }
+  if (!names.empty()) write_string_attribute(steps, "more_controls", names);
   impl->file.createGroup("tables");
   impl->open_groups();
   impl->file.flush(H5F_SCOPE_GLOBAL);
@@ -170,13 +192,24 @@ void RunLog::record_step(double episode, const StepRecord& s) {
   const double values[kNumStepColumns] = {
       episode,   s.t,    s.time_s,      s.reference,       s.angle,
       s.control, s.cost, s.plate_angle, s.applied_control, s.observed_angle};
+  // A step of other channels than the run's columns is refused whole (no column a row short).
+  const int more = static_cast<int>(impl_->control_buffer.size());
+  if ((s.controls && s.controls->size() != more + 1) || (more > 0 && !s.controls))
+    throw std::logic_error("run log: a step of " +
+                           std::to_string(s.controls ? s.controls->size() : 1) +
+                           " control channels in a run of " + std::to_string(more + 1));
   for (int i = 0; i < kNumStepColumns; ++i) impl_->step_buffer[i].push_back(values[i]);
+  for (int k = 0; k < more; ++k) impl_->control_buffer[k].push_back((*s.controls)[k + 1]);
 }
 
 void RunLog::end_episode(const Row& summary) {
   for (int i = 0; i < kNumStepColumns; ++i) {
     append(impl_->step_columns[i], impl_->step_buffer[i]);
     impl_->step_buffer[i].clear();
+  }
+  for (std::size_t k = 0; k < impl_->control_columns.size(); ++k) {
+    append(impl_->control_columns[k], impl_->control_buffer[k]);
+    impl_->control_buffer[k].clear();
   }
   if (!summary.empty()) append_row("episodes", summary);
   flush();

@@ -3,7 +3,8 @@
 //   /                      attributes: valverl_version, git_describe, seed, command, created
 //   /config                string dataset: the resolved config as YAML text
 //   /steps/<column>        1-D float64, chunked, one row per env step of every logged episode:
-//                          episode, t, time_s, reference, angle, control, cost (+ extra columns)
+//                          episode, t, time_s, reference, angle, control, cost (+ extra columns;
+//                          a multi-input env's channels 2.. each a column of its name)
 //   /tables/<name>/<col>   1-D float64, chunked, one row per append_row(name, ...): per-episode
 //                          summaries ("episodes"), learning curves ("train", "eval"), ...
 //
@@ -18,12 +19,17 @@
 #include <utility>
 #include <vector>
 
+#include "core/action.h"
+
 namespace valverl {
 
 struct RunMeta {
   std::string config_yaml;  // resolved config
   uint64_t seed = 0;
   std::string command;  // the command line that produced the run
+  // A multi-input env's channels after the first (EnvSpec::actions names), one /steps column
+  // each beside `control` (the first channel's); empty for a single-input env.
+  std::vector<std::string> more_controls = {};
 };
 
 // One env step as logged.
@@ -37,6 +43,9 @@ struct StepRecord {
   double plate_angle = 0;      // true angle (NaN on hardware)
   double applied_control = 0;  // after injected control noise
   double observed_angle = 0;   // what the controller saw (with injected output noise)
+  // Every channel's control after clamping (the step's StepInfo::control), read for the
+  // columns of RunMeta::more_controls; may be null for a single-input env.
+  const Action* controls = nullptr;
 };
 
 using Row = std::vector<std::pair<std::string, double>>;

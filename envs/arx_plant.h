@@ -1,6 +1,8 @@
-// A linear ARX plant of any order (section III-A's model class, eq. 2, generalised):
+// A linear ARX plant of any order and any number of inputs (section III-A's model class,
+// eq. 2, generalised):
 //
-//   y_t = sum_{i=1..na} a_i y_{t-i} + sum_{j=1..nb} b_j u_{t-j} + c + e_t,  e_t ~ N(0, s_p)
+//   y_t = sum_{i=1..na} a_i y_{t-i} + sum_{j=1..nb} sum_{k=1..m} b_jk u_{k,t-j} + c + e_t,
+//   e_t ~ N(0, s_p); one input (m = 1): sum_j b_j u_{t-j}, eq. 2's form
 //   y_t clamped to [output_min, output_max] (inelastic stops; unbounded by default)
 //   measured y~_t = y_t + N(0, s_s)
 //
@@ -12,7 +14,8 @@
 //   T     sample period (the valves: 50 ms); the model is in samples, T only dates them
 //
 // Between the stops the steady state under a constant u is
-//   y_ss(u) = (c + u sum b) / (1 - sum a),  static gain K = sum b / (1 - sum a)
+//   y_ss(u) = (c + sum_k u_k sum_j b_jk) / (1 - sum a),  static gain of input k
+//   K_k = sum_j b_jk / (1 - sum a)
 // (for sum a != 1). The plant holds no state: ArxState is the lag window, and step() is a
 // const function of (state, control, generator).
 #pragma once
@@ -27,9 +30,12 @@
 namespace valverl {
 
 struct ArxParams {
-  std::vector<double> a{0.78};          // a_1..a_na, output lags (na >= 0)
-  std::vector<double> b{-0.18, -0.23};  // b_1..b_nb, control lags (nb >= 1)
-  double c = 0.22;                      // constant term [output units]
+  std::vector<double> a{0.78};  // a_1..a_na, output lags (na >= 0)
+  // b_jk, control lags (nb >= 1) by inputs (m >= 1), row-major: b[m j + k] (one input: b_j).
+  // An env section gives several inputs as one row per lag, one column per input.
+  std::vector<double> b{-0.18, -0.23};
+  int inputs = 1;   // m, the columns of b (not a key: the shape of `b`)
+  double c = 0.22;  // constant term [output units]
   double output_min = -std::numeric_limits<double>::infinity();  // lower stop
   double output_max = std::numeric_limits<double>::infinity();   // upper stop
   double process_noise = 0.0;  // s_p, std of the equation error e_t [output units]
@@ -39,7 +45,10 @@ struct ArxParams {
   void visit(V& v) {
     v("a", a, "output lag coefficients a_1..a_na of y_t = sum a_i y_{t-i} + sum b_j u_{t-j} + c",
       Range{-10.0, 10.0});
-    v("b", b, "control lag coefficients b_1..b_nb (at least one)", Range{-100.0, 100.0});
+    v("b", b,
+      "control lag coefficients b_1..b_nb (at least one); several inputs: one row per lag, one "
+      "column per input, [[b_11, b_12], [b_21, b_22]]",
+      Range{-100.0, 100.0});
     v("c", c, "constant term (operating point) [output units]", Range{-100.0, 100.0});
     v("output_min", output_min, "lower stop of the output (-inf: none)");
     v("output_max", output_max, "upper stop of the output (inf: none)");
@@ -49,13 +58,17 @@ struct ArxParams {
   void validate(const YamlReader& r) const;
 
   int na() const { return static_cast<int>(a.size()); }
-  int nb() const { return static_cast<int>(b.size()); }
+  int nb() const { return static_cast<int>(b.size()) / inputs; }
+  double b_at(int lag, int input) const {
+    return b[static_cast<std::size_t>(inputs * lag + input)];
+  }
   double sum_a() const;
-  double sum_b() const;
-  // K = sum b / (1 - sum a); NaN if sum a == 1 (an integrator).
-  double static_gain() const;
-  // y_ss(u) between the stops (not clamped); NaN if sum a == 1.
-  double steady_output(double u) const;
+  double sum_b(int input = 0) const;  // sum_j b_j,input
+  // K_k = sum_j b_jk / (1 - sum a); NaN if sum a == 1 (an integrator).
+  double static_gain(int input = 0) const;
+  // y_ss(u) between the stops (not clamped); NaN if sum a == 1. One entry per input.
+  double steady_output(const double* u) const;
+  double steady_output(double u) const { return steady_output(&u); }  // one input
 };
 
 // The paper's first-order model alpha_t = a alpha_{t-1} + b1 u_{t-1} + b2 u_{t-2} in the
@@ -64,7 +77,7 @@ ArxParams paper_arx_params(double a, double b1, double b2);
 
 // The lag window after sample t: y[0] = y_t, y[1] = y_{t-1}, ... (at least max(na, 2)
 // entries) and u[0] = u_{t-1}, u[1] = u_{t-2}, ... (at least max(nb, 2) entries): the
-// controls already applied, the newest first.
+// controls already applied, the newest first; with m inputs u[m j + k] = u_{k,t-1-j}.
 struct ArxState {
   std::vector<double> y;
   std::vector<double> u;
@@ -75,13 +88,17 @@ class ArxPlant {
   explicit ArxPlant(ArxParams p);
 
   const ArxParams& params() const { return p_; }
-  // The equilibrium under a constant control u (the output clamped to the stops). For an
-  // integrator (sum a == 1) the output rests at `y_if_integrator` instead.
-  ArxState steady_state(double u, double y_if_integrator = 0.0) const;
-  // Applies u_t for one sample: returns the window after sample t+1. Draws one normal
-  // from `rng` if process_noise > 0, none otherwise.
+  int inputs() const { return p_.inputs; }
+  // The equilibrium under a constant control u (one entry per input; the output clamped to
+  // the stops). For an integrator (sum a == 1) the output rests at `y_if_integrator` instead.
+  ArxState steady_state(const double* u, double y_if_integrator = 0.0) const;
+  ArxState steady_state(double u, double y_if_integrator = 0.0) const;  // one input
+  // Applies u_t (one entry per input) for one sample into `next` (not `s`), whose storage is
+  // reused: a step that allocates nothing. Draws one normal from `rng` if process_noise > 0,
+  // none otherwise.
+  void step(const ArxState& s, const double* u, Rng& rng, ArxState& next) const;
+  // One input: the same, and the window after sample t+1 returned.
   ArxState step(const ArxState& s, double u, Rng& rng) const;
-  // The same into `next` (not `s`), whose storage is reused: a step that allocates nothing.
   void step(const ArxState& s, double u, Rng& rng, ArxState& next) const;
   // y~_t = y_t + N(0, sensor_noise): one normal if sensor_noise > 0, none otherwise.
   double measure(const ArxState& s, Rng& rng) const;

@@ -104,6 +104,12 @@ TrainedActor read_trained_actor(const std::string& run_dir) {
   // The board computes the valve task's observation itself: the run's env must observe the same.
   const std::unique_ptr<Env> env = make_experiment_env(c, file);
   const EnvSpec& spec = env->spec();
+  // The board drives one PWM output (firmware/, hardware/: the valve's one channel).
+  if (spec.action_size() != 1)
+    throw ConfigError(fmt::format(
+        "{}: key 'env': the run's env '{}' has {} input channels; the board drives one (the "
+        "valve's PWM), so a policy of {} outputs cannot go on it",
+        file, spec.name, spec.action_size(), spec.action_size()));
   if (!obs::same_entries(spec.observation_names, valve_observation_names()))
     throw ConfigError(file + ": key 'env': the board observes [" +
                       fmt::format("{}", fmt::join(valve_observation_names(), ", ")) +

@@ -563,8 +563,8 @@ PYBIND11_MODULE(_core, m) {
            py::arg("name"), py::arg("overrides"), py::arg("env"))
       .def("__call__",
            [](const PyGuide& g, py::handle obs) {
-             return act_rows(obs, g.spec.observation_size(), 1,
-                             [&](const Observation& x) { return Action(g.guide->control(x)); });
+             return act_rows(obs, g.spec.observation_size(), g.spec.action_size(),
+                             [&](const Observation& x) { return g.guide->control_action(x); });
            })
       .def("describe", [](const PyGuide& g) { return g.guide->describe(); });
 

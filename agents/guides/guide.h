@@ -8,6 +8,17 @@
 //
 // Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER_CONFIG line
 // (core/registry.h), which also documents its keys for `valverl config --describe`.
+//
+// A guide computes one control. On an env of several input channels it drives one of them,
+// and every other channel is held at a value (control_action()); make_guide reads both from
+// two keys every guide section takes:
+//   channel   the name of the channel it drives (EnvSpec::actions; default: the first)
+//   hold      the other channels' values, in channel order without the driven one (default:
+//             each at its rest value, 0 clamped into its range, i.e. its minimum when 0 lies
+//             below it)
+// The guide itself is built on the env as the single-input plant of its channel: the
+// channel's range is its U, and its previous control (previous_control.j) is the
+// observation's previous_control.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -37,6 +48,26 @@ class Guide {
     }
   }
   virtual std::string describe() const = 0;
+
+  // Every input channel's control: control(x) on the channel it drives, each other channel
+  // at its held value.
+  Action control_action(const Observation& x) const {
+    if (held_.empty()) return control(x);
+    Action u = held_;
+    u[channel_] = control(x);
+    return u;
+  }
+  int channel() const { return channel_; }
+  // The channel it drives and every channel's held value (make_guide; the driven one's is
+  // overwritten).
+  void drive(int channel, const Action& held) {
+    channel_ = channel;
+    held_ = held;
+  }
+
+ private:
+  int channel_ = 0;
+  Action held_;  // empty: a single-input env
 };
 
 // What a guide's factory receives: its YAML section and the spec of the env it will drive
@@ -50,7 +81,8 @@ struct GuideContext {
 
 using GuideRegistry = Registry<Guide, const GuideContext&>;
 
-// Creates the guide named by `ctx.config["type"]` (default "pi").
+// Creates the guide named by `ctx.config["type"]` (default "pi"), on the channel its section's
+// `channel` names with the others at `hold` (above).
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx);
 
 // Example sections of a registered guide beyond its defaults, one per way its keys change

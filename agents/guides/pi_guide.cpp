@@ -71,16 +71,94 @@ bool add_guide_examples(const std::string& name, std::vector<std::string> e) {
   return true;
 }
 
+namespace {
+// The env as the single-input plant of channel j: its range is U, and channel j's previous
+// control and lags take the names of channel 0's (which take j's), so the guide's layout finds
+// them by the generic names.
+EnvSpec channel_view(const EnvSpec& spec, int j) {
+  EnvSpec v = spec;
+  const ActionChannel ch = spec.actions[j];
+  v.set_actions({ch});
+  if (j == 0) return v;
+  for (auto& name : v.observation_names) {
+    std::string swapped;
+    if (name == obs::kPreviousControl) swapped = obs::previous_control_of(j);
+    if (name == obs::previous_control_of(j)) swapped = obs::kPreviousControl;
+    for (int k = 2; k < 64 && swapped.empty(); ++k) {
+      if (name == obs::control_lag(k)) swapped = obs::control_lag_of(j, k);
+      if (name == obs::control_lag_of(j, k)) swapped = obs::control_lag(k);
+    }
+    if (!swapped.empty()) name = swapped;
+  }
+  return v;
+}
+}  // namespace
+
 std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   std::string type = "pi";
-  if (ctx.config && ctx.config.IsMap() && ctx.config["type"])
-    type = ctx.config["type"].as<std::string>();
-  // A guide's control is one number (Guide::control): it drives a single-input env.
-  if (ctx.spec.action_size() > 1)
-    throw ConfigError(
-        fmt::format("{}: key '{}.type': guide '{}' drives one input channel; env '{}' has {}",
-                    ctx.file, ctx.key, type, ctx.spec.name, ctx.spec.action_size()));
-  return GuideRegistry::instance().create(type, ctx.file + ": key '" + ctx.key + ".type'", ctx);
+  const bool section = ctx.config && ctx.config.IsMap();
+  if (section && ctx.config["type"]) type = ctx.config["type"].as<std::string>();
+  const std::string where = ctx.file + ": key '" + ctx.key;
+  const EnvSpec& spec = ctx.spec;
+  const int m = spec.action_size();
+  const bool keyed = section && (ctx.config["channel"] || ctx.config["hold"]);
+  if (!keyed && m == 1)  // a single-input env: the guide's section as it is
+    return GuideRegistry::instance().create(type, where + ".type'", ctx);
+
+  // The channel keys (guide.h), read here for every guide; the rest of the section is its own.
+  int j = 0;
+  if (section && ctx.config["channel"]) {
+    const std::string name = ctx.config["channel"].Scalar();
+    j = spec.find_action(name);
+    if (j < 0) {
+      std::string names;
+      for (const auto& ch : spec.actions) names += (names.empty() ? "" : ", ") + ch.name;
+      throw ConfigError(fmt::format("{}.channel': env '{}' has no input channel '{}' (it has: {})",
+                                    where, spec.name, name, names.empty() ? "one" : names));
+    }
+  }
+  const std::vector<ControlRange> ranges = [&] {
+    std::vector<ControlRange> r;
+    if (spec.actions.empty()) r.push_back(spec.control);
+    for (const auto& ch : spec.actions) r.push_back(ch.range);
+    return r;
+  }();
+  Action held = Action::filled(m, 0.0);
+  for (int k = 0; k < m; ++k) held[k] = ranges[k].clamp(0.0);  // each at rest
+  if (section && ctx.config["hold"]) {
+    const YAML::Node h = ctx.config["hold"];
+    if (!h.IsSequence() || static_cast<int>(h.size()) != m - 1)
+      throw ConfigError(fmt::format(
+          "{}.hold': expected a list of {} values, one per channel other than the driven one "
+          "(env '{}' has {} input channels)",
+          where, m - 1, spec.name, m));
+    for (int k = 0, i = 0; k < m; ++k) {
+      if (k == j) continue;
+      const std::string at = fmt::format("{}.hold[{}]'", where, i);
+      double v = 0.0;
+      try {
+        v = h[i].as<double>();
+      } catch (const YAML::Exception&) {
+        throw ConfigError(at + ": value '" + (h[i].IsScalar() ? h[i].Scalar() : "") +
+                          "' is not a number");
+      }
+      if (!ranges[k].contains(v))
+        throw ConfigError(fmt::format("{}: value {} is outside channel '{}''s range [{}, {}]", at,
+                                      v, spec.actions[k].name, ranges[k].min, ranges[k].max));
+      held[k] = v;
+      ++i;
+    }
+  }
+  GuideContext own = ctx;
+  if (section) {
+    own.config.reset(YAML::Clone(ctx.config));  // rebinds: `=` would write into the caller's
+    own.config.remove("channel");
+    own.config.remove("hold");
+  }
+  if (m > 1) own.spec = channel_view(spec, j);
+  auto guide = GuideRegistry::instance().create(type, where + ".type'", own);
+  if (m > 1) guide->drive(j, held);
+  return guide;
 }
 
 VALVERL_REGISTER_CONFIG(GuideRegistry, "pi", PiGuideConfig,

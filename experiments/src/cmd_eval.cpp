@@ -267,7 +267,7 @@ int run_eval(int argc, char** argv) {
     guide =
         make_guide({guide_node, r.count("guide-set") ? "--controller/--guide-set" : "--controller",
                     "controller", env->spec()});
-    policy = [&](const Observation& x) { return guide->control(x); };
+    policy = [&](const Observation& x) { return guide->control_action(x); };
     described = guide->describe();
   }
 
@@ -280,8 +280,11 @@ int run_eval(int argc, char** argv) {
   resolved["seed"] = seed;
   std::unique_ptr<RunLog> log;
   if (r.count("out")) {
-    log = std::make_unique<RunLog>(RunLog::create(
-        r["out"].as<std::string>(), {yaml_to_string(resolved), seed, command_line(argc, argv)}));
+    RunMeta meta{yaml_to_string(resolved), seed, command_line(argc, argv)};
+    const auto& channels = env->spec().actions;
+    for (std::size_t k = 1; k < channels.size(); ++k)
+      meta.more_controls.push_back(channels[k].name);
+    log = std::make_unique<RunLog>(RunLog::create(r["out"].as<std::string>(), meta));
   }
   const EvalResult e = evaluate(*env, policy, episodes, seed, log.get());
   if (trace) trace->finish();

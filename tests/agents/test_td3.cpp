@@ -440,6 +440,7 @@ TEST(ReplayBuffer, TruncatedBootstrapsTerminatedDoesNot) {
   ReplayBuffer buf(4, 4);
   Transition t;
   t.x = t.next_x = Observation(4, 0.0);
+  t.u = 0.1;
   t.truncated = true;
   buf.add(t);
   t.truncated = false;
@@ -469,6 +470,7 @@ TEST(ReplayBuffer, WrapsAroundAndRoundTrips) {
   for (int i = 0; i < 5; ++i) {
     Transition t;
     t.x = t.next_x = Observation(4, 0.0);
+    t.u = 0.1 * i;
     t.cost = i;
     buf.add(t);
   }

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/action.h"
 #include "core/run_log.h"
 #include "tests/common/needs.h"
 
@@ -142,6 +143,41 @@ TEST(RunLog, ReadableWithH5py) {
                            "assert f['steps/angle'].shape == (7,)\n"
                            "assert list(f['tables/episodes/steps'][:]) == [7.0]\n";
   EXPECT_EQ(std::system(("/usr/bin/python3 " + script + " " + path).c_str()), 0);
+}
+
+TEST(RunLog, AMultiInputRunHasAControlColumnPerChannelAfterTheFirst) {
+  const std::string path = temp_path("channels.h5");
+  {
+    RunMeta meta{"env: {}\n", 1, "test"};
+    meta.more_controls = {"control.1", "bypass"};
+    RunLog log = RunLog::create(path, meta);
+    for (int t = 0; t < 3; ++t) {
+      const Action u{0.1 * t, 0.2 * t, 0.3 * t};
+      StepRecord s;
+      s.t = t;
+      s.control = u[0];
+      s.controls = &u;
+      log.record_step(0, s);
+    }
+    const Action two{0.1, 0.2};  // fewer channels than the run's: refused, nothing lost
+    StepRecord bad;
+    bad.controls = &two;
+    EXPECT_THROW(log.record_step(0, bad), std::logic_error);
+    log.end_episode({});
+  }
+  EXPECT_EQ(read_column(path, "steps/control"), (std::vector<double>{0.0, 0.1, 0.2}));
+  EXPECT_EQ(read_column(path, "steps/control.1"), (std::vector<double>{0.0, 0.2, 0.4}));
+  EXPECT_EQ(read_column(path, "steps/bypass"), (std::vector<double>{0.0, 0.3 * 1, 0.3 * 2}));
+  {  // appending (resume) finds the columns again
+    RunLog log = RunLog::open_append(path);
+    const Action u{1.0, 2.0, 3.0};
+    StepRecord s;
+    s.controls = &u;
+    log.record_step(1, s);
+    log.end_episode({});
+  }
+  EXPECT_EQ(read_column(path, "steps/bypass").back(), 3.0);
+  EXPECT_EQ(read_column(path, "steps/control.1").size(), 4u);
 }
 
 }  // namespace

@@ -214,5 +214,87 @@ TEST(ArxEnv, BadConfigsNameTheKey) {
   EXPECT_NE(m.find("pi_r0 and pi_r1 go together"), std::string::npos) << m;
 }
 
+// Several inputs: b as one row per lag and one column per input.
+const char* kTwoInputs =
+    "{type: arx, preset: none, a: [0.8], b: [[0.05, 0.08], [0.03, 0.01], [0.02, 0.0]], c: 0.1, "
+    "control_min: 0.0, control_max: 1.0, input_min: [0.2], input_max: [0.6], initial: rest}";
+
+TEST(ArxEnv, AModelOfTwoInputsDeclaresAChannelEachAndObservesBothControls) {
+  auto env = arx(kTwoInputs);
+  const EnvSpec& s = env->spec();
+  ASSERT_EQ(s.action_size(), 2);
+  EXPECT_EQ(s.actions[0].name, "control");
+  EXPECT_EQ(s.actions[1].name, "control.1");
+  EXPECT_EQ(s.actions[1].range.min, 0.2);
+  EXPECT_EQ(s.actions[1].range.max, 0.6);
+  EXPECT_EQ(s.observation_names,
+            (std::vector<std::string>{"reference", "previous_output", "output", "previous_control",
+                                      "control[t-2]", "previous_control.1", "control.1[t-2]"}));
+  // A model of order (1, 2) publishes the first input's column for a PI (this one, of three
+  // lags, publishes none).
+  EXPECT_FALSE(s.has_meta("arx.b1"));
+  const auto two_lags = arx("{type: arx, preset: none, a: [0.8], b: [[0.05, 0.08], [0.03, 0.0]]}");
+  EXPECT_EQ(two_lags->spec().meta("arx.b1", "test"), 0.05);
+  EXPECT_EQ(two_lags->spec().meta("arx.b2", "test"), 0.03);
+  // At rest each input at 0 clamped into its range (the second at 0.2), the output at
+  // y_ss = (c + 0.2 (0.08 + 0.01)) / (1 - 0.8).
+  Observation x = env->reset(1);
+  EXPECT_NEAR(x[2], (0.1 + 0.2 * 0.09) / 0.2, 1e-12);
+  EXPECT_EQ(x[5], 0.2);
+  // One step by hand: y' = 0.8 y + sum_j b_j1 u1_{t-j} + sum_j b_j2 u2_{t-j} + c.
+  const double y = x[2];
+  const StepResult& r = env->step(Action{0.5, 0.9});  // the second clamped to 0.6
+  EXPECT_TRUE(r.info.clamped);
+  EXPECT_EQ(r.info.control, (Action{0.5, 0.6}));
+  EXPECT_EQ(r.info.commanded_control, (Action{0.5, 0.9}));
+  EXPECT_NEAR(r.info.output, 0.8 * y + 0.05 * 0.5 + 0.08 * 0.6 + 0.03 * 0.0 + 0.01 * 0.2 + 0.1,
+              1e-12);
+  EXPECT_EQ(r.observation[3], 0.5);  // previous_control
+  EXPECT_EQ(r.observation[4], 0.0);  // control[t-2]
+  EXPECT_EQ(r.observation[5], 0.6);  // previous_control.1
+  EXPECT_EQ(r.observation[6], 0.2);  // control.1[t-2]
+  EXPECT_THROW(env->step(Action{0.5}), std::invalid_argument);
+  // The recorded config gives b back in rows and rebuilds the same env.
+  const YAML::Node resolved = env->resolved_config();
+  ASSERT_TRUE(resolved["b"][0].IsSequence());
+  auto again = make_env(EnvContext{resolved, "resolved.yaml", "env"});
+  EXPECT_EQ(again->spec().observation_names, s.observation_names);
+  EXPECT_EQ(again->reset(1), env->reset(1));
+}
+
+TEST(ArxEnv, TheOneInputListFormIsOneInput) {
+  auto a = arx("{type: arx, preset: none, a: [0.8], b: [0.05, 0.03], c: 0.1}");
+  auto b = arx("{type: arx, preset: none, a: [0.8], b: [[0.05], [0.03]], c: 0.1}");
+  EXPECT_EQ(a->spec().action_size(), 1);
+  EXPECT_EQ(a->spec().observation_names, b->spec().observation_names);
+  Observation xa = a->reset(4), xb = b->reset(4);
+  for (int t = 0; t < 20; ++t) {
+    EXPECT_EQ(xa, xb);
+    xa = a->step(0.3).observation;
+    xb = b->step(0.3).observation;
+  }
+}
+
+TEST(ArxEnv, ABadMatrixOrInputRangeIsRefusedNamingTheKey) {
+  EXPECT_NE(error("{type: arx, preset: none, b: [[0.1, 0.2], [0.3]]}")
+                .find("arx.yaml: key 'env.b[1]': expected a row of 2 numbers"),
+            std::string::npos);
+  EXPECT_NE(error("{type: arx, preset: none, b: [[0.1, x]]}")
+                .find("arx.yaml: key 'env.b[0][1]': value 'x' is not a number"),
+            std::string::npos);
+  EXPECT_NE(error("{type: arx, preset: none, b: [[0.1, 0.2]], input_min: [0, 0]}")
+                .find("input_min': 2 entries; the model has 1 inputs after the first"),
+            std::string::npos);
+  EXPECT_NE(error("{type: arx, preset: none, b: [0.1], input_max: [1]}")
+                .find("input_max': the model has one input (b is one list): give none"),
+            std::string::npos);
+  EXPECT_NE(error("{type: arx, preset: none, b: [[0.1, 0.2]], input_min: [0.5], input_max: [0.5]}")
+                .find("input 2's range [0.5, 0.5] is empty"),
+            std::string::npos);
+  EXPECT_NE(error("{type: arx, preset: none, b: [[1, 1, 1, 1, 1, 1, 1, 1, 1]]}")
+                .find("9 inputs (columns); valverl takes at most 8"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace valverl
