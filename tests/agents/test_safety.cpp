@@ -95,6 +95,26 @@ struct Outcome {
 
 // Trains nothing: the assurance's phases, then `episodes` assured episodes of the bad learner,
 // each compared with the guide alone on the same reset seed.
+// The module's prediction of the guide's costs on an episode (the guide acting alone from
+// reset(seed)): the sums kappa scales, for A1.
+fw::MonitorSums guide_prediction(const fw::MonitorParams& p, const EnvConfig& cfg, uint64_t seed,
+                                 const Harness& h) {
+  fw::SafetyMonitor m;
+  m.configure(p);
+  auto env = make_env(cfg, "test");
+  Observation x = env->reset(seed);
+  for (;;) {
+    m.observe(x[0], x[1], x[2], x[3]);
+    const double u = h.guide_u(x);
+    m.applied(static_cast<float>(u));
+    const StepResult r = env->step(u);
+    x = r.observation;
+    if (r.truncated || r.terminated) break;
+  }
+  m.close(static_cast<float>(x[2]));
+  return m.sums();
+}
+
 Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
   RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
                       h.half_width, 7);
@@ -123,23 +143,9 @@ Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
     const double bound_sq = (1 + h.config.alpha) * g.sq + bound_factor * p.slack_sq;
     // The assumption on kappa, for this episode: the model's prediction of the guide's cost,
     // times kappa, is not above the guide's real cost.
-    fw::SafetyMonitor m;
-    m.configure(p);
-    {
-      auto env = make_env(cfg, "test");
-      Observation x = env->reset(seed);
-      for (;;) {
-        m.observe(x[0], x[1], x[2], x[3]);
-        const double u = h.guide_u(x);
-        m.applied(static_cast<float>(u));
-        const StepResult r = env->step(u);
-        x = r.observation;
-        if (r.truncated || r.terminated) break;
-      }
-      m.close(static_cast<float>(x[2]));
-    }
+    const fw::MonitorSums gs = guide_prediction(p, cfg, seed, h);
     const bool kappa_holds =
-        p.kappa_abs * m.sums().guide_abs <= g.abs && p.kappa_sq * m.sums().guide_sq <= g.sq;
+        p.kappa_abs * gs.guide_abs <= g.abs && p.kappa_sq * gs.guide_sq <= g.sq;
     o.kappa_fails += !kappa_holds;
     const bool above = c.abs > bound_abs || c.sq > bound_sq;
     o.above_where_holds += above && kappa_holds;
@@ -633,26 +639,6 @@ TEST(RuntimeAssurance, ASupplyAwareRunResumesAndItsPolicyActsAsTheRunDid) {
   }
   fs::remove_all(full);
   fs::remove_all(part);
-}
-
-// The module's prediction of the guide's costs on an episode (the guide acting alone from
-// reset(seed)): the sums kappa scales, for A1.
-fw::MonitorSums guide_prediction(const fw::MonitorParams& p, const EnvConfig& cfg, uint64_t seed,
-                                 const Harness& h) {
-  fw::SafetyMonitor m;
-  m.configure(p);
-  auto env = make_env(cfg, "test");
-  Observation x = env->reset(seed);
-  for (;;) {
-    m.observe(x[0], x[1], x[2], x[3]);
-    const double u = h.guide_u(x);
-    m.applied(static_cast<float>(u));
-    const StepResult r = env->step(u);
-    x = r.observation;
-    if (r.truncated || r.terminated) break;
-  }
-  m.close(static_cast<float>(x[2]));
-  return m.sums();
 }
 
 struct EvaluationOutcome {
