@@ -10,6 +10,7 @@
 #include "agents/runtime.h"
 #include "core/run_log.h"
 #include "core/trainer.h"
+#include "tests/common/tiny_training.h"
 
 namespace valverl {
 namespace {
@@ -35,12 +36,8 @@ TEST(Learning, Td3BeatsThePapersPiOnTheValve1ArxModel) {
           .mse;
 
   const fs::path dir = fs::temp_directory_path() / "valverl_learn_td3_arx";
-  fs::remove_all(dir);
-  TrainOptions o;
-  o.out_dir = dir.string();
-  o.progress = 0;
   const auto start = std::chrono::steady_clock::now();
-  const TrainResult r = train(c, file, o);
+  const TrainResult r = testing::train_run(c, file, dir);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ASSERT_FALSE(r.diverged) << r.message;
