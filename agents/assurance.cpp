@@ -162,10 +162,10 @@ void RuntimeAssurance::carry_evaluation_balance(const Observation& x) {
     // evaluation's bound is then the per-episode budget's, (1 + alpha) its guide's plus 2 n
     // slacks, with the savings of its better episodes open to the later ones.
     evaluation_balance_abs_ = std::max(
-        0.0, evaluation_balance_abs_ + a * (guide_only ? s.cost_abs : p.kappa_abs * s.guide_abs) +
+        0.0, evaluation_balance_abs_ + a * (guide_only ? s.cost_abs : fw::kappa_guide_abs(p, s)) +
                  p.slack_abs - s.cost_abs);
     evaluation_balance_sq_ = std::max(
-        0.0, evaluation_balance_sq_ + a * (guide_only ? s.cost_sq : p.kappa_sq * s.guide_sq) +
+        0.0, evaluation_balance_sq_ + a * (guide_only ? s.cost_sq : fw::kappa_guide_sq(p, s)) +
                  p.slack_sq - s.cost_sq);
   }
   evaluation_episode_ = true;
@@ -203,6 +203,13 @@ void RuntimeAssurance::observe(const Transition& t) {
     ratio_sq_.push_back(s.guide_sq > 0 ? s.cost_sq / s.guide_sq : INFINITY);
     cost_abs_.push_back(s.cost_abs);
     cost_sq_.push_back(s.cost_sq);
+    if (c_.regions())
+      for (uint8_t r = 0; r < fw::kMonitorRegions; ++r) {
+        if (s.guide_abs_region[r] > 0)
+          region_abs_[r].push_back(s.cost_abs_region[r] / s.guide_abs_region[r]);
+        if (s.guide_sq_region[r] > 0)
+          region_sq_[r].push_back(s.cost_sq_region[r] / s.guide_sq_region[r]);
+      }
     if (c_.guard > 0) {
       // An episode too flat for its own fit (singular) says nothing about the plant: left out.
       // The floor (1e-9 per row, far below the ADC's quantisation) keeps an exactly linear
@@ -228,8 +235,8 @@ void RuntimeAssurance::observe(const Transition& t) {
   // cost), not the model's conservative estimate, below it by design.
   const bool guide_only = s.accepted == 0;
   total_budget_abs_ +=
-      (1.0 + c_.alpha) * (guide_only ? s.cost_abs : params_.kappa_abs * s.guide_abs);
-  total_budget_sq_ += (1.0 + c_.alpha) * (guide_only ? s.cost_sq : params_.kappa_sq * s.guide_sq);
+      (1.0 + c_.alpha) * (guide_only ? s.cost_abs : fw::kappa_guide_abs(params_, s));
+  total_budget_sq_ += (1.0 + c_.alpha) * (guide_only ? s.cost_sq : fw::kappa_guide_sq(params_, s));
   if (c_.cumulative)
     train_.set_credit(static_cast<float>(total_budget_abs_ - total_cost_abs_),
                       static_cast<float>(total_budget_sq_ - total_cost_sq_));
@@ -261,6 +268,12 @@ void RuntimeAssurance::end_identification() {
   p.excess_factor = static_cast<float>(c_.excess_factor);
   p.horizon = static_cast<uint8_t>(c_.horizon);
   p.latch = c_.latch ? 1 : 0;
+  if (c_.regions()) {
+    p.region_step = static_cast<float>(c_.region_step);
+    p.region_reference = static_cast<float>(c_.region_reference);
+    for (uint8_t r = 0; r < fw::kMonitorRegions; ++r)
+      p.kappa_abs_region[r] = p.kappa_sq_region[r] = 1.0f;
+  }
   params_ = p;
   train_.configure(p);
   train_supply_ = NAN;
@@ -290,6 +303,19 @@ void RuntimeAssurance::end_calibration() {
         ka, ks));
   p.kappa_abs = static_cast<float>(ka);
   p.kappa_sq = static_cast<float>(ks);
+  if (c_.regions()) {
+    // A1 per region: kappa_r the same quantile of the ratios of the calibration episodes that
+    // tracked a reference in region r; a region too few of them saw keeps the one kappa.
+    const auto min_n = static_cast<size_t>(c_.region_min_episodes);
+    for (uint8_t r = 0; r < fw::kMonitorRegions; ++r) {
+      const bool own_abs = c_.kappa <= 0 && region_abs_[r].size() >= min_n;
+      const bool own_sq = c_.kappa <= 0 && region_sq_[r].size() >= min_n;
+      const double ra = own_abs ? lower_quantile(region_abs_[r], c_.kappa_quantile) : ka;
+      const double rs = own_sq ? lower_quantile(region_sq_[r], c_.kappa_quantile) : ks;
+      p.kappa_abs_region[r] = static_cast<float>(std::isfinite(ra) && ra > 0 ? ra : ka);
+      p.kappa_sq_region[r] = static_cast<float>(std::isfinite(rs) && rs > 0 ? rs : ks);
+    }
+  }
   p.slack_abs = static_cast<float>(c_.slack * mean(cost_abs_));
   p.slack_sq = static_cast<float>(c_.slack * mean(cost_sq_));
   if (c_.guard > 0) {
@@ -318,6 +344,8 @@ void RuntimeAssurance::end_calibration() {
 
 fw::MonitorParams RuntimeAssurance::guarded_params(fw::MonitorParams p) {
   p.kappa_abs = p.kappa_sq = 0.0f;
+  for (uint8_t r = 0; r < fw::kMonitorRegions; ++r)
+    p.kappa_abs_region[r] = p.kappa_sq_region[r] = 0;
   p.slack_abs = p.slack_sq = -1.0f;
   return p;
 }
@@ -348,6 +376,9 @@ namespace {
 // sums are in the effective voltage's rows), and only such a run reads or writes it.
 constexpr uint32_t kRecordVersion = 2;
 constexpr uint32_t kSupplyRecordVersion = 3;
+// Version 4 (a run with operating regions): version 2's fields, whether the model takes the
+// supply, then the regions' calibration ratios.
+constexpr uint32_t kRegionRecordVersion = 4;
 void put_vec(std::ostream& o, const std::vector<double>& v) {
   put(o, static_cast<uint64_t>(v.size()));
   for (double x : v) put(o, x);
@@ -365,7 +396,8 @@ void get_vec(std::istream& i, std::vector<double>& v) {
 }  // namespace
 
 void RuntimeAssurance::save(std::ostream& o) const {
-  put(o, supply_model_ ? kSupplyRecordVersion : kRecordVersion);
+  put(o, c_.regions() ? kRegionRecordVersion
+                      : (supply_model_ ? kSupplyRecordVersion : kRecordVersion));
   put(o, episode_);
   arx_.save(o);
   for (double v : model_) put(o, v);
@@ -386,17 +418,29 @@ void RuntimeAssurance::save(std::ostream& o) const {
   put_vec(o, rss_own_);
   put(o, guard_statistic_);
   put(o, static_cast<uint8_t>(guarded_));
+  if (c_.regions()) {
+    put(o, static_cast<uint8_t>(supply_model_));
+    for (uint8_t r = 0; r < fw::kMonitorRegions; ++r) {
+      put_vec(o, region_abs_[r]);
+      put_vec(o, region_sq_[r]);
+    }
+  }
 }
 
 void RuntimeAssurance::load(std::istream& i, const std::string& path) {
   uint32_t version = 0;
   get(i, version);
-  if (i && version != 1 && version != kRecordVersion && version != kSupplyRecordVersion)
+  if (i && (version < 1 || version > kRegionRecordVersion))
     throw ConfigError(
         fmt::format("{}: runtime-assurance record of version {}, this valverl reads "
                     "versions 1 to {}",
-                    path, version, kSupplyRecordVersion));
-  if (i && (version == kSupplyRecordVersion) != supply_model_)
+                    path, version, kRegionRecordVersion));
+  if (i && (version == kRegionRecordVersion) != c_.regions())
+    throw ConfigError(fmt::format(
+        "{}: the runtime-assurance record {} operating regions, the run's config {} "
+        "(agent.assurance.region_step, region_reference): resume with the config that wrote it",
+        path, c_.regions() ? "has no" : "has", c_.regions() ? "has" : "has none"));
+  if (i && version != kRegionRecordVersion && (version == kSupplyRecordVersion) != supply_model_)
     throw ConfigError(fmt::format(
         "{}: the runtime-assurance record's model {} the observed supply, the run's config's {} "
         "(env.observe_supply): resume with the config and the valverl that wrote it",
@@ -428,6 +472,19 @@ void RuntimeAssurance::load(std::istream& i, const std::string& path) {
     get(i, guard_statistic_);
     get(i, guarded);
   }
+  if (version == kRegionRecordVersion) {
+    uint8_t supply = 0;
+    get(i, supply);
+    if (i && (supply != 0) != supply_model_)
+      throw ConfigError(fmt::format(
+          "{}: the runtime-assurance record's model {} the observed supply, the run's config's "
+          "{} (env.observe_supply): resume with the config and the valverl that wrote it",
+          path, supply_model_ ? "does not take" : "takes", supply_model_ ? "does" : "does not"));
+    for (uint8_t r = 0; r < fw::kMonitorRegions; ++r) {
+      get_vec(i, region_abs_[r]);
+      get_vec(i, region_sq_[r]);
+    }
+  }
   guarded_ = guarded != 0;
   if (!i) throw ConfigError(path + ": the runtime-assurance record cannot be read (damaged file)");
   rng_.set_state(st);
@@ -457,6 +514,17 @@ void RuntimeAssurance::write_params(const std::string& path, const fw::MonitorPa
   });
   // The model's input is u s (b1, b2 per nominal supply); absent: the plain model's u.
   if (supply) e << YAML::Key << "supply" << YAML::Value << true;
+  if (p.regions()) {  // kappa per operating region (safety_monitor.h); absent: one kappa
+    e << YAML::Key << "regions" << YAML::Value << YAML::BeginMap;
+    e << YAML::Key << "step" << YAML::Value << p.region_step;
+    e << YAML::Key << "reference" << YAML::Value << p.region_reference;
+    e << YAML::Key << "kappa_abs" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+    for (float k : p.kappa_abs_region) e << k;
+    e << YAML::EndSeq;
+    e << YAML::Key << "kappa_sq" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+    for (float k : p.kappa_sq_region) e << k;
+    e << YAML::EndSeq << YAML::EndMap;
+  }
   if (guard_statistic) {  // for the reader: the module's parameters above already say it all
     e << YAML::Key << "guard" << YAML::Value << YAML::BeginMap;
     e << YAML::Key << "statistic" << YAML::Value << *guard_statistic;
@@ -509,6 +577,37 @@ fw::MonitorParams RuntimeAssurance::read_params(const std::string& path) {
     }
     field = static_cast<Field>(d);
   });
+  const YAML::Node reg = n["regions"];
+  if (!reg) return p;
+  auto bad = [&](const std::string& key, const std::string& what) {
+    return ConfigError(
+        fmt::format("{}: key 'regions.{}' must be {} (the runtime-assurance "
+                    "parameters saved with the policy; retrain if the file is "
+                    "damaged)",
+                    path, key, what));
+  };
+  auto number = [&](const YAML::Node& v, const std::string& key, double lo, double hi) {
+    double d = NAN;
+    try {
+      if (v) d = v.as<double>();
+    } catch (const YAML::Exception&) {
+    }
+    if (!(std::isfinite(d) && d >= lo && d <= hi))
+      throw bad(key, fmt::format("a number in [{}, {}]", lo, hi));
+    return static_cast<float>(d);
+  };
+  if (!reg.IsMap()) throw bad("step", "a map with step, reference, kappa_abs, kappa_sq");
+  p.region_step = number(reg["step"], "step", 0, 1);
+  p.region_reference = number(reg["reference"], "reference", 0, 1);
+  if (!p.regions()) throw bad("step", "above 0 where regions.reference is 0");
+  for (const char* key : {"kappa_abs", "kappa_sq"}) {
+    const YAML::Node k = reg[key];
+    if (!k || !k.IsSequence() || k.size() != fw::kMonitorRegions)
+      throw bad(key, fmt::format("a list of {} numbers", int(fw::kMonitorRegions)));
+    float* out = std::strcmp(key, "kappa_abs") == 0 ? p.kappa_abs_region : p.kappa_sq_region;
+    for (size_t r = 0; r < fw::kMonitorRegions; ++r)
+      out[r] = number(k[r], fmt::format("{}[{}]", key, r), 0, 1e3);
+  }
   return p;
 }
 

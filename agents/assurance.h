@@ -69,6 +69,11 @@ struct AssuranceConfig {
   bool cumulative = true;
   bool evaluation_budget = false;
   double guard = 0.0;
+  double region_step = 0.0;
+  double region_reference = 0.0;
+  int64_t region_min_episodes = 5;
+
+  bool regions() const { return region_step > 0 || region_reference > 0; }
 
   template <class V>
   void visit(V& v) {
@@ -119,6 +124,19 @@ struct AssuranceConfig {
       "each calibration episode's own ARX fit (summed over them), the episodes are not one "
       "plant's, the assumptions fail, and the guide acts for every tick of the run",
       Range{0.0, 1e6});
+    v("region_step", region_step,
+      "0: one kappa; else kappa per operating region: a reference whose step (|reference - "
+      "angle| where it starts) is at least this is a large step, a smaller one a small step "
+      "(dry friction holds small steps, which the ARX moves at once)",
+      Range{0.0, 1.0});
+    v("region_reference", region_reference,
+      "0: no split by level; else references at least this are the upper region, apart from "
+      "those below (the affine ARX's reach ends before the valve's travel does)",
+      Range{0.0, 1.0});
+    v("region_min_episodes", region_min_episodes,
+      "a region calibrated on fewer calibration episodes than this takes the one kappa of all "
+      "of them (the smallest ratio over the calibration episodes)",
+      Range{1, 1e6});
   }
 };
 
@@ -224,6 +242,8 @@ class RuntimeAssurance {
   ArxAccumulator arx_;
   double model_[4] = {};
   std::vector<double> ratio_abs_, ratio_sq_, cost_abs_, cost_sq_;  // calibration episodes
+  // Per operating region: the ratios of the calibration episodes that spent ticks in it.
+  std::vector<double> region_abs_[fw::kMonitorRegions], region_sq_[fw::kMonitorRegions];
   bool assured_ = false;
   fw::MonitorParams params_;
   fw::SafetyMonitor train_, greedy_;

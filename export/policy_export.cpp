@@ -289,6 +289,20 @@ fw::BoardMonitorParams quantise_monitor(const fw::MonitorParams& p, const std::s
   b.excess = static_cast<uint16_t>(fit("excess_factor", p.excess_factor, 0, 65535, 256.0));
   b.horizon = static_cast<uint8_t>(fit("horizon", p.horizon, 1, policy::kMonitorMaxHorizon, 1.0));
   b.latch = p.latch ? 1 : 0;
+  if (p.regions()) {  // kappa per operating region (safety_monitor.h)
+    b.regions = 1;
+    b.region_step = static_cast<int16_t>(fit("regions.step", p.region_step, 0, 32767, q));
+    b.region_reference =
+        static_cast<int16_t>(fit("regions.reference", p.region_reference, 0, 32767, q));
+    for (int r = 0; r < 4; ++r) {
+      const std::string ka = fmt::format("regions.kappa_abs[{}]", r),
+                        ks = fmt::format("regions.kappa_sq[{}]", r);
+      b.k_abs_r[r] = static_cast<uint16_t>(
+          fit(ka.c_str(), (1.0 + p.alpha) * p.kappa_abs_region[r], 0, 65535, 16384.0));
+      b.k_sq_r[r] = static_cast<uint16_t>(
+          fit(ks.c_str(), (1.0 + p.alpha) * p.kappa_sq_region[r], 0, 65535, 16384.0));
+    }
+  }
   // Every state the board's module simulates stays in [kAngleLo, kAngleHi] (Q14), where its
   // arithmetic needs no saturation: the smallest interval holding the measured angles [0, 1]
   // that the ARX maps into itself for any controls in U.
@@ -385,7 +399,9 @@ ExportReport export_avr(const TrainedActor& a) {
   m[2] = 'P';
   m[3] = 'M';
   m[4] = a.assured ? policy::kVersionAssured : policy::kVersion;
-  m[7] = a.assured ? policy::kHasMonitor : 0;
+  m[7] = a.assured ? static_cast<uint8_t>(policy::kHasMonitor |
+                                          (a.monitor.regions() ? policy::kHasRegions : 0))
+                   : 0;
   m[5] = static_cast<uint8_t>(a.kind);
   m[6] = static_cast<uint8_t>(layers);
   set16(m, 10, lo);
@@ -479,6 +495,12 @@ ExportReport export_avr(const TrainedActor& a) {
     put16(m, b.excess);
     m.push_back(b.horizon);
     m.push_back(b.latch);
+    if (b.regions) {  // its operating regions' block (policy.h, kHasRegions)
+      put16(m, static_cast<uint16_t>(b.region_step));
+      put16(m, static_cast<uint16_t>(b.region_reference));
+      for (uint16_t k : b.k_abs_r) put16(m, k);
+      for (uint16_t k : b.k_sq_r) put16(m, k);
+    }
   }
   if (m.size() + 2 > 65535) throw ConfigError(a.run_dir + ": the model is larger than 64 kB");
   set16(m, 8, static_cast<uint16_t>(m.size() + 2));

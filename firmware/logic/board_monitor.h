@@ -45,6 +45,11 @@ struct BoardMonitorParams {
   uint16_t excess = 0;            // excess_factor, Q8
   uint8_t horizon = 20;           // ticks of the predicted recovery (<= kBoardMaxHorizon)
   uint8_t latch = 0;              // 1: a rejection hands over for the episode's rest
+  // Kappa per operating region (safety_monitor.h): the step and level edges (Q14; 0: that
+  // bit 0) and (1 + alpha) kappa_r per cost (Q14). regions 0: one kappa, k_abs and k_sq.
+  uint8_t regions = 0;
+  int16_t region_step = 0, region_reference = 0;
+  uint16_t k_abs_r[4] = {}, k_sq_r[4] = {};
 };
 
 // 16 x 16 -> 32 signed. avr-gcc 5.4 calls its 32 x 32 routine for this; MULS/MULSU do it in
@@ -202,6 +207,17 @@ BoardMonitorParams read_monitor(const Mem& m, const policy::Model& md) {
   p.latch = m.u8(static_cast<uint16_t>(o + 29));
   p.u_min = md.pwm_min;
   p.u_max = md.pwm_max;
+  if (md.regions) {
+    const uint16_t r = md.regions;
+    auto r16 = [&](uint16_t at) { return policy::get_u16(m, static_cast<uint16_t>(r + at)); };
+    p.regions = 1;
+    p.region_step = static_cast<int16_t>(r16(0));
+    p.region_reference = static_cast<int16_t>(r16(2));
+    for (uint8_t k = 0; k < 4; ++k) {
+      p.k_abs_r[k] = r16(static_cast<uint16_t>(4 + 2 * k));
+      p.k_sq_r[k] = r16(static_cast<uint16_t>(12 + 2 * k));
+    }
+  }
   return p;
 }
 
@@ -228,11 +244,13 @@ class BoardMonitor {
                                         uint16_t prev_control) {
     const int16_t r = angle_q14(ref), xp = angle_q14(prev_angle), x = angle_q14(angle);
     const int16_t u1 = static_cast<int16_t>(prev_control);
-    if (!started_ || xp != last_x_ || u1 != last_u_) {
+    const bool fresh = !started_ || xp != last_x_ || u1 != last_u_;
+    if (fresh) {
       start(xp, x, u1);
     } else {
       accumulate(x);
     }
+    if (p_.regions && (fresh || r != ref_)) region_ = region_of(r, x);  // a step starts
     if (r != ref_) {
       ref_ = r;
       kr_ = mul_s16(static_cast<int16_t>(p_.g0 + p_.g1), r);
@@ -253,8 +271,11 @@ class BoardMonitor {
     uint32_t budget_abs, budget_sq;
     // The excess is never negative: a cost already past its budget rejects without the
     // rollouts (the same decision).
-    bool ok = budget(scale_q14(guide_abs_, p_.k_abs), p_.s_abs, budget_abs) &&
-              budget(scale_q14(guide_sq_, p_.k_sq), p_.s_sq, budget_sq) &&
+    const uint32_t kg_abs =
+        p_.regions ? scale_regions(guide_abs_r_, p_.k_abs_r) : scale_q14(guide_abs_, p_.k_abs);
+    const uint32_t kg_sq =
+        p_.regions ? scale_regions(guide_sq_r_, p_.k_sq_r) : scale_q14(guide_sq_, p_.k_sq);
+    bool ok = budget(kg_abs, p_.s_abs, budget_abs) && budget(kg_sq, p_.s_sq, budget_sq) &&
               cost_abs_ <= budget_abs && cost_sq_ <= budget_sq;
     if (ok) {
       nominal();
@@ -307,6 +328,19 @@ class BoardMonitor {
     sq = (policy::mul_u16(ab, ab) + 128) >> 8;
   }
   uint32_t excess(uint32_t d) const { return scale_q8(d, p_.excess); }
+  // The region of a reference r that starts a step at the angle x (safety_monitor.h).
+  uint8_t region_of(int16_t r, int16_t x) const {
+    const int16_t d = static_cast<int16_t>(r > x ? r - x : x - r);
+    return static_cast<uint8_t>((p_.region_step > 0 && d >= p_.region_step ? 2 : 0) |
+                                (p_.region_reference > 0 && r >= p_.region_reference ? 1 : 0));
+  }
+  // sum_r kappa_r G_r, saturated.
+  static uint32_t scale_regions(const uint32_t* g, const uint16_t* k) {
+    uint32_t s = 0;
+    for (uint8_t r = 0; r < 4; ++r)
+      if (g[r]) s = add_sat(s, scale_q14(g[r], k[r]));
+    return s;
+  }
   // (1 + alpha) kappa G + slack, false if it is below 0 (no cost is within it).
   static bool budget(uint32_t scaled, int32_t slack, uint32_t& out) {
     if (slack >= 0) {
@@ -390,12 +424,17 @@ class BoardMonitor {
     term(n, last_ref_, ta, ts);
     guide_abs_ = add_sat(guide_abs_, ta);
     guide_sq_ = add_sat(guide_sq_, ts);
+    if (p_.regions) {  // the last tick's cost, in the region of the reference it tracked
+      guide_abs_r_[region_] = add_sat(guide_abs_r_[region_], ta);
+      guide_sq_r_[region_] = add_sat(guide_sq_r_[region_], ts);
+    }
     if (age_ < 2) ++age_;
   }
   void start(int16_t xp, int16_t x, int16_t u1) {
     started_ = true;
     switched_ = false;
     cost_abs_ = cost_sq_ = guide_abs_ = guide_sq_ = 0;
+    for (uint8_t r = 0; r < 4; ++r) guide_abs_r_[r] = guide_sq_r_[r] = 0;
     sim_x_ = x;
     sim_xp_ = xp;
     sim_u1_ = u1;
@@ -415,6 +454,8 @@ class BoardMonitor {
   int16_t sim_x_ = 0, sim_xp_ = 0, sim_u1_ = 0, sim_u2_ = 0;
   uint32_t cost_abs_ = 0, cost_sq_ = 0, guide_abs_ = 0, guide_sq_ = 0;
   uint32_t nom_abs_ = 0, nom_sq_ = 0;
+  uint8_t region_ = 0;  // the operating region of the reference tracked now
+  uint32_t guide_abs_r_[4] = {}, guide_sq_r_[4] = {};
   int16_t end_x_ = 0, end_xp_ = 0, end_u1_ = 0;
   uint16_t win_abs_[kBoardMaxHorizon + 1] = {};
   uint32_t win_sq_[kBoardMaxHorizon + 1] = {};

@@ -35,6 +35,9 @@
 //      block (board_monitor.h), kMonitorSize bytes after the layers:
 //        0 s16 a, 2 s16 b1, 4 s16 b2, 6 s32 c, 10 s16 g0, 12 s16 g1, 14 u16 k_abs,
 //        16 u16 k_sq, 18 s32 s_abs, 22 s32 s_sq, 26 u16 excess, 28 u8 horizon, 29 u8 latch
+//      and, if byte 7 also has bit 1 (kHasRegions), kappa per operating region, kRegionsSize
+//      bytes after it: 0 s16 step edge, 2 s16 reference edge (Q14 angles), 4 u16 k_abs[4],
+//      12 u16 k_sq[4] ((1 + alpha) kappa_r, Q14)
 //   last 2 bytes: CRC-16/CCITT-FALSE of everything before them
 // Version 1 files (no byte 7, no block) still load.
 #pragma once
@@ -53,6 +56,8 @@ constexpr uint8_t kVersion = 1;           // the actor alone
 constexpr uint8_t kVersionAssured = 2;    // the actor and its decision module
 constexpr uint8_t kHasMonitor = 1;        // header byte 7 (version 2)
 constexpr uint16_t kMonitorSize = 30;
+constexpr uint8_t kHasRegions = 2;  // header byte 7: the module's kappa per operating region
+constexpr uint16_t kRegionsSize = 20;
 constexpr uint8_t kMonitorMaxHorizon = 32;  // the board's window (board_monitor.h)
 constexpr uint8_t kAssuredKind = 0x80;      // InfoPayload::model_kind: the model has the module
 constexpr uint8_t kMaxLayers = 6;           // hidden layers + output
@@ -262,6 +267,7 @@ struct Model {
   uint16_t sizes[kMaxLayers + 1] = {};
   uint16_t offset[kMaxLayers] = {};  // each layer's kind byte
   uint16_t monitor = 0;              // the module's block; 0: none
+  uint16_t regions = 0;              // its operating regions' block; 0: none (one kappa)
 };
 
 inline uint16_t layer_bytes(uint8_t kind, uint16_t n_in, uint16_t n_out) {
@@ -322,12 +328,15 @@ Status parse(const Mem& m, uint16_t capacity, const proto::RangePayload& range, 
   }
   if (m.u8(md.offset[0]) != kWide) return kModelBadFormat;  // the inputs are u16
   if (version == kVersionAssured && (m.u8(7) & kHasMonitor)) {
-    if (md.kind != kGuided || at + kMonitorSize + 2 != md.total) return kModelBadFormat;
+    const bool regions = (m.u8(7) & kHasRegions) != 0;
+    const uint16_t size = static_cast<uint16_t>(kMonitorSize + (regions ? kRegionsSize : 0));
+    if (md.kind != kGuided || at + size + 2 != md.total) return kModelBadFormat;
     const uint8_t horizon = m.u8(static_cast<uint16_t>(at + 28)),
                   latch = m.u8(static_cast<uint16_t>(at + 29));
     if (horizon < 1 || horizon > kMonitorMaxHorizon || latch > 1) return kModelBadFormat;
     md.monitor = static_cast<uint16_t>(at);
-    at += kMonitorSize;
+    if (regions) md.regions = static_cast<uint16_t>(at + kMonitorSize);
+    at += size;
   }
   if (at + 2 != md.total) return kModelBadFormat;
   if (md.pwm_min != range.pwm_min || md.pwm_max != range.pwm_max) return kModelRangeMismatch;

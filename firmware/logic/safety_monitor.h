@@ -17,7 +17,9 @@
 //   3. hands control to the guide for the rest of the episode as soon as, for either cost,
 //        C > (1 + alpha) kappa G + slack + credit
 //      kappa: the model's calibration against reality (a lower quantile of actual / predicted
-//      guide cost, so that kappa G under-estimates the guide's real cost); slack: an absolute
+//      guide cost, so that kappa G under-estimates the guide's real cost); with operating
+//      regions, kappa G is the sum over the regions of kappa_r G_r, each tick's predicted cost
+//      counted in the region of the reference it tracks (below); slack: an absolute
 //      allowance (at the start G = 0); credit: in training (<= 0) what earlier episodes
 //      overspent of a cumulative budget, in an evaluation with its own budget what its earlier
 //      episodes left of it, either sign (the host's; 0 on the board: each episode on its own).
@@ -36,6 +38,15 @@
 namespace valverl {
 namespace fw {
 
+// Operating regions: the ARX's error against the guide's real cost depends on where the valve
+// operates (dry friction holds a small step, section II, which the linear model moves at once;
+// near the end of the travel the affine model cannot reach a reference the real valve, with its
+// non-linear return spring, does), so kappa may be calibrated per region. A reference is in
+// region 2 b + c: b = 1 if the step it starts (|reference - angle| at the tick it first appears)
+// is at least region_step, c = 1 if the reference is at least region_reference; an edge of 0
+// leaves its bit 0. Both 0: one region, kappa_abs and kappa_sq.
+constexpr uint8_t kMonitorRegions = 4;
+
 // The identified model, the guide's gains and U, and the budget: what the module needs.
 struct MonitorParams {
   float a = 0, b1 = 0, b2 = 0, c = 0;  // ARX (eq. 2) with offset c
@@ -47,6 +58,15 @@ struct MonitorParams {
   float excess_factor = 1;             // on the model's predicted recovery excess
   uint8_t horizon = 20;                // ticks of the predicted recovery
   uint8_t latch = 1;                   // 1: a rejection hands over for the episode's rest
+  // Operating regions (both edges 0: none). Not in visit(): their own block of the saved file.
+  float region_step = 0, region_reference = 0;
+  float kappa_abs_region[kMonitorRegions] = {}, kappa_sq_region[kMonitorRegions] = {};
+  bool regions() const { return region_step > 0 || region_reference > 0; }
+  uint8_t region_of(float ref, float angle) const {
+    const float d = ref > angle ? ref - angle : angle - ref;
+    return static_cast<uint8_t>((region_step > 0 && d >= region_step ? 2 : 0) |
+                                (region_reference > 0 && ref >= region_reference ? 1 : 0));
+  }
 
   // Every field by its name, floats then the two counts: the one list that the saved file
   // (agents/assurance.cpp) and generated code read and write.
@@ -79,7 +99,25 @@ struct MonitorSums {
   uint16_t switch_tick = 0xFFFF;  // the first rejected tick; 0xFFFF: none
   uint16_t rejected = 0;          // ticks whose learned control was rejected
   uint16_t accepted = 0;          // ticks the learned controller acted
+  // Per operating region (MonitorParams::region_of): the same sums, for the calibration.
+  uint8_t region = 0;  // the region of the reference the episode tracks now
+  float cost_abs_region[kMonitorRegions] = {}, cost_sq_region[kMonitorRegions] = {};
+  float guide_abs_region[kMonitorRegions] = {}, guide_sq_region[kMonitorRegions] = {};
 };
+
+// kappa G: the simulated guide's cost scaled by the model's calibration, per region if any.
+inline float kappa_guide_abs(const MonitorParams& p, const MonitorSums& s) {
+  if (!p.regions()) return p.kappa_abs * s.guide_abs;
+  float k = 0;
+  for (uint8_t r = 0; r < kMonitorRegions; ++r) k += p.kappa_abs_region[r] * s.guide_abs_region[r];
+  return k;
+}
+inline float kappa_guide_sq(const MonitorParams& p, const MonitorSums& s) {
+  if (!p.regions()) return p.kappa_sq * s.guide_sq;
+  float k = 0;
+  for (uint8_t r = 0; r < kMonitorRegions; ++r) k += p.kappa_sq_region[r] * s.guide_sq_region[r];
+  return k;
+}
 
 class SafetyMonitor {
  public:
@@ -109,10 +147,13 @@ class SafetyMonitor {
   // Every tick, first: the tick's observation (eq. 1's inputs). Adds the last tick's actual
   // and predicted costs, and advances the simulated guide.
   void observe(float ref, float prev_angle, float angle, float prev_control) {
-    if (!started_ || prev_angle != last_angle_ || prev_control != last_control_)
+    if (!started_ || prev_angle != last_angle_ || prev_control != last_control_) {
       start(prev_angle, angle, prev_control);
-    else
+      s_.region = p_.region_of(ref, angle);
+    } else {
       accumulate(angle);
+      if (ref != ref_) s_.region = p_.region_of(ref, angle);  // a step starts: its region
+    }
     ref_ = ref;
     angle_ = angle;
     prev_angle_ = prev_angle;
@@ -133,8 +174,8 @@ class SafetyMonitor {
         real_abs > nominal_abs ? p_.excess_factor * (real_abs - nominal_abs) : 0;
     const float excess_sq = real_sq > nominal_sq ? p_.excess_factor * (real_sq - nominal_sq) : 0;
     const bool ok =
-        !over(s_.cost_abs + excess_abs, p_.kappa_abs * s_.guide_abs, p_.slack_abs, credit_abs_) &&
-        !over(s_.cost_sq + excess_sq, p_.kappa_sq * s_.guide_sq, p_.slack_sq, credit_sq_);
+        !over(s_.cost_abs + excess_abs, kappa_guide_abs(p_, s_), p_.slack_abs, credit_abs_) &&
+        !over(s_.cost_sq + excess_sq, kappa_guide_sq(p_, s_), p_.slack_sq, credit_sq_);
     if (!ok) {
       if (!switched_) s_.switch_tick = s_.ticks;
       switched_ = true;
@@ -191,15 +232,21 @@ class SafetyMonitor {
   // The last tick's actual and predicted costs, and the model's step to alpha^_t from
   // alpha^_{t-1}, u^_{t-1}, u^_{t-2}.
   void accumulate(float angle) {
-    const float e = angle - last_ref_;
-    s_.cost_abs += e < 0 ? -e : e;
+    const float e = angle - last_ref_, ea = e < 0 ? -e : e;
+    s_.cost_abs += ea;
     s_.cost_sq += e * e;
     const float next = p_.a * sim_angle_ + p_.b1 * sim_u1_ + p_.b2 * sim_u2_ + p_.c;
     sim_prev_angle_ = sim_angle_;
     sim_angle_ = next;
-    const float g = sim_angle_ - last_ref_;
-    s_.guide_abs += g < 0 ? -g : g;
+    const float g = sim_angle_ - last_ref_, ga = g < 0 ? -g : g;
+    s_.guide_abs += ga;
     s_.guide_sq += g * g;
+    // The last tick's cost belongs to the region of the reference it tracked.
+    const uint8_t r = s_.region;
+    s_.cost_abs_region[r] += ea;
+    s_.cost_sq_region[r] += e * e;
+    s_.guide_abs_region[r] += ga;
+    s_.guide_sq_region[r] += g * g;
     if (s_.ticks < 0xFFFE) ++s_.ticks;
   }
   // The simulated guide starts where the plant is.

@@ -145,7 +145,7 @@ Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
     // times kappa, is not above the guide's real cost.
     const fw::MonitorSums gs = guide_prediction(p, cfg, seed, h);
     const bool kappa_holds =
-        p.kappa_abs * gs.guide_abs <= g.abs && p.kappa_sq * gs.guide_sq <= g.sq;
+        fw::kappa_guide_abs(p, gs) <= g.abs && fw::kappa_guide_sq(p, gs) <= g.sq;
     o.kappa_fails += !kappa_holds;
     const bool above = c.abs > bound_abs || c.sq > bound_sq;
     o.above_where_holds += above && kappa_holds;
@@ -168,6 +168,14 @@ Outcome run(Harness& h, bool adversarial, int episodes, double bound_factor) {
       adversarial ? "adversarial" : "random", o.episodes, o.kappa_fails, o.switched, o.above_bound,
       o.above_where_holds, o.worst_abs, o.worst_sq, o.cum_cost_abs / o.cum_guide_abs,
       o.cum_cost_sq / o.cum_guide_sq, ra.params().kappa_abs, ra.params().kappa_sq);
+  if (ra.params().regions()) {
+    const fw::MonitorParams& p = ra.params();
+    std::printf(
+        "  kappa per region (small/large step x below/above the level): |e| %.3f %.3f %.3f "
+        "%.3f, e^2 %.3f %.3f %.3f %.3f\n",
+        p.kappa_abs_region[0], p.kappa_abs_region[1], p.kappa_abs_region[2], p.kappa_abs_region[3],
+        p.kappa_sq_region[0], p.kappa_sq_region[1], p.kappa_sq_region[2], p.kappa_sq_region[3]);
+  }
   return o;
 }
 
@@ -884,6 +892,172 @@ TEST(RuntimeAssurance, SavedParametersRoundTripAndDamageIsNamed) {
   EXPECT_NE(m.find("key 'latch' must be an integer in [0, 1]"), std::string::npos) << m;
   m = damaged("alpha: 0.1", "alpha: nan");
   EXPECT_NE(m.find("key 'alpha' must be a finite number"), std::string::npos) << m;
+}
+
+// Kappa per operating region (safety_monitor.h): A1 is then one calibration per region, and the
+// bound is the same, (1 + alpha) the guide's plus two slacks per episode and one slack for the
+// cumulative cost, where each region's kappa_r G^_r does not over-predict the guide's real cost
+// in it. The bad learner of ABadLearnerStaysWithinTheBound on valves 1 and 3, judged by the
+// harness: the cumulative bound holds, and an episode above its own bound where A1 holds per
+// region is the one in 40 that A2 (the recovery) allows there too.
+TEST(RuntimeAssurance, ABadLearnerStaysWithinTheBoundWithKappaPerRegion) {
+  for (const char* valve : {"valve1", "valve3"}) {
+    for (const bool adversarial : {false, true}) {
+      SCOPED_TRACE(std::string(valve) + (adversarial ? " adversarial" : " random"));
+      Harness h = harness_on(valve);
+      h.config.enabled = true;
+      h.config.region_step = 0.1;
+      h.config.region_reference = 0.7;
+      std::printf("%s ", valve);
+      const Outcome o = run(h, adversarial, 40, 2.0);
+      EXPECT_GT(o.switched, 0);
+      EXPECT_LE(o.above_where_holds, 1);
+      EXPECT_LE(o.cum_cost_abs, (1 + h.config.alpha) * o.cum_guide_abs + o.slack_abs);
+      EXPECT_LE(o.cum_cost_sq, (1 + h.config.alpha) * o.cum_guide_sq + o.slack_sq);
+    }
+  }
+}
+
+// Where A1 per region fails: every region calibrated on whatever episodes it saw, one is enough
+// (region_min_episodes: 1). A region's kappa is then the ratio of very few episodes, and the
+// later episodes of that region fall below it more often; the module still keeps each episode
+// within its own estimate, (1 + alpha) sum_r kappa_r G^_r plus the slack, up to the recovery
+// (A2), and it is that estimate, not the guide's real cost, which bounds the cumulative cost.
+TEST(RuntimeAssurance, KappaPerRegionFromTooFewEpisodesLoosensTheBoundAsA1Says) {
+  Harness h = harness_on("valve3");
+  h.config.enabled = true;
+  h.config.region_step = 0.1;
+  h.config.region_reference = 0.7;
+  h.config.region_min_episodes = 1;
+  std::printf("valve3, one episode per region: ");
+  const Outcome few = run(h, false, 40, 2.0);
+  h.config.region_min_episodes = 1000;  // every region the one kappa: today's module
+  std::printf("valve3, one kappa: ");
+  const Outcome one = run(h, false, 40, 2.0);
+  EXPECT_GE(few.kappa_fails, one.kappa_fails);
+  // The regions' kappas are each at least the one kappa (the smallest of all the ratios), so
+  // the budget, and what the bad learner may spend, only grows.
+  EXPECT_GE(few.cum_cost_abs, one.cum_cost_abs * 0.98);
+  EXPECT_LE(few.cum_cost_abs, (1 + h.config.alpha) * few.cum_guide_abs * 1.5 + few.slack_abs);
+}
+
+// The regions of the references: a step from the angle of at least region_step is large, a
+// reference at least region_reference is upper; each tick's predicted cost is counted in the
+// region of the reference it tracked, and kappa G is the sum of kappa_r G_r.
+TEST(SafetyMonitor, EachTicksCostIsCountedInItsReferencesRegion) {
+  fw::MonitorParams p;
+  p.a = 0.8f, p.b1 = -0.2f, p.b2 = -0.1f, p.c = 0.25f, p.r0 = -2.28f, p.r1 = 1.83f;
+  p.u_max = 0.8f, p.alpha = 0.1f, p.kappa_abs = p.kappa_sq = 0.5f, p.latch = 0;
+  p.region_step = 0.1f, p.region_reference = 0.7f;
+  const float ka[4] = {0.6f, 0.7f, 0.8f, 0.9f}, ks[4] = {1.1f, 1.2f, 1.3f, 1.4f};
+  for (int r = 0; r < 4; ++r) p.kappa_abs_region[r] = ka[r], p.kappa_sq_region[r] = ks[r];
+  EXPECT_EQ(p.region_of(0.75f, 0.70f), 1);  // small step, upper
+  EXPECT_EQ(p.region_of(0.75f, 0.20f), 3);  // large step, upper
+  EXPECT_EQ(p.region_of(0.30f, 0.25f), 0);
+  EXPECT_EQ(p.region_of(0.30f, 0.90f), 2);
+  fw::SafetyMonitor m;
+  m.configure(p);
+  // A plant that moves half the way to the reference every tick; three references.
+  float angle = 0.2f, prev = 0.2f, u1 = 0.3f;
+  const float refs[3] = {0.8f, 0.75f, 0.3f};  // large upper, small upper, large lower
+  uint8_t seen[3] = {};
+  for (int t = 0; t < 30; ++t) {
+    const float ref = refs[t / 10];
+    m.observe(ref, prev, angle, u1);
+    if (t % 10 == 0) seen[t / 10] = m.sums().region;
+    m.applied(u1);
+    prev = angle;
+    angle += 0.5f * (ref - angle);
+  }
+  m.close(angle);
+  EXPECT_EQ(seen[0], 3);
+  EXPECT_EQ(seen[1], 1);
+  EXPECT_EQ(seen[2], 2);
+  const fw::MonitorSums& s = m.sums();
+  float g = 0, gk = 0, c = 0;
+  for (int r = 0; r < 4; ++r) {
+    g += s.guide_abs_region[r];
+    c += s.cost_abs_region[r];
+    gk += ka[r] * s.guide_abs_region[r];
+  }
+  EXPECT_EQ(s.guide_abs_region[0], 0.0f);
+  EXPECT_GT(s.guide_abs_region[1], 0.0f);
+  EXPECT_NEAR(g, s.guide_abs, 1e-5f * s.guide_abs);
+  EXPECT_NEAR(c, s.cost_abs, 1e-5f * s.cost_abs);
+  EXPECT_EQ(fw::kappa_guide_abs(p, s), gk);
+  // Without regions: kappa times the whole sum, as before them.
+  fw::MonitorParams one = p;
+  one.region_step = one.region_reference = 0;
+  EXPECT_EQ(fw::kappa_guide_abs(one, s), 0.5f * s.guide_abs);
+  EXPECT_EQ(fw::kappa_guide_sq(one, s), 0.5f * s.guide_sq);
+}
+
+// The regions ride in the saved parameters and round-trip exactly; a file without them is one
+// kappa's; a damaged block names its key.
+TEST(RuntimeAssurance, SavedRegionsRoundTripAndDamageIsNamed) {
+  const fs::path path = fs::temp_directory_path() / "valverl_assurance_regions.yaml";
+  fw::MonitorParams p;
+  p.a = 0.93f, p.b1 = -0.2f, p.kappa_abs = 0.5f, p.kappa_sq = 0.6f, p.horizon = 20;
+  RuntimeAssurance::write_params(path.string(), p);
+  EXPECT_FALSE(RuntimeAssurance::read_params(path.string()).regions());
+  p.region_step = 0.1f, p.region_reference = 0.7f;
+  for (int r = 0; r < 4; ++r) p.kappa_abs_region[r] = 0.5f + 0.1f * r, p.kappa_sq_region[r] = 0.6f;
+  RuntimeAssurance::write_params(path.string(), p);
+  const fw::MonitorParams q = RuntimeAssurance::read_params(path.string());
+  EXPECT_EQ(q.region_step, p.region_step);
+  EXPECT_EQ(q.region_reference, p.region_reference);
+  for (int r = 0; r < 4; ++r) {
+    EXPECT_EQ(q.kappa_abs_region[r], p.kappa_abs_region[r]);
+    EXPECT_EQ(q.kappa_sq_region[r], p.kappa_sq_region[r]);
+  }
+  std::ifstream in(path);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  const size_t at = text.find("kappa_sq: [");
+  ASSERT_NE(at, std::string::npos) << text;
+  std::ofstream(path) << text.substr(0, at) << "kappa_sq: [0.6, 0.6]\n";
+  const std::string m =
+      testing::error_message([&] { RuntimeAssurance::read_params(path.string()); });
+  EXPECT_NE(m.find("key 'regions.kappa_sq' must be a list of 4 numbers"), std::string::npos) << m;
+  fs::remove(path);
+}
+
+// Through the real trainer with regions: resumed from checkpoints in the calibration and after
+// it (the record, version 4, carries the regions' ratios), the run equals the uninterrupted one;
+// a record and a config that disagree on the regions are refused, naming the keys.
+TEST(RuntimeAssurance, ARunWithRegionsResumesAsItRan) {
+  const std::string yaml =
+      "name: resume\nseed: 3\nepisodes: 12\ncheckpoint_every: 1\n"
+      "env: {valve: valve3, episode_steps: 40}\n"
+      "agent: {type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+      "buffer_size: 2000, assurance: {enabled: true, identify_episodes: 3, "
+      "calibration_episodes: 6, region_step: 0.1, region_reference: 0.7, "
+      "region_min_episodes: 2}}\nguide: {type: pi}\neval: {every: 1, episodes: 2, seed: 7}\n";
+  const ExperimentConfig c = load_experiment(parse_yaml(yaml, "resume.yaml"), "resume.yaml");
+  const fs::path full = fs::temp_directory_path() / "valverl_regions_full";
+  const fs::path part = fs::temp_directory_path() / "valverl_regions_part";
+  ASSERT_FALSE(testing::train_run(c, "resume.yaml", full).diverged);
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, false, 5).episodes, 5);  // calibrating
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, true, 5).episodes, 10);  // assured
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, true).episodes, 12);
+  for (const char* col : {"tables/train/cost", "tables/eval/mse"}) {
+    SCOPED_TRACE(col);
+    EXPECT_EQ(read_column((full / "run.h5").string(), col),
+              read_column((part / "run.h5").string(), col));
+  }
+  const fw::MonitorParams p =
+      RuntimeAssurance::read_params((full / "policy.pt").string() + ".assurance");
+  EXPECT_TRUE(p.regions());
+  // The same checkpoint under a config without regions: refused, the keys named.
+  const std::string plain = std::string(yaml).replace(
+      yaml.find(", region_step: 0.1, region_reference: 0.7, region_min_episodes: 2"),
+      std::string(", region_step: 0.1, region_reference: 0.7, region_min_episodes: 2").size(), "");
+  const ExperimentConfig d = load_experiment(parse_yaml(plain, "plain.yaml"), "plain.yaml");
+  EXPECT_EQ(testing::train_run(c, "resume.yaml", part, false, 5).episodes, 5);
+  const std::string m = error_of([&] { testing::train_run(d, "plain.yaml", part, true); });
+  EXPECT_NE(m.find("agent.assurance.region_step"), std::string::npos) << m;
+  fs::remove_all(full);
+  fs::remove_all(part);
 }
 
 }  // namespace

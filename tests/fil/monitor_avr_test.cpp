@@ -87,6 +87,13 @@ std::string avr_program(const fw::MonitorParams& p, const std::vector<Tick>& tra
     else
       s << "  p." << key << " = " << f(v) << ";\n";
   });
+  if (p.regions()) {  // kappa per operating region: its own fields
+    s << "  p.region_step = " << f(p.region_step)
+      << "; p.region_reference = " << f(p.region_reference) << ";\n";
+    for (int r = 0; r < fw::kMonitorRegions; ++r)
+      s << "  p.kappa_abs_region[" << r << "] = " << f(p.kappa_abs_region[r])
+        << "; p.kappa_sq_region[" << r << "] = " << f(p.kappa_sq_region[r]) << ";\n";
+  }
   s << "  static valverl::fw::SafetyMonitor m;\n  m.configure(p);\n"
        "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
        "  uint32_t max_cycles = 0, sum_cycles = 0;\n  put('D');\n"
@@ -129,6 +136,13 @@ std::string board_program(const fw::BoardMonitorParams& p, const std::vector<Boa
     << "; p.u_max = " << p.u_max << "; p.k_abs = " << p.k_abs << "u; p.k_sq = " << p.k_sq
     << "u; p.s_abs = " << p.s_abs << "l; p.s_sq = " << p.s_sq << "l; p.excess = " << p.excess
     << "u; p.horizon = " << int(p.horizon) << "; p.latch = " << int(p.latch) << ";\n";
+  if (p.regions) {
+    s << "  p.regions = 1; p.region_step = " << p.region_step
+      << "; p.region_reference = " << p.region_reference << ";\n";
+    for (int r = 0; r < 4; ++r)
+      s << "  p.k_abs_r[" << r << "] = " << p.k_abs_r[r] << "u; p.k_sq_r[" << r
+        << "] = " << p.k_sq_r[r] << "u;\n";
+  }
   s << "  static valverl::fw::BoardMonitor m;\n  m.configure(p);\n"
        "  TCCR1A = 0; TCCR1B = (1 << CS11);  // clk / 8\n"
        "  uint32_t max_cycles = 0, sum_cycles = 0;\n  put('D');\n"
@@ -192,16 +206,40 @@ ChipResult run_on_chip(const std::string& name, const std::string& program, size
   return r;
 }
 
+// The float module on the chip against the host's, then the board's integer module against
+// both, on `valve` with `cfg`'s module, the trace's episodes on `schedule`; with `horizons`,
+// what shorter horizons would cost.
+void chip_takes_the_hosts_decisions(const std::string& valve_name, AssuranceConfig cfg,
+                                    const std::string& schedule, bool horizons);
+
 TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
   REQUIRE_AVR_TOOLS();
-  // The module's parameters as a run gets them: 10 episodes to identify, 20 to calibrate.
-  const ValveParams valve = load_valve("valve1");
-  const PiGuide guide(PiGains{valve.paper.r0, valve.paper.r1}, valve.control_range());
   AssuranceConfig cfg;
   cfg.enabled = true;
+  chip_takes_the_hosts_decisions("valve1", cfg, "random", true);
+}
+
+// Kappa per operating region on the chip, the trace's episodes with a reference change every
+// 2.5 s so that a step starts inside an episode: the same decisions as the host's, within the
+// tick. (Valve 3's identified ARX leaves the board's state range: its runs do not export.)
+TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithKappaPerRegion) {
+  REQUIRE_AVR_TOOLS();
+  AssuranceConfig cfg;
+  cfg.enabled = true;
+  cfg.region_step = 0.1;
+  cfg.region_reference = 0.7;
+  chip_takes_the_hosts_decisions("valve1", cfg, "2.5s", false);
+}
+
+void chip_takes_the_hosts_decisions(const std::string& valve_name, AssuranceConfig cfg,
+                                    const std::string& schedule, bool horizons) {
+  // The module's parameters as a run gets them: 10 episodes to identify, 20 to calibrate.
+  const ValveParams valve = load_valve(valve_name);
+  const PiGuide guide(PiGains{valve.preset_r0(), valve.preset_r1()}, valve.control_range());
   const double h = 0.5 * 0.5 * valve.control_range().width();
   RuntimeAssurance ra(cfg, AssuredGuide{guide.gains(), valve.control_range(), {}}, h, 7);
   EnvConfig env_cfg;
+  env_cfg.valve = valve_name;
   Rng rng(5);
   auto episode = [&](uint64_t seed, const std::function<double(const Observation&)>& control,
                      bool observe) {
@@ -226,6 +264,15 @@ TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
         },
         true);
   ASSERT_TRUE(ra.assured());
+  ASSERT_EQ(ra.params().regions(), cfg.regions());
+  if (cfg.regions()) {  // the regions' kappas are not all the one kappa: they take part
+    const fw::MonitorParams& p = ra.params();
+    bool own = false;
+    for (int r = 0; r < fw::kMonitorRegions; ++r)
+      own = own || p.kappa_abs_region[r] != p.kappa_abs || p.kappa_sq_region[r] != p.kappa_sq;
+    EXPECT_TRUE(own);
+  }
+  env_cfg.schedule = schedule;
   // The trace: three episodes of the bad learner under the host's module.
   fw::SafetyMonitor host;
   host.configure(ra.params());
@@ -333,6 +380,8 @@ TEST(FilSafetyMonitor, TheChipTakesTheHostsDecisionsWithinTheTick) {
       100 * chip.max_cycles / 800000, 100 * chip.mean_cycles / 800000);
   EXPECT_LE(board_differ, static_cast<int>(btrace.size()) / 100);  // at most 1 % of the ticks
 
+  EXPECT_LT(chip.max_cycles, 0.1 * 800000);
+  if (!horizons) return;
   // What a shorter horizon would cost on the chip (the shipped runs use 20: another horizon
   // takes other decisions, which would need their own selection): the module alone, same trace.
   double last_max = chip.max_cycles;
