@@ -20,3 +20,5 @@ agent:
     excess_factor: 2       # the ARX's predicted recovery excess, doubled: it has no dry friction
     guard: 6               # the guide alone if the episodes are not one plant's (docs/safety.md)
     evaluation_budget: true  # an evaluation's episodes share its budget: its MSE is what is bounded
+    region_step: 0.1       # kappa per operating region: small steps (dry friction holds them) apart
+    region_reference: 0.7  # and upper references (the ARX's reach ends) apart (docs/safety.md)
