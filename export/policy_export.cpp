@@ -248,8 +248,9 @@ std::string TrainedActor::describe() const {
   return fmt::format("pirl({}, eta={}, pi r0={:.4f} r1={:.4f}, U=[{}, {}]{})", h, eta, r0, r1,
                      range.min, range.max,
                      assured
-                         ? fmt::format(", decision module: alpha={}, horizon {}{}", monitor.alpha,
-                                       int(monitor.horizon), monitor.latch ? ", latched" : "")
+                         ? fmt::format(", decision module: alpha={}, horizon {}{}{}", monitor.alpha,
+                                       int(monitor.horizon), monitor.latch ? ", latched" : "",
+                                       monitor.regions() ? ", kappa per operating region" : "")
                          : "");
 }
 
