@@ -2,7 +2,9 @@
 # region") on the paper's valves, the selection seeds 0-4, with paper_study_all.yaml's settings
 # (2500 episodes, an evaluation every 5, the 5 s and 2.5 s schedules at seed 2000), so that its
 # runs stand beside paper_study_all's pirl_valve* groups (the one kappa) on the same seeds.
-# The held-out measurement: heldout_region_paper.yaml (seeds 10-19), which nothing is chosen on.
+# The region keys are the shipped ones (pirl_valve*.yaml), named here so that the sweep stays this
+# measurement if the shipped configuration moves. The held-out measurement: heldout_safe_paper.yaml
+# (seeds 10-19, the shipped configuration), which nothing is chosen on.
 #   valverl sweep experiments/sweeps/sel_region_paper.yaml --out runs/sel_region_paper --jobs 2
 #   valverl stats runs/sel_region_paper --no-oracle
 name: sel_region_paper

@@ -1,7 +1,8 @@
 # Runtime assurance with kappa per operating region on the vehicle valves, the supply observed,
 # the selection seeds 0-4, with the shipped configuration's guard (as sel_supply_vehicle.yaml,
-# the one kappa, on the same seeds). The held-out measurement:
-# heldout_region_vehicle_supply.yaml (seeds 10-19).
+# the one kappa, on the same seeds: run it with --set agent.assurance.region_step=0 --set
+# agent.assurance.region_reference=0 for the same binary's peer). The held-out measurement:
+# heldout_guard_vehicle_supply.yaml (seeds 10-19, the shipped configuration).
 #   valverl sweep experiments/sweeps/sel_region_vehicle_supply.yaml --out runs/sel_region_vehicle_supply --jobs 2
 #   valverl stats runs/sel_region_vehicle_supply --no-oracle
 name: sel_region_vehicle_supply
