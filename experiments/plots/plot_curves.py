@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Learning curves of a directory of valverl runs (paper Fig. 5).
 
-Finds every run.h5 under DIR, groups the runs by agent (and valve), and plots the
+Finds every run.h5 under DIR, groups the runs by label (and valve), and plots the
 per-episode training cost (the cumulative cost of each 100-step episode, smoothed over a
 window) as the mean over seeds with a 95 % bootstrap confidence band; a second panel shows
 the evaluation MSE on the fixed evaluation references, with the guide's (PI's) MSE as a
@@ -23,29 +23,25 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-COLORS = {"pirl": "tab:blue", "td3": "tab:orange", "guide": "tab:gray"}
-LABELS = {"pirl": "PI-RL", "td3": "TD3", "guide": "PI"}
+import yaml  # noqa: E402
+
+from learners import color, label as series_name, series_order  # noqa: E402  (this directory)
 
 
 def read_run(path):
     with h5py.File(path, "r") as f:
         cfg = f["config"][()]
-        cfg = cfg.decode() if isinstance(cfg, bytes) else cfg
-        agent = valve = None
-        # The resolved config is YAML written by valverl; the two keys we need are simple.
-        section = None
-        for line in cfg.splitlines():
-            if not line.startswith(" ") and line.endswith(":"):
-                section = line[:-1]
-            s = line.strip()
-            if section == "agent" and s.startswith("type:") and agent is None:
-                agent = s.split(":", 1)[1].strip()
-            if section == "env" and s.startswith("valve:") and valve is None:
-                valve = s.split(":", 1)[1].strip()
+        cfg = yaml.safe_load(cfg.decode() if isinstance(cfg, bytes) else cfg)
+        agent_section = cfg.get("agent") or {}
+        agent = str(agent_section.get("type"))
+        if agent_section.get("base"):
+            agent += "_" + str(agent_section["base"])
+        label = str(cfg["label"]) if cfg.get("label") else agent
+        valve = (cfg.get("env") or {}).get("valve")
         t = f["tables/train"]
         e = f["tables/eval"]
         return {
-            "agent": agent, "valve": valve,
+            "agent": agent, "label": label, "valve": valve,
             "episode": t["episode"][:], "cost": t["cost"][:],
             "eval_episode": e["episode"][:], "eval_mse": e["mse"][:],
         }
@@ -95,27 +91,30 @@ def main():
     if not runs:
         sys.exit(f"plot_curves: no run.h5 under {args.dir}")
     valves = sorted({r["valve"] for r in runs})
+    labels = series_order({r["label"] for r in runs if r["agent"] != "guide"})
+    band = 0.25 if len(labels) <= 3 else 0.12
     columns = valves if args.per_valve else ["all"]
     rng = np.random.default_rng(0)
     fig, axes = plt.subplots(2, len(columns), figsize=(6 * len(columns), 7), squeeze=False, sharex="col")
     for col, v in enumerate(columns):
         sel = [r for r in runs if args.per_valve is False or r["valve"] == v]
         ax_c, ax_e = axes[0][col], axes[1][col]
-        for agent in ["td3", "pirl"]:
-            group = [r for r in sel if r["agent"] == agent]
+        for label in labels:
+            group = [r for r in sel if r["label"] == label and r["agent"] != "guide"]
             if not group:
                 continue
+            name, c = series_name(label), color(label)
             n = min(len(r["cost"]) for r in group)
             rows = [smooth(r["cost"][:n], args.smooth) for r in group]
             m, lo, hi = mean_ci(rows, rng)
             x = group[0]["episode"][:n]
-            ax_c.plot(x, m, color=COLORS[agent], label=f"{LABELS[agent]} ({len(group)} runs)")
-            ax_c.fill_between(x, lo, hi, color=COLORS[agent], alpha=0.25)
+            ax_c.plot(x, m, color=c, label=f"{name} ({len(group)} runs)")
+            ax_c.fill_between(x, lo, hi, color=c, alpha=band)
             k = min(len(r["eval_mse"]) for r in group)
             m, lo, hi = mean_ci([r["eval_mse"][:k] for r in group], rng)
             xe = group[0]["eval_episode"][:k]
-            ax_e.plot(xe, m, color=COLORS[agent], label=LABELS[agent])
-            ax_e.fill_between(xe, lo, hi, color=COLORS[agent], alpha=0.25)
+            ax_e.plot(xe, m, color=c, label=name)
+            ax_e.fill_between(xe, lo, hi, color=c, alpha=band)
         refs = [references[x] for x in (valves if v == "all" else [v]) if x in references]
         if refs:
             ax_e.axhline(np.mean([r[0] for r in refs]), color="0.3", ls="--", lw=1, label="PI (paper's gains)")
@@ -123,7 +122,7 @@ def main():
                 ax_e.axhline(np.mean([r[1] for r in refs]), color="0.3", ls=":", lw=1.2, label="oracle (MPC)")
         guides = [r for r in sel if r["agent"] == "guide"]
         if guides:
-            ax_e.axhline(np.mean([g["eval_mse"][-1] for g in guides]), color=COLORS["guide"],
+            ax_e.axhline(np.mean([g["eval_mse"][-1] for g in guides]), color=color("guide"),
                          ls="--", label="PI")
         ax_c.set_title("valves " + ", ".join(valves) + " (mean over runs)" if v == "all" else v)
         ax_c.set_ylabel(f"training cost per episode\n(moving mean over {args.smooth})")

@@ -16,26 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-COLORS = {"pi": "tab:gray", "td3": "tab:orange", "pirl": "tab:blue", "oracle": "tab:green"}
-LABELS = {"pi": "PI", "td3": "TD3", "pirl": "PI-RL", "oracle": "oracle (MPC)"}
-ORDER = ["pi", "td3", "pirl", "oracle"]
-
-
-EXTRA_COLORS = ["tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
-
-
-def color(agent):
-    """The paper's agents keep their colours; any other agent gets the next one no paper agent uses,
-    in the order it is first drawn (the same order in every figure: series_order)."""
-    if agent not in COLORS:
-        COLORS[agent] = EXTRA_COLORS[(len(COLORS) - len(ORDER)) % len(EXTRA_COLORS)]
-    return COLORS[agent]
-
-
-def series_order(names):
-    """The paper's agents first, in the paper's order, then every other agent of the sweep."""
-    names = set(names)
-    return [a for a in ORDER if a in names] + sorted(names - set(ORDER))
+from learners import LABELS, color, series_order  # noqa: E402  (this directory)
 
 
 def series_label(agent, seed_set, many_sets):
@@ -107,6 +88,13 @@ def fig3(stats, out):
     fig.savefig(os.path.join(out, "fig3_robustness.png"), dpi=100)
 
 
+def series_of(tags):
+    """A job's series as the tables name it (study/guide_comparison.cpp, tag_label)."""
+    if "label" in tags:
+        return tags["label"]
+    return tags["agent"] + (":" + tags["variant"] if tags.get("variant") else "")
+
+
 def fig4(manifest, out):
     jobs = [j for j in manifest["jobs"] if j["kind"] == "eval" and j["tags"]["scenario"] in ("track5s", "track2.5s")]
     valves = sorted({j["tags"]["valve"] for j in jobs})
@@ -116,9 +104,9 @@ def fig4(manifest, out):
         for col, sc in enumerate(scen):
             ax = axes[row, col]
             drawn_ref = False
-            for agent in series_order(j["tags"]["agent"] for j in jobs):
+            for agent in series_order(series_of(j["tags"]) for j in jobs):
                 cand = [j for j in jobs if j["tags"]["valve"] == valve and j["tags"]["scenario"] == sc
-                        and j["tags"]["agent"] == agent]
+                        and series_of(j["tags"]) == agent]
                 if not cand:
                     continue
                 # The lowest training seed the sweep ran (0 in the paper's study; 10 in a held-out one).

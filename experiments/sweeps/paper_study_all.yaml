@@ -2,7 +2,8 @@
 # the paper's PI-RL, the shipped PI-RL and PAG on SAC (its beta ramp, x0.9 every 5,000 env
 # steps, the reference's, takes beta from 1 to 0.005 over 2500 episodes of 100 steps) on the 3
 # valves, 5 seeds, 2500 single-reference episodes each, then every trained policy, the PI and
-# the oracle on the same references with changes every 5 s and 2.5 s (Fig. 4). docs/results.md
+# the oracle on the same references with changes every 5 s and 2.5 s (Fig. 4) and under noise
+# (Fig. 3): the evaluations of paper_study.yaml, whose TD3 and PI-RL runs these are. docs/results.md
 # "Every learner at the paper's budget" gives its predicted wall time from the bench rates.
 #   valverl sweep experiments/sweeps/paper_study_all.yaml --out runs/paper_study_all --jobs 2
 #   valverl report runs/paper_study_all
@@ -29,9 +30,16 @@ experiments:
 seeds: [0, 1, 2, 3, 4]
 # Learning curves every 5 episodes, as paper_study.yaml.
 set: [episodes=2500, eval.every=5]
+# The evaluations of paper_study.yaml: both tracking schedules and the robustness ones (Fig. 3).
 evaluations:
   - {name: track5s, schedule: 5s, episodes: 10, seed: 2000}
   - {name: track2.5s, schedule: 2.5s, episodes: 10, seed: 2000}
+  - {name: output_noise_0.05, schedule: 5s, episodes: 10, seed: 2000, output_noise: 0.05}
+  - {name: output_noise_0.1, schedule: 5s, episodes: 10, seed: 2000, output_noise: 0.1}
+  - {name: output_noise_0.2, schedule: 5s, episodes: 10, seed: 2000, output_noise: 0.2}
+  - {name: control_noise_0.05, schedule: 5s, episodes: 10, seed: 2000, control_noise: 0.05}
+  - {name: control_noise_0.1, schedule: 5s, episodes: 10, seed: 2000, control_noise: 0.1}
+  - {name: control_noise_0.2, schedule: 5s, episodes: 10, seed: 2000, control_noise: 0.2}
 controllers:
   types: [pi, oracle]
   valves: [valve1, valve2, valve3]
