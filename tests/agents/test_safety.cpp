@@ -661,7 +661,9 @@ struct EvaluationOutcome {
 // evaluation, as in the trainer). Each evaluation is judged by the harness against the guide
 // alone on the same reset seeds, with the evaluation budget's bound: its summed cost within
 // (1 + alpha) the guide's plus 2 n slacks (docs/safety.md, "The evaluation's budget").
-EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations, int n) {
+// `schedule`: the evaluation episodes' references (empty: the env's own, one per episode).
+EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations, int n,
+                                  const std::string& schedule = "") {
   RuntimeAssurance ra(h.config, AssuredGuide{h.guide.gains(), h.params.control_range(), {}},
                       h.half_width, 7);
   Rng rng(11);
@@ -690,6 +692,8 @@ EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations,
   }
   EXPECT_TRUE(ra.assured());
   const fw::MonitorParams& p = ra.params();
+  EnvConfig eval_cfg = cfg;
+  if (!schedule.empty()) eval_cfg.schedule = schedule;
   EvaluationOutcome o;
   for (int e = 0; e < evaluations; ++e) {
     train(7000 + e);
@@ -698,7 +702,7 @@ EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations,
     for (int k = 0; k < n; ++k) {
       const uint64_t seed = 9000 + 100 * e + k;
       int accepted = 0;
-      const EpisodeCost c = run_episode(cfg, seed, [&](const Observation& x) {
+      const EpisodeCost c = run_episode(eval_cfg, seed, [&](const Observation& x) {
         const double proposed = learner(x);
         const double u = ra.act_greedy(
             x, [&] { return proposed; }, [&] { return h.guide_u(x); });
@@ -706,8 +710,8 @@ EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations,
         return u;
       });
       const EpisodeCost g =
-          run_episode(cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
-      const fw::MonitorSums s = guide_prediction(p, cfg, seed, h);
+          run_episode(eval_cfg, seed, [&](const Observation& x) { return h.guide_u(x); });
+      const fw::MonitorSums s = guide_prediction(p, eval_cfg, seed, h);
       o.accepted += accepted;
       o.episodes_above_episode_bound += c.abs > (1 + h.config.alpha) * g.abs + 2 * p.slack_abs ||
                                         c.sq > (1 + h.config.alpha) * g.sq + 2 * p.slack_sq;
@@ -715,14 +719,13 @@ EvaluationOutcome run_evaluations(Harness& h, bool adversarial, int evaluations,
       cost.sq += c.sq;
       guide.abs += g.abs;
       guide.sq += g.sq;
-      predicted_abs += s.guide_abs;
-      predicted_sq += s.guide_sq;
+      predicted_abs += fw::kappa_guide_abs(p, s);  // kappa G^ (per region, with regions)
+      predicted_sq += fw::kappa_guide_sq(p, s);
     }
     const double bound_abs = (1 + h.config.alpha) * guide.abs + 2 * n * p.slack_abs;
     const double bound_sq = (1 + h.config.alpha) * guide.sq + 2 * n * p.slack_sq;
     // A1 over the evaluation: kappa times the model's prediction not above the guide's real cost.
-    const bool kappa_holds =
-        p.kappa_abs * predicted_abs <= guide.abs && p.kappa_sq * predicted_sq <= guide.sq;
+    const bool kappa_holds = predicted_abs <= guide.abs && predicted_sq <= guide.sq;
     const bool above = cost.abs > bound_abs || cost.sq > bound_sq;
     ++o.evaluations;
     o.above_bound += above;
@@ -759,6 +762,26 @@ TEST(RuntimeAssurance, AnEvaluationsBudgetBoundsTheEvaluation) {
     EXPECT_EQ(w.above_where_holds, 0);
     EXPECT_GT(w.accepted, e.accepted);
     EXPECT_EQ(e.above_where_holds, 0);
+  }
+}
+
+// The evaluation's budget with kappa per operating region, on evaluations whose episodes change
+// reference every 2.5 s (a step starts inside an episode, from wherever the angle is, as in the
+// final evaluations): where A1 holds per region over the evaluation, every evaluation stays within
+// its bound, on valves 1 and 3.
+TEST(RuntimeAssurance, AnEvaluationsBudgetWithKappaPerRegionBoundsTheEvaluation) {
+  for (const char* valve : {"valve1", "valve3"}) {
+    for (const bool adversarial : {false, true}) {
+      SCOPED_TRACE(std::string(valve) + (adversarial ? " adversarial" : " random"));
+      Harness h = harness_on(valve);
+      h.config.enabled = h.config.evaluation_budget = true;
+      h.config.region_step = 0.1;
+      h.config.region_reference = 0.7;
+      std::printf("%s, kappa per region, 2.5 s references: ", valve);
+      const EvaluationOutcome o = run_evaluations(h, adversarial, 8, 10, "2.5s");
+      EXPECT_EQ(o.above_where_holds, 0);
+      EXPECT_GT(o.accepted, 0);
+    }
   }
 }
 
