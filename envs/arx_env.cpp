@@ -186,12 +186,17 @@ ArxEnv::ArxEnv(const ArxEnvConfig& config)
     spec_.metadata["pi.r1"] = config_.pi_r1;
   }
   // The PI design (core/identification.h) is for alpha_t = a alpha_{t-1} + b1 u_{t-1} + b2 u_{t-2}:
-  // published only when the model is of that form (missing terms are zero); of several
-  // inputs, the first's: the loop a PI on that input closes, the others held.
+  // published only when the model is of that form (missing terms are zero). Of several inputs,
+  // each input j's column of b as arx.b1.j, arx.b2.j (j >= 1; the first's under the plain
+  // keys): the loop a PI on input j closes with the others held, whose constant contribution
+  // the PI's integral absorbs. A guide on channel j reads them as arx.b1, arx.b2 (guide.h).
   if (p.na() <= 1 && p.nb() <= 2) {
     spec_.metadata["arx.a"] = p.na() ? p.a[0] : 0.0;
-    spec_.metadata["arx.b1"] = p.b_at(0, 0);
-    spec_.metadata["arx.b2"] = p.nb() > 1 ? p.b_at(1, 0) : 0.0;
+    for (int j = 0; j < p.inputs; ++j) {
+      const std::string suffix = j == 0 ? "" : "." + std::to_string(j);
+      spec_.metadata["arx.b1" + suffix] = p.b_at(0, j);
+      spec_.metadata["arx.b2" + suffix] = p.nb() > 1 ? p.b_at(1, j) : 0.0;
+    }
   }
 }
 

@@ -24,7 +24,9 @@
 // the valve's units (c = 1 - a: rest at 1 with u = 0; stops at 0 and 1), its control range
 // U, its sensor noise and the paper's PI gains. Any key given overrides the preset's value.
 // The spec publishes pi.r0, pi.r1 (if known) and, for models of order (1, 2) or less,
-// arx.a, arx.b1, arx.b2: what the PI guide needs (`gains: preset` or `gains: design`).
+// arx.a, arx.b1, arx.b2: what the PI guide needs (`gains: preset` or `gains: design`); of a
+// multi-input model, input j's column of b also as arx.b1.j, arx.b2.j, which a guide on
+// channel j designs from (agents/guides/guide.h). pi.r0, pi.r1 are one pair for the env.
 #pragma once
 
 #include <cmath>

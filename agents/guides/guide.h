@@ -6,8 +6,8 @@
 // guide may not keep state between calls. The PI's velocity form satisfies it (its memory u_{t-1}
 // is in x).
 //
-// Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER_CONFIG line
-// (core/registry.h), which also documents its keys for `valverl config --describe`.
+// Adding a guide: one source pair in agents/guides/ and one VALVERL_REGISTER_GUIDE line (below),
+// which also documents its keys and the channel keys for `valverl config --describe`.
 //
 // A guide computes one control. On an env of several input channels it drives one of them,
 // and every other channel is held at a value (control_action()); make_guide reads both from
@@ -17,8 +17,10 @@
 //             each at its rest value, 0 clamped into its range, i.e. its minimum when 0 lies
 //             below it)
 // The guide itself is built on the env as the single-input plant of its channel: the
-// channel's range is its U, and its previous control (previous_control.j) is the
-// observation's previous_control.
+// channel's range is its U, its previous control (previous_control.j) is the observation's
+// previous_control, and the metadata the env publishes for that channel (key.j, e.g. the ARX
+// env's arx.b1.1) is under the plain key (arx.b1): a guide designed from the env's model
+// designs from that channel's.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -58,6 +60,8 @@ class Guide {
     return u;
   }
   int channel() const { return channel_; }
+  // Every channel's value when held (empty: a single-input env); the driven one's is unused.
+  const Action& held() const { return held_; }
   // The channel it drives and every channel's held value (make_guide; the driven one's is
   // overwritten).
   void drive(int channel, const Action& held) {
@@ -80,6 +84,36 @@ struct GuideContext {
 };
 
 using GuideRegistry = Registry<Guide, const GuideContext&>;
+
+// The keys every guide section takes beside its own (above), read by make_guide; documented
+// here so that `valverl config --describe guide.NAME` lists them with the guide's keys.
+struct GuideChannelKeys {
+  std::string channel;       // empty: the first channel
+  std::vector<double> hold;  // empty: every other channel at rest
+  template <class V>
+  void visit(V& v) {
+    v("channel", channel,
+      "the input channel the guide drives, by name (EnvSpec::actions; empty: the first)");
+    v("hold", hold,
+      "the other channels' values, in channel order without the driven one, each within its "
+      "range (empty: each at rest, 0 clamped into its range)");
+  }
+};
+
+// A guide's documentation: its config's keys, then the channel keys.
+template <class ConfigType>
+PluginDoc document_guide() {
+  PluginDoc d = document_plugin<ConfigType>();
+  for (auto& row : document_config(GuideChannelKeys{})) d.keys.push_back(std::move(row));
+  return d;
+}
+
+// Registers a guide documented by its config struct and the channel keys:
+//   VALVERL_REGISTER_GUIDE("pi", PiGuideConfig, [](const GuideContext& c) { ... });
+#define VALVERL_REGISTER_GUIDE(name, ConfigType, ...)                                      \
+  static const bool VALVERL_CONCAT(valverl_registered_guide_, __LINE__) [[maybe_unused]] = \
+      ::valverl::GuideRegistry::instance().add(name, __VA_ARGS__,                          \
+                                               &::valverl::document_guide<ConfigType>)
 
 // Creates the guide named by `ctx.config["type"]` (default "pi"), on the channel its section's
 // `channel` names with the others at `hold` (above).

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <map>
+#include <set>
 
 #include "core/observation_names.h"
 
@@ -72,14 +73,38 @@ bool add_guide_examples(const std::string& name, std::vector<std::string> e) {
 }
 
 namespace {
-// The env as the single-input plant of channel j: its range is U, and channel j's previous
+// The channel a metadata key is published for: i of `key.i` (i >= 1), 0 for a plain key.
+int metadata_channel(const std::string& key, std::string* plain) {
+  const auto dot = key.rfind('.');
+  if (dot == std::string::npos || dot + 1 == key.size()) return 0;
+  for (std::size_t c = dot + 1; c < key.size(); ++c)
+    if (key[c] < '0' || key[c] > '9') return 0;
+  *plain = key.substr(0, dot);
+  return std::stoi(key.substr(dot + 1));
+}
+
+// The env as the single-input plant of channel j: its range is U, channel j's previous
 // control and lags take the names of channel 0's (which take j's), so the guide's layout finds
-// them by the generic names.
+// them by the generic names, and channel j's metadata (key.j) is under the plain key. A key
+// published per channel (some key.i) that channel j lacks is dropped: a guide needing it then
+// fails naming it instead of reading the first channel's.
 EnvSpec channel_view(const EnvSpec& spec, int j) {
   EnvSpec v = spec;
   const ActionChannel ch = spec.actions[j];
   v.set_actions({ch});
   if (j == 0) return v;
+  std::set<std::string> per_channel;
+  for (const auto& kv : spec.metadata) {
+    std::string plain;
+    if (metadata_channel(kv.first, &plain) > 0) per_channel.insert(plain);
+  }
+  v.metadata.clear();
+  for (const auto& [key, value] : spec.metadata) {
+    std::string plain;
+    const int i = metadata_channel(key, &plain);
+    if (i == 0 && !per_channel.count(key)) v.metadata[key] = value;
+    if (i == j) v.metadata[plain] = value;
+  }
   for (auto& name : v.observation_names) {
     std::string swapped;
     if (name == obs::kPreviousControl) swapped = obs::previous_control_of(j);
@@ -161,14 +186,12 @@ std::unique_ptr<Guide> make_guide(const GuideContext& ctx) {
   return guide;
 }
 
-VALVERL_REGISTER_CONFIG(GuideRegistry, "pi", PiGuideConfig,
-                        [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
-                          const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
-                          const std::string who = ctx.file + ": guide '" + c.type + "'";
-                          return std::make_unique<PiGuide>(
-                              resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
-                              PiLayout::from(ctx.spec, who, c.supply_compensation));
-                        });
+VALVERL_REGISTER_GUIDE("pi", PiGuideConfig, [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
+  const auto c = read_config<PiGuideConfig>(ctx.config, ctx.file, ctx.key);
+  const std::string who = ctx.file + ": guide '" + c.type + "'";
+  return std::make_unique<PiGuide>(resolve_pi_gains(c, ctx.spec, who), ctx.spec.control,
+                                   PiLayout::from(ctx.spec, who, c.supply_compensation));
+});
 VALVERL_GUIDE_EXAMPLES("pi", "{type: pi, gains: design, zeta: 0.8, rise_time_s: 0.5}",
                        "{type: pi, gains: manual, r0: 0.3, r1: -0.25}");
 

@@ -52,8 +52,8 @@ std::string PidGuide::describe() const {
                      filter_.a, filter_.c);
 }
 
-VALVERL_REGISTER_CONFIG(
-    GuideRegistry, "pid", PidGuideConfig, [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
+VALVERL_REGISTER_GUIDE(
+    "pid", PidGuideConfig, [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
       const auto c = read_config<PidGuideConfig>(ctx.config, ctx.file, ctx.key);
       const std::string who = who_of(ctx.file, ctx.key);
       const double T = ctx.spec.period(who);

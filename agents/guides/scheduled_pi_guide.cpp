@@ -71,15 +71,15 @@ class ScheduledPiGuide : public Guide {
 
 }  // namespace
 
-VALVERL_REGISTER_CONFIG(GuideRegistry, "scheduled_pi", ScheduledPiConfig,
-                        [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
-                          const auto c =
-                              read_config<ScheduledPiConfig>(ctx.config, ctx.file, ctx.key);
-                          const std::string who = ctx.file + ": guide 'scheduled_pi'";
-                          return std::make_unique<ScheduledPiGuide>(
-                              c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
-                              PiLayout::from(ctx.spec, who));
-                        });
+VALVERL_REGISTER_GUIDE("scheduled_pi", ScheduledPiConfig,
+                       [](const GuideContext& ctx) -> std::unique_ptr<Guide> {
+                         const auto c =
+                             read_config<ScheduledPiConfig>(ctx.config, ctx.file, ctx.key);
+                         const std::string who = ctx.file + ": guide 'scheduled_pi'";
+                         return std::make_unique<ScheduledPiGuide>(
+                             c, resolve_pi_gains(c.pi, ctx.spec, who), ctx.spec.control,
+                             PiLayout::from(ctx.spec, who));
+                       });
 VALVERL_GUIDE_EXAMPLES(
     "scheduled_pi", "{type: scheduled_pi, angles: [0.0, 0.5, 1.0], scales: [0.6, 1.0, 1.0]}",
     "{type: scheduled_pi, gains: design, angles: [0.0, 1.0], scales: [0.5, 2.0]}");

@@ -104,6 +104,26 @@ TEST(ConfigDescribe, KnownKeysShowDefaultRangeAndDoc) {
   EXPECT_EQ(one.text.find("actor_lr"), std::string::npos) << one.text;
 }
 
+// The channel keys make_guide reads for every guide (agents/guides/guide.h) are documented
+// with each guide's own keys, in the registry and in what `--describe` prints.
+TEST(ConfigDescribe, EveryGuideListsTheChannelKeys) {
+  const auto o = run_valverl("config --describe guide --json");
+  ASSERT_EQ(o.code, 0) << o.text;
+  const auto j = nlohmann::json::parse(o.text);
+  ASSERT_EQ(j.size(), GuideRegistry::instance().names().size());
+  for (const std::string& name : GuideRegistry::instance().names()) {
+    const auto doc = GuideRegistry::instance().documentation(name);
+    ASSERT_TRUE(doc) << name;
+    for (const char* key : {"channel", "hold"}) {
+      int in_registry = 0, printed = 0;
+      for (const auto& row : doc->keys) in_registry += row.key == key;
+      for (const auto& row : j["guide." + name]["keys"]) printed += row["key"] == key;
+      EXPECT_EQ(in_registry, 1) << name << ": " << key;
+      EXPECT_EQ(printed, 1) << name << ": " << key;
+    }
+  }
+}
+
 TEST(ConfigDescribe, BadSectionIsAnErrorListingTheValidOnes) {
   const auto o = run_valverl("config --describe agent.td4");
   EXPECT_EQ(o.code, 2);
