@@ -2,7 +2,7 @@
 // agent changes (PAG, section IV), shared by every base learner (TD3, SAC, CrossQ).
 //
 //   span (TD3, SAC):  u_k = u_min,k + (a_k + 1) |U_k| / 2, channel by channel (EnvSpec::actions)
-//   guided (PAG):     u = clamp_U(guide(x) + (1 - beta) phi |U| / 2 a)      (one channel)
+//   guided (PAG):     u_k = clamp_U_k(guide_k(x) + (1 - beta) phi |U_k| / 2 a_k)
 //
 // Exploration and target-smoothing noise live in a-space, so they scale with the range the
 // agent searches (`search_half_width`, in control units), channel by channel.
@@ -46,7 +46,8 @@ class ControlMap {
 };
 
 // PAG's critic target mixing (agents/guided.h): for n next observations x', the confidence
-// lambda(x') in [0, 1] and the guide's control u_g(x'). A base learner given one bootstraps
+// lambda(x') in [0, 1] and the guide's control u_g(x') (every channel: the map's channels()
+// floats a row). A base learner given one bootstraps
 // from lambda Q'(x', u_g') + (1 - lambda) Q'(x', u'), u' its own next control.
 using TargetMix = std::function<void(const float* next_x, int n, float* lambda, float* u_guide)>;
 

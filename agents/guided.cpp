@@ -32,30 +32,54 @@ double TrustRegion::next(double open, double mse, double guide_mse) const {
 }
 
 GuidedMap::GuidedMap(std::shared_ptr<Guide> guide, double phi, const BetaSchedule& beta,
-                     const ControlRange& range, int obs_size)
+                     std::vector<ControlRange> ranges, int obs_size)
     : guide_(std::move(guide)),
       phi_(phi),
       schedule_(beta),
       beta_(beta.at(0)),
-      range_(range),
-      obs_(obs_size),
-      h_(phi * 0.5 * range.width()) {}
+      ranges_(std::move(ranges)),
+      obs_(obs_size) {
+  for (const auto& r : ranges_) h_.push_back(phi * 0.5 * r.width());
+}
 
-void GuidedMap::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
+void GuidedMap::guide_batch(const float* x, int n, float* u) const {
+  const int m = channels();
+  if (m == 1) return guide_->control_batch(x, n, obs_, u);
   if (static_cast<int>(g_.size()) < n) g_.resize(n);
   guide_->control_batch(x, n, obs_, g_.data());
-  const float h = static_cast<float>(h_);
-  const float lo = static_cast<float>(range_.min), hi = static_cast<float>(range_.max);
+  const int j = guide_->channel();
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < m; ++k)
+      u[m * i + k] = k == j ? g_[i] : static_cast<float>(guide_->held()[k]);
+}
+
+void GuidedMap::to_control(const float* x, const float* a, int n, float* u, float* du_da) const {
+  const int m = channels();
+  if (static_cast<int>(g_.size()) < n * m) g_.resize(static_cast<std::size_t>(n) * m);
+  if (m == 1)
+    guide_->control_batch(x, n, obs_, g_.data());
+  else
+    guide_batch(x, n, u);  // the guide's action first, then each channel's perturbation of it
+  const float* g = m == 1 ? g_.data() : u;
   // du/da passes straight through the clamp to U: a perturbation pushing past a saturated
   // guide still gets the critic's gradient at the boundary and is pulled back.
-  for (int i = 0; i < n; ++i) {
-    u[i] = std::clamp(g_[i] + h * a[i], lo, hi);
-    if (du_da) du_da[i] = h;
+  for (int k = 0; k < m; ++k) {
+    const float h = static_cast<float>(h_[k]);
+    const float lo = static_cast<float>(ranges_[k].min), hi = static_cast<float>(ranges_[k].max);
+    for (int i = 0; i < n; ++i) {
+      u[m * i + k] = std::clamp(g[m * i + k] + h * a[m * i + k], lo, hi);
+      if (du_da) du_da[m * i + k] = h;
+    }
   }
 }
 
 void GuidedMap::to_control(const Observation& x, const double* a, Action& u) const {
-  u = range_.clamp(guide_->control(x) + (1.0 - beta_) * h_ * a[0]);
+  if (channels() == 1) {
+    u = ranges_[0].clamp(guide_->control(x) + (1.0 - beta_) * h_[0] * a[0]);
+    return;
+  }
+  u = guide_->control_action(x);
+  for (int k = 0; k < channels(); ++k) u[k] = ranges_[k].clamp(u[k] + (1.0 - beta_) * h_[k] * a[k]);
 }
 
 std::string GuidedMap::describe() const {
@@ -385,10 +409,10 @@ class GuidedAgent : public Agent {
   std::unique_ptr<RuntimeAssurance> assurance_;
 };
 
-TargetMix mixing(std::shared_ptr<Guide> guide, double weight, int obs) {
+TargetMix mixing(std::shared_ptr<GuidedMap> map, double weight) {
   if (weight <= 0.0) return {};
-  return [guide, weight, obs](const float* x, int n, float* lambda, float* u) {
-    guide->control_batch(x, n, obs, u);
+  return [map, weight](const float* x, int n, float* lambda, float* u) {
+    map->guide_batch(x, n, u);
     for (int i = 0; i < n; ++i) lambda[i] = static_cast<float>(weight);
   };
 }
@@ -408,15 +432,9 @@ std::unique_ptr<Agent> make_guided(const AgentContext& ctx, const PagConfig& c,
         "{}: key '{}.assurance.enabled': runtime assurance takes an env of one input channel; "
         "env '{}' has {} (set it false, or drive a single-input env)",
         ctx.file, ctx.key, ctx.spec.name, ctx.spec.action_size()));
-  // The guided map perturbs one control (GuidedMap): the guide's, of a single-input env.
-  if (ctx.spec.action_size() > 1)
-    throw ConfigError(fmt::format(
-        "{}: key '{}.type': the guided agent '{}' perturbs one input channel (its guide's); env "
-        "'{}' has {} (train an off-policy learner alone: td3, sac or crossq)",
-        ctx.file, ctx.key, c.type, ctx.spec.name, ctx.spec.action_size()));
   std::shared_ptr<Guide> guide = make_guide(GuideContext{ctx.guide, ctx.file, "guide", ctx.spec});
-  auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, ctx.spec.control, obs);
-  auto base = make_base(map, mixing(guide, c.target_mixing, obs));
+  auto map = std::make_shared<GuidedMap>(guide, c.phi, c.beta, action_ranges(ctx.spec), obs);
+  auto base = make_base(map, mixing(map, c.target_mixing));
   if (!resolved || resolved.IsNull()) {
     resolved = base->resolved_config();
     for (const auto& kv : to_yaml(c)) resolved[kv.first.Scalar()] = kv.second;
@@ -457,13 +475,22 @@ std::optional<GuidedActingState> read_guided_acting_state(const std::string& pol
 }
 
 ActionFilter q_filter(OffPolicyAgent& base, const ControlMap& map) {
-  return [&base, &map](const Observation& x, const float* xf, float a) {
+  return [&base, &map](const Observation& x, const float* xf, float* a) {
     // The acting controls of a and of a = 0, judged by the pessimistic (cost) estimate.
-    float u[2] = {static_cast<float>(map.to_control(x, a)),
-                  static_cast<float>(map.to_control(x, 0.0))};
+    const int m = map.channels();
+    double ad[kMaxActionSize], zero[kMaxActionSize] = {};
+    for (int k = 0; k < m; ++k) ad[k] = a[k];
+    Action ua, ug;
+    map.to_control(x, ad, ua);
+    map.to_control(x, zero, ug);
+    float u[2][kMaxActionSize];
+    for (int k = 0; k < m; ++k) {
+      u[0][k] = static_cast<float>(ua[k]);
+      u[1][k] = static_cast<float>(ug[k]);
+    }
     float q[2];
-    for (int k = 0; k < 2; ++k) base.q_value(xf, &u[k], 1, &q[k]);
-    return q[0] < q[1] ? a : 0.0f;
+    for (int k = 0; k < 2; ++k) base.q_value(xf, u[k], 1, &q[k]);
+    if (!(q[0] < q[1])) std::fill(a, a + m, 0.0f);
   };
 }
 

@@ -2,7 +2,10 @@
 // over any base learner, and PI-RL, the throttle-valve paper's configuration of it
 // (section IV, eq. 6):
 //
-//   control     u = clamp_U(guide(x) + (1 - beta) phi |U|/2 tanh(.))     (acting)
+//   control     u_k = clamp_U_k(guide_k(x) + (1 - beta) phi |U_k|/2 tanh(.)_k)   (acting)
+//               on every input channel k: guide(x) is the guide's Action (the channel it
+//               drives, the others at their held values, agents/guides/guide.h), and one phi
+//               for all channels, each perturbation a fraction phi of its own range
 //   losses      use beta = 0: the actor learns the perturbation it will eventually apply
 //   beta        starts at `beta.initial` and is multiplied by `beta.decay` every
 //               `beta.every_steps` env steps, down to `beta.min`
@@ -37,6 +40,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "agents/control_map.h"
 #include "agents/guides/guide.h"
@@ -120,16 +124,22 @@ struct GuidedActingState {
 // naming the file if the companion is damaged. For readers of a finished run, e.g. the exporter.
 std::optional<GuidedActingState> read_guided_acting_state(const std::string& policy);
 
-// The guided control map (agents/control_map.h), of one channel (a guide's control is one
-// number, agents/guides/guide.h).
+// The guided control map (agents/control_map.h), channel by channel around the guide's Action.
 class GuidedMap : public ControlMap {
  public:
+  // `ranges`: every input channel's (action_ranges(spec)).
   GuidedMap(std::shared_ptr<Guide> guide, double phi, const BetaSchedule& beta,
-            const ControlRange& range, int obs_size);
+            std::vector<ControlRange> ranges, int obs_size);
+  GuidedMap(std::shared_ptr<Guide> guide, double phi, const BetaSchedule& beta,
+            const ControlRange& range, int obs_size)
+      : GuidedMap(std::move(guide), phi, beta, std::vector<ControlRange>{range}, obs_size) {}
   using ControlMap::to_control;
+  int channels() const override { return static_cast<int>(ranges_.size()); }
   void to_control(const float* x, const float* a, int n, float* u, float* du_da) const override;
   void to_control(const Observation& x, const double* a, Action& u) const override;
-  double search_half_width(int = 0) const override { return h_; }
+  double search_half_width(int channel = 0) const override { return h_[channel]; }
+  // The guide's Action for n observations: channels() floats a row.
+  void guide_batch(const float* x, int n, float* u) const;
   std::string describe() const override;
   // beta changes only where the ramp steps (every `every_steps`): pow only there.
   void on_env_step(int64_t env_steps) override {
@@ -162,10 +172,10 @@ class GuidedMap : public ControlMap {
   double beta_;
   bool held_ = false;
   int64_t ramp_k_ = 0;  // the ramp's step index beta_ was computed for
-  ControlRange range_;
+  std::vector<ControlRange> ranges_;
   int obs_;
-  double h_;  // phi |U| / 2
-  mutable std::vector<float> g_;
+  std::vector<double> h_;         // phi |U_k| / 2
+  mutable std::vector<float> g_;  // the guide's driven control, a row each
 };
 
 // The Q-filter over any base learner (agents/off_policy.h): act with a = 0 (the guide)

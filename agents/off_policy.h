@@ -25,6 +25,7 @@
 // if given. A section without a `type` is of the algorithm's default network too.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <iosfwd>
@@ -122,11 +123,11 @@ struct StepLosses {
 };
 
 // A guided agent's hook between an algorithm's deterministic action and its exploration
-// (agents/guided.h: the Q-filter): the observation (double and float) and a; returns a. Every
-// algorithm hands it its deterministic action (TD3 pi(x) before its noise, SAC and CrossQ
-// tanh(mu(x)) before their sample) and explores after it with one draw whichever it returns.
-// Of one channel: a guided agent drives a single-input env (agents/guided.h).
-using ActionFilter = std::function<float(const Observation& x, const float* xf, float a)>;
+// (agents/guided.h: the Q-filter): the observation (double and float) and a (action_size()
+// floats), which it may rewrite in place. Every algorithm hands it its deterministic action
+// (TD3 pi(x) before its noise, SAC and CrossQ tanh(mu(x)) before their sample) and explores
+// after it with one draw whatever it leaves.
+using ActionFilter = std::function<void(const Observation& x, const float* xf, float* a)>;
 
 class OffPolicyAgent : public Agent {
  public:
@@ -180,30 +181,30 @@ class OffPolicyAgent : public Agent {
  protected:
   // Past the critic warm-up: the actor may step.
   bool actor_may_step() const { return gradient_steps_ > critic_warmup_; }
-  float filtered(const Observation& x, const float* xf, float a) const {
-    return filter_ ? filter_(x, xf, a) : a;
+  void filter(const Observation& x, const float* xf, float* a) const {
+    if (filter_) filter_(x, xf, a);
   }
   bool filtering() const { return static_cast<bool>(filter_); }
   // A squashed-Gaussian actor's action (SAC, CrossQ): a filter judges the deterministic action
   // tanh(mu(x)), as TD3's judges pi(x) before its noise; exploring, one draw whichever it
   // returns (the stream stays aligned): the policy's sample where it keeps the learner's
   // action, its own action where it does not. `draw(n)`: n N(0, 1) draws of the run's stream.
-  // The filter is of one channel (ActionFilter), so it runs on single-channel agents only.
   template <class Nets, class Draw>
   void squashed_gaussian_action(Nets& nets, const Observation& x, const float* xf, bool explore,
                                 Draw&& draw, float* a) const {
     if (!explore) {
       nets.mean_action(xf, 1, a);
-      a[0] = filtered(x, xf, a[0]);
+      filter(x, xf, a);
       return;
     }
     const float* eps = draw(na_);
     if (filtering()) {
-      float mean;
-      nets.mean_action(xf, 1, &mean);
-      const float kept = filtered(x, xf, mean);
-      if (kept != mean) {
-        a[0] = kept;
+      float mean[kMaxActionSize], kept[kMaxActionSize];
+      nets.mean_action(xf, 1, mean);
+      std::copy(mean, mean + na_, kept);
+      filter(x, xf, kept);
+      if (!std::equal(kept, kept + na_, mean)) {
+        std::copy(kept, kept + na_, a);
         return;
       }
     }

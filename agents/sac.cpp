@@ -71,7 +71,8 @@ void SacAgent::critic_target(const BatchView& b, float* y) {
   const float alpha = nets_->alpha();
   for (int i = 0; i < n; ++i) q_next_[i] = q_next_[i] + alpha * log_prob_[i];
   if (mix_) {  // PAG: lambda maxQ'(x', u_g') + (1 - lambda) soft Q'
-    for (auto* v : {&lambda_, &u_guide_, &q_guide_}) v->resize(n);
+    for (auto* v : {&lambda_, &q_guide_}) v->resize(n);
+    u_guide_.resize(static_cast<std::size_t>(n) * na_);  // the guide's action, every channel
     mix_(b.next_x, n, lambda_.data(), u_guide_.data());
     nets_->target_q_max(b.next_x, u_guide_.data(), n, q_guide_.data());
     for (int i = 0; i < n; ++i)

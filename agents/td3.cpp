@@ -47,7 +47,7 @@ const char* Td3Agent::backend() const { return nets_->path(); }
 
 void Td3Agent::action(const Observation& x, const float* xf, bool explore, float* a) {
   nets_->actor(xf, 1, /*target=*/false, a);
-  a[0] = filtered(x, xf, a[0]);  // a filter runs on single-channel agents only
+  filter(x, xf, a);
   if (!explore) return;
   for (int k = 0; k < na_; ++k)  // Gaussian exploration, channel by channel
     a[k] = std::clamp(a[k] + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f,
@@ -69,7 +69,8 @@ void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
   map_->to_control(b.next_x, a_next_.data(), n, u_next_.data(), nullptr);
   nets_->target_q_max(b.next_x, u_next_.data(), n, q_next_.data());
   if (mix_) {  // PAG: lambda max Q'(x', u_g') + (1 - lambda) max Q'(x', u')
-    for (auto* v : {&lambda_, &u_guide_, &q_guide_}) v->resize(n);
+    for (auto* v : {&lambda_, &q_guide_}) v->resize(n);
+    u_guide_.resize(static_cast<std::size_t>(n) * na_);  // the guide's action, every channel
     mix_(b.next_x, n, lambda_.data(), u_guide_.data());
     nets_->target_q_max(b.next_x, u_guide_.data(), n, q_guide_.data());
     for (int i = 0; i < n; ++i)

@@ -1,15 +1,19 @@
 // The action's channels: what every registered env declares, what an action of the wrong size
 // does, the learners on an env of two channels, a guide on the channel it names, and what is
-// refused at the edge (the fast kernels and the guided agent take one channel; runtime
-// assurance identifies a single-input model).
+// refused at the edge (the fast kernels take one channel; runtime assurance identifies a
+// single-input model); the guided agent on every channel.
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
+#include "agents/guided.h"
 #include "agents/guides/guide.h"
+#include "agents/guides/pi_guide.h"
 #include "agents/replay_buffer.h"
 #include "core/action.h"
 #include "core/agent.h"
@@ -147,14 +151,92 @@ TEST(ActionChannels, TheFastKernelsRefuseSeveralChannelsSayingWhy) {
   }
 }
 
-TEST(ActionChannels, TheGuidedAgentPerturbsOneChannelAndRefusesSeveral) {
-  for (const char* type : {"pirl", "pag"}) {
-    const std::string m =
-        error_message([&] { make_agent(agent_context(std::string("{type: ") + type + "}")); });
-    EXPECT_NE(m.find("two.yaml: key 'agent.type': the guided agent '" + std::string(type) +
-                     "' perturbs one input channel (its guide's); env 'two_inputs' has 2"),
-              std::string::npos)
-        << type << ": " << m;
+// The guided map on two channels: u_k = clamp_U_k(guide_k(x) + (1 - beta) phi |U_k| / 2 a_k),
+// the guide's action being the PI on the channel it drives and the held value on the other.
+TEST(ActionChannels, TheGuidedMapPerturbsEveryChannelAroundTheGuidesAction) {
+  const auto env = make_env({YAML::Load(kTwoInputArx), "two.yaml", "env"});
+  const EnvSpec& spec = env->spec();
+  std::shared_ptr<Guide> guide =
+      make_guide({YAML::Load("{type: pi, gains: manual, r0: 0.3, r1: -0.25, hold: [0.4]}"),
+                  "two.yaml", "guide", spec});
+  BetaSchedule none;
+  none.initial = 0.0;
+  GuidedMap map(guide, 0.5, none, action_ranges(spec), spec.observation_size());
+  ASSERT_EQ(map.channels(), 2);
+  EXPECT_DOUBLE_EQ(map.search_half_width(0), 0.25);  // 0.5 x |[0, 1]| / 2
+  EXPECT_DOUBLE_EQ(map.search_half_width(1), 0.1);   // 0.5 x |[0.2, 0.6]| / 2
+  const Observation x = env->reset(2);
+  const Action g = guide->control_action(x);
+  ASSERT_EQ(g[1], 0.4);
+  const double a[2] = {0.5, -0.6};
+  Action u;
+  map.to_control(x, a, u);
+  ASSERT_EQ(u.size(), 2);
+  EXPECT_DOUBLE_EQ(u[0], std::clamp(g[0] + 0.25 * 0.5, 0.0, 1.0));
+  EXPECT_DOUBLE_EQ(u[1], 0.4 - 0.1 * 0.6);
+  const double far[2] = {-1.0, 1.0};  // past the bypass's range: clamped to it
+  map.to_control(x, far, u);
+  EXPECT_DOUBLE_EQ(u[1], 0.5);
+  // The batch form (the critics' path) agrees in float, with du/da = phi |U_k| / 2.
+  std::vector<float> xf(x.begin(), x.end()), xs = xf;
+  xs.insert(xs.end(), xf.begin(), xf.end());
+  const float af[4] = {0.5f, -0.6f, -1.0f, 1.0f};
+  float ub[4], du[4];
+  map.to_control(xs.data(), af, 2, ub, du);
+  for (int i = 0; i < 2; ++i) {
+    const double* ai = i == 0 ? a : far;
+    map.to_control(x, ai, u);
+    for (int k = 0; k < 2; ++k) EXPECT_NEAR(ub[2 * i + k], u[k], 1e-6) << i << " " << k;
+    EXPECT_FLOAT_EQ(du[2 * i], 0.25f);
+    EXPECT_FLOAT_EQ(du[2 * i + 1], 0.1f);
+  }
+  float gb[4];
+  map.guide_batch(xs.data(), 2, gb);  // PAG's target mixing: the guide's action, a row each
+  EXPECT_NEAR(gb[0], g[0], 1e-6);
+  EXPECT_EQ(gb[1], 0.4f);
+  EXPECT_EQ(gb[3], 0.4f);
+}
+
+// PI-RL and PAG over every base learner act, learn and stay within each channel's S(U) on a
+// two-input env, with the Q-filter and target mixing on; untrained, PI-RL is its guide.
+TEST(ActionChannels, TheGuidedAgentActsAndLearnsOnEveryChannel) {
+  const auto env = make_env({YAML::Load(kTwoInputArx), "two.yaml", "env"});
+  const YAML::Node guide_section = YAML::Load("{type: pi, gains: design, hold: [0.4]}");
+  const auto pi = make_guide({guide_section, "two.yaml", "guide", env->spec()});
+  const std::string replay = "batch_size: 16, learning_starts: 30, buffer_size: 500";
+  std::vector<std::string> agents = {"{type: pirl, eta: 0.5, q_filter: true, " + replay + "}"};
+  for (const auto& base : BaseLearnerRegistry::instance().names())
+    agents.push_back("{type: pag, base: " + base + ", phi: 0.5, beta: {initial: 0}, " +
+                     "target_mixing: 1, q_filter: true, " + replay + "}");
+  for (const auto& section : agents) {
+    AgentContext ctx = agent_context(section);
+    ctx.spec = env->spec();
+    ctx.guide = guide_section;
+    const auto agent = make_agent(ctx);
+    Transition t;
+    t.x = env->reset(3);
+    if (section.find("pirl") != std::string::npos)
+      EXPECT_EQ(agent->act(t.x, false), pi->control_action(t.x));  // zero output layer
+    UpdateStats s;
+    for (int k = 0; k < 60; ++k) {
+      const Action u = agent->act(t.x, true);
+      const Action g = pi->control_action(t.x);
+      ASSERT_EQ(u.size(), 2) << section;
+      EXPECT_TRUE(u[0] >= 0.0 && u[0] <= 1.0 && std::abs(u[0] - g[0]) <= 0.25 + 1e-9)
+          << section << " " << u << " around " << g;
+      EXPECT_TRUE(u[1] >= 0.2 && u[1] <= 0.6 && std::abs(u[1] - 0.4) <= 0.1 + 1e-9)
+          << section << " " << u;
+      const StepResult& r = env->step(u);
+      t.set_outcome(r);
+      agent->observe(t);
+      s = agent->update();
+      t.x = r.truncated ? env->reset() : r.observation;
+    }
+    EXPECT_GT(s.gradient_steps, 0) << section;
+    EXPECT_TRUE(std::isfinite(s.critic_loss)) << section;
+    // Greedy, the Q-filter gives the learner's action or the guide's on every channel.
+    const Action greedy = agent->act(t.x, false);
+    EXPECT_EQ(greedy, agent->act(t.x, false)) << section;
   }
 }
 
@@ -198,6 +280,46 @@ TEST(ActionChannels, AGuideDrivesTheChannelItsConfigNamesAndHoldsTheOthers) {
               make_guide({YAML::Load("{type: pi, hold: [0.1, 0.2]}"), "two.yaml", "guide", spec});
             }).find("two.yaml: key 'guide.hold': expected a list of 1 values"),
             std::string::npos);
+}
+
+// `gains: design` on channel k places the poles on input k's model: the ARX's column k of b.
+// The bypass's column of kTwoInputArx is b1 = 0.08, b2 = 0: with b2 = 0 the placement
+// (core/identification.cpp) is z^2 - (1 + a - b1 r0) z + (a + b1 r1) = z^2 + d1 z + d0, so
+// r0 = (1 + a + d1) / b1 and r1 = (d0 - a) / b1; zeta = 1 puts both poles at p = exp(-w_n T),
+// w_n = 3.358 / t_R (d1 = -2p, d0 = p^2).
+TEST(ActionChannels, AGuideOnAFurtherChannelDesignsFromThatInputsColumn) {
+  const auto env = make_env({YAML::Load(kTwoInputArx), "two.yaml", "env"});
+  const EnvSpec& spec = env->spec();
+  EXPECT_EQ(spec.meta("arx.b1.1", "test"), 0.08);
+  EXPECT_EQ(spec.meta("arx.b2.1", "test"), 0.0);
+  auto gains = [&](const std::string& section) {
+    const auto g = make_guide({YAML::Load(section), "two.yaml", "guide", spec});
+    const auto* pi = dynamic_cast<const PiGuide*>(g.get());
+    EXPECT_NE(pi, nullptr);
+    return pi ? pi->gains() : PiGains{};
+  };
+  const double a = 0.8, b1 = 0.08, T = 0.05, t_rise = 0.8;
+  const double p = std::exp(-3.358 / t_rise * T);
+  const double r0 = (1.0 + a - 2.0 * p) / b1, r1 = (p * p - a) / b1;
+  const PiGains bypass = gains("{type: pi, gains: design, channel: control.1, hold: [0.5]}");
+  EXPECT_NEAR(bypass.r0, r0, 1e-9);
+  EXPECT_NEAR(bypass.r1, r1, 1e-9);
+  // The throttle's, from its own column (b1 = 0.05, b2 = 0.03), as the design gives it.
+  const PiGains throttle = gains("{type: pi, gains: design, channel: control, hold: [0.3]}");
+  ArxModel m;
+  m.a = 0.8;
+  m.b1 = 0.05;
+  m.b2 = 0.03;
+  const PiGains want = design_pi(m, 1.0, t_rise, T).gains;
+  EXPECT_DOUBLE_EQ(throttle.r0, want.r0);
+  EXPECT_DOUBLE_EQ(throttle.r1, want.r1);
+  EXPECT_GT(std::abs(throttle.r0 - r0), 0.1);  // the hand values tell the columns apart
+  // And the bypass's PI closes its own loop: on the plant with the throttle held, its
+  // closed-loop step settles at the reference.
+  ArxModel own;
+  own.a = a;
+  own.b1 = b1;
+  EXPECT_NEAR(arx_step_response(own, bypass, T).final_value, 1.0, 1e-6);
 }
 
 TEST(ActionChannels, TheReplayBufferKeepsEveryChannel) {

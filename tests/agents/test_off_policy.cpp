@@ -344,16 +344,14 @@ TEST(GuidedOverEveryBase, QFilterActsAsTheGuideWhereTheCriticsSayNo) {
 // the filter returns, so that its choice leaves the random stream where it was.
 TEST(GuidedOverEveryBase, EveryBaseFiltersItsDeterministicActionAndDrawsOnce) {
   const Observation x{0.4, 0.5, 0.45, 0.3};
-  const auto keep = [](const Observation&, const float*, float a) { return a; };
+  const auto keep = [](const Observation&, const float*, float*) {};
   for (const auto& name : base_learners()) {
     Guided g = guided_base(name, 8);
     Rng rng(8);
     feed(*g.base, rng, 40);  // past learning_starts 20
     std::vector<float> seen;
-    g.base->set_action_filter([&](const Observation&, const float*, float a) {
-      seen.push_back(a);
-      return a;
-    });
+    g.base->set_action_filter(
+        [&](const Observation&, const float*, float* a) { seen.push_back(a[0]); });
     g.base->act(x, false)[0];
     g.base->act(x, true)[0];
     ASSERT_EQ(seen.size(), 2u) << name;
@@ -364,7 +362,7 @@ TEST(GuidedOverEveryBase, EveryBaseFiltersItsDeterministicActionAndDrawsOnce) {
     feed(*a.base, ra, 40);
     feed(*b.base, rb, 40);
     a.base->set_action_filter(keep);
-    b.base->set_action_filter([](const Observation&, const float*, float) { return 0.0f; });
+    b.base->set_action_filter([](const Observation&, const float*, float* a) { a[0] = 0.0f; });
     a.base->act(x, true)[0];
     b.base->act(x, true)[0];  // the guide's action instead of the learner's
     b.base->set_action_filter(keep);
