@@ -22,13 +22,7 @@ Td3Agent::Td3Agent(const Td3Config& c, const AgentContext& ctx, std::shared_ptr<
   check_side_network(c, ctx, true, *m.actor->net);
   check_side_network(c, ctx, false, *m.critic->q1);
   const Td3NetsOptions o{obs_, c.batch_size, c.actor_lr, c.critic_lr, c.kernels == "native", na_};
-  // The fast kernels are laid out for one control column (agents/fast/td3_bits.h).
-  if (c.backend == "fast" && na_ > 1)
-    throw ConfigError(fmt::format(
-        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
-        "one control column); env '{}' has {} (use auto or autograd)",
-        ctx.file, ctx.key, ctx.spec.name, na_));
-  const bool fast = c.backend != "autograd" && na_ == 1 && fast_path_applies(m);
+  const bool fast = c.backend != "autograd" && fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs plain ReLU MLP networks "

@@ -26,8 +26,8 @@ namespace valverl {
 class Td3Nets;
 
 struct Td3Config : OffPolicyConfig {
-  // auto: the fast kernels when every network is a plain ReLU MLP and the env has one input
-  // channel, autograd otherwise.
+  // auto: the fast kernels when every network is a plain ReLU MLP (any number of input
+  // channels), autograd otherwise.
   std::string backend = "auto";
   // The fast path's matrix products: native (agents/fast/simd.h: AVX-512/AVX2/C++ chosen at
   // run time, the same bits on every CPU and whatever BLAS is installed) or blas (the

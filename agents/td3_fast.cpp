@@ -32,13 +32,14 @@ class FastTd3Nets : public Td3Nets {
               const std::vector<int>& critic_hidden)
       : m_(std::move(m)),
         obs_(o.obs_size),
+        na_(o.action_size),
         actor_flat_(*m_.actor),
         critic_flat_(*m_.critic),
         actor_target_flat_(*m_.actor_target),
         critic_target_flat_(*m_.critic_target),
-        actor_kernel_(o.obs_size, actor_hidden, 1, true,
+        actor_kernel_(o.obs_size, actor_hidden, o.action_size, true,
                       o.native_kernels ? Gemm::native : Gemm::blas),
-        critic_kernel_(o.obs_size + 1, critic_hidden, 1, false,
+        critic_kernel_(o.obs_size + o.action_size, critic_hidden, 1, false,
                        o.native_kernels ? Gemm::native : Gemm::blas),
         actor_adam_(actor_kernel_.num_params(), o.actor_lr),
         critic_adam_(2 * critic_kernel_.num_params(), o.critic_lr) {
@@ -59,8 +60,8 @@ class FastTd3Nets : public Td3Nets {
     cw1_ = critic_kernel_.make_work(n);
     cw2_ = critic_kernel_.make_work(n);
     act_w_ = actor_kernel_.make_work(1);
-    u_pi_.resize(n);
-    du_da_.resize(n);
+    u_pi_.resize(static_cast<std::size_t>(n) * na_);
+    du_da_.resize(static_cast<std::size_t>(n) * na_);
     critic_grad_.resize(critic_flat_.size());
     actor_grad_.resize(actor_flat_.size());
     lockstep::mark_batched();
@@ -142,7 +143,7 @@ class FastTd3Nets : public Td3Nets {
     std::memcpy(w.act[0].data(), x, sizeof(float) * obs_ * n);
     const float* params = target ? actor_target_flat_.data() : actor_flat_.data();
     actor_kernel_.forward(params, w, actor_packed(target));
-    std::memcpy(a, w.act.back().data(), sizeof(float) * n);
+    std::memcpy(a, w.act.back().data(), sizeof(float) * n * na_);
   }
 
   void target_q_max_now(const float* x, const float* u, int n, float* q) {
@@ -156,7 +157,7 @@ class FastTd3Nets : public Td3Nets {
       w1 = critic_kernel_.make_work(n);
       w2 = critic_kernel_.make_work(n);
     }
-    fill_critic_input(x, u, n, obs_, w1.act[0].data());
+    fill_critic_input(x, u, n, obs_, w1.act[0].data(), na_);
     critic_forward(critic_target_flat_.data(), critic_packed(true), w1, w2);
     const float* q1 = w1.act.back().data();
     const float* q2 = w2.act.back().data();
@@ -164,7 +165,7 @@ class FastTd3Nets : public Td3Nets {
   }
 
   std::pair<double, double> critic_step_now(const float* x, const float* u, const float* y, int n) {
-    fill_critic_input(x, u, n, obs_, cw1_.act[0].data());
+    fill_critic_input(x, u, n, obs_, cw1_.act[0].data(), na_);
     critic_forward(critic_flat_.data(), critic_packed(false), cw1_, cw2_);
     return twin_critic_regression(critic_kernel_, critic_flat_.data(), critic_half_,
                                   critic_grad_.data(), critic_adam_, cw1_, cw2_, y, n,
@@ -175,7 +176,7 @@ class FastTd3Nets : public Td3Nets {
     std::memcpy(aw_.act[0].data(), x, sizeof(float) * obs_ * n);
     actor_kernel_.forward(actor_flat_.data(), aw_, actor_packed(false));
     map.to_control(x, aw_.act.back().data(), n, u_pi_.data(), du_da_.data());
-    fill_critic_input(x, u_pi_.data(), n, obs_, cw1_.act[0].data());
+    fill_critic_input(x, u_pi_.data(), n, obs_, cw1_.act[0].data(), na_);
     critic_kernel_.forward(critic_flat_.data(), cw1_, critic_packed(false));
     const float* q = cw1_.act.back().data();
     double loss = 0.0;
@@ -184,14 +185,17 @@ class FastTd3Nets : public Td3Nets {
       loss += q[i];
       gq[i] = 1.0f / n;
     }
-    // d Q1 / d u only: the input gradient's last column (all of them on blas).
+    // d Q1 / d u only: the input gradient's last na_ columns (all of them on blas).
     cw1_.input_grad = true;
     cw1_.input_grad_from = obs_;
     critic_kernel_.backward(critic_flat_.data(), cw1_, nullptr);
     cw1_.input_grad = false;
     const float* dxu = cw1_.grad[0].data();
     float* ga = aw_.grad.back().data();
-    for (int i = 0; i < n; ++i) ga[i] = dxu[(obs_ + 1) * i + obs_] * du_da_[i];
+    // dQ1/da_k = dQ1/du_k du_k/da_k: each channel's map is its own (du/da is diagonal).
+    const int row = obs_ + na_;
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < na_; ++k) ga[na_ * i + k] = dxu[row * i + obs_ + k] * du_da_[na_ * i + k];
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -246,6 +250,7 @@ class FastTd3Nets : public Td3Nets {
 
   Td3Modules m_;
   int obs_;
+  int na_;  // action channels: the actor's outputs, the critics' last inputs
   FlatParams actor_flat_, critic_flat_, actor_target_flat_, critic_target_flat_;
   MlpKernel actor_kernel_, critic_kernel_;
   int64_t critic_half_ = 0;  // parameters of one critic; q2 starts there in the flat buffer

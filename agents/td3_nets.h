@@ -78,7 +78,7 @@ struct Td3NetsOptions {
   int batch_size = 256;
   double actor_lr = 1e-3, critic_lr = 1e-3;
   bool native_kernels = false;  // the fast path's products: native kernels, not sgemm
-  int action_size = 1;          // control entries per row (the fast path takes 1)
+  int action_size = 1;          // control entries per row: the actor's outputs
 };
 
 // The fast kernels apply when actor and critics are plain ReLU MLPs (the critics alike).

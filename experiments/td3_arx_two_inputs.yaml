@@ -29,7 +29,7 @@ env:
   episode_steps: 100    # 5 s at 50 ms
   initial: random       # the throttle at a random duty, the bypass at rest (closed)
 agent:
-  type: td3             # the autograd path: the fast kernels take one input channel
+  type: td3             # backend auto: the fast kernels, sized from the spec (two actor outputs)
   hidden: [64, 64]      # section V: 2 hidden layers of 64 ReLU units
   gamma: 0.99
   actor_lr: 1.0e-3

@@ -12,12 +12,20 @@
 
 namespace valverl {
 
-// Critic input rows [x, u]: the observation, then the control. Element by element: a
-// memcpy call per row of 4 floats costs more than the copy.
-inline void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu) {
-  for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
+// Critic input rows [x, u]: the observation, then the `m` controls (u: m floats a row).
+// Element by element: a memcpy call per row of 4 floats costs more than the copy.
+inline void fill_critic_input(const float* x, const float* u, int n, int obs, float* xu,
+                              int m = 1) {
+  if (m == 1) {
+    for (int i = 0; i < n; ++i, x += obs, xu += obs + 1) {
+      for (int k = 0; k < obs; ++k) xu[k] = x[k];
+      xu[obs] = u[i];
+    }
+    return;
+  }
+  for (int i = 0; i < n; ++i, x += obs, u += m, xu += obs + m) {
     for (int k = 0; k < obs; ++k) xu[k] = x[k];
-    xu[obs] = u[i];
+    for (int k = 0; k < m; ++k) xu[obs + k] = u[k];
   }
 }
 

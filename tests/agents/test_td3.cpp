@@ -546,9 +546,13 @@ TEST(Td3, PolicyRoundTrip) {
 // sgemm vs LibTorch's kernels) and Adam amplifies it: the critic losses agree
 // to 1e-8 at update 1, 7e-6 at update 10 and 4.5e-4 at update 200. So the losses are held to
 // 1e-5 for 10 updates and the parameters to 1e-3 after 200; a real difference in the
-// arithmetic (a swapped critic, a missing term) is orders of magnitude larger.
-void check_fast_against_autograd(const std::string& kernels) {
+// arithmetic (a swapped critic, a missing term) is orders of magnitude larger. With
+// `channels` 2 the valve gets a second input (a bypass on [0, 1]): the actor has two outputs
+// and the critics take obs + 2 inputs on both paths.
+void check_fast_against_autograd(const std::string& kernels, int channels = 1) {
   const ValveParams valve = load_valve("valve1");
+  EnvSpec spec = spec_of(valve);
+  if (channels == 2) spec.set_actions({spec.actions[0], {"bypass", {0.0, 1.0}}});
   Td3Config c;  // the paper's networks: mlp 2 x 64 ReLU
   c.kernels = kernels;
   c.batch_size = 64;
@@ -556,14 +560,15 @@ void check_fast_against_autograd(const std::string& kernels) {
   c.learning_starts = 0;
   Td3Config ca = c;
   ca.backend = "autograd";
-  Td3Agent fast(c, spec_of(valve), 7), autograd(ca, spec_of(valve), 7);
+  Td3Agent fast(c, spec, 7), autograd(ca, spec, 7);
   ASSERT_STREQ(fast.backend(), "fast");
   ASSERT_STREQ(autograd.backend(), "autograd");
   Rng rng(5);
   for (int k = 0; k < 300; ++k) {
     const Observation x = random_obs(rng);
-    const Transition t{x,     rng.uniform(0, 0.8), std::abs(x[2] - x[0]), random_obs(rng),
-                       false, k % 100 == 99};
+    Action u = rng.uniform(0, 0.8);
+    if (channels == 2) u = Action{u[0], rng.uniform(0, 1)};
+    const Transition t{x, u, std::abs(x[2] - x[0]), random_obs(rng), false, k % 100 == 99};
     fast.observe(t);
     autograd.observe(t);
   }
@@ -595,12 +600,16 @@ void check_fast_against_autograd(const std::string& kernels) {
     const double rel = (f - a).norm().item<double>() / a.norm().item<double>();
     EXPECT_LT(rel, 1e-3);
   }
-  std::printf("fast (%s) vs autograd after 200 updates: worst relative loss difference %.3g\n",
-              kernels.c_str(), worst_loss);
+  std::printf(
+      "fast (%s, %d channels) vs autograd after 200 updates: worst relative loss difference "
+      "%.3g, in the first 10 %.3g\n",
+      kernels.c_str(), channels, worst_loss, worst_early);
 }
 
 TEST(Td3, FastAndAutogradPathsAgreeAfter200Updates) { check_fast_against_autograd("blas"); }
 TEST(Td3, NativeKernelsAndAutogradAgreeAfter200Updates) { check_fast_against_autograd("native"); }
+TEST(Td3, FastAndAutogradPathsAgreeOnTwoChannels) { check_fast_against_autograd("blas", 2); }
+TEST(Td3, NativeKernelsAndAutogradAgreeOnTwoChannels) { check_fast_against_autograd("native", 2); }
 
 // A damaged file is named in a plain error, not a LibTorch trace or "-1 values".
 TEST(Td3, DamagedPolicyAndCheckpointFilesGetAPlainMessage) {
