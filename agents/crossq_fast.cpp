@@ -52,11 +52,12 @@ class FastCrossQNets : public CrossQNets {
                  const BatchRenormShape& critic)
       : m_(std::move(m)),
         obs_(o.obs_size),
+        na_(o.action_size),
         critic_(std::make_shared<TwinModule>(m_.q1, m_.q2)),
         actor_flat_(*m_.actor),
         critic_flat_(*critic_),
-        actor_kernel_(o.obs_size, actor.hidden, 2, actor.options),
-        critic_kernel_(o.obs_size + 1, critic.hidden, 1, critic.options),
+        actor_kernel_(o.obs_size, actor.hidden, 2 * o.action_size, actor.options),
+        critic_kernel_(o.obs_size + o.action_size, critic.hidden, 1, critic.options),
         actor_adam_(actor_kernel_.num_params(), o.actor_lr, o.adam_beta1),
         critic_adam_(2 * critic_kernel_.num_params(), o.critic_lr, o.adam_beta1),
         alpha_adam_(1, o.alpha_lr, o.adam_beta1),
@@ -70,7 +71,7 @@ class FastCrossQNets : public CrossQNets {
     bind_states();
     const int n = o.batch_size;
     aw_ = actor_kernel_.make_work(n);
-    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(n);
+    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(static_cast<std::size_t>(n) * na_);
     rows_idx_.resize(n);
     actor_grad_.resize(actor_flat_.size());
     critic_grad_.resize(critic_flat_.size());
@@ -82,6 +83,12 @@ class FastCrossQNets : public CrossQNets {
 
   void mean_action(const float* x, int n, float* a) override {
     const float* out = actor_forward(x, n, false);
+    if (na_ > 1) {
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < na_; ++k) a[na_ * i + k] = out[2 * na_ * i + k];
+      simd::kernels().tanh(n * na_, a, a);
+      return;
+    }
     for (int i = 0; i < n; ++i) a[i] = out[2 * i];
     simd::kernels().tanh(n, a, a);
   }
@@ -100,8 +107,8 @@ class FastCrossQNets : public CrossQNets {
       cj2_ = critic_kernel_.make_work(2 * n);
     }
     float* rows = cj1_.act[0].data();
-    fill_critic_input(x, u, n, obs_, rows);
-    fill_critic_input(next_x, next_u, n, obs_, rows + static_cast<int64_t>(n) * (obs_ + 1));
+    fill_critic_input(x, u, n, obs_, rows, na_);
+    fill_critic_input(next_x, next_u, n, obs_, rows + static_cast<int64_t>(n) * (obs_ + na_), na_);
     cj2_.act[0] = cj1_.act[0];
     const float* packed = critic_packed();
     critic_kernel_.forward(critic_flat_.data(), packed, cj1_, q1_state_, true);
@@ -149,11 +156,15 @@ class FastCrossQNets : public CrossQNets {
                             ce1_.grad.back().data(), ce2_.grad.back().data());
     // dL/du through both critics (evaluation mode), the input's last column only; each critic
     // on the rows where it is the larger twin only (the others have dL/dQ_k = 0).
-    for (auto* v : {&du1_, &du2_}) v->resize(n);
+    for (auto* v : {&du1_, &du2_}) v->resize(static_cast<std::size_t>(n) * na_);
     winners_input_grad(critic_flat_.data(), ce1_, n, du1_.data());
     winners_input_grad(critic_flat_.data() + critic_half_, ce2_, n, du2_.data());
-    squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
-                    t_.data(), alpha, aw_.grad.back().data());
+    if (na_ > 1)
+      squash_backward_channels(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
+                               sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+    else
+      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
+                      t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -227,6 +238,14 @@ class FastCrossQNets : public CrossQNets {
   }
   // The squashed Gaussian of the actor's (mu, s) rows, eps given.
   void squash(const float* out, int n, const float* eps, float* a, float* log_prob) {
+    if (na_ > 1) {  // every channel's squash, then a row's log pi as their sum
+      for (auto* v : {&mu_, &s_, &t_, &sigma_, &lp_}) v->resize(static_cast<std::size_t>(n) * na_);
+      split_actor_rows(out, n, na_, mu_.data(), s_.data());
+      simd::kernels().squash(n * na_, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a,
+                             lp_.data());
+      sum_channels(lp_.data(), n, na_, log_prob);
+      return;
+    }
     for (auto* v : {&mu_, &s_, &t_, &sigma_}) v->resize(n);
     for (int i = 0; i < n; ++i) {
       mu_[i] = out[2 * i];
@@ -240,7 +259,7 @@ class FastCrossQNets : public CrossQNets {
       ce1_ = critic_kernel_.make_work(n);
       ce2_ = critic_kernel_.make_work(n);
     }
-    fill_critic_input(x, u, n, obs_, ce1_.act[0].data());
+    fill_critic_input(x, u, n, obs_, ce1_.act[0].data(), na_);
     ce2_.act[0] = ce1_.act[0];
     const float* packed = critic_packed();
     critic_kernel_.forward(critic_flat_.data(), packed, ce1_, q1_state_, training);
@@ -272,7 +291,10 @@ class FastCrossQNets : public CrossQNets {
       critic_kernel_.backward(params, rows_, nullptr);
       rows_.n = n;
     }
-    scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
+    if (na_ > 1)
+      scatter_columns(rows_.grad[0].data(), obs_ + na_, obs_, na_, rows_idx_, m, n, du);
+    else
+      scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
   }
   const float* critic_packed() {
     return critic_packed_.get(critic_kernel_, critic_flat_.data(), 2, critic_half_);
@@ -280,6 +302,7 @@ class FastCrossQNets : public CrossQNets {
 
   CrossQModules m_;
   int obs_;
+  int na_;  // action channels: the actor's (mu, s) pairs, the critics' last inputs
   std::shared_ptr<TwinModule> critic_;
   FlatParams actor_flat_, critic_flat_;
   BatchRenormMlpKernel actor_kernel_, critic_kernel_;
@@ -291,7 +314,7 @@ class FastCrossQNets : public CrossQNets {
   // pass (2n rows); ce: the critics in evaluation mode.
   BatchRenormMlpKernel::Work aw_, act_w_, cj1_, cj2_, ce1_, ce2_;
   PackedWeights actor_packed_, critic_packed_;
-  std::vector<float> mu_, s_, t_, sigma_;
+  std::vector<float> mu_, s_, t_, sigma_, lp_;  // lp_: each channel's log pi (na_ > 1)
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
   // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
   BatchRenormMlpKernel::Work rows_;

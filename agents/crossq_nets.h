@@ -35,7 +35,7 @@ struct CrossQNetsOptions {
   double actor_lr = 1e-3, critic_lr = 1e-3, alpha_lr = 1e-3;
   double adam_beta1 = 0.5;
   double initial_alpha = 1.0;
-  int action_size = 1;  // action channels (the fast path takes 1)
+  int action_size = 1;  // action channels
 };
 
 class CrossQNets {

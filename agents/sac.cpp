@@ -28,13 +28,7 @@ SacAgent::SacAgent(const SacConfig& c, const AgentContext& ctx, std::shared_ptr<
   if (std::isnan(c_.target_entropy)) c_.target_entropy = -na_;  // -|A|
   const SacNetsOptions o{obs_,       c.batch_size,    c.actor_lr, c.critic_lr,
                          c.alpha_lr, c.initial_alpha, true,       na_};
-  // The fast kernels are laid out for one action channel.
-  if (c.backend == "fast" && na_ > 1)
-    throw ConfigError(fmt::format(
-        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
-        "one action column); env '{}' has {} (use auto or autograd)",
-        ctx.file, ctx.key, ctx.spec.name, na_));
-  const bool fast = c.backend != "autograd" && na_ == 1 && sac_fast_path_applies(m);
+  const bool fast = c.backend != "autograd" && sac_fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs plain ReLU MLP networks "

@@ -39,14 +39,15 @@ class FastSacNets : public SacNets {
               const std::vector<int>& critic_hidden)
       : m_(std::move(m)),
         obs_(o.obs_size),
+        na_(o.action_size),
         critic_(std::make_shared<TwinModule>(m_.q1, m_.q2)),
         critic_target_(std::make_shared<TwinModule>(m_.q1_target, m_.q2_target)),
         actor_flat_(*m_.actor),
         critic_flat_(*critic_),
         critic_target_flat_(*critic_target_),
-        actor_kernel_(o.obs_size, actor_hidden, 2, false,
+        actor_kernel_(o.obs_size, actor_hidden, 2 * o.action_size, false,
                       o.native_kernels ? Gemm::native : Gemm::blas),
-        critic_kernel_(o.obs_size + 1, critic_hidden, 1, false,
+        critic_kernel_(o.obs_size + o.action_size, critic_hidden, 1, false,
                        o.native_kernels ? Gemm::native : Gemm::blas),
         actor_adam_(actor_kernel_.num_params(), o.actor_lr),
         critic_adam_(2 * critic_kernel_.num_params(), o.critic_lr),
@@ -65,7 +66,7 @@ class FastSacNets : public SacNets {
     aw_ = actor_kernel_.make_work(n);
     cw1_ = critic_kernel_.make_work(n);
     cw2_ = critic_kernel_.make_work(n);
-    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(n);
+    for (auto* v : {&a_, &u_, &du_da_, &du1_, &du2_}) v->resize(static_cast<std::size_t>(n) * na_);
     rows_ = critic_kernel_.make_work(n);
     rows_.input_grad = true;
     rows_.input_grad_from = obs_;
@@ -80,6 +81,12 @@ class FastSacNets : public SacNets {
 
   void mean_action(const float* x, int n, float* a) override {
     const float* out = actor_forward(x, n);
+    if (na_ > 1) {
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < na_; ++k) a[na_ * i + k] = out[2 * na_ * i + k];
+      simd::kernels().tanh(n * na_, a, a);
+      return;
+    }
     for (int i = 0; i < n; ++i) a[i] = out[2 * i];
     simd::kernels().tanh(n, a, a);
   }
@@ -116,11 +123,15 @@ class FastSacNets : public SacNets {
                             cw1_.grad.back().data(), cw2_.grad.back().data());
     // dL/du through both critics, the input gradient's last column only; no critic step.
     // Each critic on the rows where it is the larger twin only: the others have dL/dQ_k = 0.
-    for (auto* v : {&du1_, &du2_}) v->resize(n);
+    for (auto* v : {&du1_, &du2_}) v->resize(static_cast<std::size_t>(n) * na_);
     winners_input_grad(critic_flat_.data(), cw1_, n, du1_.data());
     winners_input_grad(critic_flat_.data() + critic_half_, cw2_, n, du2_.data());
-    squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
-                    t_.data(), alpha, aw_.grad.back().data());
+    if (na_ > 1)
+      squash_backward_channels(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
+                               sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+    else
+      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
+                      t_.data(), alpha, aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -189,6 +200,14 @@ class FastSacNets : public SacNets {
   // The actor's forward on n rows and the squashed Gaussian of its (mu, s), eps given.
   void squash(const float* x, int n, const float* eps, float* a, float* log_prob) {
     const float* out = actor_forward(x, n);
+    if (na_ > 1) {  // every channel's squash, then a row's log pi as their sum
+      for (auto* v : {&mu_, &s_, &t_, &sigma_, &lp_}) v->resize(static_cast<std::size_t>(n) * na_);
+      split_actor_rows(out, n, na_, mu_.data(), s_.data());
+      simd::kernels().squash(n * na_, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a,
+                             lp_.data());
+      sum_channels(lp_.data(), n, na_, log_prob);
+      return;
+    }
     for (auto* v : {&mu_, &s_, &t_, &sigma_}) v->resize(n);
     for (int i = 0; i < n; ++i) {
       mu_[i] = out[2 * i];
@@ -199,7 +218,7 @@ class FastSacNets : public SacNets {
   // Both critics (q1 at params, q2 after it) on the rows [x, u].
   void critic_forward(const float* params, const float* packed, const float* x, const float* u,
                       int n, MlpKernel::Work& w1, MlpKernel::Work& w2) const {
-    fill_critic_input(x, u, n, obs_, w1.act[0].data());
+    fill_critic_input(x, u, n, obs_, w1.act[0].data(), na_);
     std::memcpy(w2.act[0].data(), w1.act[0].data(), sizeof(float) * w1.act[0].size());
     critic_kernel_.forward(params, w1, packed);
     critic_kernel_.forward(params + critic_half_, w2,
@@ -227,7 +246,10 @@ class FastSacNets : public SacNets {
       rows_.n = m;
       critic_kernel_.backward(params, rows_, nullptr);
     }
-    scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
+    if (na_ > 1)
+      scatter_columns(rows_.grad[0].data(), obs_ + na_, obs_, na_, rows_idx_, m, n, du);
+    else
+      scatter_column(rows_.grad[0].data(), obs_ + 1, obs_, rows_idx_, m, n, du);
   }
   const float* critic_packed(bool target) {
     return target ? critic_target_packed_.get(critic_kernel_, critic_target_flat_.data(), 2,
@@ -241,6 +263,7 @@ class FastSacNets : public SacNets {
 
   SacModules m_;
   int obs_;
+  int na_;  // action channels: the actor's (mu, s) pairs, the critics' last inputs
   std::shared_ptr<TwinModule> critic_, critic_target_;
   FlatParams actor_flat_, critic_flat_, critic_target_flat_;
   MlpKernel actor_kernel_, critic_kernel_;
@@ -250,7 +273,7 @@ class FastSacNets : public SacNets {
   MlpKernel::Work aw_, act_w_, cw1_, cw2_, cq1_, cq2_;
   PackedWeights actor_packed_, critic_packed_, critic_target_packed_;
   // The squash's rows (its backward reads t = tanh s, sigma and a of the actor step's).
-  std::vector<float> mu_, s_, t_, sigma_;
+  std::vector<float> mu_, s_, t_, sigma_, lp_;  // lp_: each channel's log pi (na_ > 1)
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
   // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
   MlpKernel::Work rows_;

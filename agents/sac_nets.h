@@ -45,7 +45,7 @@ struct SacNetsOptions {
   double actor_lr = 3e-4, critic_lr = 3e-4, alpha_lr = 3e-4;
   double initial_alpha = 1.0;
   bool native_kernels = true;  // the fast path's products: native kernels, not sgemm
-  int action_size = 1;         // action channels (the fast path takes 1)
+  int action_size = 1;         // action channels
 };
 
 class SacNets {

@@ -29,7 +29,7 @@ env:
   episode_steps: 100    # 5 s at 50 ms
   initial: random       # the throttle at a random duty, the bypass at rest (closed)
 agent:
-  type: crossq          # the autograd path: the fast kernels take one input channel
+  type: crossq          # backend auto: the fast kernels, sized from the spec
   network: {type: batch_renorm_mlp, hidden: [64, 64]}
   gamma: 0.99
   actor_lr: 1.0e-3

@@ -29,7 +29,7 @@ env:
   episode_steps: 100    # 5 s at 50 ms
   initial: random       # the throttle at a random duty, the bypass at rest (closed)
 agent:
-  type: sac             # the autograd path: the fast kernels take one input channel
+  type: sac             # backend auto: the fast kernels, sized from the spec
   network: {type: mlp, hidden: [64, 64], activation: relu}
   gamma: 0.99
   actor_lr: 3.0e-4

@@ -44,6 +44,40 @@ inline void squash_backward(int n, int du_stride, const float* du1, const float*
   }
 }
 
+// Of m > 1 channels a row. The actor's rows are [mu_1 .. mu_m, s_1 .. s_m] (the autograd
+// path's layout, agents/autograd.cpp); mu, s, eps, a, sigma, t are n x m row-major, and the
+// channels are independent: log pi of a row is the sum of its channels'.
+inline void split_actor_rows(const float* out, int n, int m, float* mu, float* s) {
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < m; ++k) {
+      mu[m * i + k] = out[2 * m * i + k];
+      s[m * i + k] = out[2 * m * i + m + k];
+    }
+}
+inline void sum_channels(const float* lp, int n, int m, float* log_prob) {
+  for (int i = 0; i < n; ++i) {
+    float sum = 0.0f;
+    for (int k = 0; k < m; ++k) sum += lp[m * i + k];
+    log_prob[i] = sum;
+  }
+}
+// squash_backward channel by channel: log pi is a sum over the channels, so each channel's
+// terms are the one-channel ones. du1, du2, du_da: n x m; gout: the actor's rows (2m a row).
+inline void squash_backward_channels(int n, int m, const float* du1, const float* du2,
+                                     const float* du_da, const float* a_rows, const float* sigma,
+                                     const float* eps, const float* t, float alpha, float* gout) {
+  const float alpha_n = alpha * (1.0f / n);
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < m; ++k) {
+      const int e = m * i + k;
+      const float a = a_rows[e], da = (du1[e] + du2[e]) * du_da[e];
+      const float dz = da * (1.0f - a * a) + alpha_n * 2.0f * a;
+      const float dlog_std = dz * sigma[e] * eps[e] - alpha_n;
+      gout[2 * m * i + k] = dz;
+      gout[2 * m * i + m + k] = dlog_std * simd::kSquashHalfRange * (1.0f - t[e] * t[e]);
+    }
+}
+
 // d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
 inline float temperature_grad(float alpha, const float* log_prob, int n, double target_entropy) {
   const float h = static_cast<float>(target_entropy);

@@ -5,6 +5,7 @@
 // algorithm runs its own kernel's backward between them.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -35,6 +36,16 @@ inline void scatter_column(const float* dx, int stride, int column, const std::v
                            int m, int n, float* du) {
   for (int i = 0; i < n; ++i) du[i] = 0.0f;
   for (int r = 0; r < m; ++r) du[idx[r]] = dx[static_cast<int64_t>(stride) * r + column];
+}
+
+// The same for `cols` columns from `column` on: du is n x cols row-major.
+inline void scatter_columns(const float* dx, int stride, int column, int cols,
+                            const std::vector<int>& idx, int m, int n, float* du) {
+  std::fill(du, du + static_cast<int64_t>(n) * cols, 0.0f);
+  for (int r = 0; r < m; ++r)
+    for (int k = 0; k < cols; ++k)
+      du[static_cast<int64_t>(cols) * idx[r] + k] =
+          dx[static_cast<int64_t>(stride) * r + column + k];
 }
 
 }  // namespace valverl

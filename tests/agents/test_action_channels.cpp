@@ -1,7 +1,7 @@
 // The action's channels: what every registered env declares, what an action of the wrong size
 // does, the learners on an env of two channels, a guide on the channel it names, and what is
-// refused at the edge (SAC's and CrossQ's fast kernels take one channel; runtime assurance
-// identifies a single-input model); the guided agent on every channel.
+// refused at the edge (runtime assurance identifies a single-input model); the fast kernels
+// and the guided agent on every channel.
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
@@ -114,9 +114,8 @@ TEST(ActionChannels, TheLearnersActOnEveryChannelWithinItsRange) {
                                      ", batch_size: 16, learning_starts: 30, buffer_size: 500}");
     ctx.spec = env->spec();
     const auto agent = make_agent(ctx);
-    // TD3's fast kernels take their sizes from the spec; SAC's and CrossQ's hold one column.
-    const char* path = std::string(type) == "td3" ? "fast" : "autograd";
-    EXPECT_NE(agent->describe().find(path), std::string::npos) << agent->describe();
+    // backend auto: the fast kernels, sized from the spec.
+    EXPECT_NE(agent->describe().find("fast"), std::string::npos) << agent->describe();
     Transition t;
     t.x = env->reset(3);
     UpdateStats s;
@@ -140,17 +139,11 @@ TEST(ActionChannels, TheLearnersActOnEveryChannelWithinItsRange) {
   }
 }
 
-TEST(ActionChannels, TheFastKernelsRefuseSeveralChannelsSayingWhy) {
-  const auto td3 = make_agent(agent_context("{type: td3, backend: fast}"));  // sized from it
-  EXPECT_NE(td3->describe().find("fast"), std::string::npos) << td3->describe();
-  for (const char* type : {"sac", "crossq"}) {
-    const std::string m = error_message(
-        [&] { make_agent(agent_context(std::string("{type: ") + type + ", backend: fast}")); });
-    EXPECT_NE(m.find("two.yaml: key 'agent.backend': value 'fast' takes an env of one input "
-                     "channel"),
-              std::string::npos)
-        << type << ": " << m;
-    EXPECT_NE(m.find("env 'two_inputs' has 2 (use auto or autograd)"), std::string::npos) << m;
+TEST(ActionChannels, TheFastKernelsAreSizedFromTheSpec) {
+  for (const char* type : {"td3", "sac", "crossq"}) {
+    const auto agent =
+        make_agent(agent_context(std::string("{type: ") + type + ", backend: fast}"));
+    EXPECT_NE(agent->describe().find("fast"), std::string::npos) << agent->describe();
   }
 }
 

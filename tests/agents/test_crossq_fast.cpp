@@ -20,20 +20,22 @@
 namespace valverl {
 namespace {
 
-EnvSpec spec(int obs) {
+// `channels` 2: a second input channel on [0, 1].
+EnvSpec spec(int obs, int channels = 1) {
   EnvSpec s;
   s.name = "test";
   for (int k = 0; k < obs; ++k) s.observation_names.push_back("x" + std::to_string(k));
   s.control = {0.0, 0.8};
+  if (channels == 2) s.set_actions({{"control", {0.0, 0.8}}, {"control.1", {0.0, 1.0}}});
   return s;
 }
 
 std::unique_ptr<CrossQAgent> make(CrossQConfig c, const std::string& backend, uint64_t seed,
-                                  TargetMix mix = nullptr) {
+                                  int channels = 1, TargetMix mix = nullptr) {
   c.backend = backend;
   AgentContext ctx;
   ctx.file = "test.yaml";
-  ctx.spec = spec(4);
+  ctx.spec = spec(4, channels);
   ctx.seed = seed;
   return std::make_unique<CrossQAgent>(c, ctx, nullptr, std::move(mix));
 }
@@ -87,11 +89,11 @@ struct Drift {
   int64_t passes = 0;      // the critics' first layer's training passes after 200
 };
 
-Drift run_both(const CrossQConfig& c, TargetMix mix = nullptr) {
-  auto fast = make(c, "fast", 7, mix), autograd = make(c, "autograd", 7, mix);
+Drift run_both(const CrossQConfig& c, TargetMix mix = nullptr, int channels = 1) {
+  auto fast = make(c, "fast", 7, channels, mix), autograd = make(c, "autograd", 7, channels, mix);
   // The rounding peer: the autograd path with q1's first-layer weights one ulp off, whose drift
   // after 200 updates is what float rounding alone grows to on this problem.
-  auto nudged = make(c, "autograd", 7, mix);
+  auto nudged = make(c, "autograd", 7, channels, mix);
   {
     torch::NoGradGuard no_grad;
     auto w = nudged->nets().modules().q1->parameters()[2];
@@ -106,8 +108,9 @@ Drift run_both(const CrossQConfig& c, TargetMix mix = nullptr) {
     Observation x(4), nx(4);
     for (auto& v : x) v = rng.uniform(0.0, 1.0);
     for (auto& v : nx) v = rng.uniform(0.0, 1.0);
-    const Transition t{x,  rng.uniform(0, 0.8), std::abs(x[2] - x[0]),
-                       nx, k % 37 == 0,         k % 100 == 99};
+    Action u = rng.uniform(0, 0.8);
+    if (channels == 2) u = Action{u[0], rng.uniform(0, 1)};
+    const Transition t{x, u, std::abs(x[2] - x[0]), nx, k % 37 == 0, k % 100 == 99};
     fast->observe(t);
     autograd->observe(t);
     nudged->observe(t);
@@ -160,6 +163,19 @@ TEST(CrossQFast, FastAndAutogradPathsAgreePastTheWarmup) {
   torch::set_num_threads(1);
   const Drift d = run_both(shipped_shapes(5));
   EXPECT_EQ(d.passes, 200);
+  EXPECT_LT(d.early, 1e-5);
+  EXPECT_LT(d.params10, 1e-5);
+  EXPECT_LT(d.stats10, 1e-5);
+  EXPECT_LT(d.loss200, 0.2);
+  EXPECT_LT(d.params200, 0.1);
+  EXPECT_LT(d.stats200, 1e-3);
+  EXPECT_LT(d.alpha200, 1e-3);
+}
+
+// On two channels, past the warm-up, held as the one-channel run.
+TEST(CrossQFast, FastAndAutogradPathsAgreeOnTwoChannels) {
+  torch::set_num_threads(1);
+  const Drift d = run_both(shipped_shapes(5), nullptr, 2);
   EXPECT_LT(d.early, 1e-5);
   EXPECT_LT(d.params10, 1e-5);
   EXPECT_LT(d.stats10, 1e-5);

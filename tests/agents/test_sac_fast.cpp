@@ -21,20 +21,22 @@
 namespace valverl {
 namespace {
 
-EnvSpec spec(int obs) {
+// `channels` 2: a second input channel on [0, 1].
+EnvSpec spec(int obs, int channels = 1) {
   EnvSpec s;
   s.name = "test";
   for (int k = 0; k < obs; ++k) s.observation_names.push_back("x" + std::to_string(k));
   s.control = {0.0, 0.8};
+  if (channels == 2) s.set_actions({{"control", {0.0, 0.8}}, {"control.1", {0.0, 1.0}}});
   return s;
 }
 
 std::unique_ptr<SacAgent> make(SacConfig c, const std::string& backend, uint64_t seed,
-                               TargetMix mix = nullptr) {
+                               int channels = 1, TargetMix mix = nullptr) {
   c.backend = backend;
   AgentContext ctx;
   ctx.file = "test.yaml";
-  ctx.spec = spec(4);
+  ctx.spec = spec(4, channels);
   ctx.seed = seed;
   return std::make_unique<SacAgent>(c, ctx, nullptr, std::move(mix));
 }
@@ -64,6 +66,8 @@ struct Drift {
   double loss200 = 0.0;    // worst relative loss difference over 200 updates
   double params200 = 0.0;  // ... parameters after 200
   double alpha200 = 0.0;   // relative difference of alpha after 200
+  double peer10 = 0.0;     // the rounding peer's parameters after 10
+  double peer200 = 0.0;    // ... after 200
 };
 
 double worst_params(SacAgent& f, SacAgent& a) {
@@ -77,8 +81,17 @@ double worst_params(SacAgent& f, SacAgent& a) {
   return worst;
 }
 
-Drift run_both(const SacConfig& c, TargetMix mix = nullptr) {
-  auto fast = make(c, "fast", 7, mix), autograd = make(c, "autograd", 7, mix);
+Drift run_both(const SacConfig& c, TargetMix mix = nullptr, int channels = 1) {
+  auto fast = make(c, "fast", 7, channels, mix), autograd = make(c, "autograd", 7, channels, mix);
+  // The rounding peer: the autograd path with q1's first-layer weights one ulp off, whose drift
+  // is what float rounding alone grows to on this problem.
+  auto nudged = make(c, "autograd", 7, channels, mix);
+  {
+    torch::NoGradGuard no_grad;
+    auto w = nudged->nets().modules().q1->parameters()[0];
+    float* p = w.data_ptr<float>();
+    for (int64_t i = 0; i < w.numel(); ++i) p[i] = std::nextafter(p[i], 1.0f);
+  }
   EXPECT_STREQ(fast->backend(), "fast");
   EXPECT_STREQ(autograd->backend(), "autograd");
   EXPECT_EQ(worst_params(*fast, *autograd), 0.0);  // the same initial weights
@@ -87,31 +100,39 @@ Drift run_both(const SacConfig& c, TargetMix mix = nullptr) {
     Observation x(4), nx(4);
     for (auto& v : x) v = rng.uniform(0.0, 1.0);
     for (auto& v : nx) v = rng.uniform(0.0, 1.0);
-    const Transition t{x,  rng.uniform(0, 0.8), std::abs(x[2] - x[0]),
-                       nx, k % 37 == 0,         k % 100 == 99};
+    Action u = rng.uniform(0, 0.8);
+    if (channels == 2) u = Action{u[0], rng.uniform(0, 1)};
+    const Transition t{x, u, std::abs(x[2] - x[0]), nx, k % 37 == 0, k % 100 == 99};
     fast->observe(t);
     autograd->observe(t);
+    nudged->observe(t);
   }
   Drift d;
   auto rel = [](double a, double b) { return std::abs(a - b) / std::max(0.1, std::abs(b)); };
   for (int k = 0; k < 200; ++k) {
     const UpdateStats a = fast->update(), b = autograd->update();
+    nudged->update();
     const double worst =
         std::max({rel(a.critic_loss, b.critic_loss), rel(a.actor_loss, b.actor_loss),
                   rel(a.q_mean, b.q_mean), rel(fast->alpha(), autograd->alpha())});
     if (k < 10) d.early = std::max(d.early, worst);
     d.loss200 = std::max(d.loss200, worst);
-    if (k == 9) d.params10 = worst_params(*fast, *autograd);
+    if (k == 9) {
+      d.params10 = worst_params(*fast, *autograd);
+      d.peer10 = worst_params(*nudged, *autograd);
+    }
     if (k == 0 || k == 9 || k == 199)
       std::printf("update %d: critic loss fast %.9g autograd %.9g, actor %.9g / %.9g\n", k + 1,
                   a.critic_loss, b.critic_loss, a.actor_loss, b.actor_loss);
   }
   d.params200 = worst_params(*fast, *autograd);
+  d.peer200 = worst_params(*nudged, *autograd);
   d.alpha200 = std::abs(fast->alpha() - autograd->alpha()) / autograd->alpha();
   std::printf(
       "fast vs autograd: losses within %.3g over 10 updates, %.3g over 200; parameters "
-      "within %.3g after 10, %.3g after 200; alpha %.3g\n",
-      d.early, d.loss200, d.params10, d.params200, d.alpha200);
+      "within %.3g after 10, %.3g after 200; alpha %.3g; the one-ulp autograd peer's parameters "
+      "%.3g after 10, %.3g after 200\n",
+      d.early, d.loss200, d.params10, d.params200, d.alpha200, d.peer10, d.peer200);
   return d;
 }
 
@@ -127,6 +148,25 @@ TEST(SacFast, FastAndAutogradPathsAgree) {
   EXPECT_LT(d.params10, 1e-5);
   EXPECT_LT(d.loss200, 1e-2);
   EXPECT_LT(d.params200, 1e-3);
+  EXPECT_LT(d.alpha200, 1e-4);
+}
+
+// On two channels (the actor's (mu, s) pairs, the critics' obs + 2 inputs, log pi summed
+// over the channels). The losses differ by about twice the one-channel run's (1.0-1.2e-5 over
+// 10 updates on the transitions of Rng seeds 1-6: two channels' log pi roundings add up), so
+// they are held to 2e-5. The parameters are 1.6e-7 apart after 10 updates on seeds 1, 2, 3
+// and 6; on this seed's a choice rounding decides at update 4 (a near-zero gradient whose sign
+// Adam's first steps turn into a step of about lr) puts them 3e-5 apart, as the same kind of
+// event does on one channel for seed 4 (7e-6): held to 1e-4 after 10 and 1e-2 after 200
+// (1.6e-3 here). A wrong layout of the (mu, s) pairs or of the critic's input would show at
+// the first update, which agrees to 8e-7 (losses) and 3e-8 (parameters).
+TEST(SacFast, FastAndAutogradPathsAgreeOnTwoChannels) {
+  torch::set_num_threads(1);
+  const Drift d = run_both(paper_shapes(), nullptr, 2);
+  EXPECT_LT(d.early, 2e-5);
+  EXPECT_LT(d.params10, 1e-4);
+  EXPECT_LT(d.loss200, 1e-2);
+  EXPECT_LT(d.params200, 1e-2);
   EXPECT_LT(d.alpha200, 1e-4);
 }
 
