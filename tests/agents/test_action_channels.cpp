@@ -7,10 +7,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
 
+#include "agents/fast/simd.h"
 #include "agents/guided.h"
 #include "agents/guides/guide.h"
 #include "agents/guides/pi_guide.h"
@@ -20,7 +23,9 @@
 #include "core/env.h"
 #include "core/env_test_config.h"
 #include "core/observation_names.h"
+#include "core/run_log.h"
 #include "tests/common/error_message.h"
+#include "tests/common/run_cli.h"
 
 namespace valverl {
 namespace {
@@ -145,6 +150,47 @@ TEST(ActionChannels, TheFastKernelsAreSizedFromTheSpec) {
         make_agent(agent_context(std::string("{type: ") + type + ", backend: fast}"));
     EXPECT_NE(agent->describe().find("fast"), std::string::npos) << agent->describe();
   }
+}
+
+// The fast kernels on two channels train to the same bits on every instruction set this CPU
+// has (simd.h: VALVERL_ISA picks the kernel table), as on one: the two-input experiments, run
+// by the binary, give identical train and eval tables under plain and each vector ISA.
+TEST(ActionChannels, TwoChannelRunsAreTheSameBitsOnEveryIsa) {
+  std::vector<std::string> isas{"plain"};
+  for (simd::Isa isa : {simd::Isa::avx2, simd::Isa::avx512}) try {
+      simd::kernels(isa);
+      isas.push_back(simd::isa_name(isa));
+    } catch (const std::runtime_error&) {
+      std::printf("this CPU lacks %s: not compared\n", simd::isa_name(isa));
+    }
+  const auto dir = testing::scratch_dir("action_channels", "isa");
+  for (const char* learner : {"td3", "sac", "crossq"}) {
+    std::vector<std::vector<double>> tables;
+    for (const std::string& isa : isas) {
+      const std::string out = (dir / (std::string(learner) + "_" + isa)).string();
+      const auto r = testing::run_valverl(
+          "train " + std::string(VALVERL_SOURCE_DIR) + "/experiments/" + learner +
+              "_arx_two_inputs.yaml --set episodes=13 --set eval.every=13 "
+              "--set checkpoint_every=0 --quiet --out " +
+              out,
+          "VALVERL_ISA=" + isa);
+      ASSERT_EQ(r.code, 0) << r.text;
+      std::vector<double> all;
+      for (const char* column : {"tables/train/critic_loss", "tables/train/actor_loss",
+                                 "tables/train/cost", "tables/eval/mse"}) {
+        const auto c = read_column(out + "/run.h5", column);
+        all.insert(all.end(), c.begin(), c.end());
+      }
+      tables.push_back(all);
+    }
+    for (std::size_t i = 1; i < isas.size(); ++i) {
+      ASSERT_EQ(tables[i].size(), tables[0].size());
+      EXPECT_EQ(std::memcmp(tables[i].data(), tables[0].data(), sizeof(double) * tables[0].size()),
+                0)
+          << learner << ": " << isas[i] << " differs from plain";
+    }
+  }
+  std::filesystem::remove_all(dir);
 }
 
 // The guided map on two channels: u_k = clamp_U_k(guide_k(x) + (1 - beta) phi |U_k| / 2 a_k),
