@@ -4,7 +4,8 @@
 // and a batch drawn by a fixed integer generator; and SAC's squash and the vector tanh. The
 // report gives every float's bits (as FNV-1a hashes and hex floats), so two builds (x86 and
 // AArch64 under qemu: tests/agents/test_aarch64_fast.cpp) agree only if they compute the same
-// bits. Included by benchmarks/td3_bits.cpp (the cross-built driver) and that test.
+// bits; then the same TD3 updates on two control channels. Included by benchmarks/td3_bits.cpp
+// (the cross-built driver) and that test.
 #pragma once
 #include <algorithm>
 #include <cmath>
@@ -52,27 +53,29 @@ inline std::vector<float> init(const std::vector<int>& sizes, Draw& d) {
   return p;
 }
 
-inline std::string report() {
+// `updates` TD3 updates on `m` control channels (the valve's, and for m = 2 a second on
+// [0, 1]): the actor's m outputs, the critics' obs + m inputs, dQ/du's m columns, as
+// agents/td3_fast.cpp sizes them from the spec; the weights and batches from `d`.
+inline std::string td3_updates(int m, Draw& d) {
   const int obs = 4, n = 64, updates = 6;
   const std::vector<int> hidden{64, 64};
-  const float lo = 0.0f, half = 0.4f, gamma = 0.99f, tau = 0.005f;
-  MlpKernel actor(obs, hidden, 1, true, Gemm::native),
-      critic(obs + 1, hidden, 1, false, Gemm::native);
-  Draw d{42};
-  std::vector<float> pa = init({obs, 64, 64, 1}, d), pc = init({obs + 1, 64, 64, 1}, d);
-  const std::vector<float> pc2 = init({obs + 1, 64, 64, 1}, d);
+  const float lo[2] = {0.0f, 0.0f}, half[2] = {0.4f, 0.5f}, gamma = 0.99f, tau = 0.005f;
+  MlpKernel actor(obs, hidden, m, true, Gemm::native),
+      critic(obs + m, hidden, 1, false, Gemm::native);
+  std::vector<float> pa = init({obs, 64, 64, m}, d), pc = init({obs + m, 64, 64, 1}, d);
+  const std::vector<float> pc2 = init({obs + m, 64, 64, 1}, d);
   pc.insert(pc.end(), pc2.begin(), pc2.end());  // q1 then q2
   const int64_t half_c = critic.num_params();
   std::vector<float> pa_t = pa, pc_t = pc, ga(pa.size()), gc(pc.size());
   FlatAdam adam_a(actor.num_params(), 1e-3), adam_c(2 * half_c, 1e-3);
   MlpKernel::Work aw = actor.make_work(n), c1 = critic.make_work(n), c2 = critic.make_work(n);
-  std::vector<float> x(n * obs), nx(n * obs), u(n), cost(n), nt(n), y(n), a(n), un(n);
+  std::vector<float> x(n * obs), nx(n * obs), u(n * m), cost(n), nt(n), y(n), a(n * m), un(n * m);
   std::string out;
   char line[256];
   auto critics = [&](const float* params, const float* xs, const float* us) {
     for (int i = 0; i < n; ++i) {
-      for (int k = 0; k < obs; ++k) c1.act[0][i * (obs + 1) + k] = xs[i * obs + k];
-      c1.act[0][i * (obs + 1) + obs] = us[i];
+      for (int k = 0; k < obs; ++k) c1.act[0][i * (obs + m) + k] = xs[i * obs + k];
+      for (int k = 0; k < m; ++k) c1.act[0][i * (obs + m) + obs + k] = us[i * m + k];
     }
     c2.act[0] = c1.act[0];
     critic.forward(params, c1);
@@ -82,17 +85,17 @@ inline std::string report() {
     for (int i = 0; i < n; ++i) {
       for (int k = 0; k < obs; ++k)
         x[i * obs + k] = d.uniform(0, 1), nx[i * obs + k] = d.uniform(0, 1);
-      u[i] = d.uniform(0, 0.8f);
+      for (int k = 0; k < m; ++k) u[i * m + k] = d.uniform(0, 2.0f * half[k]);
       cost[i] = std::abs(x[i * obs + 2] - x[i * obs]);
       nt[i] = d.next() % 10 == 0 ? 0.0f : 1.0f;
     }
     // y = c + gamma (1 - d) max(Q1', Q2')(x', u(clip(pi'(x') + clip(eps))))
     std::copy(nx.begin(), nx.end(), aw.act[0].begin());
     actor.forward(pa_t.data(), aw);
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n * m; ++i) {
       const float eps = std::clamp(d.uniform(-0.6f, 0.6f), -0.5f, 0.5f);
       a[i] = std::clamp(aw.act.back()[i] + eps, -1.0f, 1.0f);
-      un[i] = lo + (a[i] + 1.0f) * half;
+      un[i] = lo[i % m] + (a[i] + 1.0f) * half[i % m];
     }
     critics(pc_t.data(), nx.data(), un.data());
     for (int i = 0; i < n; ++i)
@@ -113,7 +116,7 @@ inline std::string report() {
     if (step % 2 == 0) {  // delayed actor step through Q1, then Polyak
       std::copy(x.begin(), x.end(), aw.act[0].begin());
       actor.forward(pa.data(), aw);
-      for (int i = 0; i < n; ++i) un[i] = lo + (aw.act.back()[i] + 1.0f) * half;
+      for (int i = 0; i < n * m; ++i) un[i] = lo[i % m] + (aw.act.back()[i] + 1.0f) * half[i % m];
       critics(pc.data(), x.data(), un.data());
       for (int i = 0; i < n; ++i) {
         actor_loss += c1.act.back()[i];
@@ -123,7 +126,9 @@ inline std::string report() {
       c1.input_grad_from = obs;
       critic.backward(pc.data(), c1, nullptr);
       c1.input_grad = false;
-      for (int i = 0; i < n; ++i) aw.grad.back()[i] = c1.grad[0][(obs + 1) * i + obs] * half;
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < m; ++k)
+          aw.grad.back()[i * m + k] = c1.grad[0][(obs + m) * i + obs + k] * half[k];
       actor.backward(pa.data(), aw, ga.data());
       adam_a.step(pa.data(), ga.data());
       simd::kernels().polyak(static_cast<int64_t>(pa_t.size()), pa_t.data(), pa.data(), 1 - tau,
@@ -138,6 +143,13 @@ inline std::string report() {
                   step, loss / n, actor_loss / n, static_cast<unsigned long long>(h));
     out += line;
   }
+  return out;
+}
+
+inline std::string report() {
+  Draw d{42};
+  std::string out = td3_updates(1, d);
+  char line[256];
   // SAC's squash and the vector tanh on rows across their range.
   const int m = 1001;
   std::vector<float> mu(m), s(m), eps(m), t(m), sd(m), sa(m), lp(m), th(m);
@@ -154,6 +166,8 @@ inline std::string report() {
       static_cast<unsigned long long>(fnv(lp.data(), m, fnv(sa.data(), m, fnv(sd.data(), m)))),
       static_cast<unsigned long long>(fnv(th.data(), m)), lp[0]);
   out += line;
+  Draw d2{43};
+  out += "two channels\n" + td3_updates(2, d2);
   return out;
 }
 

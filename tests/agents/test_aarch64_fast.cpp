@@ -1,8 +1,9 @@
 // The native kernels on AArch64 (the portable path: simd_generic.inc, lowered to NEON) give
-// this machine's bits: agents/fast/td3_bits.h's few TD3 updates and SAC's squash, cross-built
-// with Debian's g++-aarch64-linux-gnu (the kernels alone: LibTorch has no AArch64 build here)
-// and run under qemu-user, against the same report computed in this process. Without those
-// tools the test skips, and fails under CI=true (setup.sh installs them).
+// this machine's bits: agents/fast/td3_bits.h's few TD3 updates (on one and two control
+// channels) and SAC's squash, cross-built with Debian's g++-aarch64-linux-gnu (the kernels
+// alone: LibTorch has no AArch64 build here) and run under qemu-user, against the same report
+// computed in this process. Without those tools the test skips, and fails under CI=true
+// (setup.sh installs them).
 #include <gtest/gtest.h>
 
 #include <cstdio>
