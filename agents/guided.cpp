@@ -194,7 +194,9 @@ struct PagConfig {
   void visit(V& v) {
     v("type", type, "agent type (registered name)");
     v("base", base, "the base learner (a registered base: td3, sac, crossq, ...)");
-    v("phi", phi, "perturbation half-range as a fraction of |U|/2 (reference: 0.5-0.9)",
+    v("phi", phi,
+      "perturbation half-range as a fraction of |U|/2, one for every input channel (each of its "
+      "own |U_k|/2; reference: 0.5-0.9)",
       Range{0.0, 1.0});
     v("beta", beta, "the perturbation's ramp: acting uses (1 - beta) phi");
     v("target_mixing", target_mixing, "weight of the guide's next action in the critic target",
@@ -225,7 +227,10 @@ struct PiRlConfig {
   template <class V>
   void visit(V& v) {
     td3.visit(v);
-    v("eta", eta, "perturbation half-range as a fraction of |U|/2 (pag's phi)", Range{0.0, 1.0});
+    v("eta", eta,
+      "perturbation half-range as a fraction of |U|/2, one for every input channel (each of its "
+      "own |U_k|/2; pag's phi)",
+      Range{0.0, 1.0});
     v("beta", beta, "PAG's ramp of S(U): acting uses (1 - beta) eta (initial 0: off)");
     v("target_mixing", target_mixing,
       "weight of the guide's next action in the critic target (PAG's lambda; 0: off)",
