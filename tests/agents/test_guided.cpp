@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <vector>
 
 #include "agents/guided.h"
 #include "agents/guides/pi_guide.h"
@@ -196,19 +197,32 @@ TEST(GuidedActingState, PoliciesFromBeforeTheRecordStillLoad) {
 }
 
 // Resumed runs equal uninterrupted ones: PI-RL with the reopening trust region (its state
-// comes from the evaluations, so only the record can restore it) and PAG over SAC (the
-// record after a LibTorch archive).
+// comes from the evaluations, so only the record can restore it), PAG over SAC (the record
+// after a LibTorch archive), and PI-RL on both channels of a two-input plant.
 TEST(GuidedActingState, ResumedRunsEqualUninterruptedRuns) {
-  for (const char* agent :
-       {"{type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, buffer_size: 2000, "
-        "zero_init_output: false, trust_region: {growth: 2, initial: 0.1, floor: 0.05}}",
-        "{type: pag, base: sac, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
-        "buffer_size: 2000, beta: {initial: 1, decay: 0.5, every_steps: 60}}"}) {
-    SCOPED_TRACE(agent);
-    const std::string yaml = std::string("name: resume\nseed: 3\nepisodes: 6\n") +
-                             "checkpoint_every: 1\nenv: {valve: valve1, episode_steps: 30}\n" +
-                             "agent: " + agent +
-                             "\nguide: {type: pi}\neval: {every: 1, episodes: 1, seed: 7}\n";
+  struct Case {
+    std::string agent, env, guide;
+  };
+  const std::string valve = "{valve: valve1, episode_steps: 30}";
+  const std::vector<Case> cases = {
+      {"{type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, buffer_size: 2000, "
+       "zero_init_output: false, trust_region: {growth: 2, initial: 0.1, floor: 0.05}}",
+       valve, "{type: pi}"},
+      {"{type: pag, base: sac, hidden: [16, 16], batch_size: 16, learning_starts: 40, "
+       "buffer_size: 2000, beta: {initial: 1, decay: 0.5, every_steps: 60}}",
+       valve, "{type: pi}"},
+      {"{type: pirl, hidden: [16, 16], batch_size: 16, learning_starts: 40, buffer_size: 2000, "
+       "zero_init_output: false}",
+       "{type: arx, preset: none, a: [0.8], b: [[0.05, 0.08], [0.03, 0.0]], c: 0.0, "
+       "control_min: 0.0, control_max: 1.0, input_min: [0.0], input_max: [1.0], "
+       "episode_steps: 30}",
+       "{type: pi, gains: design, hold: [0.5]}"}};
+  for (const Case& k : cases) {
+    SCOPED_TRACE(k.agent + " on " + k.env);
+    const std::string yaml =
+        "name: resume\nseed: 3\nepisodes: 6\ncheckpoint_every: 1\nenv: " + k.env +
+        "\nagent: " + k.agent + "\nguide: " + k.guide +
+        "\neval: {every: 1, episodes: 1, seed: 7}\n";
     const ExperimentConfig c = load_experiment(parse_yaml(yaml, "resume.yaml"), "resume.yaml");
     const fs::path full = fs::temp_directory_path() / "valverl_guided_full";
     const fs::path part = fs::temp_directory_path() / "valverl_guided_part";
