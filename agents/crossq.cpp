@@ -23,13 +23,7 @@ CrossQAgent::CrossQAgent(const CrossQConfig& c, const AgentContext& ctx,
   if (std::isnan(c_.target_entropy)) c_.target_entropy = -na_;  // -|A|
   const CrossQNetsOptions o{obs_,       c.batch_size, c.actor_lr,      c.critic_lr,
                             c.alpha_lr, c.adam_beta1, c.initial_alpha, na_};
-  // The fast kernels are laid out for one action channel.
-  if (c.backend == "fast" && na_ > 1)
-    throw ConfigError(fmt::format(
-        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
-        "one action column); env '{}' has {} (use auto or autograd)",
-        ctx.file, ctx.key, ctx.spec.name, na_));
-  const bool fast = c.backend != "autograd" && na_ == 1 && crossq_fast_path_applies(m);
+  const bool fast = c.backend != "autograd" && crossq_fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs batch_renorm_mlp networks with ReLU, "
@@ -71,7 +65,8 @@ StepLosses CrossQAgent::train_step(const BatchView& b) {
   nets_->joint_forward(b.x, b.u, b.next_x, u_next_.data(), n, q_next_.data());
   for (int i = 0; i < n; ++i) q_next_[i] = q_next_[i] + alpha * log_prob_[i];
   if (mix_) {  // PAG: lambda maxQ(x', u_g') + (1 - lambda) soft Q (critics in eval mode)
-    for (auto* v : {&lambda_, &u_guide_, &q_guide_}) v->resize(n);
+    for (auto* v : {&lambda_, &q_guide_}) v->resize(n);
+    u_guide_.resize(static_cast<std::size_t>(n) * na_);  // the guide's action, every channel
     mix_(b.next_x, n, lambda_.data(), u_guide_.data());
     nets_->q_max(b.next_x, u_guide_.data(), n, q_guide_.data());
     for (int i = 0; i < n; ++i)

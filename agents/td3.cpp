@@ -22,13 +22,7 @@ Td3Agent::Td3Agent(const Td3Config& c, const AgentContext& ctx, std::shared_ptr<
   check_side_network(c, ctx, true, *m.actor->net);
   check_side_network(c, ctx, false, *m.critic->q1);
   const Td3NetsOptions o{obs_, c.batch_size, c.actor_lr, c.critic_lr, c.kernels == "native", na_};
-  // The fast kernels are laid out for one control column (agents/fast/td3_bits.h).
-  if (c.backend == "fast" && na_ > 1)
-    throw ConfigError(fmt::format(
-        "{}: key '{}.backend': value 'fast' takes an env of one input channel (its kernels hold "
-        "one control column); env '{}' has {} (use auto or autograd)",
-        ctx.file, ctx.key, ctx.spec.name, na_));
-  const bool fast = c.backend != "autograd" && na_ == 1 && fast_path_applies(m);
+  const bool fast = c.backend != "autograd" && fast_path_applies(m);
   if (c.backend == "fast" && !fast)
     throw ConfigError(ctx.file + ": key '" + ctx.key +
                       ".backend': value 'fast' needs plain ReLU MLP networks "
@@ -47,7 +41,7 @@ const char* Td3Agent::backend() const { return nets_->path(); }
 
 void Td3Agent::action(const Observation& x, const float* xf, bool explore, float* a) {
   nets_->actor(xf, 1, /*target=*/false, a);
-  a[0] = filtered(x, xf, a[0]);  // a filter runs on single-channel agents only
+  filter(x, xf, a);
   if (!explore) return;
   for (int k = 0; k < na_; ++k)  // Gaussian exploration, channel by channel
     a[k] = std::clamp(a[k] + static_cast<float>(config_.exploration_noise * rng_.normal()), -1.0f,
@@ -69,7 +63,8 @@ void Td3Agent::compute_targets(const BatchView& b, bool smoothing, float* y) {
   map_->to_control(b.next_x, a_next_.data(), n, u_next_.data(), nullptr);
   nets_->target_q_max(b.next_x, u_next_.data(), n, q_next_.data());
   if (mix_) {  // PAG: lambda max Q'(x', u_g') + (1 - lambda) max Q'(x', u')
-    for (auto* v : {&lambda_, &u_guide_, &q_guide_}) v->resize(n);
+    for (auto* v : {&lambda_, &q_guide_}) v->resize(n);
+    u_guide_.resize(static_cast<std::size_t>(n) * na_);  // the guide's action, every channel
     mix_(b.next_x, n, lambda_.data(), u_guide_.data());
     nets_->target_q_max(b.next_x, u_guide_.data(), n, q_guide_.data());
     for (int i = 0; i < n; ++i)
