@@ -161,10 +161,12 @@ class FastCrossQNets : public CrossQNets {
     winners_input_grad(critic_flat_.data() + critic_half_, ce2_, n, du2_.data());
     if (na_ > 1)
       squash_backward_channels(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
-                               sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+                               gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
+                               aw_.grad.back().data());
     else
-      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
-                      t_.data(), alpha, aw_.grad.back().data());
+      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
+                      gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
+                      aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -238,20 +240,7 @@ class FastCrossQNets : public CrossQNets {
   }
   // The squashed Gaussian of the actor's (mu, s) rows, eps given.
   void squash(const float* out, int n, const float* eps, float* a, float* log_prob) {
-    if (na_ > 1) {  // every channel's squash, then a row's log pi as their sum
-      for (auto* v : {&mu_, &s_, &t_, &sigma_, &lp_}) v->resize(static_cast<std::size_t>(n) * na_);
-      split_actor_rows(out, n, na_, mu_.data(), s_.data());
-      simd::kernels().squash(n * na_, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a,
-                             lp_.data());
-      sum_channels(lp_.data(), n, na_, log_prob);
-      return;
-    }
-    for (auto* v : {&mu_, &s_, &t_, &sigma_}) v->resize(n);
-    for (int i = 0; i < n; ++i) {
-      mu_[i] = out[2 * i];
-      s_[i] = out[2 * i + 1];
-    }
-    simd::kernels().squash(n, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a, log_prob);
+    gaussian_(out, n, na_, eps, a, log_prob);
   }
   // Both critics on the n rows [x, u], into ce1_ and ce2_.
   void critic_forward(const float* x, const float* u, int n, bool training) {
@@ -314,7 +303,7 @@ class FastCrossQNets : public CrossQNets {
   // pass (2n rows); ce: the critics in evaluation mode.
   BatchRenormMlpKernel::Work aw_, act_w_, cj1_, cj2_, ce1_, ce2_;
   PackedWeights actor_packed_, critic_packed_;
-  std::vector<float> mu_, s_, t_, sigma_, lp_;  // lp_: each channel's log pi (na_ > 1)
+  SquashedGaussian gaussian_;
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
   // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
   BatchRenormMlpKernel::Work rows_;

@@ -128,10 +128,12 @@ class FastSacNets : public SacNets {
     winners_input_grad(critic_flat_.data() + critic_half_, cw2_, n, du2_.data());
     if (na_ > 1)
       squash_backward_channels(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
-                               sigma_.data(), eps, t_.data(), alpha, aw_.grad.back().data());
+                               gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
+                               aw_.grad.back().data());
     else
-      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(), sigma_.data(), eps,
-                      t_.data(), alpha, aw_.grad.back().data());
+      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
+                      gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
+                      aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;
@@ -200,20 +202,7 @@ class FastSacNets : public SacNets {
   // The actor's forward on n rows and the squashed Gaussian of its (mu, s), eps given.
   void squash(const float* x, int n, const float* eps, float* a, float* log_prob) {
     const float* out = actor_forward(x, n);
-    if (na_ > 1) {  // every channel's squash, then a row's log pi as their sum
-      for (auto* v : {&mu_, &s_, &t_, &sigma_, &lp_}) v->resize(static_cast<std::size_t>(n) * na_);
-      split_actor_rows(out, n, na_, mu_.data(), s_.data());
-      simd::kernels().squash(n * na_, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a,
-                             lp_.data());
-      sum_channels(lp_.data(), n, na_, log_prob);
-      return;
-    }
-    for (auto* v : {&mu_, &s_, &t_, &sigma_}) v->resize(n);
-    for (int i = 0; i < n; ++i) {
-      mu_[i] = out[2 * i];
-      s_[i] = out[2 * i + 1];
-    }
-    simd::kernels().squash(n, mu_.data(), s_.data(), eps, t_.data(), sigma_.data(), a, log_prob);
+    gaussian_(out, n, na_, eps, a, log_prob);
   }
   // Both critics (q1 at params, q2 after it) on the rows [x, u].
   void critic_forward(const float* params, const float* packed, const float* x, const float* u,
@@ -273,7 +262,7 @@ class FastSacNets : public SacNets {
   MlpKernel::Work aw_, act_w_, cw1_, cw2_, cq1_, cq2_;
   PackedWeights actor_packed_, critic_packed_, critic_target_packed_;
   // The squash's rows (its backward reads t = tanh s, sigma and a of the actor step's).
-  std::vector<float> mu_, s_, t_, sigma_, lp_;  // lp_: each channel's log pi (na_ > 1)
+  SquashedGaussian gaussian_;
   std::vector<float> a_, u_, du_da_, actor_grad_, critic_grad_;
   // The actor step's rows of one critic (winners_input_grad) and their dL/du per critic.
   MlpKernel::Work rows_;

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
+#include <vector>
 
 #include "agents/fast/simd.h"
 
@@ -61,6 +63,26 @@ inline void sum_channels(const float* lp, int n, int m, float* log_prob) {
     log_prob[i] = sum;
   }
 }
+// The squashed Gaussian of an actor's n output rows of m channels, eps given (a and log pi a
+// row), keeping what the backward reads (t = tanh s, sigma) until the next call.
+struct SquashedGaussian {
+  std::vector<float> mu, s, t, sigma, lp;  // lp: each channel's log pi (m > 1)
+  void operator()(const float* out, int n, int m, const float* eps, float* a, float* log_prob) {
+    if (m > 1) {  // every channel's squash, then a row's log pi as their sum
+      for (auto* v : {&mu, &s, &t, &sigma, &lp}) v->resize(static_cast<std::size_t>(n) * m);
+      split_actor_rows(out, n, m, mu.data(), s.data());
+      simd::kernels().squash(n * m, mu.data(), s.data(), eps, t.data(), sigma.data(), a, lp.data());
+      sum_channels(lp.data(), n, m, log_prob);
+      return;
+    }
+    for (auto* v : {&mu, &s, &t, &sigma}) v->resize(n);
+    for (int i = 0; i < n; ++i) {
+      mu[i] = out[2 * i];
+      s[i] = out[2 * i + 1];
+    }
+    simd::kernels().squash(n, mu.data(), s.data(), eps, t.data(), sigma.data(), a, log_prob);
+  }
+};
 // squash_backward channel by channel: log pi is a sum over the channels, so each channel's
 // terms are the one-channel ones. du1, du2, du_da: n x m; gout: the actor's rows (2m a row).
 inline void squash_backward_channels(int n, int m, const float* du1, const float* du2,

@@ -159,9 +159,7 @@ Drift run_both(const CrossQConfig& c, TargetMix mix = nullptr, int channels = 1)
 // amplifies it (Adam's step is lr m / sqrt(v): a gradient near zero moves its parameter by about
 // lr whatever its size), to 0.9-2.5 % after 200 (the printed figures); a lost term of the
 // batch statistics' backward moves the first 10 updates by far more than 1e-5.
-TEST(CrossQFast, FastAndAutogradPathsAgreePastTheWarmup) {
-  torch::set_num_threads(1);
-  const Drift d = run_both(shipped_shapes(5));
+void expect_agreement_past_the_warmup(const Drift& d) {
   EXPECT_EQ(d.passes, 200);
   EXPECT_LT(d.early, 1e-5);
   EXPECT_LT(d.params10, 1e-5);
@@ -172,17 +170,15 @@ TEST(CrossQFast, FastAndAutogradPathsAgreePastTheWarmup) {
   EXPECT_LT(d.alpha200, 1e-3);
 }
 
+TEST(CrossQFast, FastAndAutogradPathsAgreePastTheWarmup) {
+  torch::set_num_threads(1);
+  expect_agreement_past_the_warmup(run_both(shipped_shapes(5)));
+}
+
 // On two channels, past the warm-up, held as the one-channel run.
 TEST(CrossQFast, FastAndAutogradPathsAgreeOnTwoChannels) {
   torch::set_num_threads(1);
-  const Drift d = run_both(shipped_shapes(5), nullptr, 2);
-  EXPECT_LT(d.early, 1e-5);
-  EXPECT_LT(d.params10, 1e-5);
-  EXPECT_LT(d.stats10, 1e-5);
-  EXPECT_LT(d.loss200, 0.2);
-  EXPECT_LT(d.params200, 0.1);
-  EXPECT_LT(d.stats200, 1e-3);
-  EXPECT_LT(d.alpha200, 1e-3);
+  expect_agreement_past_the_warmup(run_both(shipped_shapes(5), nullptr, 2));
 }
 
 // In the warm-up throughout (the shipped 100000 passes): batch statistics alone.
