@@ -126,14 +126,8 @@ class FastSacNets : public SacNets {
     for (auto* v : {&du1_, &du2_}) v->resize(static_cast<std::size_t>(n) * na_);
     winners_input_grad(critic_flat_.data(), cw1_, n, du1_.data());
     winners_input_grad(critic_flat_.data() + critic_half_, cw2_, n, du2_.data());
-    if (na_ > 1)
-      squash_backward_channels(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
-                               gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
-                               aw_.grad.back().data());
-    else
-      squash_backward(n, 1, du1_.data(), du2_.data(), du_da_.data(), a_.data(),
-                      gaussian_.sigma.data(), eps, gaussian_.t.data(), alpha,
-                      aw_.grad.back().data());
+    gaussian_.backward(n, na_, du1_.data(), du2_.data(), du_da_.data(), a_.data(), eps, alpha,
+                       aw_.grad.back().data());
     actor_kernel_.backward(actor_flat_.data(), aw_, actor_grad_.data());
     actor_adam_.step(actor_flat_.data(), actor_grad_.data());
     actor_packed_.stale = true;

@@ -82,6 +82,9 @@ struct SquashedGaussian {
     }
     simd::kernels().squash(n, mu.data(), s.data(), eps, t.data(), sigma.data(), a, log_prob);
   }
+  // Back through the last call's squash to the actor's rows (squash_backward, per channel).
+  void backward(int n, int m, const float* du1, const float* du2, const float* du_da,
+                const float* a, const float* eps, float alpha, float* gout) const;
 };
 // squash_backward channel by channel: log pi is a sum over the channels, so each channel's
 // terms are the one-channel ones. du1, du2, du_da: n x m; gout: the actor's rows (2m a row).
@@ -98,6 +101,15 @@ inline void squash_backward_channels(int n, int m, const float* du1, const float
       gout[2 * m * i + k] = dz;
       gout[2 * m * i + m + k] = dlog_std * simd::kSquashHalfRange * (1.0f - t[e] * t[e]);
     }
+}
+
+inline void SquashedGaussian::backward(int n, int m, const float* du1, const float* du2,
+                                       const float* du_da, const float* a, const float* eps,
+                                       float alpha, float* gout) const {
+  if (m > 1)
+    squash_backward_channels(n, m, du1, du2, du_da, a, sigma.data(), eps, t.data(), alpha, gout);
+  else
+    squash_backward(n, 1, du1, du2, du_da, a, sigma.data(), eps, t.data(), alpha, gout);
 }
 
 // d/d log alpha of mean_i -alpha (log pi_i + H) = -alpha mean_i (log pi_i + H).
