@@ -84,7 +84,7 @@ StepLosses SacAgent::train_step(const BatchView& b) {
   // Critics: regress both on the soft target.
   critic_target(b, y_.data());
   std::tie(l.critic, l.q_mean) = nets_->critic_step(b.x, b.u, y_.data(), b.n);
-  if ((l.actor_stepped = actor_may_step())) {
+  if (gradient_steps() % c_.policy_delay == 0 && (l.actor_stepped = actor_may_step())) {
     // Actor: minimise E[max Q(x, u(a)) + alpha log pi(a|x)], a = tanh(mu + sigma eps).
     l.actor = nets_->actor_step(b.x, b.n, noise(b.n * na_), *map_, alpha, log_prob_.data());
     // Temperature: minimise E[-alpha (log pi + target entropy)].

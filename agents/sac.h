@@ -10,6 +10,7 @@
 //   critic target  y = c + gamma (1 - terminated) (max(Q1', Q2')(x', u') + alpha log pi(a'|x'))
 //   actor          minimise E[ max(Q1, Q2)(x, u(a)) + alpha log pi(a|x) ],  a ~ pi(.|x)
 //   temperature    minimise E[ -alpha (log pi(a|x) + H) ],  H = target entropy = -|A|
+// The actor and the temperature step every `policy_delay` critic steps (1: SAC's own).
 // With PAG's target mix: y = c + gamma (1 - d) [lambda maxQ'(x', u_g') + (1 - lambda) soft Q'].
 #pragma once
 
@@ -30,6 +31,7 @@ struct SacConfig : OffPolicyConfig {
   bool autotune = true;
   // -|A| (NaN until the agent knows its env's channels).
   double target_entropy = std::numeric_limits<double>::quiet_NaN();
+  int policy_delay = 1;  // SAC's own: an actor step with every critic step
 
   SacConfig() {
     type = "sac";
@@ -46,6 +48,10 @@ struct SacConfig : OffPolicyConfig {
     v("target_entropy", target_entropy,
       "target entropy of pi in a-space (default .nan: -|A|, minus the env's action channels)",
       Range{-100.0, 100.0});
+    v("policy_delay", policy_delay,
+      "critic steps per actor and temperature step (1: SAC's own; 2, as TD3's delayed policy "
+      "updates, about a sixth less arithmetic a step)",
+      Range{1, 1000});
   }
 };
 

@@ -127,6 +127,36 @@ SacConfig small_on(const char* backend) {
   return c;
 }
 
+// policy_delay k: the actor and the temperature step on every k-th gradient step only (TD3's
+// delayed policy updates); 1, the default, is SAC's own (every other test here).
+TEST(Sac, ThePolicyDelaySkipsTheActorAndTheTemperatureBetweenItsSteps) {
+  for (const std::string backend : {"fast", "autograd"}) {
+    SCOPED_TRACE(backend);
+    SacConfig c = small();
+    c.backend = backend;
+    c.policy_delay = 2;
+    auto agent = make(c, 1);
+    ASSERT_EQ(std::string(agent->backend()), backend);
+    Rng rng(5);
+    int gradient_steps = 0, actor_steps = 0;
+    double alpha = agent->alpha();
+    for (int k = 0; k < 60; ++k) {
+      const Observation x = random_obs(rng), nx = random_obs(rng);
+      agent->observe({x, agent->act(x, true)[0], std::abs(x[0] - x[2]), nx, false, false});
+      const UpdateStats s = agent->update();
+      if (s.gradient_steps == 0) continue;
+      ++gradient_steps;
+      const bool stepped = !std::isnan(s.actor_loss);
+      EXPECT_EQ(stepped, gradient_steps % 2 == 0) << "gradient step " << gradient_steps;
+      EXPECT_EQ(agent->alpha() != alpha, stepped) << "gradient step " << gradient_steps;
+      alpha = agent->alpha();
+      actor_steps += stepped;
+    }
+    EXPECT_GE(gradient_steps, 30);
+    EXPECT_EQ(actor_steps, gradient_steps / 2);
+  }
+}
+
 TEST(Sac, SameSeedSameNumbers) {
   torch::set_num_threads(1);
   for (const char* backend : {"fast", "autograd"}) {
