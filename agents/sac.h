@@ -49,8 +49,8 @@ struct SacConfig : OffPolicyConfig {
       "target entropy of pi in a-space (default .nan: -|A|, minus the env's action channels)",
       Range{-100.0, 100.0});
     v("policy_delay", policy_delay,
-      "critic steps per actor and temperature step (1: SAC's own; 2, as TD3's delayed policy "
-      "updates, about a sixth less arithmetic a step)",
+      "critic steps per actor and temperature step (1: SAC's own; 2: as TD3's delayed policy "
+      "updates, fewer products a step)",
       Range{1, 1000});
   }
 };

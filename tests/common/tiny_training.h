@@ -3,10 +3,14 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "core/agent.h"
+#include "core/run_log.h"
 #include "core/trainer.h"
 #include "envs/valve_env.h"
 #include "envs/valve_params.h"
@@ -49,6 +53,25 @@ inline TrainResult train_run(const ExperimentConfig& c, const std::string& file,
   o.resume = resume;
   o.stop_after = stop_after;
   return train(c, file, o);
+}
+
+// A learning test's run: train_run into `dir`, timed, with its evaluation MSEs
+// (tables/eval/mse), printed under `label` so that a failed test's log shows the curve.
+struct LearningRun {
+  TrainResult result;
+  std::vector<double> eval_mse;
+};
+inline LearningRun learning_run(const ExperimentConfig& c, const std::string& file,
+                                const std::filesystem::path& dir, const std::string& label) {
+  const auto start = std::chrono::steady_clock::now();
+  LearningRun run{train_run(c, file, dir), {}};
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  run.eval_mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
+  std::printf("%s, eval mse per evaluation:", label.c_str());
+  for (double m : run.eval_mse) std::printf(" %.5f", m);
+  std::printf("\n%d episodes trained in %.1f s\n", run.result.episodes, seconds);
+  return run;
 }
 
 }  // namespace valverl::testing

@@ -3,7 +3,6 @@
 // paper's PI on the ARX model of valve 1 that PI was designed on (section III-A).
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <filesystem>
 
 #include "agents/guides/guide.h"
@@ -36,16 +35,9 @@ TEST(Learning, Td3BeatsThePapersPiOnTheValve1ArxModel) {
           .mse;
 
   const fs::path dir = fs::temp_directory_path() / "valverl_learn_td3_arx";
-  const auto start = std::chrono::steady_clock::now();
-  const TrainResult r = testing::train_run(c, file, dir);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const auto [r, mse] = testing::learning_run(c, file, dir, "TD3 on arx(valve1)");
   ASSERT_FALSE(r.diverged) << r.message;
-  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
-  std::printf("TD3 on arx(valve1), eval mse per evaluation:");
-  for (double m : mse) std::printf(" %.5f", m);
-  std::printf("\nthe paper's PI: %.5f; %d episodes trained in %.1f s\n", pi_mse, r.episodes,
-              seconds);
+  std::printf("the paper's PI: %.5f\n", pi_mse);
   EXPECT_LT(r.final_eval.mse, pi_mse);
   EXPECT_LT(mse.back(), 0.2 * mse.front());  // it learned, from its untrained start
 }

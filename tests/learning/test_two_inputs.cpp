@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 
@@ -49,16 +48,9 @@ TEST_P(TwoInputs, TheLearnerBeatsAPiOnTheFirstInputAlone) {
                             .mse;
 
   const fs::path dir = fs::temp_directory_path() / ("valverl_learn_" + name);
-  const auto start = std::chrono::steady_clock::now();
-  const TrainResult r = testing::train_run(c, file, dir);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const auto [r, mse] = testing::learning_run(c, file, dir, name);
   ASSERT_FALSE(r.diverged) << r.message;
-  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
-  std::printf("%s, eval mse per evaluation:", name.c_str());
-  for (double m : mse) std::printf(" %.5f", m);
-  std::printf("\nthe PI on the throttle alone: %.5f; %d episodes trained in %.1f s\n", pi_mse,
-              r.episodes, seconds);
+  std::printf("the PI on the throttle alone: %.5f\n", pi_mse);
   // The PI's error on the references it cannot reach (above 0.4, half of them) is most of its
   // MSE; a learner that opens the bypass there removes it.
   EXPECT_LT(r.final_eval.mse, 0.25 * pi_mse);
@@ -87,12 +79,9 @@ TEST(TwoInputsGuided, PiRlPerturbsBothChannelsAndBeatsThePiItIsGuidedBy) {
                             .mse;
 
   const fs::path dir = fs::temp_directory_path() / "valverl_learn_pirl_arx_two_inputs";
-  const TrainResult r = testing::train_run(c, file, dir);
+  const auto [r, mse] = testing::learning_run(c, file, dir, "pirl_arx_two_inputs");
   ASSERT_FALSE(r.diverged) << r.message;
-  const auto mse = read_column((dir / "run.h5").string(), "tables/eval/mse");
-  std::printf("pirl_arx_two_inputs, eval mse per evaluation:");
-  for (double m : mse) std::printf(" %.5f", m);
-  std::printf("\nits guide, the PI on the throttle, the bypass at 0.5: %.5f\n", pi_mse);
+  std::printf("its guide, the PI on the throttle, the bypass at 0.5: %.5f\n", pi_mse);
   EXPECT_DOUBLE_EQ(mse.front(), pi_mse);  // untrained, it acts as its guide on both channels
   EXPECT_LT(r.final_eval.mse, 0.5 * pi_mse);
 
